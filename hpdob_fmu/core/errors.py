@@ -63,3 +63,27 @@ def require_open_interval(name: str, value: float, low: float, high: float) -> f
     if not low < number < high:
         raise ParameterError(f"{name} = {number!r} must satisfy {low!r} < {name} < {high!r}")
     return number
+
+
+class SystemDefinitionError(HpdobError, ValueError):
+    """A co-simulation system (SSD file, FMU reference, connection, parameter) is inconsistent."""
+
+
+class CosimError(HpdobError, RuntimeError):
+    """An FMU failed during a co-simulation; carries what was recorded up to the failure.
+
+    Attributes
+    ----------
+    component : str or None
+        Name of the failing component.
+    time : float or None
+        Communication point at which it failed.
+    result : numpy.ndarray or None
+        The rows recorded before the failure.
+    """
+
+    def __init__(self, message: str, component=None, time=None, result=None) -> None:
+        super().__init__(message)
+        self.component = component
+        self.time = time
+        self.result = result
