@@ -1,0 +1,79 @@
+"""``hpdob-fmu simulate SYSTEM.ssd``: co-simulate an SSP system with the FMPy-driven master."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..core.errors import CosimError, SystemDefinitionError
+
+
+def register(subparsers) -> None:
+    """Add the ``simulate`` command."""
+    parser = subparsers.add_parser(
+        "simulate",
+        help="co-simulate an SSP system (.ssd or .ssp)",
+        description="Co-simulate an SSP system with the fixed-step master (FMPy's FMU2Slave).",
+    )
+    parser.add_argument("system", type=Path, help="SystemStructure .ssd file or .ssp package")
+    parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: the paths in the file)")
+    parser.add_argument("--stop-time", type=float, help="stop time in s (default: the system's DefaultExperiment)")
+    parser.add_argument("--schedule", choices=("gauss-seidel", "jacobi"), default="gauss-seidel",
+                        help="master algorithm (default: gauss-seidel, the paper's zero-delay controller)")
+    parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
+    parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
+                        help="component.variable value pairs overriding the system's parameter values")
+    parser.add_argument("--output-interval", type=float, help="recording interval in s, a multiple of the step")
+    parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
+    parser.add_argument("--output-file", type=Path, help="CSV result file (default: <system>_out.csv)")
+    parser.add_argument("--plot", type=Path, metavar="PNG", help="also plot the recorded outputs to this PNG file")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="show a progress bar (default: on a terminal, for long runs)")
+    parser.set_defaults(run=run)
+
+
+def parse_start_values(pairs) -> dict:
+    """``["a.b", "1.5", "c.d", "true"]`` -> ``{"a.b": 1.5, "c.d": True}``."""
+    if len(pairs) % 2:
+        raise SystemDefinitionError(f"--start-values takes NAME VALUE pairs, got {len(pairs)} words: {pairs}")
+    values = {}
+    for name, text in zip(pairs[::2], pairs[1::2]):
+        lowered = text.strip().lower()
+        if lowered in ("true", "false"):
+            values[name] = lowered == "true"
+            continue
+        try:
+            values[name] = int(text) if text.strip().lstrip("+-").isdigit() else float(text)
+        except ValueError:
+            values[name] = text
+    return values
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read the system, co-simulate, write the CSV (also the partial one on a failure)."""
+    from ..cosim.master import Master
+    from ..cosim.results import write_csv
+    from ..cosim.system import read_ssd
+
+    system = read_ssd(args.system, fmu_dir=args.fmu_dir)
+    output = args.output_file or Path(f"{args.system.stem}_out.csv")
+    master = Master(system, schedule=args.schedule, order=args.order, start_values=parse_start_values(args.start_values))
+    try:
+        result = master.run(stop_time=args.stop_time, output_interval=args.output_interval,
+                            record=args.output_variables, progress=args.progress)
+    except (CosimError, KeyboardInterrupt) as error:
+        partial = getattr(error, "result", None)
+        if partial is not None and len(partial):
+            kept = output.with_name(output.stem + "_failed" + output.suffix)
+            write_csv(kept, partial)
+            print(f"hpdob-fmu simulate: {len(partial)} rows recorded before the failure are in {kept}", file=sys.stderr)
+        raise
+    write_csv(output, result)
+    print(f"{len(result)} rows -> {output}")
+    if args.plot:
+        from ..plotting import plot_result
+
+        plot_result(result, args.plot, title=system.name)
+        print(f"plot -> {args.plot}")
+    return 0

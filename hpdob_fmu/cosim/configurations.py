@@ -1,0 +1,95 @@
+"""The paper's closed-loop configurations (section IV), declared once.
+
+``models/*.ssd`` are written from these declarations by :func:`~.ssd_writer.write_models`
+(``python build_scripts/write_models.py``), and a test checks that the committed files are what
+the declarations give.  The scenario values (disturbances, reference, nominal-vs-real inertia)
+are the project's choice, documented in the README: the paper gives only ``J``, ``b``, ``Ts``,
+``Kp``, ``Kd`` and the observer gains.
+
+Every configuration has three components at most: ``plant`` (``ServoPlant``), ``controller``
+(``PDController``) and ``observer`` (``ConventionalDOb``, ``HPDOb1`` or ``HPDOb2``), wired as in
+DESIGN section 4.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Dict, Optional, Tuple, Union
+
+Value = Union[float, int, bool]
+
+TS = 1e-4
+J, B = 0.125, 0.045
+INERTIA_RATIO = 4.0
+"""Nominal over real inertia, ``Jn / J``, of every configuration (see README, scenario)."""
+STOP_TIME = 8.0
+
+PLANT: Dict[str, Value] = {
+    "J": J, "b": B,
+    "coulomb": 0.5, "coulomb_velocity": 0.01,
+    "gravity": 1.0,
+    "periodic_amplitude": 0.3, "periodic_frequency": 2.0,
+    "step_load": 0.5, "step_time": 5.0,
+}
+REFERENCE: Dict[str, Value] = {"q_set": 1.0, "t_track": 2.0, "track_amplitude": 0.5, "track_frequency": 0.5,
+                               "blend_time": 1.0}
+NOMINAL: Dict[str, Value] = {"Jn": INERTIA_RATIO * J, "bn": B, "Ts": TS}
+
+OBSERVER_FMUS = {0: "ConventionalDOb", 1: "HPDOb1", 2: "HPDOb2"}
+
+
+@dataclass(frozen=True)
+class Configuration:
+    """One closed loop: controller gains and the observer (``None`` for PD only)."""
+
+    key: str
+    description: str
+    Kp: float = 100.0
+    Kd: float = 10.0
+    observer_order: Optional[int] = None
+    gains: Dict[str, float] = field(default_factory=dict)
+
+    @property
+    def observer_fmu(self) -> Optional[str]:
+        """Name of the observer FMU, or None."""
+        return None if self.observer_order is None else OBSERVER_FMUS[self.observer_order]
+
+    def parameters(self) -> Dict[str, Dict[str, Value]]:
+        """Parameter values of each component (inputs left unconnected get theirs here too)."""
+        controller = dict(NOMINAL, Kp=self.Kp, Kd=self.Kd, use_dob=self.observer_order is not None, **REFERENCE)
+        values = {"plant": dict(PLANT, tau_in=0.0), "controller": controller}
+        if self.observer_order is None:
+            controller["tau_hat"] = 0.0
+        else:
+            values["observer"] = dict(NOMINAL, **self.gains)
+        return values
+
+    def components(self) -> Tuple[Tuple[str, str], ...]:
+        """``(component name, FMU name)`` pairs."""
+        pairs = [("plant", "ServoPlant"), ("controller", "PDController")]
+        if self.observer_fmu:
+            pairs.insert(0, ("observer", self.observer_fmu))
+        return tuple(pairs)
+
+    def connections(self) -> Tuple[Tuple[str, str, str, str], ...]:
+        """``(source component, output, target component, input)`` of DESIGN section 4."""
+        wires = [("plant", "q", "controller", "q"), ("plant", "qd", "controller", "qd"),
+                 ("controller", "u", "plant", "u")]
+        if self.observer_fmu:
+            wires += [("plant", "q", "observer", "q"), ("plant", "qd", "observer", "qd"),
+                      ("plant", "u_applied", "observer", "u"), ("observer", "tau_hat", "controller", "tau_hat")]
+        return tuple(wires)
+
+
+CONFIGURATIONS: Tuple[Configuration, ...] = (
+    Configuration("pd", "PD control only (paper Fig. 1)"),
+    Configuration("pd_x10", "PD control with 10x gains (paper Fig. 1)", Kp=1000.0, Kd=100.0),
+    Configuration("dob_g0.15", "PD + conventional DOb, g = 0.15 (paper Fig. 2)", observer_order=0, gains={"g": 0.15}),
+    Configuration("dob_g0.25", "PD + conventional DOb, g = 0.25 (paper Fig. 2)", observer_order=0, gains={"g": 0.25}),
+    Configuration("dob_g0.35", "PD + conventional DOb, g = 0.35 (paper Fig. 2)", observer_order=0, gains={"g": 0.35}),
+    Configuration("hpdob1_g0.15", "PD + first-order HPDOb, g_p = g_o = 0.15 (paper Fig. 3)", observer_order=1,
+                  gains={"g_p": 0.15, "g_o": 0.15}),
+    Configuration("hpdob2_g0.15", "PD + second-order HPDOb, g_p = g_o = 0.15 (paper Fig. 4)", observer_order=2,
+                  gains={"g_p": 0.15, "g_o": 0.15}),
+)
+BY_KEY = {c.key: c for c in CONFIGURATIONS}

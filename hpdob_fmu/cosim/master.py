@@ -1,0 +1,329 @@
+"""Fixed-step co-simulation master over FMPy's ``FMU2Slave`` (DESIGN section 4).
+
+Schedules
+---------
+``gauss-seidel``
+    At ``t_k`` the components step one after the other in the plan's order (by default the
+    discrete ones in dependency order, then the continuous plant: observer -> controller ->
+    plant); each reads the outputs its sources have at that moment, so a discrete component
+    sees the values its upstream discrete components computed in the same macro step.
+``jacobi``
+    Every component's inputs are set from the outputs at ``t_k``, then all step.
+
+FMI 2.0 forbids ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` between them: the loop
+sets a component's inputs, steps it and only then reads its outputs.  Time is ``t0 + k * h``.
+
+The loop calls the FMUs' C functions directly with value-reference arrays built once; every call
+goes through :meth:`_Instance.check`, which turns a status above ``fmi2Warning`` into a
+:class:`~hpdob_fmu.core.errors.CosimError` naming the component, the time and the FMU's last log
+messages.  Result rows are the outputs as read at each communication point (``time`` first,
+columns ``<component>.<variable>``), kept in a structured NumPy array; on a failure the rows
+recorded so far travel with the error.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import sys
+from collections import deque
+from typing import Deque, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+
+from ..core.errors import CosimError, SystemDefinitionError
+from .plan import ComponentPlan, Plan, make_plan
+from .system import System, Value
+
+SCHEDULES = ("gauss-seidel", "jacobi")
+STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+LOG_LINES = 8
+
+
+class _Instance:
+    """One instantiated FMU with its value-reference arrays and raw C entry points."""
+
+    def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]]) -> None:
+        from fmpy.fmi2 import FMU2Slave
+
+        self.plan = plan
+        self.name = plan.component.name
+        self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
+        model = plan.model
+        self.fmu = FMU2Slave(
+            guid=model.guid,
+            unzipDirectory=unzip_dir,
+            modelIdentifier=model.coSimulation.modelIdentifier,
+            instanceName=self.name,
+        )
+        self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        self.initialized = False
+        self.failed = False
+        functions = self.fmu._functions  # fmpy's table of the FMU's C functions
+        self._do_step = functions["fmi2DoStep"]
+        self._set_real = functions["fmi2SetReal"]
+        self._get_real = functions["fmi2GetReal"]
+        self.c = self.fmu.component
+        n_in, n_out = len(plan.input_vrs), len(plan.output_vrs)
+        self.n_in, self.n_out = n_in, n_out
+        self.in_vrs = (ctypes.c_uint * max(n_in, 1))(*plan.input_vrs)
+        self.in_values = (ctypes.c_double * max(n_in, 1))()
+        self.in_view = np.ctypeslib.as_array(self.in_values)[:n_in]
+        self.in_sources = np.asarray(plan.input_sources, dtype=np.intp)
+        self.out_vrs = (ctypes.c_uint * max(n_out, 1))(*plan.output_vrs)
+
+    def check(self, status: int, function: str, time: float) -> None:
+        """The choke point of every FMI call: raise on a status above ``fmi2Warning``."""
+        if status > 1:
+            self.failed = True
+            label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+            log = "; ".join(self.log) or "no log message"
+            raise CosimError(
+                f"component {self.name!r}: {function} returned {label} at t = {time!r}: {log}",
+                component=self.name, time=time,
+            )
+
+    def call(self, function: str, time: float, *args) -> None:
+        """Call an ``fmi2*`` function by name through :meth:`check` (set-up and tear-down only)."""
+        self.check(self.fmu._functions[function](self.c, *args), function, time)
+
+    def set_parameters(self) -> None:
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
+
+        kinds = {"Real": ("fmi2SetReal", fmi2Real, float), "Integer": ("fmi2SetInteger", fmi2Integer, int),
+                 "Boolean": ("fmi2SetBoolean", fmi2Boolean, bool),
+                 "String": ("fmi2SetString", ctypes.c_char_p, lambda v: str(v).encode())}
+        for name, vr, kind, value in self.plan.parameters:
+            function, ctype, convert = kinds[kind]
+            try:
+                converted = convert(value)
+            except (TypeError, ValueError):
+                raise SystemDefinitionError(f"{self.name}.{name} = {value!r} is not a valid {kind}") from None
+            self.call(function, 0.0, (fmi2ValueReference * 1)(vr), 1, (ctype * 1)(converted))
+
+
+class Master:
+    """Co-simulate a :class:`~.system.System` with a fixed step.
+
+    Parameters
+    ----------
+    system : System
+    schedule : {"gauss-seidel", "jacobi"}
+    order : sequence of str, optional
+        Gauss-Seidel order; by default derived from the connections (see :mod:`.plan`).
+    start_values : mapping, optional
+        ``{"<component>.<variable>": value}`` overriding the system's parameter values.
+    """
+
+    def __init__(self, system: System, schedule: str = "gauss-seidel", order: Optional[Sequence[str]] = None,
+                 start_values: Optional[Mapping[str, Value]] = None) -> None:
+        if schedule not in SCHEDULES:
+            raise SystemDefinitionError(f"schedule = {schedule!r} must be one of {', '.join(SCHEDULES)}")
+        self.schedule = schedule
+        self.plan: Plan = make_plan(system, order=order, start_values=start_values)
+
+    def run(
+        self,
+        stop_time: Optional[float] = None,
+        output_interval: Optional[float] = None,
+        record: Optional[Sequence[str]] = None,
+        progress: Optional[bool] = None,
+    ) -> np.ndarray:
+        """Run from the system's start time to ``stop_time`` and return the recorded rows.
+
+        Parameters
+        ----------
+        stop_time : float, optional
+            Defaults to the system's ``DefaultExperiment`` stop time.
+        output_interval : float, optional
+            Recording interval, a whole multiple of the step (default: every step).
+        record : sequence of str, optional
+            ``"<component>.<variable>"`` outputs to record (default: all outputs).
+        progress : bool, optional
+            Show a progress bar (default: when stderr is a terminal and the run is long).
+
+        Raises
+        ------
+        CosimError
+            An FMU failed; ``error.result`` holds the rows recorded before.
+        """
+        plan, system = self.plan, self.plan.system
+        h, t0 = system.step_size, system.start_time
+        stop_time = system.stop_time if stop_time is None else float(stop_time)
+        if stop_time is None:
+            raise SystemDefinitionError(f"system {system.name!r} has no stop time: give one")
+        n_steps = _whole(stop_time - t0, h, "stop time - start time", "step")
+        decimation = 1 if output_interval is None else _whole(output_interval, h, "output interval", "step")
+        if n_steps < 1:
+            raise SystemDefinitionError(f"stop time {stop_time!r} must be after the start time {t0!r}")
+        columns = list(plan.output_names) if record is None else list(record)
+        unknown = [c for c in columns if c not in plan.output_names]
+        if unknown:
+            raise SystemDefinitionError(f"cannot record {unknown}: not outputs of the system ({list(plan.output_names)})")
+        record_index = np.array([plan.output_names.index(c) for c in columns], dtype=np.intp)
+        n_rows = n_steps // decimation + 1
+        values = np.zeros((n_rows, len(columns)))
+        times = np.zeros(n_rows)
+        rows_done = 0
+
+        def result() -> np.ndarray:
+            out = np.zeros(rows_done, dtype=[("time", float)] + [(c, float) for c in columns])
+            out["time"] = times[:rows_done]
+            for j, c in enumerate(columns):
+                out[c] = values[:rows_done, j]
+            return out
+
+        instances: List[_Instance] = []
+        unzip_dirs: Dict[str, str] = {}
+        quiet = _QuietFmuLogger()  # their messages arrive through the FMI logger below
+        messages: Dict[str, Deque[str]] = {}
+        callbacks = _callbacks(messages)
+        buffer = (ctypes.c_double * max(plan.n_outputs, 1))()
+        outputs = np.ctypeslib.as_array(buffer)[: plan.n_outputs]
+        try:
+            from fmpy import extract
+
+            for cp in plan.components:
+                key = str(cp.component.fmu)
+                if key not in unzip_dirs:
+                    unzip_dirs[key] = extract(key)
+                instances.append(_Instance(cp, unzip_dirs[key], callbacks, messages))
+            for inst in instances:
+                inst.call("fmi2SetupExperiment", t0, 0, 0.0, t0, 1, stop_time)
+                inst.set_parameters()
+                inst.call("fmi2EnterInitializationMode", t0)
+            for inst in instances:
+                inst.call("fmi2ExitInitializationMode", t0)
+                inst.initialized = True
+            for inst in instances:
+                _get_outputs(inst, buffer, t0)
+            times[0] = t0
+            np.take(outputs, record_index, out=values[0])
+            rows_done = 1
+            step_all = _gauss_seidel if self.schedule == "gauss-seidel" else _jacobi
+            bar = _progress_bar(progress, n_steps)
+            try:
+                for k in range(n_steps):
+                    t = t0 + k * h
+                    step_all(instances, outputs, buffer, t, h)
+                    if (k + 1) % decimation == 0:
+                        times[rows_done] = t0 + (k + 1) * h
+                        np.take(outputs, record_index, out=values[rows_done])
+                        rows_done += 1
+                    if bar is not None and (k + 1) % 1000 == 0:
+                        bar.update(1000)
+            finally:
+                if bar is not None:
+                    bar.close()
+            for inst in instances:
+                inst.call("fmi2Terminate", t0 + n_steps * h)
+                inst.initialized = False
+        except CosimError as error:
+            error.result = result()
+            raise
+        except BaseException as error:  # KeyboardInterrupt and friends: keep what was recorded
+            error.result = result()  # type: ignore[attr-defined]
+            raise
+        finally:
+            quiet.restore()
+            for inst in instances:
+                try:
+                    if inst.initialized and not inst.failed:
+                        inst.fmu.fmi2Terminate(inst.c)
+                    inst.fmu.freeInstance()
+                except Exception:  # freeing must not hide the original error
+                    pass
+            for directory in unzip_dirs.values():
+                shutil.rmtree(directory, ignore_errors=True)
+        return result()
+
+
+class _QuietFmuLogger:
+    """Mute the standard-library logger ``hpdob_fmu.fmu`` of our FMUs while the master runs.
+
+    The FMUs log every refusal both through the FMI logger callback (which the master keeps and
+    puts into its errors) and through :mod:`logging` for importers without debug logging; in the
+    master the second copy would only repeat the first on stderr.
+    """
+
+    def __init__(self) -> None:
+        import logging
+
+        self.logger = logging.getLogger("hpdob_fmu.fmu")
+        self.saved = (self.logger.propagate, list(self.logger.handlers))
+        self.logger.propagate = False
+        self.logger.handlers = [logging.NullHandler()]
+
+    def restore(self) -> None:
+        self.logger.propagate, self.logger.handlers = self.saved[0], self.saved[1]
+
+
+def _whole(span: float, h: float, what: str, unit: str) -> int:
+    n = round(span / h)
+    if not math.isclose(n * h, span, rel_tol=1e-9, abs_tol=1e-12 * h):
+        raise SystemDefinitionError(f"{what} = {span!r} s is not a whole number of {unit}s of {h!r} s")
+    return int(n)
+
+
+def _get_outputs(inst: _Instance, buffer, t: float) -> None:
+    if inst.n_out:
+        target = ctypes.cast(ctypes.addressof(buffer) + 8 * inst.plan.output_offset, ctypes.POINTER(ctypes.c_double))
+        inst.check(inst._get_real(inst.c, inst.out_vrs, inst.n_out, target), "fmi2GetReal", t)
+
+
+def _set_inputs(inst: _Instance, outputs: np.ndarray, t: float) -> None:
+    if inst.n_in:
+        np.take(outputs, inst.in_sources, out=inst.in_view)
+        inst.check(inst._set_real(inst.c, inst.in_vrs, inst.n_in, inst.in_values), "fmi2SetReal", t)
+
+
+def _gauss_seidel(instances: Sequence[_Instance], outputs: np.ndarray, buffer, t: float, h: float) -> None:
+    for inst in instances:
+        _set_inputs(inst, outputs, t)
+        inst.check(inst._do_step(inst.c, t, h, 1), "fmi2DoStep", t)
+        _get_outputs(inst, buffer, t + h)
+
+
+def _jacobi(instances: Sequence[_Instance], outputs: np.ndarray, buffer, t: float, h: float) -> None:
+    for inst in instances:
+        _set_inputs(inst, outputs, t)
+    for inst in instances:
+        inst.check(inst._do_step(inst.c, t, h, 1), "fmi2DoStep", t)
+    for inst in instances:
+        _get_outputs(inst, buffer, t + h)
+
+
+def _callbacks(messages: Dict[str, Deque[str]]):
+    """FMI callbacks whose logger keeps the last messages of each instance (fmpy formats them)."""
+    from fmpy import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                           fmi2CallbackLoggerTYPE)
+
+    def logger(environment, instance_name, status, category, message) -> None:
+        name = instance_name.decode(errors="replace") if instance_name else "?"
+        text = " ".join((message.decode(errors="replace") if message else "").split())  # one line
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        messages.setdefault(name, deque(maxlen=LOG_LINES)).append(f"[{label}] {text}")
+
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic message in C
+    except Exception:  # noqa: BLE001 - without the proxy, messages arrive unformatted
+        pass
+    return callbacks
+
+
+def _progress_bar(progress: Optional[bool], n_steps: int):
+    if progress is None:
+        progress = sys.stderr.isatty() and n_steps >= 50_000
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=n_steps, unit="step", unit_scale=True, desc="co-simulation", file=sys.stderr)

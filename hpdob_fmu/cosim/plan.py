@@ -1,0 +1,223 @@
+"""Resolve a :class:`~.system.System` against its FMUs' model descriptions into an execution plan.
+
+Every check that can be made before an FMU is loaded is made here, with an error that names the
+component, the variable and what was expected: unknown component or variable, causality or type
+mismatch, an input connected twice or not at all (an unconnected input must be given a value in
+the component's parameter bindings), a parameter that is not settable, and a system step that
+differs from the ``Ts`` of a fixed-step discrete FMU.
+
+The plan lays all outputs of all components in one array (``outputs``: component by component,
+in the order of the model description); each component reads its inputs from fixed indexes of it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+
+from ..core.errors import SystemDefinitionError
+from .system import Component, System, Value, model_description
+
+STEP_TOLERANCE = 1e-9  # relative; fmpy's own steps carry ~1e-12 round-off
+
+
+@dataclass(frozen=True)
+class ComponentPlan:
+    """One component, resolved: value references and where its inputs come from."""
+
+    component: Component
+    model: object  # fmpy ModelDescription
+    output_names: Tuple[str, ...]
+    output_vrs: Tuple[int, ...]
+    output_offset: int  # index of its first output in the system's output array
+    input_vrs: Tuple[int, ...]
+    input_sources: Tuple[int, ...]  # indexes in the system's output array
+    parameters: Tuple[Tuple[str, int, str, Value], ...]  # (name, vr, type, value)
+    discrete: bool
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A resolved system: components in Gauss-Seidel order and the output layout."""
+
+    system: System
+    components: Tuple[ComponentPlan, ...]
+    output_names: Tuple[str, ...]  # "<component>.<variable>"
+
+    @property
+    def n_outputs(self) -> int:
+        """Number of outputs of all components together."""
+        return len(self.output_names)
+
+
+def _variables(model) -> Dict[str, object]:
+    return {v.name: v for v in model.modelVariables}
+
+
+def _variable(component: Component, variables: Mapping[str, object], name: str, role: str):
+    if name not in variables:
+        raise SystemDefinitionError(
+            f"component {component.name!r} ({component.fmu.name}) has no variable {name!r} ({role})"
+        )
+    return variables[name]
+
+
+def _fixed_step(model, variables, component: Component) -> Optional[float]:
+    """The sample time of a fixed-step discrete FMU (its ``Ts`` or its default step), else None."""
+    cs = model.coSimulation
+    if cs is None or cs.canHandleVariableCommunicationStepSize:
+        return None
+    if "Ts" in component.parameters:
+        return float(component.parameters["Ts"])
+    if "Ts" in variables and variables["Ts"].start is not None:
+        return float(variables["Ts"].start)
+    experiment = model.defaultExperiment
+    return float(experiment.stepSize) if experiment is not None and experiment.stepSize else None
+
+
+def _gauss_seidel_order(system: System, discrete: Mapping[str, bool]) -> List[str]:
+    """Discrete components in dependency order (sources first), then the continuous ones.
+
+    The continuous components' outputs at ``t_k`` are known before they step, so the loop is cut
+    there: this gives the paper's observer -> controller -> plant.
+    """
+    names = [c.name for c in system.components if discrete[c.name]]
+    edges = {n: set() for n in names}
+    for connection in system.connections:
+        src, dst = connection.source[0], connection.target[0]
+        if src in edges and dst in edges and src != dst:
+            edges[dst].add(src)
+    order: List[str] = []
+    while edges:
+        ready = [n for n in names if n in edges and not edges[n]]
+        if not ready:
+            raise SystemDefinitionError(
+                f"the discrete components {sorted(edges)} form a loop: give the Gauss-Seidel order explicitly"
+            )
+        for n in ready:
+            order.append(n)
+            del edges[n]
+        for deps in edges.values():
+            deps.difference_update(ready)
+    return order + [c.name for c in system.components if not discrete[c.name]]
+
+
+def make_plan(system: System, order: Optional[Sequence[str]] = None,
+              start_values: Optional[Mapping[str, Value]] = None) -> Plan:
+    """Check ``system`` against its FMUs and lay out the execution plan.
+
+    Parameters
+    ----------
+    system : System
+    order : sequence of str, optional
+        Gauss-Seidel order of the component names; by default derived from the connections.
+    start_values : mapping, optional
+        ``{"<component>.<variable>": value}`` overriding the system's parameter values.
+    """
+    components = {c.name: c for c in system.components}
+    if len(components) != len(system.components):
+        raise SystemDefinitionError(f"system {system.name!r}: two components have the same name")
+    overrides: Dict[str, Dict[str, Value]] = {n: {} for n in components}
+    for key, value in (start_values or {}).items():
+        comp, _, var = key.partition(".")
+        if not var:
+            raise SystemDefinitionError(f"start value {key!r}: expected '<component>.<variable>'")
+        overrides[system.component(comp).name][var] = value
+    models = {n: model_description(c.fmu) for n, c in components.items()}
+    variables = {n: _variables(m) for n, m in models.items()}
+
+    sources: Dict[Tuple[str, str], Tuple[str, str]] = {}
+    for connection in system.connections:
+        (src, src_var), (dst, dst_var) = connection.source, connection.target
+        out = _variable(system.component(src), variables[src], src_var, "connection source")
+        inp = _variable(system.component(dst), variables[dst], dst_var, "connection target")
+        if out.causality != "output":
+            raise SystemDefinitionError(
+                f"connection {src}.{src_var} -> {dst}.{dst_var}: {src}.{src_var} has causality "
+                f"{out.causality!r}, expected 'output'"
+            )
+        if inp.causality != "input":
+            raise SystemDefinitionError(
+                f"connection {src}.{src_var} -> {dst}.{dst_var}: {dst}.{dst_var} has causality "
+                f"{inp.causality!r}, expected 'input'"
+            )
+        if out.type != inp.type or out.type != "Real":
+            raise SystemDefinitionError(
+                f"connection {src}.{src_var} -> {dst}.{dst_var}: types {out.type} -> {inp.type}; "
+                "only Real -> Real connections are supported"
+            )
+        if (dst, dst_var) in sources:
+            raise SystemDefinitionError(f"input {dst}.{dst_var} is connected twice")
+        sources[(dst, dst_var)] = (src, src_var)
+
+    discrete, steps = {}, {}
+    for name, component in components.items():
+        merged = dict(component.parameters, **overrides[name])
+        steps[name] = _fixed_step(models[name], variables[name], Component(name, component.fmu, merged))
+        discrete[name] = steps[name] is not None
+        if discrete[name] and not math.isclose(steps[name], system.step_size, rel_tol=STEP_TOLERANCE, abs_tol=0):
+            raise SystemDefinitionError(
+                f"component {name!r} ({component.fmu.name}) is a fixed-step discrete FMU with Ts = "
+                f"{steps[name]!r} s, but the system step is {system.step_size!r} s: use a step of "
+                f"{steps[name]!r} s or set {name}.Ts = {system.step_size!r}"
+            )
+
+    order = list(order) if order is not None else _gauss_seidel_order(system, discrete)
+    if sorted(order) != sorted(components):
+        raise SystemDefinitionError(f"order {order} must name every component once: {sorted(components)}")
+
+    offsets, names, offset = {}, [], 0
+    for name in order:
+        outs = [v for v in models[name].modelVariables if v.causality == "output"]
+        for v in outs:
+            if v.type != "Real":
+                raise SystemDefinitionError(f"output {name}.{v.name} has type {v.type}; only Real outputs are supported")
+        offsets[name] = (offset, outs)
+        names.extend(f"{name}.{v.name}" for v in outs)
+        offset += len(outs)
+    index = {n: i for i, n in enumerate(names)}
+
+    plans = []
+    for name in order:
+        component = components[name]
+        merged = dict(component.parameters, **overrides[name])
+        params = []
+        for var_name, value in merged.items():
+            var = _variable(component, variables[name], var_name, "parameter binding")
+            if var.causality not in ("parameter", "input") or var.variability == "constant":
+                raise SystemDefinitionError(
+                    f"{name}.{var_name} has causality {var.causality!r} and variability {var.variability!r}: "
+                    "only parameters and inputs can be given values"
+                )
+            declared = component.parameter_types.get(var_name)
+            if declared is not None and var_name not in overrides[name] and declared != var.type:
+                raise SystemDefinitionError(
+                    f"parameter binding {name}.{var_name} has type {declared}, but the FMU's variable is {var.type}"
+                )
+            params.append((var_name, var.valueReference, var.type, value))
+        input_vrs, input_sources = [], []
+        for var in models[name].modelVariables:
+            if var.causality != "input":
+                continue
+            if (name, var.name) in sources:
+                input_vrs.append(var.valueReference)
+                input_sources.append(index["%s.%s" % sources[(name, var.name)]])
+            elif var.name not in merged:
+                raise SystemDefinitionError(
+                    f"input {name}.{var.name} is not connected: connect it, or give it a value in the "
+                    f"component's parameter bindings (or --start-values {name}.{var.name} VALUE)"
+                )
+        offset, outs = offsets[name]
+        plans.append(ComponentPlan(
+            component=Component(name, component.fmu, merged, component.parameter_types),
+            model=models[name],
+            output_names=tuple(v.name for v in outs),
+            output_vrs=tuple(v.valueReference for v in outs),
+            output_offset=offset,
+            input_vrs=tuple(input_vrs),
+            input_sources=tuple(input_sources),
+            parameters=tuple(params),
+            discrete=discrete[name],
+        ))
+    return Plan(system=system, components=tuple(plans), output_names=tuple(names))

@@ -1,0 +1,181 @@
+"""Co-simulation systems: read an SSP ``SystemStructure.ssd`` and check it against the FMUs.
+
+The structure (components, connectors, connections, inline parameter sets) is parsed with FMPy's
+SSD reader (``fmpy.ssp.ssd``, validated against the SSP 1.0 schema it ships).  ``fmpy.ssp.ssd``
+opens only zipped ``.ssp`` packages and ignores ``DefaultExperiment`` and the step size, so this
+module feeds it an ``.ssd`` file or the ``SystemStructure.ssd`` inside an ``.ssp`` itself, and
+reads those few attributes here.  SSP 1.0 has no element for the step size; it is taken from
+libcosim's OSP annotation ``osp:FixedStepAlgorithm/@baseStepSize`` in the default experiment, so
+that libcosim runs the same file.
+
+Component ``source`` paths are relative to the folder of the ``.ssd`` file (or, for an ``.ssp``,
+to its root inside the archive).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Dict, Mapping, Optional, Tuple, Union
+
+from ..core.errors import SystemDefinitionError
+
+Value = Union[float, int, bool, str]
+
+OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+
+
+@dataclass(frozen=True)
+class Component:
+    """One FMU instance of a system: its name, its FMU file and its parameter values."""
+
+    name: str
+    fmu: Path
+    parameters: Mapping[str, Value] = field(default_factory=dict)
+    parameter_types: Mapping[str, str] = field(default_factory=dict)  # SSP type of each bound value
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source`` output -> ``target`` input, each a ``(component, variable)`` pair."""
+
+    source: Tuple[str, str]
+    target: Tuple[str, str]
+
+
+@dataclass(frozen=True)
+class System:
+    """A co-simulation system: components, connections and the default experiment."""
+
+    name: str
+    components: Tuple[Component, ...]
+    connections: Tuple[Connection, ...]
+    step_size: float
+    start_time: float = 0.0
+    stop_time: Optional[float] = None
+    source: Optional[Path] = None
+
+    def component(self, name: str) -> Component:
+        """The component called ``name`` (``SystemDefinitionError`` naming the known ones otherwise)."""
+        for component in self.components:
+            if component.name == name:
+                return component
+        known = ", ".join(c.name for c in self.components)
+        raise SystemDefinitionError(f"unknown component {name!r} in system {self.name!r} (components: {known})")
+
+
+def _typed(parameter) -> Value:
+    kind, text = parameter.type, parameter.value
+    if kind == "Real":
+        return float(text)
+    if kind == "Integer":
+        return int(text)
+    if kind == "Boolean":
+        return text.strip().lower() in ("true", "1")
+    if kind == "String":
+        return text
+    raise SystemDefinitionError(f"parameter {parameter.name!r}: type {kind!r} is not supported")
+
+
+def _float_attribute(element, name: str, where: str) -> Optional[float]:
+    if element is None or element.get(name) is None:
+        return None
+    try:
+        return float(element.get(name))
+    except ValueError:
+        raise SystemDefinitionError(f"{where}/@{name} = {element.get(name)!r} is not a number") from None
+
+
+def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None) -> System:
+    """Read a system from an ``.ssd`` file or an ``.ssp`` package.
+
+    Parameters
+    ----------
+    path : str or Path
+    fmu_dir : str or Path, optional
+        Take each component's FMU from this folder (by the file name of its ``source``) instead of
+        the path the file gives, e.g. for FMUs built with ``hpdob-fmu build --dest DIR``.
+
+    Raises
+    ------
+    SystemDefinitionError
+        If the file is missing, not valid SSP 1.0, or lacks a step size.
+    """
+    from lxml import etree
+    from fmpy.ssp import ssd as fmpy_ssd
+
+    path = Path(path)
+    if not path.is_file():
+        raise SystemDefinitionError(f"system file {str(path)!r} does not exist")
+    if path.suffix == ".ssp":
+        base = Path(tempfile.mkdtemp(prefix="hpdob-ssp-"))
+        with zipfile.ZipFile(path) as archive:
+            archive.extractall(base)
+        ssd_file = base / "SystemStructure.ssd"
+    else:
+        base, ssd_file = path.parent, path
+    try:
+        root = etree.parse(str(ssd_file)).getroot()
+        fmpy_ssd.validate_tree(root, "SystemStructureDescription.xsd")
+    except etree.XMLSyntaxError as error:
+        raise SystemDefinitionError(f"{path}: not well-formed XML: {error}") from None
+    except Exception as error:  # fmpy raises a bare Exception with the schema's messages
+        raise SystemDefinitionError(f"{path}: {error}") from None
+    ns = fmpy_ssd.ns
+    system_element = root.find("ssd:System", namespaces=ns)
+    parsed = fmpy_ssd.handle_system(system_element, filename=str(path))
+
+    components = []
+    for element in parsed.elements:
+        if not isinstance(element, fmpy_ssd.Component):
+            raise SystemDefinitionError(f"{path}: element {element.name!r}: only FMU components are supported")
+        parameters: Dict[str, Value] = {}
+        types: Dict[str, str] = {}
+        for binding in element.parameterBindings:
+            for parameter_set in binding.parameterValues:
+                for parameter in parameter_set.parameters:
+                    parameters[parameter.name] = _typed(parameter)
+                    types[parameter.name] = parameter.type
+        source = Path(fmu_dir) / Path(element.source).name if fmu_dir is not None else base / element.source
+        components.append(Component(element.name, source.resolve(), parameters, types))
+    connections = tuple(
+        Connection((c.startElement, c.startConnector), (c.endElement, c.endConnector)) for c in parsed.connections
+    )
+    experiment = root.find("ssd:DefaultExperiment", namespaces=ns)
+    osp = root.find(f".//{{{OSP_NAMESPACE}}}FixedStepAlgorithm")
+    step_size = _float_attribute(osp, "baseStepSize", "osp:FixedStepAlgorithm")
+    if step_size is None or not step_size > 0:
+        raise SystemDefinitionError(
+            f"{path}: no positive step size: give ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation"
+            f"[@type='com.opensimulationplatform']/osp:Algorithm/osp:FixedStepAlgorithm/@baseStepSize"
+        )
+    return System(
+        name=parsed.name or path.stem,
+        components=tuple(components),
+        connections=connections,
+        step_size=step_size,
+        start_time=_float_attribute(experiment, "startTime", "ssd:DefaultExperiment") or 0.0,
+        stop_time=_float_attribute(experiment, "stopTime", "ssd:DefaultExperiment"),
+        source=path,
+    )
+
+
+@lru_cache(maxsize=32)
+def _model_description(fmu: Path, mtime: float):
+    from fmpy import read_model_description
+
+    return read_model_description(str(fmu))
+
+
+def model_description(fmu: Path):
+    """The FMU's model description (cached per file and modification time)."""
+    fmu = Path(fmu)
+    if not fmu.is_file():
+        raise SystemDefinitionError(f"FMU file {str(fmu)!r} does not exist (build the FMUs: hpdob-fmu build)")
+    try:
+        return _model_description(fmu, fmu.stat().st_mtime)
+    except Exception as error:
+        raise SystemDefinitionError(f"cannot read the model description of {str(fmu)!r}: {error}") from None
