@@ -26,7 +26,15 @@ from fractions import Fraction
 from typing import NamedTuple, Optional, Tuple
 
 from .discretization import DiscreteServo, zoh_servo
-from .errors import NonFiniteError, ParameterError, UsageError, require_finite, require_open_interval
+from .errors import (
+    NonFiniteError,
+    ParameterError,
+    UsageError,
+    require_finite,
+    require_nonnegative,
+    require_open_interval,
+    require_positive,
+)
 
 MAX_ORDER = 8
 
@@ -144,7 +152,10 @@ def make_observer_params(
     """
     if isinstance(order, bool) or not isinstance(order, int) or not 0 <= order <= MAX_ORDER:
         raise ParameterError(f"order = {order!r} must be an integer with 0 <= order <= {MAX_ORDER}")
-    model = zoh_servo(Jn, bn, Ts)  # validates Jn > 0, bn >= 0, Ts > 0 (named J, b, Ts)
+    Jn = require_positive("Jn", Jn)
+    bn = require_nonnegative("bn", bn)
+    Ts = require_positive("Ts", Ts)
+    model = zoh_servo(Jn, bn, Ts)
     g_o = require_open_interval("g" if order == 0 else "g_o", g_o, 0.0, 2.0)
     if order == 0:
         g_p = g_o if g_p is None else require_finite("g_p", g_p)

@@ -58,9 +58,9 @@ def test_gain_rule_places_the_error_pole(g):
 @pytest.mark.parametrize(
     "kwargs, fragment",
     [
-        (dict(Jn=0.0), "J = 0.0 must be > 0"),
-        (dict(Jn=-1.0), "J = -1.0 must be > 0"),
-        (dict(bn=-0.1), "b = -0.1 must be >= 0"),
+        (dict(Jn=0.0), "Jn = 0.0 must be > 0"),
+        (dict(Jn=-1.0), "Jn = -1.0 must be > 0"),
+        (dict(bn=-0.1), "bn = -0.1 must be >= 0"),
         (dict(Ts=0.0), "Ts = 0.0 must be > 0"),
         (dict(Ts=math.inf), "Ts = inf must be finite"),
         (dict(g_o=0.0), "g_o = 0.0 must satisfy 0.0 < g_o < 2.0"),
@@ -70,7 +70,7 @@ def test_gain_rule_places_the_error_pole(g):
         (dict(g_p=None), "g_p = None"),
         (dict(order=-1), "order = -1 must be an integer"),
         (dict(order=1.5), "order = 1.5 must be an integer"),
-        (dict(Jn="heavy"), "J = 'heavy' is not a number"),
+        (dict(Jn="heavy"), "Jn = 'heavy' is not a number"),
     ],
     ids=["Jn-zero", "Jn-negative", "bn-negative", "Ts-zero", "Ts-inf", "g_o-zero", "g_o-two",
          "g_p-negative", "g_p-nan", "g_p-missing", "order-negative", "order-float", "Jn-text"],
