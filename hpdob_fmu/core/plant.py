@@ -60,6 +60,11 @@ from .errors import (
     require_positive,
 )
 
+STEP_TIME_TOLERANCE = 1e-9
+"""A time within ``1e-9 * max(1, |step_time|)`` s of ``step_time`` counts as reaching it: masters
+that add up their time (ecos) reach a communication point on the step time a few 1e-13 s early, and
+must see the load switch at the same point as masters that compute ``t0 + k h``."""
+
 DEFAULT_N_SUBSTEPS = 2
 """RK4 sub-steps per :func:`advance` call; exact to rounding at h = 1e-4 s (module docstring)."""
 
@@ -255,7 +260,12 @@ def disturbance_torque(
         d.coulomb, 1.0 / d.coulomb_velocity, d.gravity,
         d.periodic_amplitude, _TWO_PI * d.periodic_frequency, d.periodic_phase, t, q, qd,
     )
-    return smooth + (d.step_load if t >= d.step_time else 0.0) + tau_in
+    return smooth + (d.step_load if _load_on(d, t) else 0.0) + tau_in
+
+
+def _load_on(d: DisturbanceParams, t: float) -> bool:
+    """Whether the step load acts at ``t``: ``t >= step_time`` within :data:`STEP_TIME_TOLERANCE`."""
+    return t >= d.step_time - STEP_TIME_TOLERANCE * max(1.0, abs(d.step_time))
 
 
 def _rk4(p: PlantParams, t0: float, h: float, q: float, qd: float, force: float) -> tuple[float, float]:
@@ -328,12 +338,13 @@ def advance(
     d = p.disturbance
     force = u - tau_in
     t_switch = d.step_time
+    tolerance = STEP_TIME_TOLERANCE * max(1.0, abs(t_switch))
     try:
-        if d.step_load and t0 < t_switch < t0 + h:
+        if d.step_load and t0 + tolerance < t_switch < t0 + h - tolerance:
             q1, qd1 = _rk4(p, t0, t_switch - t0, q, qd, force)
             q1, qd1 = _rk4(p, t_switch, t0 + h - t_switch, q1, qd1, force - d.step_load)
         else:
-            q1, qd1 = _rk4(p, t0, h, q, qd, force - d.step_load if t0 >= t_switch else force)
+            q1, qd1 = _rk4(p, t0, h, q, qd, force - d.step_load if _load_on(d, t0 + 0.5 * h) else force)
     except ValueError:  # math.sin of an infinite position
         q1 = qd1 = math.nan
     if not (math.isfinite(q1) and math.isfinite(qd1)):

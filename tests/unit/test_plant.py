@@ -186,10 +186,24 @@ def test_step_load_starts_exactly_at_step_time(t0, step_time):
 
 
 def test_step_load_timing_in_disturbance_torque():
+    """On from step_time, where a time within 1e-9 s counts as reached (masters that add up time)."""
     d = DisturbanceParams(step_load=0.5, step_time=1.0)
-    assert disturbance_torque(d, math.nextafter(1.0, 0.0), 0.0, 0.0) == 0.0
+    assert disturbance_torque(d, 1.0 - 2e-9, 0.0, 0.0) == 0.0
+    assert disturbance_torque(d, 0.9999999999999062, 0.0, 0.0) == 0.5  # ecos's t of sample 10000 at 1e-4
+    assert disturbance_torque(d, math.nextafter(1.0, 0.0), 0.0, 0.0) == 0.5
     assert disturbance_torque(d, 1.0, 0.0, 0.0) == 0.5
     assert disturbance_torque(d, 7.0, 0.0, 0.0) == 0.5
+
+
+def test_step_load_on_a_communication_point_reached_early_is_not_split():
+    """A master whose t_k is 1e-13 s short of step_time integrates the same step as one with exact t_k."""
+    p = make_plant_params(J, B, DisturbanceParams(step_load=0.5, step_time=1.0))
+    exact = advance(p, 1.0, 1e-4, 0.1, 0.2, 0.3)
+    early = advance(p, 0.9999999999999062, 1e-4, 0.1, 0.2, 0.3)
+    np.testing.assert_allclose(early, exact, rtol=1e-12)
+    before = advance(p, 1.0 - 1e-4, 1e-4, 0.1, 0.2, 0.3)  # ends on step_time: load off throughout
+    off = advance(make_plant_params(J, B, DisturbanceParams()), 1.0 - 1e-4, 1e-4, 0.1, 0.2, 0.3)
+    assert before == off
 
 
 def test_zero_step_returns_state_and_negative_step_raises():
