@@ -20,8 +20,12 @@ Value = Union[float, int, bool]
 
 TS = 1e-4
 J, B = 0.125, 0.045
-INERTIA_RATIO = 4.0
-"""Nominal over real inertia, ``Jn / J``, of every configuration (see README, scenario)."""
+INERTIA_RATIO = 4.5
+"""Nominal over real inertia, ``Jn / J``, of every configuration.
+
+Chosen from the closed-loop analysis (:mod:`hpdob_fmu.paper.scenario` states the margins): above
+``Jn/J ~ 4`` the DOb at ``g = 0.35`` has a worse-damped fast observer mode than at ``g = 0.15``;
+below 5.0 the HPDOb2 at 0.15 is still stable.  4.5 sits between the two."""
 STOP_TIME = 8.0
 
 PLANT: Dict[str, Value] = {
@@ -29,9 +33,9 @@ PLANT: Dict[str, Value] = {
     "coulomb": 0.5, "coulomb_velocity": 0.01,
     "gravity": 1.0,
     "periodic_amplitude": 0.3, "periodic_frequency": 2.0,
-    "step_load": 0.5, "step_time": 5.0,
+    "step_load": 0.5, "step_time": 1.0,
 }
-REFERENCE: Dict[str, Value] = {"q_set": 1.0, "t_track": 2.0, "track_amplitude": 0.5, "track_frequency": 0.5,
+REFERENCE: Dict[str, Value] = {"q_set": 0.0, "t_track": 2.0, "track_amplitude": 0.5, "track_frequency": 0.5,
                                "blend_time": 1.0}
 NOMINAL: Dict[str, Value] = {"Jn": INERTIA_RATIO * J, "bn": B, "Ts": TS}
 

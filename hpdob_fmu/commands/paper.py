@@ -1,0 +1,51 @@
+"""``hpdob-fmu paper --dest DIR``: the paper's simulations through the FMUs, with figures and report.
+
+Builds the FMUs (or takes ``--fmu-dir``), runs the seven configurations of section IV (and the five
+observer runs again with the sensor model on) through the co-simulation master, and writes
+``report.md``, ``metrics.json``, ``scenario.json``, the figures and every run's CSV into ``DIR``
+(see :mod:`hpdob_fmu.paper`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    """Add the ``paper`` command."""
+    from ..paper.scenario import STOP_TIME
+
+    parser = subparsers.add_parser(
+        "paper",
+        help="reproduce the paper's simulations (Figs. 1-4) through the FMUs: figures, metrics, report",
+        description="Run the paper's seven configurations (and the five observer runs with the sensor model "
+                    "on) through the FMUs and the co-simulation master; write report.md, metrics.json, "
+                    "scenario.json, the figures and every run's CSV into --dest.",
+    )
+    parser.add_argument("--dest", type=Path, required=True, help="output folder (created if missing)")
+    parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder instead of building them into DIR/fmus")
+    parser.add_argument("--stop-time", type=float, default=STOP_TIME,
+                        help=f"simulated time of every run in s (default: {STOP_TIME:g})")
+    parser.add_argument("--backend", choices=("fmu", "reference"), default="fmu",
+                        help="fmu: FMUs + master, checked against the monolithic reference (default); "
+                             "reference: the monolithic reference only (the same numbers, faster)")
+    parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                        help="progress bar of each co-simulation run (default: when stderr is a terminal)")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the pipeline; print one line per run and the report's location."""
+    from ..paper import make_paper
+
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+
+    def log(line: str) -> None:
+        print(line, flush=True)
+
+    out = make_paper(args.dest, stop_time=args.stop_time, fmu_dir=args.fmu_dir, backend=args.backend,
+                     progress=progress, log=log)
+    print(f"report: {out.report} ({len(out.files)} files in {args.dest}, {out.seconds:.0f} s)")
+    return 0

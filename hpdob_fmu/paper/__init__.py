@@ -1,0 +1,14 @@
+"""The paper's simulations (section IV) through the FMUs: scenario, runs, metrics, figures, report.
+
+- :mod:`.scenario`: the chosen scenario (inertia ratio, sensor model, metric windows), the
+  monolithic-reference loop of each configuration and its stability margins.
+- :mod:`.run`: every configuration through the FMUs and the master, checked against the reference.
+- :mod:`.metrics`: estimation errors against the sampled and the interval-averaged nominal
+  disturbance, tracking errors, the load-step response, the report's claims.
+- :mod:`.figures`, :mod:`.markdown`, :mod:`.report`: figures, ``report.md`` and the pipeline
+  :func:`~.report.make_paper` behind ``hpdob-fmu paper``.
+"""
+
+from .report import PaperOutput, make_paper
+
+__all__ = ["PaperOutput", "make_paper"]
