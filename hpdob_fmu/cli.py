@@ -19,7 +19,9 @@ COMMAND_MODULES = (
     "hpdob_fmu.commands.analyze",
     "hpdob_fmu.commands.build",
     "hpdob_fmu.commands.estimate",
+    "hpdob_fmu.commands.paper",
     "hpdob_fmu.commands.simulate",
+    "hpdob_fmu.commands.verify",
 )
 
 EXIT_ERROR = 1

@@ -1,0 +1,633 @@
+"""The verification matrix of DESIGN section 5, as a library: every check returns rows of a table.
+
+Each :class:`Check` row names the matrix item, what was compared, the tool, the measured maximum
+deviation and its bound.  Deviations are relative to the signals' size: for every compared
+column ``max_k |a(k) - b(k)| / s``, with ``s`` the peak of the compared columns of the same
+component and unit (see :func:`max_deviation`), and the row reports the largest over its
+columns.  A bound of 0 means bit-identical.
+
+1. ``fmpy.validation.validate_fmu`` of every FMU: no problem.
+2. Open-loop replay of each observer FMU through fmpy (``FMU2Slave``), libcosim and ecos vs the
+   core (:func:`hpdob_fmu.core.observers.start`/``step``): ``tau_hat``, ``tau_hat_p`` and
+   ``delta_hat``, <= 1e-12.  Alignment: input row ``k`` = ``q(k), qd(k), u(k-1)`` is set before
+   the ``doStep`` from ``t_k`` (libcosim: override before ``step()`` #k; ecos: ``set_real`` before
+   its (k+1)-th ``step()``), and the outputs read after it are sample ``k`` of the core.
+3. Closed loop, Gauss-Seidel: the fmpy master on ``models/<key>.ssd`` = the monolithic reference
+   (:mod:`hpdob_fmu.reference`), every output at every point, bit for bit.
+4. Closed loop, Jacobi (``Jn/J = 2``: the paper's 4 is unstable under Jacobi delays): the fmpy
+   master = the Jacobi reference bit for bit; libcosim and ecos on the same SSP system = the fmpy
+   master at ``Ts = 1e-4`` within 1e-12, or within the tool's step round-off
+   (:func:`time_grid_roundoff`, ~2.2e-16 t/Ts: 6.6e-12 at 8 s) when that is larger, since the
+   plant integrates over the step it is given; and bit for bit at the dyadic step ``2^-9 s``,
+   where the tools' times and steps are exact.
+5. Each FMU through fmpy in a fresh virtual environment without this package, scipy or
+   pythonfmu = the same run in this process, bit for bit.
+6. A subset of the analytic oracles (the rest is in ``tests/oracle``): on the exact discrete
+   nominal plant (``scipy.linalg.expm``, not the core), the steady estimation error
+   ``tau(k) - tau_hat(k)`` of each observer FMU is 0 for a constant disturbance, and for a ramp
+   ``Ts * rate / g`` for the DOb and 0 for HPDOb1/2.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import math
+import re
+import subprocess
+import sys
+import tempfile
+import venv
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .core import fmu_variables, observers
+from .core.controller import ReferenceParams, make_controller_params
+from .core.errors import CosimError, SystemDefinitionError
+from .core.plant import DisturbanceParams, make_plant_params
+from .cosim import configurations as cfg
+from .reference import LoopConfig, simulate
+
+PASS, FAIL, SKIPPED = "pass", "FAIL", "skipped"
+GROUPS = ("validate", "replay", "gauss-seidel", "jacobi", "isolated", "oracle")
+QUICK_KEYS = ("dob_g0.15", "hpdob1_g0.15", "hpdob2_g0.15")
+ALL_KEYS = tuple(c.key for c in cfg.CONFIGURATIONS)
+OBSERVER_FMUS = tuple(fmu_variables.OBSERVER_ORDERS)
+REPLAY_BOUND = 1e-12
+IMPORTER_BOUND = 1e-12
+ORACLE_BOUND = 1e-12  # steady error relative to the disturbance's size
+JACOBI_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi delays (analysis)
+DYADIC_STEP = 2.0 ** -9  # 1953125 ns: libcosim's t and h are then exact doubles
+ABSENT = ("scipy", "hpdob_fmu", "pythonfmu")
+COLUMNS = {  # master column -> reference field
+    "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",
+    "controller.u": "u", "controller.q_ref": "q_ref", "controller.qd_ref": "qd_ref",
+    "observer.tau_hat": "tau_hat", "observer.tau_hat_p": "tau_hat_p", "observer.delta_hat": "delta_hat",
+}
+REPLAY_PARAMETERS = {  # non-default gains and start: the replay must not pass by accident
+    "ConventionalDOb": {"g": 0.3, "tau_hat_start": 0.05},
+    "HPDOb1": {"g_p": 0.4, "g_o": 0.2, "tau_hat_start": 0.05},
+    "HPDOb2": {"g_p": 0.25, "g_o": 0.35, "tau_hat_start": -0.02},
+}
+
+
+class Check(NamedTuple):
+    """One row of the verification table."""
+
+    item: int  # DESIGN section 5 item
+    check: str
+    tool: str
+    deviation: float  # measured maximum (relative) deviation; problems for item 1; nan if not run
+    bound: float
+    status: str  # PASS, FAIL or SKIPPED
+    note: str = ""
+
+
+def verdict(item: int, check: str, tool: str, deviation: float, bound: float, note: str = "") -> Check:
+    """A row that passes when ``deviation <= bound`` (a NaN deviation fails)."""
+    return Check(item, check, tool, float(deviation), float(bound), PASS if deviation <= bound else FAIL, note)
+
+
+def relative_deviation(actual: np.ndarray, expected: np.ndarray, scale: Optional[float] = None) -> float:
+    """``max |actual - expected| / scale`` (default ``max |expected|``); 0 when identical, inf on a
+    shape mismatch or a non-finite value."""
+    a, b = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    if a.shape != b.shape or not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return math.inf
+    difference = float(np.max(np.abs(a - b), initial=0.0))
+    scale = float(np.max(np.abs(b), initial=0.0)) if scale is None else scale
+    return 0.0 if difference == 0.0 else difference / max(scale, sys.float_info.min)
+
+
+def max_deviation(actual, expected, pairs: Sequence[Tuple[str, str]], units: Optional[Mapping[str, str]] = None,
+                  times: Optional[np.ndarray] = None) -> Tuple[float, str]:
+    """Largest deviation over ``(actual column, expected column)`` pairs, and a note naming where.
+
+    Each column is measured against the peak of all compared columns of the same component and
+    unit (``units``: actual column -> unit): ``delta_hat`` against the observer's torques, not
+    against its own small peak, which would turn the round-off of a difference into a large
+    relative error.  Columns without a unit are measured against their own peak.
+    """
+    units = units or {}
+    group = {a: (a.rpartition(".")[0], units[a]) if a in units else (a, None) for a, _ in pairs}
+    peaks: Dict[Tuple[str, Optional[str]], float] = {}
+    for a, b in pairs:
+        peak = float(np.max(np.abs(np.asarray(expected[b], dtype=float)), initial=0.0))
+        peaks[group[a]] = max(peaks.get(group[a], 0.0), peak)
+    worst, where = 0.0, "bit-identical"
+    for a, b in pairs:
+        d = relative_deviation(actual[a], expected[b], peaks[group[a]])
+        if d > worst:
+            worst, where = d, f"worst {a}"
+            if times is not None and math.isfinite(d):
+                k = int(np.argmax(np.abs(np.asarray(actual[a], dtype=float) - np.asarray(expected[b], dtype=float))))
+                where += f" at t = {float(times[k]):.6g} s"
+    return worst, where
+
+
+def output_units(fmus: Mapping[str, Path]) -> Dict[str, str]:
+    """``{"<component>.<output>": unit}`` of the outputs of ``{component: FMU file}`` (bare output
+    names for the component ``""``)."""
+    from .cosim.system import model_description
+
+    return {f"{name}.{v.name}" if name else v.name: v.unit or "" for name, fmu in fmus.items()
+            for v in model_description(Path(fmu)).modelVariables if v.causality == "output"}
+
+
+def _guarded(item: int, check: str, tool: str, bound: float, run: Callable[[], Check]) -> Check:
+    """Run one check; an exception becomes a FAIL row carrying its message."""
+    try:
+        return run()
+    except Exception as error:  # a crashed check is a failed check, reported with its cause
+        return Check(item, check, tool, math.nan, bound, FAIL, f"{type(error).__name__}: {error}")
+
+
+# -- inputs: the paper's loops and recorded measurements ------------------------------------------------
+
+
+def loop_config(key: str, Jn: Optional[float] = None) -> LoopConfig:
+    """The monolithic-reference loop of configuration ``key`` (optionally another nominal inertia)."""
+    c = cfg.BY_KEY[key]
+    Jn = cfg.NOMINAL["Jn"] if Jn is None else Jn
+    disturbance = DisturbanceParams(**{k: v for k, v in cfg.PLANT.items() if k not in ("J", "b")})
+    plant = make_plant_params(cfg.PLANT["J"], cfg.PLANT["b"], disturbance)
+    controller = make_controller_params(c.Kp, c.Kd, Jn, cfg.NOMINAL["bn"], cfg.NOMINAL["Ts"],
+                                        c.observer_order is not None, ReferenceParams(**cfg.REFERENCE))
+    observer = None
+    if c.observer_order is not None:
+        g_o = c.gains.get("g", c.gains.get("g_o"))
+        observer = observers.make_observer_params(Jn, cfg.NOMINAL["bn"], cfg.NOMINAL["Ts"], g_o,
+                                                  c.gains.get("g_p"), c.observer_order)
+    return LoopConfig(plant, controller, observer)
+
+
+def recorded_measurements(n: int) -> Dict[str, np.ndarray]:
+    """``q(k)``, ``qd(k)``, ``u(k-1)`` for ``k < n`` from the disturbed closed loop ``dob_g0.15``."""
+    rows = simulate(loop_config("dob_g0.15"), max(n - 1, 1), "gauss-seidel")[:n]
+    return {"q": rows["q"], "qd": rows["qd"], "u": rows["u_applied"]}
+
+
+def core_observer(name: str, seq: Mapping[str, np.ndarray], parameters: Mapping[str, float]) -> Dict[str, np.ndarray]:
+    """The core's outputs of observer FMU ``name`` per sample ``k`` (DESIGN section 2)."""
+    values = {v.name: v.start for v in fmu_variables.FMUS[name].variables if v.causality == "parameter"}
+    values.update(parameters)
+    order = fmu_variables.OBSERVER_ORDERS[name]
+    p = observers.make_observer_params(values["Jn"], values["bn"], values["Ts"], values["g" if order == 0 else "g_o"],
+                                       values.get("g_p"), order)
+    states = [observers.start(p, float(seq["q"][0]), float(seq["qd"][0]), values["tau_hat_start"])]
+    for k in range(1, len(seq["q"])):
+        states.append(observers.step(p, states[-1], float(seq["q"][k]), float(seq["qd"][k]), float(seq["u"][k])))
+    outputs = [v.name for v in fmu_variables.FMUS[name].variables if v.causality == "output"]
+    return {o: np.array([getattr(s, o) for s in states]) for o in outputs}
+
+
+def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dict:
+    """Drive one FMU through fmpy's ``FMU2Slave``: row 0 after initialisation, row ``k + 1`` after
+    the ``doStep`` from ``t_k = k * step_size`` with input row ``k``; ``{"time"/output: list}``.
+
+    Imports only fmpy and the standard library: it also runs, from its source, in the isolated
+    interpreter of item 5.
+    """
+    import shutil
+
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(fmu)
+    variables = {v.name: v for v in md.modelVariables}
+    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    names = list(inputs)
+    unzip = extract(fmu)
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=md.modelName)
+    t = 0.0
+    try:
+        slave.instantiate()
+        slave.setupExperiment(startTime=0.0)
+        for name, value in parameters.items():
+            v = variables[name]
+            setter = {"Real": slave.setReal, "Integer": slave.setInteger, "Boolean": slave.setBoolean}[v.type]
+            setter([v.valueReference], [value])
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        out_vrs = [v.valueReference for v in outputs]
+        in_vrs = [variables[name].valueReference for name in names]
+        rows = [[0.0] + slave.getReal(out_vrs)]
+        for k in range(len(inputs[names[0]]) if names else 0):
+            t = k * step_size
+            slave.setReal(in_vrs, [float(inputs[name][k]) for name in names])
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=step_size)
+            rows.append([(k + 1) * step_size] + slave.getReal(out_vrs))
+        slave.terminate()
+    except Exception as error:  # args: message, FMU, time (run_fmu makes a CosimError of them)
+        raise RuntimeError(f"fmpy: {md.modelName}: failed at t = {t!r} s: {error}", md.modelName, t) from None
+    finally:
+        try:
+            slave.freeInstance()
+        except Exception:  # not instantiated: nothing to free
+            pass
+        shutil.rmtree(unzip, ignore_errors=True)
+    columns = ["time"] + [v.name for v in outputs]
+    return {c: [row[j] for row in rows] for j, c in enumerate(columns)}
+
+
+def run_fmu(fmu: Path, parameters: Mapping, inputs: Mapping, step_size: float) -> np.ndarray:
+    """:func:`drive_fmu` in this process, as a structured array; ``CosimError`` if the FMU fails."""
+    try:
+        return _as_array(drive_fmu(str(fmu), dict(parameters), dict(inputs), step_size))
+    except RuntimeError as error:
+        if len(error.args) != 3:
+            raise
+        raise CosimError(error.args[0], component=error.args[1], time=error.args[2]) from None
+
+
+def _as_array(columns: Mapping[str, Sequence[float]]) -> np.ndarray:
+    out = np.zeros(len(columns["time"]), dtype=[(c, float) for c in columns])
+    for c, values in columns.items():
+        out[c] = values
+    return out
+
+
+# -- 1, 2: validation and open-loop replay -------------------------------------------------------------
+
+
+def check_validate(fmu_dir: Path) -> List[Check]:
+    """Item 1: ``fmpy.validation.validate_fmu`` finds no problem in any FMU."""
+    from fmpy.validation import validate_fmu
+
+    def one(name: str) -> Check:
+        problems = validate_fmu(str(fmu_dir / f"{name}.fmu"))
+        return verdict(1, f"validate {name}", "fmpy validate", len(problems), 0, "; ".join(problems)[:200])
+
+    return [_guarded(1, f"validate {n}", "fmpy validate", 0, lambda n=n: one(n)) for n in fmu_variables.FMU_NAMES]
+
+
+def check_replay(fmu_dir: Path, n_samples: int) -> List[Check]:
+    """Item 2: recorded measurements through fmpy, libcosim and ecos give the core's outputs."""
+    from .cosim import libcosim
+
+    seq = recorded_measurements(n_samples)
+    rows = []
+    for name in OBSERVER_FMUS:
+        parameters = dict(cfg.NOMINAL, **REPLAY_PARAMETERS[name])
+        expected = core_observer(name, seq, parameters)
+        fmu = fmu_dir / f"{name}.fmu"
+        runs = {"fmpy FMU2Slave": lambda: run_fmu(fmu, parameters, seq, cfg.TS)}
+        for tool in libcosim.TOOLS:
+            runs[tool] = lambda tool=tool: libcosim.replay(fmu, seq, cfg.TS, parameters, tool=tool)
+        for tool, run in runs.items():
+            reason = libcosim.unavailable(tool) if tool in libcosim.TOOLS else None
+            label = f"replay {name}, {n_samples} samples"
+            if reason:
+                rows.append(Check(2, label, tool, math.nan, REPLAY_BOUND, SKIPPED, reason))
+                continue
+
+            def compare(run=run, tool=tool) -> Check:
+                got = run()
+                d, worst = max_deviation(got[1:], expected, [(o, o) for o in expected], output_units({"": fmu}),
+                                  got["time"][:-1])
+                return verdict(2, label, tool, d, REPLAY_BOUND, f"{worst}; row k+1 = sample k")
+
+            rows.append(_guarded(2, label, tool, REPLAY_BOUND, compare))
+    return rows
+
+
+# -- 3, 4: closed loops --------------------------------------------------------------------------------
+
+
+def _models(fmu_dir: Path, tmp: Path) -> Path:
+    """``models/`` of the source checkout, or the same files written from the declarations."""
+    from .build import ROOT
+    from .cosim.ssd_writer import write_models
+
+    models = ROOT / "models"
+    if all((models / f"{key}.ssd").is_file() for key in ALL_KEYS):
+        return models
+    write_models(tmp / "models", fmu_dir)
+    return tmp / "models"
+
+
+def _versus_reference(result: np.ndarray, reference: np.ndarray, units: Mapping[str, str]) -> Tuple[float, str]:
+    pairs = [("time", "time")] + [(c, f) for c, f in COLUMNS.items() if c in result.dtype.names]
+    if len(result) != len(reference):
+        return math.inf, f"{len(result)} rows, reference {len(reference)}"
+    return max_deviation(result, reference, pairs, units, result["time"])
+
+
+def time_grid_roundoff(times: np.ndarray, h: float) -> float:
+    """Largest relative deviation of an importer's steps ``t_{n+1} - t_n`` from ``h``.
+
+    libcosim's times are whole nanoseconds and its steps differences of doubles; ecos adds ``h``
+    to a double: both drift as ~2.2e-16 t/h.  A plant integrating over the step it is given moves
+    by that relative amount, so it bounds a tool-vs-master deviation (with ``IMPORTER_BOUND``).
+    """
+    steps = np.diff(np.asarray(times, dtype=float))
+    return float(np.max(np.abs(steps - h), initial=0.0)) / h
+
+
+def _units(system) -> Dict[str, str]:
+    return output_units({c.name: c.fmu for c in system.components})
+
+
+def check_gauss_seidel(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
+    """Item 3: the fmpy master (Gauss-Seidel) = the zero-delay monolithic reference, bit for bit."""
+    from .cosim.master import Master
+    from .cosim.system import read_ssd
+
+    def one(key: str) -> Check:
+        system = read_ssd(models / f"{key}.ssd", fmu_dir=fmu_dir)
+        result = Master(system, "gauss-seidel").run(stop_time=stop_time)
+        expected = simulate(loop_config(key), len(result) - 1, "gauss-seidel")
+        d, worst = _versus_reference(result, expected, _units(system))
+        return verdict(3, f"gauss-seidel {key}, {stop_time:g} s", "fmpy master", d, 0, worst)
+
+    return [_guarded(3, f"gauss-seidel {k}", "fmpy master", 0, lambda k=k: one(k)) for k in keys]
+
+
+def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
+    """Item 4: Jacobi fmpy master = Jacobi reference = libcosim = ecos on the same SSP system."""
+    from .cosim import libcosim
+    from .cosim.master import Master
+    from .cosim.system import read_ssd
+
+    rows: List[Check] = []
+    for key in keys:
+        ssd = models / f"{key}.ssd"
+        system = read_ssd(ssd, fmu_dir=fmu_dir)
+        discrete = [c.name for c in system.components if c.name != "plant"]
+        cache: Dict[float, np.ndarray] = {}
+
+        def overrides(h: float) -> Dict[str, float]:
+            """``Jn/J = 2`` and, at another step than the file's, ``Ts = h`` for the discrete FMUs."""
+            values = {f"{c}.Jn": JACOBI_JN for c in discrete}
+            return values if h == system.step_size else dict(values, **{f"{c}.Ts": h for c in discrete})
+
+        def master(h: float) -> np.ndarray:
+            if h not in cache:
+                run = Master(replace(system, step_size=h), "jacobi", start_values=overrides(h))
+                cache[h] = run.run(stop_time=stop_time)
+            return cache[h]
+
+        def reference() -> Check:
+            result = master(cfg.TS)
+            expected = simulate(loop_config(key, JACOBI_JN), len(result) - 1, "jacobi")
+            d, worst = _versus_reference(result, expected, _units(system))
+            return verdict(4, f"jacobi {key}: master = reference", "fmpy master", d, 0, f"{worst}; Jn/J = 2")
+
+        rows.append(_guarded(4, f"jacobi {key}: master = reference", "fmpy master", 0, reference))
+        for tool in libcosim.TOOLS:
+            for h, bound, text in ((cfg.TS, IMPORTER_BOUND, f"{cfg.TS:g}"), (DYADIC_STEP, 0.0, "2^-9")):
+                label = f"jacobi {key}: {tool} = master, h = {text} s"
+                reason = libcosim.unavailable(tool)
+                if reason:
+                    rows.append(Check(4, label, tool, math.nan, bound, SKIPPED, reason))
+                    continue
+
+                def compare(h=h, bound=bound, tool=tool, label=label) -> Check:
+                    expected = master(h)
+                    got = libcosim.run_ssp(ssd, len(expected) - 1, fmu_dir=fmu_dir, start_values=overrides(h),
+                                           step_size=h, tool=tool)
+                    d, worst = max_deviation(got, expected, [(c, c) for c in got.dtype.names], _units(system),
+                                             got["time"])
+                    grid = time_grid_roundoff(got["time"], h)
+                    if bound:
+                        return verdict(4, label, tool, d, max(bound, grid), f"{worst}; step round-off {grid:.1e}")
+                    return verdict(4, label, tool, d, bound, worst)
+
+                rows.append(_guarded(4, label, tool, bound, compare))
+    return rows
+
+
+# -- 5: isolated interpreter ---------------------------------------------------------------------------
+
+_ISOLATED_MAIN = """
+import importlib.util, json, sys
+job = json.load(sys.stdin)
+report = {"absent": {m: importlib.util.find_spec(m) is None for m in job["absent"]}}
+report["outputs"] = {name: drive_fmu(**spec) for name, spec in job["fmus"].items()}
+report["loaded"] = sorted({m.split(".")[0] for m in sys.modules} & set(job["absent"]))
+report["isolated"] = sys.prefix != sys.base_prefix
+print(json.dumps(report))
+"""
+
+
+def isolation_jobs(fmu_dir: Path, n: int = 200) -> Dict[str, dict]:
+    """``drive_fmu`` arguments that exercise each of the five FMUs for ``n`` steps."""
+    seq = {k: v.tolist() for k, v in recorded_measurements(n).items()}
+    ramp = [0.01 * k for k in range(n)]
+    jobs = {name: {"parameters": dict(cfg.NOMINAL, **REPLAY_PARAMETERS[name]), "inputs": seq, "step_size": cfg.TS}
+            for name in OBSERVER_FMUS}
+    jobs["ServoPlant"] = {"parameters": dict(cfg.PLANT), "step_size": cfg.TS,
+                          "inputs": {"u": seq["u"], "tau_in": ramp}}
+    jobs["PDController"] = {"parameters": dict(cfg.BY_KEY["dob_g0.15"].parameters()["controller"]),
+                            "inputs": {"q": seq["q"], "qd": seq["qd"], "tau_hat": ramp}, "step_size": cfg.TS}
+    for name, job in jobs.items():
+        job["fmu"] = str(fmu_dir / f"{name}.fmu")
+    return jobs
+
+
+def isolated_python(directory: Path, mode: str) -> Path:
+    """A fresh virtual environment with fmpy but without this package and scipy; its interpreter.
+
+    ``mode = "pip"`` installs fmpy (the host's version) from the package index; ``"link"`` links
+    the installed distributions of fmpy and its dependencies into the environment (offline).
+    """
+    python = directory / "bin" / "python"
+    if mode == "pip":
+        venv.EnvBuilder(with_pip=True).create(directory)
+        from importlib.metadata import version
+
+        command = [str(python), "-m", "pip", "install", "-q", "--disable-pip-version-check",
+                   f"fmpy=={version('fmpy')}"]
+        done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+        if done.returncode:
+            raise CosimError(f"pip install fmpy failed (offline? use --isolated link or --skip-isolated): "
+                             f"{done.stderr.strip()[-300:]}")
+    elif mode == "link":
+        venv.EnvBuilder(with_pip=False).create(directory)
+        site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+        for top in _distribution_files("fmpy"):
+            link = Path(site) / top.name
+            if not link.exists():
+                link.symlink_to(top, target_is_directory=top.is_dir())
+    else:
+        raise SystemDefinitionError(f"isolation mode {mode!r} must be 'pip' or 'link'")
+    return python
+
+
+def _distribution_files(name: str) -> List[Path]:
+    """Top-level files and folders of distribution ``name`` and of everything it requires."""
+    from importlib import metadata
+
+    seen, todo, found = set(), [name], {}
+    while todo:
+        key = re.sub(r"[-_.]+", "-", todo.pop()).lower()
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            dist = metadata.distribution(key)
+        except metadata.PackageNotFoundError:  # an optional or platform-specific requirement
+            continue
+        for requirement in dist.requires or []:
+            if "extra ==" not in requirement:
+                todo.append(re.match(r"[A-Za-z0-9._-]+", requirement).group(0))
+        for file in dist.files or []:
+            if file.parts and file.parts[0] != "..":
+                top = Path(dist.locate_file(file.parts[0]))
+                found[top.name] = top
+    return list(found.values())
+
+
+def check_isolated(fmu_dir: Path, mode: str) -> List[Check]:
+    """Item 5: each FMU through fmpy in an interpreter without scipy, hpdob_fmu and pythonfmu.
+
+    ``mode``: ``"pip"`` or ``"link"`` (see :func:`isolated_python`), or ``"skip"``.
+    """
+    tool = f"fmpy in a fresh venv ({mode})"
+    if mode == "skip":
+        return [Check(5, "isolated: all FMUs", "fmpy in a fresh venv", math.nan, 0, SKIPPED, "--skip-isolated")]
+    jobs = isolation_jobs(fmu_dir)
+    with tempfile.TemporaryDirectory(prefix="hpdob-isolated-") as tmp:
+        try:
+            python = isolated_python(Path(tmp) / "venv", mode)
+            script = inspect.getsource(drive_fmu) + _ISOLATED_MAIN
+            done = subprocess.run([str(python), "-I", "-c", script], input=json.dumps({"fmus": jobs, "absent": ABSENT}),
+                                  capture_output=True, text=True, cwd=tmp, timeout=600)
+            if done.returncode:
+                raise CosimError(f"isolated run failed: {done.stderr.strip()[-400:]}")
+            report = json.loads(done.stdout.strip().splitlines()[-1])
+        except Exception as error:
+            return [Check(5, "isolated: all FMUs", tool, math.nan, 0, FAIL, f"{type(error).__name__}: {error}")]
+    present = [m for m, absent in report["absent"].items() if not absent] + report["loaded"]
+    rows = []
+    for name, job in jobs.items():
+        def compare(name=name, job=job) -> Check:
+            here = run_fmu(Path(job["fmu"]), job["parameters"], job["inputs"], job["step_size"])
+            there = _as_array(report["outputs"][name])
+            d, worst = max_deviation(there, here, [(c, c) for c in here.dtype.names], times=here["time"])
+            if present or not report["isolated"]:
+                return Check(5, f"isolated {name}", tool, d, 0, FAIL, f"not isolated: {present or 'no venv'}")
+            return verdict(5, f"isolated {name}", tool, d, 0, f"{', '.join(ABSENT)} absent; {worst}")
+
+        rows.append(_guarded(5, f"isolated {name}", tool, 0, compare))
+    return rows
+
+
+# -- 6: analytic oracles (subset) ----------------------------------------------------------------------
+
+
+def _exact_nominal_plant(Jn: float, bn: float, Ts: float) -> Tuple[np.ndarray, np.ndarray]:
+    """``A_D``, ``B_D`` of the nominal servo by ``scipy.linalg.expm`` (independent of the core)."""
+    from scipy.linalg import expm
+
+    augmented = np.zeros((3, 3))
+    augmented[:2, :2] = [[0.0, 1.0], [0.0, -bn / Jn]]
+    augmented[1, 2] = 1.0 / Jn
+    phi = expm(augmented * Ts)
+    return phi[:2, :2], phi[:2, 2]
+
+
+def check_oracles(fmu_dir: Path, n: int = 800) -> List[Check]:
+    """Item 6 (subset): steady error of each observer FMU for a constant and a ramp disturbance."""
+    Jn, bn, Ts = fmu_variables.variable("ConventionalDOb", "Jn").start, cfg.NOMINAL["bn"], cfg.TS
+    A, B = _exact_nominal_plant(Jn, bn, Ts)
+    k = np.arange(n)
+    rows = []
+    for shape, tau, rate in (("constant 0.5 N.m", np.full(n, 0.5), 0.0), ("ramp 10 N.m/s", 10.0 * Ts * k, 10.0)):
+        # x(k+1) = A x(k) + B u(k) - D tau(k), D = B; u = tau + a small excitation keeps x small
+        u = tau + 0.2 * np.sin(2 * np.pi * 20.0 * Ts * k)
+        x = np.zeros((n, 2))
+        for j in range(n - 1):
+            x[j + 1] = A @ x[j] + B * (u[j] - tau[j])
+        seq = {"q": x[:, 0].tolist(), "qd": x[:, 1].tolist(), "u": [0.0] + u[:-1].tolist()}
+        for name in OBSERVER_FMUS:
+            gains = {"g": 0.15} if name == "ConventionalDOb" else {"g_p": 0.15, "g_o": 0.15}
+            expected = Ts * rate / 0.15 if name == "ConventionalDOb" else 0.0
+
+            def one(name=name, gains=gains, expected=expected, seq=seq, tau=tau, shape=shape) -> Check:
+                tau_hat = run_fmu(fmu_dir / f"{name}.fmu", dict(Jn=Jn, bn=bn, Ts=Ts, **gains), seq, Ts)["tau_hat"][1:]
+                error = (tau - tau_hat)[-n // 4:]  # steady state: the transient (1 - g)^k is gone
+                d = float(np.max(np.abs(error - expected))) / float(np.max(np.abs(tau)))
+                return verdict(6, f"oracle {name}: {shape}", "fmpy FMU2Slave", d, ORACLE_BOUND,
+                               f"steady error {float(np.mean(error)):.6g}, expected {expected:.6g}")
+
+            rows.append(_guarded(6, f"oracle {name}: {shape}", "fmpy FMU2Slave", ORACLE_BOUND, one))
+    return rows
+
+
+# -- the matrix and its table --------------------------------------------------------------------------
+
+
+def run_matrix(fmu_dir: Path, stop_time: Optional[float] = None, quick: bool = False,
+               isolated: Optional[str] = None, groups: Sequence[str] = GROUPS,
+               progress: Optional[Callable[[str], None]] = None) -> List[Check]:
+    """Run the checks of ``groups`` on the FMUs in ``fmu_dir``; the rows of the table.
+
+    Parameters
+    ----------
+    fmu_dir : Path
+        Folder with the five ``<Name>.fmu``.
+    stop_time : float, optional
+        Closed-loop duration and replay length (default 0.25 s with ``quick``, else 1 s).
+    quick : bool
+        Only one configuration per observer FMU, and isolation by linking (no download).
+    isolated : {"pip", "link", "skip"}, optional
+        How item 5 builds its environment (default: ``"link"`` with ``quick``, else ``"pip"``).
+    groups : sequence of str
+        A subset of :data:`GROUPS`.
+    """
+    unknown = [g for g in groups if g not in GROUPS]
+    if unknown:
+        raise SystemDefinitionError(f"unknown check group(s) {unknown}; expected some of {list(GROUPS)}")
+    fmu_dir = Path(fmu_dir).resolve()
+    stop_time = (0.25 if quick else 1.0) if stop_time is None else float(stop_time)
+    if not stop_time >= 10 * cfg.TS:
+        raise SystemDefinitionError(f"stop time {stop_time!r} s must be >= {10 * cfg.TS!r} s")
+    keys = QUICK_KEYS if quick else ALL_KEYS
+    isolated = isolated or ("link" if quick else "pip")
+    rows: List[Check] = []
+    with tempfile.TemporaryDirectory(prefix="hpdob-verify-") as tmp:
+        models = _models(fmu_dir, Path(tmp))
+        steps = {
+            "validate": lambda: check_validate(fmu_dir),
+            "replay": lambda: check_replay(fmu_dir, int(round(stop_time / cfg.TS))),
+            "gauss-seidel": lambda: check_gauss_seidel(fmu_dir, models, keys, stop_time),
+            "jacobi": lambda: check_jacobi(fmu_dir, models, keys, stop_time),
+            "isolated": lambda: check_isolated(fmu_dir, isolated),
+            "oracle": lambda: check_oracles(fmu_dir),
+        }
+        for group in GROUPS:
+            if group in groups:
+                if progress:
+                    progress(group)
+                rows += steps[group]()
+    return rows
+
+
+def _number(x: float) -> str:
+    if math.isnan(x):
+        return "-"
+    return str(int(x)) if x == int(x) and abs(x) < 1e6 else f"{x:.2e}"
+
+
+def format_table(rows: Sequence[Check]) -> str:
+    """The rows as a fixed-width text table with a summary line."""
+    header = ("#", "check", "tool", "max deviation", "bound", "result", "note")
+    cells = [header] + [(str(r.item), r.check, r.tool, _number(r.deviation), _number(r.bound), r.status, r.note)
+                        for r in rows]
+    widths = [max(len(c[j]) for c in cells) for j in range(len(header) - 1)]
+    lines = ["  ".join(c[j].ljust(widths[j]) for j in range(len(widths))) + "  " + c[-1] for c in cells]
+    lines.insert(1, "  ".join("-" * w for w in widths) + "  ----")
+    counts = {s: sum(r.status == s for r in rows) for s in (PASS, FAIL, SKIPPED)}
+    lines.append(f"{len(rows)} checks: {counts[PASS]} pass, {counts[FAIL]} FAIL, {counts[SKIPPED]} skipped")
+    return "\n".join(line.rstrip() for line in lines)
+
+
+def failed(rows: Sequence[Check]) -> bool:
+    """True if any row failed."""
+    return any(r.status == FAIL for r in rows)

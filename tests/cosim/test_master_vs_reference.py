@@ -1,0 +1,64 @@
+"""DESIGN section 5, items 3 and 4 (fmpy part): the co-simulation equals the monolithic reference.
+
+Every output of every component, at every communication point, over one second with the
+nonlinear disturbances on, bit for bit: the FMUs call the same core functions as the reference,
+so any difference is a scheduling or plumbing error.
+"""
+
+import numpy as np
+import pytest
+
+from conftest import reference_config
+from hpdob_fmu.cosim.configurations import CONFIGURATIONS
+from hpdob_fmu.cosim.master import Master
+from hpdob_fmu.reference import simulate
+
+KEYS = [c.key for c in CONFIGURATIONS]
+COLUMNS = {  # master column -> reference field
+    "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",
+    "controller.u": "u", "controller.q_ref": "q_ref", "controller.qd_ref": "qd_ref",
+    "observer.tau_hat": "tau_hat", "observer.tau_hat_p": "tau_hat_p", "observer.delta_hat": "delta_hat",
+}
+JACOBI_STABLE_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi (analysis)
+
+
+def _compare(result, reference):
+    assert len(result) == len(reference)
+    np.testing.assert_array_equal(result["time"], reference["time"])
+    compared = 0
+    for column, field in COLUMNS.items():
+        if column in result.dtype.names:
+            np.testing.assert_array_equal(result[column], reference[field], err_msg=column)
+            compared += 1
+    assert compared >= 7
+    assert np.all(np.isfinite(result["plant.q"]))
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_gauss_seidel_equals_zero_delay_reference(system, key):
+    result = Master(system(key), schedule="gauss-seidel").run(stop_time=1.0)
+    _compare(result, simulate(reference_config(key), 10_000, "gauss-seidel"))
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_jacobi_equals_delayed_reference(system, key):
+    overrides = {"controller.Jn": JACOBI_STABLE_JN}
+    if "observer" in [c.name for c in system(key).components]:
+        overrides["observer.Jn"] = JACOBI_STABLE_JN
+    result = Master(system(key), schedule="jacobi", start_values=overrides).run(stop_time=1.0)
+    _compare(result, simulate(reference_config(key, Jn=JACOBI_STABLE_JN), 10_000, "jacobi"))
+
+
+def test_default_gauss_seidel_order_is_observer_controller_plant(system):
+    order = [c.component.name for c in Master(system("hpdob1_g0.15")).plan.components]
+    assert order == ["observer", "controller", "plant"]
+    assert [c.component.name for c in Master(system("pd")).plan.components] == ["controller", "plant"]
+
+
+def test_output_interval_decimates_and_record_selects(system):
+    master = Master(system("dob_g0.15"))
+    full = master.run(stop_time=0.05)
+    some = master.run(stop_time=0.05, output_interval=1e-3, record=["plant.q", "observer.tau_hat"])
+    assert some.dtype.names == ("time", "plant.q", "observer.tau_hat")
+    np.testing.assert_array_equal(some["plant.q"], full["plant.q"][::10])
+    np.testing.assert_allclose(some["time"], np.arange(51) * 1e-3, rtol=0, atol=1e-15)
