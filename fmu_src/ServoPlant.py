@@ -1,0 +1,51 @@
+"""``ServoPlant`` FMU: the servo ``J q'' + b q' = u - tau_d`` with disturbance and sensor models.
+
+Continuous time: any positive communication step, integrated inside with ``n_substeps`` RK4
+sub-steps per step (:func:`hpdob_fmu.core.plant.advance`), ``u`` and ``tau_in`` held over the
+step.  Outputs (:mod:`hpdob_fmu.core.sampled_plant`): measured ``q``, ``qd`` (one sensor draw per
+communication point), ``u_applied`` and the true ``tau_d``.  Variables:
+:data:`hpdob_fmu.core.fmu_variables.FMUS` ``["ServoPlant"]``.  The build replaces the placeholder
+package ``_hpdob_bundle`` by the FMU's private package.
+"""
+
+import random
+
+from _hpdob_bundle import plumbing
+from _hpdob_bundle.core import plant, sampled_plant
+
+
+class ServoPlant(plumbing.ContinuousSlave):
+    """True servo plant; ``self.state`` is ``(PlantSample, random.Random)``."""
+
+    def make_params(self, values):
+        disturbance = plant.DisturbanceParams(**{name: values[name] for name in plant.DisturbanceParams._fields})
+        return (
+            plant.make_plant_params(values["J"], values["b"], disturbance, values["n_substeps"]),
+            plant.make_sensor_params(values["encoder_counts"], values["velocity_noise"], values["seed"]),
+        )
+
+    def initial_at(self, t0, inputs):
+        params, sensor = self.params
+        rng = plant.make_rng(sensor)
+        sample = sampled_plant.plant_start(params, sensor, rng, t0, self.values["q0"], self.values["qd0"],
+                                           inputs["tau_in"])
+        return (sample, rng), self._outputs_of(sample)
+
+    def advance(self, t, h, inputs):
+        params, sensor = self.params
+        sample, rng = self.state  # plant_step draws from rng; a refused step restores it
+        sample = sampled_plant.plant_step(params, sensor, rng, sample, t, h, inputs["u"], inputs["tau_in"])
+        return (sample, rng), self._outputs_of(sample)
+
+    def _outputs_of(self, sample):
+        return {name: getattr(sample, name) for name in self._outputs}
+
+    def export_state(self):
+        sample, rng = self.state
+        return {"sample": sample._asdict(), "rng": rng.getstate()}
+
+    def import_state(self, data):
+        version, internal, gauss_next = data["rng"]
+        rng = random.Random()
+        rng.setstate((version, tuple(internal), gauss_next))
+        self.state = (sampled_plant.PlantSample(**data["sample"]), rng)

@@ -1,0 +1,402 @@
+"""FMI plumbing shared by every hpdob-fmu slave (PythonFMU 0.7.0): no maths here.
+
+Inside an FMU this module is ``<bundle>.plumbing`` of the FMU's private, versioned package
+``_hpdob_fmu_<version>_<contenthash>_<Name>`` that also holds the core (``<bundle>.core``) and
+PythonFMU's runtime (``<bundle>.pythonfmu``), hence the relative imports; :mod:`hpdob_fmu.build`
+assembles it.  Every PythonFMU FMU of a process shares one interpreter and one ``sys.modules``, so
+nothing here is imported under a public name.
+
+What a slave gets from :class:`HpdobSlave`:
+
+* its variables, registered from :mod:`~.core.fmu_variables` (values live in ``self.values``);
+* parameter checks at ``exit_initialization_mode`` (declared bounds, then the core's ``make_*``);
+* ``do_step`` that checks the communication point, refuses non-finite inputs or outputs, commits
+  a new state only when everything succeeded, and otherwise logs why and returns ``False``;
+* get/set/serialise FMU state covering every variable and all internal state.
+
+How errors reach the host.  PythonFMU 0.7.0 gives a Python slave two ways to fail: ``do_step``
+returning ``False`` becomes ``fmi2Discard`` (the step is refused, the state is unchanged, and
+``fmi2GetRealStatus(fmi2LastSuccessfulTime)`` is the start of the refused step); any exception
+becomes ``fmi2Fatal``.  No path yields ``fmi2Error``.  A refused step is logged with status
+``fmi2Error`` (category ``logStatusError``) and also to the standard :mod:`logging` logger
+``hpdob_fmu.fmu``, because PythonFMU forwards FMI log messages only when the importer enabled
+debug logging (``fmpy simulate --debug-logging``).  Parameter errors at
+``fmi2ExitInitializationMode`` raise, so that call returns ``fmi2Fatal`` with the message.
+
+PythonFMU 0.7.0 reference-count bugs, worked around here (each crashes the importing process):
+
+* every ``fmi2Instantiate`` releases the slave module's ``__dict__`` once too often (a borrowed
+  reference from ``PyModule_GetDict`` is decremented); a slave module without functions is freed
+  at its first instantiation.  The wrapper executes the slave file once more per instantiation,
+  so :meth:`HpdobSlave.__init_subclass__` adds one reference each time the class is defined;
+* after an exception its error handler and its destructor both release the class, the instance
+  and its log queue; :func:`_keep_alive_after_raise` adds the missing references first.
+In both cases a PythonFMU without the bug would leak a few references, nothing worse.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import json
+import logging
+import math
+import sys
+from typing import Any, Callable, Dict, Optional, Tuple
+
+from .core import fmu_variables, observers
+from .core.errors import HpdobError, NonFiniteError, StepError, UsageError
+from .pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
+from .pythonfmu.enums import Fmi2Status
+
+STEP_RTOL = 1e-9
+"""Relative tolerance on step sizes and communication points (fmpy's steps are off by ~1e-12)."""
+
+STATE_FORMAT = 1
+BUNDLE = __name__.rpartition(".")[0]
+LOGGER = logging.getLogger("hpdob_fmu.fmu")
+
+_PYTHONFMU_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+
+
+def _incref(obj: object) -> None:
+    try:
+        incref = ctypes.pythonapi.Py_IncRef
+    except (AttributeError, OSError):  # not CPython: nothing to compensate
+        return
+    incref(ctypes.py_object(obj))
+
+
+def _keep_alive_after_raise(slave: Fmi2Slave) -> None:
+    """Add the references PythonFMU 0.7.0 drops after an exception (module docstring).
+
+    Its handler decrements the class, the instance and the log queue, and ``fmi2FreeInstance``
+    decrements them again; one extra reference each keeps the count right (at worst, with a fixed
+    PythonFMU, three objects leak).
+    """
+    for obj in (type(slave), slave, slave.log_queue):
+        _incref(obj)
+
+
+def _fatal_on_error(method: Callable) -> Callable:
+    """Let an exception become ``fmi2Fatal`` without the PythonFMU reference-count crash."""
+
+    @functools.wraps(method)
+    def guarded(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except Exception:
+            _keep_alive_after_raise(self)
+            raise
+
+    return guarded
+
+
+class HpdobSlave(Fmi2Slave):
+    """Base of every slave: registration, checks, commit-or-refuse stepping, FMU state.
+
+    Subclasses implement :meth:`make_params` (call the core's ``make_*``), :meth:`initial` and
+    :meth:`advance` (call the core), and :meth:`export_state` / :meth:`import_state`.
+    """
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Hold the slave module's globals once per class definition (module docstring)."""
+        super().__init_subclass__(**kwargs)
+        module = sys.modules.get(cls.__module__)
+        if module is not None and cls.__module__ != __name__:
+            _incref(vars(module))
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)  # cheap, no I/O: PythonFMU instantiates the slave at build time
+        declaration = fmu_variables.FMUS[type(self).__name__]
+        self.declaration = declaration
+        self.description = declaration.description
+        self.values: Dict[str, Any] = {v.name: v.start for v in declaration.variables}
+        self.params: Any = None
+        self.state: Any = None
+        self.start_time = 0.0
+        self.initialized = False
+        self._parameters = tuple(v for v in declaration.variables if v.causality == "parameter")
+        self._inputs = tuple(v.name for v in declaration.variables if v.causality == "input")
+        self._outputs = tuple(v.name for v in declaration.variables if v.causality == "output")
+        for v in declaration.variables:
+            self.register_variable(self._scalar_variable(v))
+
+    def _scalar_variable(self, v: fmu_variables.Variable):
+        def setter(value, name=v.name, causality=v.causality):
+            if causality == "output" or (causality == "parameter" and self.initialized):
+                raise UsageError(f"{name} ({causality}) cannot be set now")
+            self.values[name] = value
+
+        return _PYTHONFMU_TYPES[v.type](
+            v.name,
+            causality=Fmi2Causality[v.causality],
+            variability=Fmi2Variability[v.variability],
+            initial=Fmi2Initial.calculated if v.causality == "output" else None,
+            description=v.description,
+            getter=lambda name=v.name: self.values[name],
+            setter=setter,
+        )
+
+    # -- hooks for the FMU slaves ----------------------------------------------------------------
+
+    def make_params(self, values: Dict[str, Any]) -> Any:
+        """Validated core parameters from the checked parameter values (core ``make_*``)."""
+        raise NotImplementedError
+
+    def initial(self, inputs: Dict[str, float]) -> Tuple[Any, Dict[str, float]]:
+        """``(state, outputs)`` at ``fmi2ExitInitializationMode``."""
+        raise NotImplementedError
+
+    def advance(self, t: float, h: float, inputs: Dict[str, float]) -> Tuple[Any, Dict[str, float]]:
+        """``(state, outputs)`` after the step ``[t, t + h]``; must not modify ``self``."""
+        raise NotImplementedError
+
+    def export_state(self) -> Any:
+        """``self.state`` (and the communication bookkeeping) as JSON-able data."""
+        raise NotImplementedError
+
+    def import_state(self, data: Any) -> None:
+        """Inverse of :meth:`export_state`."""
+        raise NotImplementedError
+
+    def check_communication(self, t: float, h: float) -> None:
+        """Raise :class:`StepError` unless ``[t, t + h]`` is an acceptable next step."""
+        raise NotImplementedError
+
+    # -- FMI life cycle ----------------------------------------------------------------------------
+
+    @_fatal_on_error
+    def setup_experiment(self, start_time: float, stop_time: Optional[float], tolerance: Optional[float]):
+        self.start_time = float(start_time)
+
+    @_fatal_on_error
+    def exit_initialization_mode(self) -> None:
+        try:
+            self.params = self._build_params()
+            state, outputs = self.initial(self._checked_inputs())
+            self._check_outputs(outputs)
+        except HpdobError as error:
+            message = f"{self.modelName} {self.instance_name!r}: {error} (fmi2ExitInitializationMode)"
+            LOGGER.error(message)
+            raise type(error)(message) from None
+        self.state = state
+        self.values.update(outputs)
+        self.initialized = True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        saved = self._capture()
+        try:
+            if not self.initialized:
+                raise UsageError("doStep before fmi2ExitInitializationMode")
+            self.check_communication(current_time, step_size)
+            state, outputs = self.advance(current_time, step_size, self._checked_inputs())
+            self._check_outputs(outputs)
+        except Exception as error:  # refuse the step, keep the process and the state
+            self._restore(saved)
+            kind = "" if isinstance(error, HpdobError) else f"internal error {type(error).__name__}: "
+            message = (f"{self.modelName} {self.instance_name!r}: doStep(t = {current_time!r} s, "
+                       f"h = {step_size!r} s) refused, state unchanged: {kind}{error}")
+            self.log(message.replace("%", "%%"), Fmi2Status.error)  # PythonFMU passes it as a printf format
+            LOGGER.error(message)
+            return False
+        self.state = state
+        self.values.update(outputs)
+        return True
+
+    def _build_params(self) -> Any:
+        checked = {v.name: fmu_variables.check_parameter(v, self.values[v.name]) for v in self._parameters}
+        return self.make_params(checked)
+
+    def _checked_inputs(self) -> Dict[str, float]:
+        inputs = {name: self.values[name] for name in self._inputs}
+        for name, value in inputs.items():
+            if not math.isfinite(value):
+                raise NonFiniteError(f"input {name} = {value!r} is not finite")
+        return inputs
+
+    @staticmethod
+    def _check_outputs(outputs: Dict[str, float]) -> None:
+        for name, value in outputs.items():
+            if not math.isfinite(value):
+                raise NonFiniteError(f"output {name} = {value!r} would not be finite")
+
+    # -- FMU state ---------------------------------------------------------------------------------
+
+    def _capture(self) -> Dict[str, Any]:
+        return {
+            "format": STATE_FORMAT,
+            "fmu": self.modelName,
+            "bundle": BUNDLE,
+            "values": dict(self.values),
+            "start_time": self.start_time,
+            "initialized": self.initialized,
+            "internal": self.export_state() if self.initialized else None,
+        }
+
+    def _restore(self, saved: Dict[str, Any]) -> None:
+        self.values = dict(saved["values"])
+        self.start_time = saved["start_time"]
+        self.initialized = saved["initialized"]
+        if self.initialized:
+            self.params = self._build_params()
+            self.import_state(saved["internal"])
+
+    @_fatal_on_error
+    def _get_fmu_state(self) -> Dict[str, Any]:
+        return self._capture()
+
+    @_fatal_on_error
+    def _set_fmu_state(self, state: Dict[str, Any]) -> None:
+        expected = (STATE_FORMAT, self.modelName, BUNDLE)
+        if not isinstance(state, dict) or "invalid" in state:
+            raise UsageError(f"{self.modelName}: FMU state could not be decoded: {state!r:.200}")
+        found = tuple(state.get(key) for key in ("format", "fmu", "bundle"))
+        if found != expected:
+            raise UsageError(f"{self.modelName}: FMU state {found!r} does not belong to this FMU {expected!r}")
+        self._restore(state)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: Dict[str, Any]) -> bytes:
+        return json.dumps(state, sort_keys=True).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> Any:
+        try:  # never raise here: PythonFMU calls this on the class, where we cannot compensate
+            return json.loads(state.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as error:
+            return {"invalid": str(error)}
+
+    # -- setters -------------------------------------------------------------------------------------
+
+    set_real = _fatal_on_error(Fmi2Slave.set_real)
+    set_integer = _fatal_on_error(Fmi2Slave.set_integer)
+    set_boolean = _fatal_on_error(Fmi2Slave.set_boolean)
+    set_string = _fatal_on_error(Fmi2Slave.set_string)
+
+
+class FixedStepSlave(HpdobSlave):
+    """A sampled FMU: one doStep = one sample of period ``Ts``; samples counted as integers.
+
+    The doStep at ``t_k = t_start + k Ts`` processes sample ``k`` (DESIGN section 2); subclasses
+    implement :meth:`sample`.  Before the first doStep the outputs are, unless :meth:`initial` is
+    overridden, a preview of sample 0 with the inputs present at ``fmi2ExitInitializationMode``
+    (the observers' start values).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.next_sample = 0
+
+    def sample(self, k: int, state: Any, inputs: Dict[str, float]) -> Tuple[Any, Dict[str, float]]:
+        """``(state, outputs)`` of sample ``k`` from the state after sample ``k - 1``."""
+        raise NotImplementedError
+
+    def initial(self, inputs):
+        self.next_sample = 0
+        return self.sample(0, None, inputs)
+
+    def advance(self, t, h, inputs):
+        return self.sample(self.next_sample, self.state, inputs)
+
+    def check_communication(self, t: float, h: float) -> None:
+        Ts = self.values["Ts"]
+        if not abs(h - Ts) <= STEP_RTOL * Ts:
+            raise StepError(
+                f"step size {h!r} s is not the sampling period Ts = {Ts!r} s; {self.modelName} is "
+                f"fixed-step (one doStep = one sample): use communication step Ts (fmpy: --output-interval {Ts!r})"
+            )
+        k = self.next_sample
+        elapsed = t - self.start_time
+        n = round(elapsed / Ts)
+        if n != k or abs(elapsed - n * Ts) > STEP_RTOL * max(Ts, abs(elapsed)):
+            expected = self.start_time + k * Ts
+            raise StepError(
+                f"communication point t = {t!r} s is not the next sample: expected sample {k} at "
+                f"t = {expected!r} s (t_start = {self.start_time!r} s, Ts = {Ts!r} s); samples must not "
+                f"be skipped or repeated (to repeat, restore an FMU state; fmpy: --output-interval {Ts!r})"
+            )
+
+    def _capture(self):
+        saved = super()._capture()
+        saved["next_sample"] = self.next_sample
+        return saved
+
+    def _restore(self, saved):
+        super()._restore(saved)
+        self.next_sample = int(saved["next_sample"])
+
+    def do_step(self, current_time, step_size):
+        ok = super().do_step(current_time, step_size)
+        if ok:
+            self.next_sample += 1
+        return ok
+
+
+class ContinuousSlave(HpdobSlave):
+    """A continuous-time FMU: any positive step, but contiguous (``t`` = end of the last step)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.time = 0.0
+
+    def initial(self, inputs):
+        self.time = self.start_time
+        return self.initial_at(self.start_time, inputs)
+
+    def initial_at(self, t0: float, inputs: Dict[str, float]) -> Tuple[Any, Dict[str, float]]:
+        """``(state, outputs)`` at the start time ``t0``."""
+        raise NotImplementedError
+
+    def check_communication(self, t: float, h: float) -> None:
+        if not (math.isfinite(h) and h > 0.0):
+            raise StepError(f"step size h = {h!r} s must be finite and > 0")
+        if not abs(t - self.time) <= STEP_RTOL * max(abs(h), abs(t)):
+            raise StepError(
+                f"communication point t = {t!r} s does not continue the last step, which ended at "
+                f"t = {self.time!r} s (to go back, restore an FMU state)"
+            )
+
+    def _capture(self):
+        saved = super()._capture()
+        saved["time"] = self.time
+        return saved
+
+    def _restore(self, saved):
+        super()._restore(saved)
+        self.time = float(saved["time"])
+
+    def do_step(self, current_time, step_size):
+        ok = super().do_step(current_time, step_size)
+        if ok:
+            self.time = current_time + step_size
+        return ok
+
+
+class ObserverSlave(FixedStepSlave):
+    """The observer FMUs over :mod:`~.core.observers`; the order comes from the FMU name.
+
+    Sample 0 is :func:`~.core.observers.start`, sample ``k > 0`` is :func:`~.core.observers.step`
+    with ``q(k)``, ``qd(k)`` and ``u = u(k-1)`` (DESIGN section 2).
+    """
+
+    def make_params(self, values):
+        order = fmu_variables.OBSERVER_ORDERS[self.modelName]
+        if order == 0:
+            return observers.make_observer_params(values["Jn"], values["bn"], values["Ts"], g_o=values["g"])
+        return observers.make_observer_params(
+            values["Jn"], values["bn"], values["Ts"], g_o=values["g_o"], g_p=values["g_p"], order=order
+        )
+
+    def sample(self, k, state, inputs):
+        if k == 0:
+            new = observers.start(self.params, inputs["q"], inputs["qd"], self.values["tau_hat_start"])
+        else:
+            new = observers.step(self.params, state, inputs["q"], inputs["qd"], inputs["u"])
+        return new, {name: getattr(new, name) for name in self._outputs}
+
+    def export_state(self):
+        return self.state._asdict()
+
+    def import_state(self, data):
+        self.state = observers.ObserverState(**{**data, "history": tuple(data["history"])})

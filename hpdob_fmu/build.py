@@ -1,0 +1,345 @@
+"""Build the five FMI 2.0 Co-Simulation FMUs with PythonFMU 0.7.0, then finish what it cannot say.
+
+``build_all(dest)`` builds every FMU of :data:`FMU_NAMES` into ``dest`` (``hpdob-fmu build --dest
+DIR`` and ``build_scripts/build_fmus.py`` call it).  For each FMU:
+
+1. **Bundle.** ``hpdob_fmu/core``, ``fmu_src/plumbing.py`` and PythonFMU's runtime go into a private
+   package ``_hpdob_fmu_<version>_<contenthash>_<Name>`` (content hash of everything bundled), and
+   the slave ``fmu_src/<Name>.py`` becomes the module ``<package>_slave``, its placeholder imports
+   ``_hpdob_bundle`` rewritten to the private name.  All PythonFMU FMUs of a process share one
+   interpreter and one ``sys.modules``; with these names an FMU never picks up an installed or
+   already imported ``hpdob_fmu`` or ``pythonfmu``, a bundle of another version, or another FMU's
+   bundle (whose extraction folder an importer such as ``fmpy.simulate_fmu`` may already have
+   deleted), and never shadows them.  Every bundled module is imported when the slave is, so later
+   instances never need the files again.  The core imports only the standard library and itself,
+   relatively.
+2. **PythonFMU.** :meth:`pythonfmu.FmuBuilder.build_FMU` packs the bundle, its C++ wrapper binaries
+   and ``documentation/index.html`` (generated from the declarations) and writes the variables.
+3. **Post-processing** of ``modelDescription.xml`` from :mod:`hpdob_fmu.core.fmu_variables`: units
+   (with ``UnitDefinitions``), ``min``/``max``, exact start values, output ``dependencies=""``,
+   ``InitialUnknowns`` with their dependencies, ``DefaultExperiment``, capability flags and a
+   deterministic GUID; PythonFMU's public copy ``resources/pythonfmu`` is dropped.
+4. **Exit fix** of PythonFMU 0.7.0's Linux wrapper (:func:`patch_exit_bug`): the library cannot be
+   unloaded (it has ``STB_GNU_UNIQUE`` symbols), so at process exit its ``__attribute__((destructor))``
+   runs after the static ``std::shared_ptr<PyState>`` was destroyed and decrements freed memory; an
+   importing process then aborts now and then at exit ("corrupted double-linked list", exit code 134;
+   seen in one run of five of this test suite, shown by valgrind).  The destructor only repeats what
+   the static destructor already did, so its first jump becomes a ``ret``.  Only the exact 0.7.0
+   binary (SHA-256 checked) is patched; any other binary is left as it is.
+"""
+
+from __future__ import annotations
+
+import ast
+import contextlib
+import hashlib
+import html
+import os
+import re
+import shutil
+import sys
+import tempfile
+import uuid
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+from typing import Iterable, Iterator, List, Optional, Sequence, Tuple
+
+from . import __version__
+from .core import fmu_variables
+from .core.errors import UsageError
+
+FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
+"""The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
+
+ROOT = Path(__file__).resolve().parents[1]
+CORE_DIR = ROOT / "hpdob_fmu" / "core"
+FMU_SRC = ROOT / "fmu_src"
+DEFAULT_DEST = Path("fmus")
+PLACEHOLDER = "_hpdob_bundle"
+_PLACEHOLDER_IMPORT = re.compile(rf"^(\s*(?:from|import)\s+){PLACEHOLDER}\b", re.MULTILINE)
+
+
+def _pythonfmu_dir() -> Path:
+    import pythonfmu
+
+    return Path(pythonfmu.__file__).parent
+
+
+def _bundle_sources() -> List[Tuple[str, Path]]:
+    """``(path inside the bundle, source file)`` of everything bundled, slaves excluded."""
+    if not (CORE_DIR.is_dir() and (FMU_SRC / "plumbing.py").is_file()):
+        raise UsageError(f"FMU sources not found under {ROOT} (expected hpdob_fmu/core and fmu_src/); "
+                         "build from a source checkout")
+    files = [(f"core/{p.name}", p) for p in sorted(CORE_DIR.glob("*.py"))]
+    files.append(("plumbing.py", FMU_SRC / "plumbing.py"))
+    files += [(f"pythonfmu/{p.name}", p) for p in sorted(_pythonfmu_dir().glob("*.py"))]
+    return files
+
+
+def bundle_name(fmu: str) -> str:
+    """Private package of FMU ``fmu``: ``_hpdob_fmu_<version>_<sha256 of all bundled sources>[:12]_<fmu>``."""
+    digest = hashlib.sha256()
+    slaves = [(f"{name}.py", FMU_SRC / f"{name}.py") for name in FMU_NAMES]
+    for arcname, path in _bundle_sources() + slaves:
+        digest.update(arcname.encode() + b"\0" + path.read_bytes() + b"\0")
+    version = re.sub(r"\W", "_", __version__)
+    return f"_hpdob_fmu_{version}_{digest.hexdigest()[:12]}_{fmu}"
+
+
+def build_all(dest: Path, names: Optional[Iterable[str]] = None) -> List[Path]:
+    """Build the FMUs ``names`` (default: all of :data:`FMU_NAMES`) into the folder ``dest``.
+
+    Returns the paths of the written ``<Name>.fmu`` files, in the order of ``names``.
+
+    Raises
+    ------
+    UsageError
+        If a name is not one of :data:`FMU_NAMES` or the sources are missing.
+    """
+    names = FMU_NAMES if names is None else tuple(names)
+    unknown = [n for n in names if n not in fmu_variables.FMUS]
+    if unknown:
+        raise UsageError(f"unknown FMU name(s) {unknown}; expected some of {list(FMU_NAMES)}")
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="hpdob_fmu_build_") as tmp:
+        return [_build_one(name, Path(tmp) / name, dest) for name in names]
+
+
+def _stage_bundle(package: Path, bundle: str) -> None:
+    for arcname, path in _bundle_sources():
+        target = package / arcname
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, target)
+    (package / "__init__.py").write_text(
+        f'"""Private bundle of hpdob-fmu {__version__} inside an FMU ({bundle}); see hpdob_fmu.build."""\n'
+    )
+
+
+def slave_source(name: str, bundle: str) -> str:
+    """The slave ``fmu_src/<name>.py`` with its placeholder imports bound to ``bundle``."""
+    source = (FMU_SRC / f"{name}.py").read_text()
+    rewritten, count = _PLACEHOLDER_IMPORT.subn(rf"\g<1>{bundle}", source)
+    imported = {top for _, top in imported_modules(rewritten)}
+    if count == 0 or not imported <= {bundle} | set(sys.stdlib_module_names):
+        raise UsageError(f"fmu_src/{name}.py may import only the standard library and '{PLACEHOLDER}' "
+                         f"(at line starts); after rewriting it imports {sorted(imported)}")
+    return rewritten
+
+
+def imported_modules(source: str) -> List[Tuple[int, str]]:
+    """``(line, top-level package)`` of every absolute import in ``source``."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name.split(".")[0]) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            found.append((node.lineno, (node.module or "").split(".")[0]))
+    return found
+
+
+@contextlib.contextmanager
+def _build_time_imports(stage: Path, bundle: str) -> Iterator[None]:
+    """Let PythonFMU import the staged slave, then leave ``sys.path`` and ``sys.modules`` as found.
+
+    PythonFMU's builder requires the slave class to derive from the *installed* ``Fmi2Slave``, so
+    while building ``<bundle>.pythonfmu`` is an alias of it (the FMU itself runs its own copy).  A
+    loaded FMU of the same bundle (e.g. one built earlier in this process) is hidden meanwhile.
+    """
+    import pythonfmu
+    import pythonfmu.enums  # noqa: F401  (the plumbing imports it)
+
+    def ours(module_name: str) -> bool:
+        return module_name in (bundle, f"{bundle}_slave") or module_name.startswith(bundle + ".")
+
+    saved_path = list(sys.path)
+    hidden = {name: module for name, module in sys.modules.items() if ours(name)}
+    for name in hidden:
+        del sys.modules[name]
+    for name, module in list(sys.modules.items()):
+        if name == "pythonfmu" or name.startswith("pythonfmu."):
+            sys.modules[f"{bundle}.{name}"] = module
+    sys.path.insert(0, str(stage))
+    try:
+        yield
+    finally:
+        sys.path[:] = saved_path
+        for name in [name for name in sys.modules if ours(name)]:
+            del sys.modules[name]
+        sys.modules.update(hidden)
+
+
+def _build_one(name: str, work: Path, dest: Path) -> Path:
+    from pythonfmu import FmuBuilder
+
+    declaration = fmu_variables.FMUS[name]
+    bundle = bundle_name(name)
+    stage = work / "stage"
+    _stage_bundle(stage / bundle, bundle)
+    script = stage / f"{bundle}_slave.py"
+    script.write_text(slave_source(name, bundle))
+    docs = work / "docs"
+    docs.mkdir()
+    (docs / "index.html").write_text(documentation_html(declaration), encoding="utf-8")
+    with _build_time_imports(stage, bundle):
+        raw = FmuBuilder.build_FMU(
+            script, dest=work / "raw", project_files=[stage / bundle], documentation_folder=docs,
+            canHandleVariableCommunicationStepSize=not declaration.fixed_step,
+            canGetAndSetFMUstate=True, canSerializeFMUstate=True,
+        )
+    target = dest / f"{name}.fmu"
+    partial = dest / f".{name}.fmu.partial"
+    with zipfile.ZipFile(raw) as source, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as out:
+        for info in source.infolist():
+            if info.filename.startswith("resources/pythonfmu/"):
+                continue  # the public copy; the bundle carries its own
+            data = source.read(info)
+            if info.filename == "modelDescription.xml":
+                data = model_description(data, declaration, bundle)
+            elif info.filename.startswith("binaries/linux64/"):
+                data = patch_exit_bug(data)
+            out.writestr(info.filename, data)
+    os.replace(partial, target)
+    return target
+
+
+_PYTHONFMU_LINUX_SHA256 = "4be156a552c16f30eb4395805c59855d8d4086056d0f165442565f6c5fbac0c9"
+_EXIT_HOOK_OFFSET = 0x16F30  # onLibraryUnload(): endbr64; jmp finalizePythonInterpreter@plt
+_EXIT_HOOK_ORIGINAL = bytes.fromhex("f30f1efae937dcffff")
+_EXIT_HOOK_PATCHED = bytes.fromhex("f30f1efac30f1f4000")  # endbr64; ret; nopl 0x0(%rax)
+
+
+def patch_exit_bug(binary: bytes) -> bytes:
+    """PythonFMU 0.7.0's ``libpythonfmu-export.so`` with its use-after-free at exit removed (step 4).
+
+    Returns ``binary`` unchanged unless it is exactly the 0.7.0 Linux wrapper.
+    """
+    if hashlib.sha256(binary).hexdigest() != _PYTHONFMU_LINUX_SHA256:
+        return binary
+    end = _EXIT_HOOK_OFFSET + len(_EXIT_HOOK_ORIGINAL)
+    assert binary[_EXIT_HOOK_OFFSET:end] == _EXIT_HOOK_ORIGINAL
+    return binary[:_EXIT_HOOK_OFFSET] + _EXIT_HOOK_PATCHED + binary[end:]
+
+
+def model_description(xml: bytes, declaration: fmu_variables.FmuDeclaration, bundle: str) -> bytes:
+    """Complete PythonFMU's ``modelDescription.xml`` from the declaration (module docstring, 3.)."""
+    root = ET.fromstring(xml)
+    root.set("description", declaration.description)
+    root.set("version", __version__)
+    root.set("author", "hpdob-fmu")
+    root.set("guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"hpdob-fmu/{bundle}/{declaration.name}"))
+    cosim = root.find("CoSimulation")
+    cosim.set("canHandleVariableCommunicationStepSize", str(not declaration.fixed_step).lower())
+    for flag in ("canGetAndSetFMUstate", "canSerializeFMUstate"):
+        cosim.set(flag, "true")
+    cosim.set("canBeInstantiatedOnlyOncePerProcess", "false")
+
+    for tag in ("UnitDefinitions", "DefaultExperiment"):
+        for element in root.findall(tag):
+            root.remove(element)
+    units = ET.Element("UnitDefinitions")
+    for unit in sorted({v.unit for v in declaration.variables if v.unit}):
+        ET.SubElement(ET.SubElement(units, "Unit", name=unit), "BaseUnit",
+                      {base: str(exponent) for base, exponent in fmu_variables.UNITS[unit].items()})
+    root.insert(list(root).index(cosim) + 1, units)
+    variables_node = root.find("ModelVariables")
+    experiment = ET.Element("DefaultExperiment", startTime="0", stopTime=repr(declaration.stop_time),
+                            stepSize=repr(declaration.step_size))
+    root.insert(list(root).index(variables_node), experiment)
+
+    scalars = variables_node.findall("ScalarVariable")
+    names = [s.get("name") for s in scalars]
+    if names != [v.name for v in declaration.variables]:
+        raise UsageError(f"{declaration.name}: PythonFMU wrote variables {names}, declared differently")
+    index = {name: i + 1 for i, name in enumerate(names)}
+    for scalar, v in zip(scalars, declaration.variables):
+        typed = scalar[0]
+        if v.unit:
+            typed.set("unit", v.unit)
+        if v.causality != "output" and v.type == "Real":
+            typed.set("start", repr(float(v.start)))
+        for attribute, bound in (("min", v.low), ("max", v.high)):
+            if bound is not None:
+                typed.set(attribute, repr(float(bound)) if v.type == "Real" else str(int(bound)))
+
+    structure = root.find("ModelStructure")
+    structure.clear()
+    outputs = [v for v in declaration.variables if v.causality == "output"]
+    outputs_node = ET.SubElement(structure, "Outputs")
+    initial_node = ET.SubElement(structure, "InitialUnknowns")
+    for v in outputs:  # no output depends on an input within a communication point
+        ET.SubElement(outputs_node, "Unknown", index=str(index[v.name]), dependencies="")
+        knowns = " ".join(str(i) for i in sorted(index[name] for name in v.initial_dependencies))
+        ET.SubElement(initial_node, "Unknown", index=str(index[v.name]), dependencies=knowns)
+    ET.indent(root, space="  ")
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode").encode() + b"\n"
+
+
+_TIMING = {
+    True: ("Fixed-step discrete: one doStep is one sample; the communication step must be Ts (within "
+           "a relative 1e-9) and the communication points t_start + k Ts, k = 0, 1, 2, ... in order "
+           "(with fmpy: <code>--output-interval Ts</code>; a bare <code>fmpy simulate</code> runs at Ts). "
+           "Outputs change only in doStep."),
+    False: "Continuous: any positive communication step, contiguous in time; outputs change only in doStep.",
+}
+
+
+def documentation_html(declaration: fmu_variables.FmuDeclaration) -> str:
+    """``documentation/index.html``: summary, variables table, equations, timing and errors."""
+    esc = html.escape
+    rows = "\n".join(
+        f"<tr><td><code>{esc(v.name)}</code></td><td>{v.causality}</td><td>{v.type}</td>"
+        f"<td>{'' if v.causality == 'output' else esc(str(v.start))}</td><td>{esc(v.unit)}</td>"
+        f"<td>{esc(fmu_variables.bound_text(v))}</td><td>{esc(v.description)}</td></tr>"
+        for v in declaration.variables
+    )
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{esc(declaration.name)}</title>
+<style>body{{font-family:sans-serif;max-width:60em;margin:auto}}td,th{{border:1px solid #ccc;padding:2px 6px}}
+table{{border-collapse:collapse}}</style></head><body>
+<h1>{esc(declaration.name)}</h1>
+<p>{esc(declaration.description)}. hpdob-fmu {esc(__version__)}, FMI 2.0 Co-Simulation built with
+PythonFMU; runs on any Python 3 interpreter with the standard library only.</p>
+<h2>Variables</h2>
+<table><tr><th>name</th><th>causality</th><th>type</th><th>start</th><th>unit</th><th>bounds</th>
+<th>description</th></tr>
+{rows}
+</table>
+<h2>Equations</h2>
+<pre>{esc(declaration.equations)}</pre>
+<h2>Timing and errors</h2>
+<p>{_TIMING[declaration.fixed_step]}</p>
+<p>Parameters are checked at fmi2ExitInitializationMode; a violation returns fmi2Fatal (PythonFMU maps
+every Python exception to it) with a message naming the parameter, its value and the bound. A refused
+doStep (wrong step, skipped or repeated sample, NaN/Inf input) returns fmi2Discard, leaves the state
+unchanged and logs the reason with status fmi2Error. PythonFMU forwards log messages only with debug
+logging on (<code>fmpy simulate --debug-logging</code>); they also go to the Python logger
+<code>hpdob_fmu.fmu</code>.</p>
+<p>FMU state (get/set/serialize) covers every variable and all internal state; fmi2Reset is supported;
+instances in one process are independent.</p>
+</body></html>
+"""
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """``python -m hpdob_fmu.build [--dest DIR] [NAME ...]``: build and print the FMU paths."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m hpdob_fmu.build", description=__doc__.split("\n")[0])
+    parser.add_argument("--dest", type=Path, default=DEFAULT_DEST, help=f"output folder (default: {DEFAULT_DEST}/)")
+    parser.add_argument("names", nargs="*", metavar="NAME",
+                        help=f"FMUs to build (default: all of {', '.join(FMU_NAMES)})")
+    args = parser.parse_args(argv)
+    try:
+        paths = build_all(args.dest, args.names or None)
+    except UsageError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    for path in paths:
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,363 @@
+"""The single declaration of every FMU's interface: variables, units, defaults, bounds, equations.
+
+Everything the outside world sees of the five FMUs (DESIGN section 3) is declared here, once: the
+slaves in ``fmu_src/`` register their variables from it, the build (:mod:`hpdob_fmu.build`) writes
+units, bounds, dependencies and the documentation from it, and the README table and the tests are
+generated from or checked against it.  Standard library only: this module is bundled into every
+FMU together with the rest of :mod:`hpdob_fmu.core`.
+
+Defaults are the paper's (section IV); where a core record already carries a default (the plant's
+disturbance and sensor model, the controller and its reference trajectory) it is taken from there.
+
+Examples
+--------
+>>> FMU_NAMES
+('ConventionalDOb', 'HPDOb1', 'HPDOb2', 'ServoPlant', 'PDController')
+>>> v = variable("HPDOb1", "g_o")
+>>> v.start, bound_text(v)
+(0.15, '0 < g_o < 2')
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from typing import Dict, NamedTuple, Optional, Tuple, Union
+
+from .controller import ControllerParams, ReferenceParams
+from .errors import ParameterError
+from .plant import DEFAULT_N_SUBSTEPS, DisturbanceParams, SensorParams
+
+Value = Union[float, int, bool]
+
+DEFAULT_SAMPLES = 1000
+"""Samples of a bare ``fmpy simulate`` of a fixed-step FMU: fmpy takes at most 1000 output steps
+from ``DefaultExperiment``, so ``stopTime = DEFAULT_SAMPLES * Ts`` keeps its step equal to ``Ts``."""
+
+UNITS: Dict[str, Dict[str, int]] = {
+    # unit name -> SI base-unit exponents (FMI 2.0 UnitDefinitions/Unit/BaseUnit)
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "kg.m2": {"kg": 1, "m": 2},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "s": {"s": 1},
+    "Hz": {"s": -1},
+    "1/s": {"s": -1},
+    "1/s2": {"s": -2},
+}
+
+
+class Variable(NamedTuple):
+    """One FMI scalar variable; ``low``/``high`` bound parameters (strict when ``*_open``)."""
+
+    name: str
+    causality: str  # "parameter" | "input" | "output"
+    variability: str  # "fixed" | "continuous" | "discrete"
+    type: str  # "Real" | "Integer" | "Boolean"
+    start: Value  # parameters and inputs: the FMI start value; outputs: the value before init
+    unit: str  # a key of UNITS, or "" (dimensionless)
+    description: str
+    low: Optional[float] = None
+    high: Optional[float] = None
+    low_open: bool = False
+    high_open: bool = False
+    initial_dependencies: Tuple[str, ...] = ()  # outputs: the knowns their initial value depends on
+
+
+class FmuDeclaration(NamedTuple):
+    """One FMU: model name, summary, timing and variables (in value-reference order)."""
+
+    name: str
+    description: str
+    fixed_step: bool  # one doStep = one sample of period Ts; canHandleVariableCommunicationStepSize=false
+    variables: Tuple[Variable, ...]
+    equations: str  # plain-text equations for documentation/index.html
+    stop_time: float  # DefaultExperiment
+    step_size: float
+
+
+def parameter(name: str, start: Value, unit: str, description: str, low=None, high=None,
+              low_open: bool = False, high_open: bool = False) -> Variable:
+    """A fixed parameter; its type follows ``start`` (``bool`` -> Boolean, ``int`` -> Integer)."""
+    kind = "Boolean" if isinstance(start, bool) else "Integer" if isinstance(start, int) else "Real"
+    return Variable(name, "parameter", "fixed", kind, start, unit, description, low, high, low_open, high_open)
+
+
+def real_input(name: str, unit: str, description: str) -> Variable:
+    """A Real input with start value 0."""
+    return Variable(name, "input", "continuous", "Real", 0.0, unit, description)
+
+
+def real_output(name: str, unit: str, description: str, depends_on: Tuple[str, ...],
+                variability: str = "discrete") -> Variable:
+    """A Real output (``initial="calculated"``); ``depends_on`` lists the knowns of its initial value."""
+    return Variable(name, "output", variability, "Real", 0.0, unit, description,
+                    initial_dependencies=tuple(depends_on))
+
+
+_CONTROLLER = ControllerParams()
+_REFERENCE = ReferenceParams()
+_DISTURBANCE = DisturbanceParams()
+_SENSOR = SensorParams()
+_GAIN = 0.15  # observer and predictor gains of the paper's simulations
+_PLANT_STOP, _PLANT_STEP = 1.0, 1e-3
+
+
+def _nominal() -> Tuple[Variable, ...]:
+    return (
+        parameter("Jn", _CONTROLLER.Jn, "kg.m2", "Nominal inertia Jn", low=0.0, low_open=True),
+        parameter("bn", _CONTROLLER.bn, "N.m.s/rad", "Nominal viscous friction bn", low=0.0),
+        parameter("Ts", _CONTROLLER.Ts, "s", "Sampling period; every doStep must be one period", low=0.0,
+                  low_open=True),
+    )
+
+
+def _gain(name: str, what: str) -> Variable:
+    return parameter(name, _GAIN, "", f"{what} gain g of eq. (21), L = g/|D_Dn|_1 [1, 1]; error pole 1 - g",
+                     low=0.0, high=2.0, low_open=True, high_open=True)
+
+
+_OBSERVER_INPUTS = (
+    real_input("q", "rad", "Measured position q(k) at t_k"),
+    real_input("qd", "rad/s", "Measured velocity q'(k) at t_k"),
+    real_input("u", "N.m", "u(k-1): torque applied over [t_(k-1), t_k] (the plant's u_applied)"),
+)
+_TAU_HAT_START = parameter("tau_hat_start", 0.0, "N.m", "Initial estimate tau_hat(0)")
+_TAU_HAT = real_output("tau_hat", "N.m", "Disturbance estimate tau_hat(k) after the doStep at t_k",
+                       ("tau_hat_start",))
+
+_DOB_EQUATIONS = """\
+Nominal plant (exact ZOH of Jn q'' + bn q' = u - tau_dn, A_Cn = [[0, 1], [0, -bn/Jn]]):
+    x(k+1) = A_Dn x(k) + B_Dn u(k) - D_Dn tau_dn(k),   D_Dn = B_Dn
+Gain, eq. (21):      L = g / |D_Dn|_1 [1, 1]^T   (L'D_Dn = g, error pole 1 - g, 0 < g < 2)
+Observer, eq. (7):   z(k) = (1 - L'D) z(k-1) + L'(A + D L' - I) x(k-1) + L'B u(k-1)
+Estimate, eq. (8):   tau_hat(k) = z(k) - L' x(k)
+Start (k = 0):       z(0) = L' x(0) + tau_hat_start, no advance.
+Timing: the doStep at t_k receives q(k), qd(k) and u(k-1) and outputs tau_hat(k)."""
+
+_HPDOB_EQUATIONS = """\
+Predictor, eq. (10)-(12): the conventional DOb with gain g_p gives tau_hat_p(k).
+Change model, eq. (13)-(14): Delta_hat(k) = sum_(m=1..N) nabla^m tau_hat_p(k) / m!
+    N = 1 (HPDOb1, eq. 18):  Delta_hat(k) = tau_hat_p(k) - tau_hat_p(k-1)
+    N = 2 (HPDOb2, eq. 19 corrected): 3/2 tau_hat_p(k) - 2 tau_hat_p(k-1) + 1/2 tau_hat_p(k-2)
+Observer, eq. (17):  z_o(k) = (1 - L_o'D) z_o(k-1) + L_o'(A + D L_o' - I) x(k-1) + L_o'B u(k-1)
+                              + Delta_hat(k-1)
+Estimate:            tau_hat(k) = z_o(k) - L_o' x(k)
+Start (k = 0): z_o(0) = L_o' x(0) + tau_hat_start, z_p likewise; tau_hat_p(-j) = tau_hat_p(0),
+    so Delta_hat(0) = 0.
+Timing: the doStep at t_k receives q(k), qd(k) and u(k-1) and outputs tau_hat(k)."""
+
+
+def _observer(name: str, order: int) -> FmuDeclaration:
+    if order == 0:
+        gains: Tuple[Variable, ...] = (_gain("g", "Observer"),)
+        outputs: Tuple[Variable, ...] = (_TAU_HAT,)
+        summary = "Conventional discrete disturbance observer (DOb), eq. (5)-(9)"
+        equations = _DOB_EQUATIONS
+    else:
+        gains = (_gain("g_p", "Predictor"), _gain("g_o", "Observer"))
+        outputs = (
+            _TAU_HAT,
+            real_output("tau_hat_p", "N.m", "Predictor estimate tau_hat_p(k)", ("tau_hat_start",)),
+            real_output("delta_hat", "N.m", "Predicted disturbance change Delta_hat(k)", ()),
+        )
+        summary = f"High-performance disturbance observer of order {order} (HPDOb{order}), eq. (10)-(20)"
+        equations = _DOB_EQUATIONS.split("\n")[0] + "\n" + _HPDOB_EQUATIONS
+    ts = _CONTROLLER.Ts
+    return FmuDeclaration(name, summary, True, _nominal() + gains + (_TAU_HAT_START,) + _OBSERVER_INPUTS + outputs,
+                          equations, DEFAULT_SAMPLES * ts, ts)
+
+
+_DISTURBANCE_DEPENDENCIES = ("q0", "qd0") + DisturbanceParams._fields + ("tau_in",)
+
+_SERVO = FmuDeclaration(
+    "ServoPlant",
+    "Servo J q'' + b q' = u - tau_d with a switchable nonlinear disturbance and a sensor model",
+    False,
+    (
+        parameter("J", 0.125, "kg.m2", "Inertia J", low=0.0, low_open=True),
+        parameter("b", 0.045, "N.m.s/rad", "Viscous friction b", low=0.0),
+        parameter("q0", 0.0, "rad", "Initial position"),
+        parameter("qd0", 0.0, "rad/s", "Initial velocity"),
+        parameter("n_substeps", DEFAULT_N_SUBSTEPS, "", "RK4 sub-steps per communication step", low=1),
+        parameter("coulomb", _DISTURBANCE.coulomb, "N.m", "Coulomb friction level (0 = off)", low=0.0),
+        parameter("coulomb_velocity", _DISTURBANCE.coulomb_velocity, "rad/s",
+                  "Width of the smooth zero crossing: coulomb*tanh(qd/coulomb_velocity)", low=0.0, low_open=True),
+        parameter("gravity", _DISTURBANCE.gravity, "N.m", "Position-dependent load gravity*sin(q) (0 = off)"),
+        parameter("periodic_amplitude", _DISTURBANCE.periodic_amplitude, "N.m",
+                  "Periodic load amplitude (0 = off)"),
+        parameter("periodic_frequency", _DISTURBANCE.periodic_frequency, "Hz", "Periodic load frequency", low=0.0),
+        parameter("periodic_phase", _DISTURBANCE.periodic_phase, "rad", "Periodic load phase"),
+        parameter("step_load", _DISTURBANCE.step_load, "N.m", "Step load applied for t >= step_time (0 = off)"),
+        parameter("step_time", _DISTURBANCE.step_time, "s", "Switch-on time of the step load"),
+        parameter("encoder_counts", _SENSOR.encoder_counts, "", "Encoder counts per revolution (0 = exact q)",
+                  low=0),
+        parameter("velocity_noise", _SENSOR.velocity_noise, "rad/s",
+                  "Standard deviation of the Gaussian velocity noise (0 = off)", low=0.0),
+        parameter("seed", _SENSOR.seed, "", "Seed of the velocity-noise generator", low=0),
+        real_input("u", "N.m", "Motor torque, held over the communication step"),
+        real_input("tau_in", "N.m", "Extra external load (part of tau_d), held over the step"),
+        real_output("q", "rad", "Measured position at the communication point", ("q0", "encoder_counts"),
+                    "continuous"),
+        real_output("qd", "rad/s", "Measured velocity at the communication point",
+                    ("qd0", "velocity_noise", "seed"), "continuous"),
+        real_output("u_applied", "N.m", "Torque applied over the last step (0 before the first step)", ()),
+        real_output("tau_d", "N.m", "True external disturbance at the communication point (includes tau_in)",
+                    _DISTURBANCE_DEPENDENCIES, "continuous"),
+    ),
+    """\
+Plant, eq. (1) with A_C = [[0, 1], [0, -b/J]]:   J q'' + b q' = u - tau_d
+Disturbance: tau_d = coulomb tanh(q'/coulomb_velocity) + gravity sin(q)
+             + periodic_amplitude sin(2 pi periodic_frequency t + periodic_phase)
+             + step_load [t >= step_time] + tau_in
+Integration: u and tau_in held over [t, t + h]; n_substeps classical RK4 sub-steps per
+             communication step (split at step_time); any step size is accepted.
+Sensor:      q_m = round(q / res) res, res = 2 pi / encoder_counts (if > 0);
+             qd_m = q' + N(0, velocity_noise^2) from a generator seeded with seed (if > 0).
+Outputs at the communication point t: q_m, qd_m, u_applied = u held over the last step,
+             tau_d(t) (the true disturbance, not the nominal tau_dn of eq. (2)).""",
+    _PLANT_STOP,
+    _PLANT_STEP,
+)
+
+_REFERENCE_DESCRIPTIONS = {
+    "q_set": ("rad", "Set point held for t < t_track (regulation)", {}),
+    "t_track": ("s", "Start of trajectory tracking", {"low": 0.0}),
+    "track_amplitude": ("rad", "Amplitude of the tracked sinusoid about q_set", {}),
+    "track_frequency": ("Hz", "Frequency of the tracked sinusoid", {"low": 0.0}),
+    "blend_time": ("s", "Duration of the quintic fade-in of the sinusoid", {"low": 0.0, "low_open": True}),
+}
+
+_CONTROLLER_DECLARATION = FmuDeclaration(
+    "PDController",
+    "PD position controller with disturbance feedback and a built-in reference trajectory",
+    True,
+    (
+        parameter("Kp", _CONTROLLER.Kp, "1/s2", "Proportional gain", low=0.0),
+        parameter("Kd", _CONTROLLER.Kd, "1/s", "Derivative gain", low=0.0),
+    )
+    + _nominal()
+    + (parameter("use_dob", _CONTROLLER.use_dob, "", "Feed the disturbance estimate tau_hat back"),)
+    + tuple(
+        parameter(name, getattr(_REFERENCE, name), unit, text, **bounds)
+        for name, (unit, text, bounds) in _REFERENCE_DESCRIPTIONS.items()
+    )
+    + (
+        real_input("q", "rad", "Measured position q(k) at t_k"),
+        real_input("qd", "rad/s", "Measured velocity q'(k) at t_k"),
+        real_input("tau_hat", "N.m", "Disturbance estimate tau_hat(k) of the observer"),
+        real_output("u", "N.m", "Control torque u(k), to be held by the plant over [t_k, t_(k+1)] "
+                    "(0 before the first doStep)", ()),
+        real_output("q_ref", "rad", "Reference position q_ref(t_k)", ReferenceParams._fields),
+        real_output("qd_ref", "rad/s", "Reference velocity q'_ref(t_k)", ReferenceParams._fields),
+    ),
+    """\
+Control law (DESIGN section 3), at t_k = t_start + k Ts with the inputs set at t_k:
+    u(k) = Jn (qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)) + bn qd + use_dob tau_hat(k)
+Reference (time tau_k = k Ts from the first doStep):
+    tau_k < t_track:  q_ref = q_set                                      (regulation)
+    tau_k >= t_track: q_ref = q_set + track_amplitude s(x) sin(2 pi track_frequency (tau_k - t_track)),
+                      s(x) = 10 x^3 - 15 x^4 + 6 x^5, x = min((tau_k - t_track)/blend_time, 1)
+Before the first doStep: u = 0 (no sample taken yet), q_ref = q_ref(0), qd_ref = qd_ref(0).""",
+    DEFAULT_SAMPLES * _CONTROLLER.Ts,
+    _CONTROLLER.Ts,
+)
+
+FMUS: Dict[str, FmuDeclaration] = {
+    d.name: d
+    for d in (
+        _observer("ConventionalDOb", 0),
+        _observer("HPDOb1", 1),
+        _observer("HPDOb2", 2),
+        _SERVO,
+        _CONTROLLER_DECLARATION,
+    )
+}
+"""Every FMU, in build order; adding an FMU = adding a declaration here and a slave in fmu_src/."""
+
+FMU_NAMES: Tuple[str, ...] = tuple(FMUS)
+
+OBSERVER_ORDERS: Dict[str, int] = {"ConventionalDOb": 0, "HPDOb1": 1, "HPDOb2": 2}
+
+
+def variable(fmu: str, name: str) -> Variable:
+    """The declaration of variable ``name`` of FMU ``fmu`` (KeyError if there is none)."""
+    for v in FMUS[fmu].variables:
+        if v.name == name:
+            return v
+    raise KeyError(f"{fmu} has no variable {name!r}")
+
+
+def bound_text(v: Variable) -> str:
+    """Human-readable bound of a variable, e.g. ``'0 < g < 2'``, ``'>= 0'``; ``''`` if unbounded."""
+    low = "" if v.low is None else f"{_number(v.low)} {'<' if v.low_open else '<='} "
+    high = "" if v.high is None else f" {'<' if v.high_open else '<='} {_number(v.high)}"
+    if v.low is not None and v.high is not None:
+        return f"{low}{v.name}{high}"
+    if v.low is not None:
+        return f"{'>' if v.low_open else '>='} {_number(v.low)}"
+    if v.high is not None:
+        return f"{'<' if v.high_open else '<='} {_number(v.high)}"
+    return ""
+
+
+def _number(x: Value) -> str:
+    return str(int(x)) if isinstance(x, float) and x.is_integer() else str(x)
+
+
+def check_parameter(v: Variable, value: Value) -> Value:
+    """Return ``value`` if it is valid for parameter ``v``, else raise :class:`ParameterError`.
+
+    Real values must be finite, Integers integral, Booleans bool; then the declared bounds apply.
+    The message names the parameter, its value and the bound (the style of :mod:`.errors`).
+    """
+    if v.type == "Boolean":
+        if value not in (True, False):
+            raise ParameterError(f"{v.name} = {value!r} must be a Boolean")
+        return bool(value)
+    if v.type == "Integer":
+        try:
+            number: Value = operator.index(value)
+        except TypeError:
+            raise ParameterError(f"{v.name} = {value!r} must be an integer") from None
+    else:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{v.name} = {value!r} is not a number") from None
+        if not math.isfinite(number):
+            raise ParameterError(f"{v.name} = {number!r} must be finite")
+    too_low = v.low is not None and (number <= v.low if v.low_open else number < v.low)
+    too_high = v.high is not None and (number >= v.high if v.high_open else number > v.high)
+    if too_low or too_high:
+        bound = bound_text(v)
+        raise ParameterError(f"{v.name} = {number!r} must satisfy {bound}" if v.low is not None and v.high is not None
+                             else f"{v.name} = {number!r} must be {bound}")
+    return number
+
+
+def markdown_table(fmu: str) -> str:
+    """The variables of ``fmu`` as a Markdown table (for the README; tests check it against this)."""
+    rows = ["| variable | causality | type | start | unit | bounds | description |",
+            "|---|---|---|---|---|---|---|"]
+    for v in FMUS[fmu].variables:
+        start = "" if v.causality == "output" else _number(v.start) if not isinstance(v.start, bool) \
+            else str(v.start).lower()
+        description = v.description.replace("|", "\\|")
+        rows.append(f"| `{v.name}` | {v.causality} | {v.type} | {start} | {v.unit} | {bound_text(v)} "
+                    f"| {description} |")
+    return "\n".join(rows)
+
+
+README_BEGIN = "<!-- fmu-variables:begin (generated by hpdob_fmu.core.fmu_variables.markdown_tables) -->"
+README_END = "<!-- fmu-variables:end -->"
+
+
+def markdown_tables() -> str:
+    """One ``### <FMU>`` section with its table per FMU, in :data:`FMU_NAMES` order."""
+    return "\n\n".join(f"### {name}\n\n{FMUS[name].description}.\n\n{markdown_table(name)}" for name in FMU_NAMES)
+
+
+if __name__ == "__main__":  # python -m hpdob_fmu.core.fmu_variables: the README block
+    print(f"{README_BEGIN}\n\n{markdown_tables()}\n\n{README_END}")

@@ -1,0 +1,124 @@
+"""The built FMUs as files: ``fmpy validate``, modelDescription.xml against the declarations,
+documentation, and the layout of the private bundle."""
+
+import ast
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+from fmu_helpers import OBSERVERS
+from hpdob_fmu.build import FMU_NAMES, bundle_name
+from hpdob_fmu.core import fmu_variables
+
+FIXED_STEP = [n for n in FMU_NAMES if fmu_variables.FMUS[n].fixed_step]
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_fmpy_validate_finds_no_problem(name, fmu_paths):
+    assert validate_fmu(str(fmu_paths[name])) == []
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_capability_flags(name, fmu_paths):
+    cosim = read_model_description(str(fmu_paths[name])).coSimulation
+    assert cosim.canGetAndSetFMUstate and cosim.canSerializeFMUstate
+    assert not cosim.canBeInstantiatedOnlyOncePerProcess
+    assert cosim.canHandleVariableCommunicationStepSize == (name not in FIXED_STEP)
+
+
+@pytest.mark.parametrize("name", FIXED_STEP)
+def test_fixed_step_attributes_and_default_experiment(name, fmu_paths):
+    md = read_model_description(str(fmu_paths[name]))
+    ts = fmu_variables.variable(name, "Ts").start
+    experiment = md.defaultExperiment
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    assert float(experiment.stepSize) == ts
+    # fmpy doubles its output interval while (stop - start) / interval > 1000
+    assert (float(experiment.stopTime) - float(experiment.startTime)) / ts <= 1000
+    assert all(v.variability == "discrete" for v in md.modelVariables if v.causality == "output")
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_variables_are_the_declared_ones(name, fmu_paths):
+    md = read_model_description(str(fmu_paths[name]))
+    declared = fmu_variables.FMUS[name].variables
+    assert [v.name for v in md.modelVariables] == [v.name for v in declared]
+    for v, d in zip(md.modelVariables, declared):
+        assert (v.causality, v.variability, v.type, v.description) == (d.causality, d.variability, d.type,
+                                                                      d.description)
+        assert d.description
+        assert (v.unit or "") == d.unit
+        if d.causality == "output":
+            assert v.initial == "calculated" and v.start is None
+        elif d.type == "Real":
+            assert float(v.start) == d.start
+        assert (None if v.min is None else float(v.min)) == d.low
+        assert (None if v.max is None else float(v.max)) == d.high
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_every_physical_real_variable_has_a_unit(name, fmu_paths):
+    md = read_model_description(str(fmu_paths[name]))
+    dimensionless = {"g", "g_p", "g_o"}
+    missing = [v.name for v in md.modelVariables if v.type == "Real" and not v.unit and v.name not in dimensionless]
+    assert missing == []
+    assert {u.name for u in md.unitDefinitions} == {v.unit for v in md.modelVariables if v.unit}
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_outputs_have_no_direct_feedthrough_and_initial_unknowns_are_declared(name, fmu_paths):
+    md = read_model_description(str(fmu_paths[name]))
+    outputs = [v for v in fmu_variables.FMUS[name].variables if v.causality == "output"]
+    assert [u.variable.name for u in md.outputs] == [v.name for v in outputs]
+    assert all(u.dependencies == [] for u in md.outputs)
+    initial = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.initialUnknowns}
+    assert initial == {v.name: sorted(v.initial_dependencies) for v in outputs}
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_documentation_has_the_variables_and_equations(name, fmu_paths):
+    with zipfile.ZipFile(fmu_paths[name]) as z:
+        page = z.read("documentation/index.html").decode()
+    assert "<h2>Equations</h2>" in page
+    for v in fmu_variables.FMUS[name].variables:
+        assert f"<code>{v.name}</code>" in page
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_bundle_is_private_and_imports_only_stdlib(name, fmu_paths):
+    bundle = bundle_name(name)
+    with zipfile.ZipFile(fmu_paths[name]) as z:
+        files = z.namelist()
+        assert z.read("resources/slavemodule.txt").decode() == f"{bundle}_slave"
+        sources = {f: z.read(f).decode() for f in files if f.endswith(".py")}
+    assert all(f.startswith(f"resources/{bundle}") for f in sources), sorted(sources)
+    assert not any(f.startswith("resources/pythonfmu/") for f in files)
+    allowed = set(sys.stdlib_module_names) | {bundle}
+    for path, source in sources.items():
+        if "/pythonfmu/" in path:
+            continue  # PythonFMU's own runtime, bundled privately (relative imports)
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.Import):
+                tops = {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                tops = {node.module.split(".")[0]}
+            else:
+                continue
+            assert tops <= allowed, f"{path}:{node.lineno} imports {tops - allowed}"
+
+
+def test_observer_names_are_fmu_names():
+    assert set(OBSERVERS) <= set(FMU_NAMES)
+
+
+def test_readme_table_is_generated_from_the_declarations():
+    text = README.read_text() if README.is_file() else ""
+    if fmu_variables.README_BEGIN not in text:
+        pytest.skip(f"README.md has no generated variables table yet (marker {fmu_variables.README_BEGIN!r})")
+    block = text.split(fmu_variables.README_BEGIN, 1)[1].split(fmu_variables.README_END, 1)[0]
+    assert block.strip() == fmu_variables.markdown_tables().strip()
