@@ -49,8 +49,16 @@ from .core.errors import HpdobError, NonFiniteError, StepError, UsageError
 from .pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from .pythonfmu.enums import Fmi2Status
 
-STEP_RTOL = 1e-9
-"""Relative tolerance on step sizes and communication points (fmpy's steps are off by ~1e-12)."""
+STEP_RTOL = 1e-6
+"""Relative tolerance on a fixed-step FMU's step size.  fmpy's steps differ from Ts by ~1e-12,
+libcosim's by up to ~2e-16 t/Ts (it forms h as a difference of integer-ns times); a wrong step is off
+by far more."""
+
+GRID_TOLERANCE = 1e-3
+"""How far, in samples, a fixed-step FMU's communication point may lie from its sample grid
+``t_start + k Ts``.  ecos adds up its time: at Ts = 1e-4 it drifts by 1e-9 Ts after 10^4 steps and
+1e-7 Ts after 10^5 (measured; the drift grows like k^2), so a tolerance of 1e-9 Ts refused its step
+10 570.  A skipped or repeated sample is a whole sample off, which the integer sample count catches."""
 
 STATE_FORMAT = 1
 BUNDLE = __name__.rpartition(".")[0]
@@ -309,7 +317,7 @@ class FixedStepSlave(HpdobSlave):
         k = self.next_sample
         elapsed = t - self.start_time
         n = round(elapsed / Ts)
-        if n != k or abs(elapsed - n * Ts) > STEP_RTOL * max(Ts, abs(elapsed)):
+        if n != k or abs(elapsed - n * Ts) > GRID_TOLERANCE * Ts:
             expected = self.start_time + k * Ts
             raise StepError(
                 f"communication point t = {t!r} s is not the next sample: expected sample {k} at "

@@ -30,7 +30,7 @@ def _refusal(fmu):
     return message
 
 
-@pytest.mark.parametrize("factor", [2.0, 0.5, 1 + 1e-6], ids=["double", "half", "1e-6_off"])
+@pytest.mark.parametrize("factor", [2.0, 0.5, 1 + 1e-5], ids=["double", "half", "1e-5_off"])
 @pytest.mark.parametrize("name", FIXED_STEP)
 def test_wrong_step_size_is_refused_and_says_what_to_pass(name, factor, open_fmu):
     fmu = open_fmu(name)
@@ -50,6 +50,17 @@ def test_round_off_in_step_and_time_is_accepted(name, open_fmu):
     assert fmu.step(0.0, TS * (1 + 1e-12)) == FMI_OK
     assert fmu.step(TS * (1 - 1e-13), TS * (1 - 1e-12)) == FMI_OK
     assert fmu.step(2 * TS + 1e-18, TS) == FMI_OK
+    assert fmu.step(3 * TS * (1 - 1e-7), TS * (1 + 1e-7)) == FMI_OK  # libcosim's step round-off, with margin
+    assert fmu.step(4 * TS + 1e-4 * TS, TS) == FMI_OK  # ecos's accumulated time after ~10^6 steps
+
+
+@pytest.mark.parametrize("name", FIXED_STEP)
+def test_point_off_the_sample_grid_is_refused(name, open_fmu):
+    fmu = open_fmu(name)
+    assert fmu.initialize() == FMI_OK
+    assert fmu.step(0.0, TS) == FMI_OK
+    assert fmu.step(TS + 0.01 * TS, TS) == FMI_DISCARD
+    assert "is not the next sample" in _refusal(fmu)
 
 
 @pytest.mark.parametrize("t, expected_sample", [(2 * TS, 1), (0.0, 1), (1.5 * TS, 1), (-TS, 1)],
