@@ -33,12 +33,22 @@ class ServoPlant(plumbing.ContinuousSlave):
 
     def advance(self, t, h, inputs):
         params, sensor = self.params
-        sample, rng = self.state  # plant_step draws from rng; a refused step restores it
+        sample, rng = self.state  # plant_step draws from rng; a refused step restores it (volatile_state)
         sample = sampled_plant.plant_step(params, sensor, rng, sample, t, h, inputs["u"], inputs["tau_in"])
         return (sample, rng), self._outputs_of(sample)
 
     def _outputs_of(self, sample):
         return {name: getattr(sample, name) for name in self._outputs}
+
+    def volatile_state(self):
+        """The noise generator, which :func:`plant_step` draws from (only when there is noise)."""
+        if self.state is None or not self.params[1].velocity_noise:
+            return None
+        return self.state[1].getstate()
+
+    def restore_volatile_state(self, saved):
+        if saved is not None:
+            self.state[1].setstate(saved)
 
     def export_state(self):
         sample, rng = self.state

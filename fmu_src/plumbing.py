@@ -129,6 +129,10 @@ class HpdobSlave(Fmi2Slave):
         self._outputs = tuple(v.name for v in declaration.variables if v.causality == "output")
         for v in declaration.variables:
             self.register_variable(self._scalar_variable(v))
+        references = {var.name: vr for vr, var in self.vars.items()}
+        self._real_names = {references[v.name]: v.name for v in declaration.variables if v.type == "Real"}
+        self._real_inputs = {references[v.name]: v.name for v in declaration.variables
+                             if v.type == "Real" and v.causality == "input"}
 
     def _scalar_variable(self, v: fmu_variables.Variable):
         def setter(value, name=v.name, causality=v.causality):
@@ -193,7 +197,10 @@ class HpdobSlave(Fmi2Slave):
         self.initialized = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        saved = self._capture()
+        # Commit or refuse: advance() returns a new state and outputs without touching self, and
+        # they are committed below only when everything succeeded, so a refused step needs to undo
+        # only what advance() mutates in place (volatile_state: the plant's noise generator).
+        saved = self.volatile_state()
         try:
             if not self.initialized:
                 raise UsageError("doStep before fmi2ExitInitializationMode")
@@ -201,7 +208,7 @@ class HpdobSlave(Fmi2Slave):
             state, outputs = self.advance(current_time, step_size, self._checked_inputs())
             self._check_outputs(outputs)
         except Exception as error:  # refuse the step, keep the process and the state
-            self._restore(saved)
+            self.restore_volatile_state(saved)
             kind = "" if isinstance(error, HpdobError) else f"internal error {type(error).__name__}: "
             message = (f"{self.modelName} {self.instance_name!r}: doStep(t = {current_time!r} s, "
                        f"h = {step_size!r} s) refused, state unchanged: {kind}{error}")
@@ -217,17 +224,27 @@ class HpdobSlave(Fmi2Slave):
         return self.make_params(checked)
 
     def _checked_inputs(self) -> Dict[str, float]:
-        inputs = {name: self.values[name] for name in self._inputs}
-        for name, value in inputs.items():
-            if not math.isfinite(value):
-                raise NonFiniteError(f"input {name} = {value!r} is not finite")
+        values = self.values
+        inputs = {name: values[name] for name in self._inputs}
+        if not all(map(math.isfinite, inputs.values())):
+            for name, value in inputs.items():
+                if not math.isfinite(value):
+                    raise NonFiniteError(f"input {name} = {value!r} is not finite")
         return inputs
 
     @staticmethod
     def _check_outputs(outputs: Dict[str, float]) -> None:
-        for name, value in outputs.items():
-            if not math.isfinite(value):
-                raise NonFiniteError(f"output {name} = {value!r} would not be finite")
+        if not all(map(math.isfinite, outputs.values())):
+            for name, value in outputs.items():
+                if not math.isfinite(value):
+                    raise NonFiniteError(f"output {name} = {value!r} would not be finite")
+
+    def volatile_state(self) -> Any:
+        """What :meth:`advance` may change in place, saved before each step (default: nothing)."""
+        return None
+
+    def restore_volatile_state(self, saved: Any) -> None:
+        """Undo in-place changes of a refused step (see :meth:`volatile_state`)."""
 
     # -- FMU state ---------------------------------------------------------------------------------
 
@@ -277,7 +294,26 @@ class HpdobSlave(Fmi2Slave):
 
     # -- setters -------------------------------------------------------------------------------------
 
-    set_real = _fatal_on_error(Fmi2Slave.set_real)
+    @_fatal_on_error
+    def get_real(self, vrs):
+        """PythonFMU's ``get_real`` over a precomputed reference -> name map (the per-step hot path)."""
+        values, names = self.values, self._real_names
+        try:
+            return [float(values[names[vr]]) for vr in vrs]
+        except KeyError:  # not a Real: PythonFMU's own method raises its TypeError
+            return Fmi2Slave.get_real(self, vrs)
+
+    @_fatal_on_error
+    def set_real(self, vrs, values):
+        """PythonFMU's ``set_real``; inputs (always settable) through a precomputed map."""
+        names = self._real_inputs
+        if all(vr in names for vr in vrs):
+            store = self.values
+            for vr, value in zip(vrs, values):
+                store[names[vr]] = value
+            return None
+        return Fmi2Slave.set_real(self, vrs, values)  # parameters and errors: the checking setters
+
     set_integer = _fatal_on_error(Fmi2Slave.set_integer)
     set_boolean = _fatal_on_error(Fmi2Slave.set_boolean)
     set_string = _fatal_on_error(Fmi2Slave.set_string)
