@@ -69,20 +69,29 @@ class _Instance:
         self.n_in, self.n_out = n_in, n_out
         self.in_vrs = (ctypes.c_uint * max(n_in, 1))(*plan.input_vrs)
         self.in_values = (ctypes.c_double * max(n_in, 1))()
-        self.in_view = np.ctypeslib.as_array(self.in_values)[:n_in]
-        self.in_sources = np.asarray(plan.input_sources, dtype=np.intp)
         self.out_vrs = (ctypes.c_uint * max(n_out, 1))(*plan.output_vrs)
 
     def check(self, status: int, function: str, time: float) -> None:
         """The choke point of every FMI call: raise on a status above ``fmi2Warning``."""
         if status > 1:
-            self.failed = True
-            label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-            log = "; ".join(self.log) or "no log message"
-            raise CosimError(
-                f"component {self.name!r}: {function} returned {label} at t = {time!r}: {log}",
-                component=self.name, time=time,
-            )
+            self.fail(status, function, time)
+
+    def fail(self, status: int, function: str, time: float) -> None:
+        """Raise the :class:`CosimError` of a failed call (the loop tests ``status > 1`` inline)."""
+        self.failed = True
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        log = "; ".join(self.log) or "no log message"
+        raise CosimError(
+            f"component {self.name!r}: {function} returned {label} at t = {time!r}: {log}",
+            component=self.name, time=time,
+        )
+
+    def kernel(self, buffer) -> tuple:
+        """Everything one macro step needs from this instance, bound once (see :func:`_gauss_seidel`)."""
+        out_ptr = ctypes.cast(ctypes.addressof(buffer) + 8 * self.plan.output_offset, ctypes.POINTER(ctypes.c_double))
+        pairs = tuple(enumerate(self.plan.input_sources))
+        return (self._set_real, self._do_step, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
+                pairs, self.out_vrs, self.n_out, out_ptr, self)
 
     def call(self, function: str, time: float, *args) -> None:
         """Call an ``fmi2*`` function by name through :meth:`check` (set-up and tear-down only)."""
@@ -196,8 +205,10 @@ class Master:
             for inst in instances:
                 inst.call("fmi2ExitInitializationMode", t0)
                 inst.initialized = True
-            for inst in instances:
-                _get_outputs(inst, buffer, t0)
+            kernels = [inst.kernel(buffer) for inst in instances]
+            for *_, n_out, out_ptr, inst in kernels:
+                if n_out:
+                    inst.check(inst._get_real(inst.c, inst.out_vrs, n_out, out_ptr), "fmi2GetReal", t0)
             times[0] = t0
             np.take(outputs, record_index, out=values[0])
             rows_done = 1
@@ -206,7 +217,7 @@ class Master:
             try:
                 for k in range(n_steps):
                     t = t0 + k * h
-                    step_all(instances, outputs, buffer, t, h)
+                    step_all(kernels, buffer, t, h)
                     if (k + 1) % decimation == 0:
                         times[rows_done] = t0 + (k + 1) * h
                         np.take(outputs, record_index, out=values[rows_done])
@@ -266,32 +277,49 @@ def _whole(span: float, h: float, what: str, unit: str) -> int:
     return int(n)
 
 
-def _get_outputs(inst: _Instance, buffer, t: float) -> None:
-    if inst.n_out:
-        target = ctypes.cast(ctypes.addressof(buffer) + 8 * inst.plan.output_offset, ctypes.POINTER(ctypes.c_double))
-        inst.check(inst._get_real(inst.c, inst.out_vrs, inst.n_out, target), "fmi2GetReal", t)
+def _gauss_seidel(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
+    """One macro step, components in order: set inputs from the latest outputs, step, read outputs.
+
+    The hot path of the master: every value reference, array and C entry point is bound in the
+    kernel tuples (:meth:`_Instance.kernel`); inputs are gathered from the output buffer by index
+    (faster than a NumPy call for a handful of values) and the status is tested inline.
+    """
+    t_end = t + h
+    for set_real, do_step, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr, inst in kernels:
+        if n_in:
+            for i, source in pairs:
+                in_values[i] = buffer[source]
+            status = set_real(c, in_vrs, n_in, in_values)
+            if status > 1:
+                inst.fail(status, "fmi2SetReal", t)
+        status = do_step(c, t, h, 1)
+        if status > 1:
+            inst.fail(status, "fmi2DoStep", t)
+        if n_out:
+            status = get_real(c, out_vrs, n_out, out_ptr)
+            if status > 1:
+                inst.fail(status, "fmi2GetReal", t_end)
 
 
-def _set_inputs(inst: _Instance, outputs: np.ndarray, t: float) -> None:
-    if inst.n_in:
-        np.take(outputs, inst.in_sources, out=inst.in_view)
-        inst.check(inst._set_real(inst.c, inst.in_vrs, inst.n_in, inst.in_values), "fmi2SetReal", t)
-
-
-def _gauss_seidel(instances: Sequence[_Instance], outputs: np.ndarray, buffer, t: float, h: float) -> None:
-    for inst in instances:
-        _set_inputs(inst, outputs, t)
-        inst.check(inst._do_step(inst.c, t, h, 1), "fmi2DoStep", t)
-        _get_outputs(inst, buffer, t + h)
-
-
-def _jacobi(instances: Sequence[_Instance], outputs: np.ndarray, buffer, t: float, h: float) -> None:
-    for inst in instances:
-        _set_inputs(inst, outputs, t)
-    for inst in instances:
-        inst.check(inst._do_step(inst.c, t, h, 1), "fmi2DoStep", t)
-    for inst in instances:
-        _get_outputs(inst, buffer, t + h)
+def _jacobi(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
+    """One macro step: every component's inputs from the outputs at ``t``, then all step, then read."""
+    t_end = t + h
+    for set_real, _, _, c, in_vrs, n_in, in_values, pairs, _, _, _, inst in kernels:
+        if n_in:
+            for i, source in pairs:
+                in_values[i] = buffer[source]
+            status = set_real(c, in_vrs, n_in, in_values)
+            if status > 1:
+                inst.fail(status, "fmi2SetReal", t)
+    for _, do_step, _, c, *_, inst in kernels:
+        status = do_step(c, t, h, 1)
+        if status > 1:
+            inst.fail(status, "fmi2DoStep", t)
+    for *_, get_real, c, _, _, _, _, out_vrs, n_out, out_ptr, inst in kernels:
+        if n_out:
+            status = get_real(c, out_vrs, n_out, out_ptr)
+            if status > 1:
+                inst.fail(status, "fmi2GetReal", t_end)
 
 
 def _callbacks(messages: Dict[str, Deque[str]]):
