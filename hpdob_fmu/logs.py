@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import csv
 import itertools
-import math
 import os
 import warnings
 from contextlib import closing

@@ -77,7 +77,7 @@ def scenario_section(s: Mapping) -> List[str]:
         "| ours: Coulomb friction (a fast nonlinear change at every velocity reversal), a position-dependent load, a "
         "periodic load at 4x the tracking frequency and a load step during regulation; each of the order of the "
         "peak inertial torque of the tracking motion (J x 0.5 (pi)^2 = 0.62 N.m) |",
-        f"| initial state | q0 = qd0 = 0, tau_hat_start = 0 | at rest at the set point |",
+        "| initial state | q0 = qd0 = 0, tau_hat_start = 0 | at rest at the set point |",
         f"| sensor model (\"sensor on\" runs) | {sensor['encoder_counts']} counts/rev (a 20-bit encoder), velocity noise "
         f"{sensor['velocity_noise']:g} rad/s, seed {sensor['seed']} | ours: makes the noise part of the error comparable "
         "to the disturbance part at g = 0.15 |",

@@ -117,8 +117,8 @@ def test_observer_names_are_fmu_names():
 
 
 def test_readme_table_is_generated_from_the_declarations():
-    text = README.read_text() if README.is_file() else ""
-    if fmu_variables.README_BEGIN not in text:
-        pytest.skip(f"README.md has no generated variables table yet (marker {fmu_variables.README_BEGIN!r})")
+    text = README.read_text()
+    assert fmu_variables.README_BEGIN in text and fmu_variables.README_END in text, (
+        "README.md lost its generated variables block: run python build_scripts/update_readme.py")
     block = text.split(fmu_variables.README_BEGIN, 1)[1].split(fmu_variables.README_END, 1)[0]
     assert block.strip() == fmu_variables.markdown_tables().strip()
