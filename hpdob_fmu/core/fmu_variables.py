@@ -205,6 +205,10 @@ _SERVO = FmuDeclaration(
         real_output("u_applied", "N.m", "Torque applied over the last step (0 before the first step)", ()),
         real_output("tau_d", "N.m", "True external disturbance at the communication point (includes tau_in)",
                     _DISTURBANCE_DEPENDENCIES, "continuous"),
+        real_output("q_true", "rad", "True position at the communication point (no sensor model)", ("q0",),
+                    "continuous"),
+        real_output("qd_true", "rad/s", "True velocity at the communication point (no sensor model)", ("qd0",),
+                    "continuous"),
     ),
     """\
 Plant, eq. (1) with A_C = [[0, 1], [0, -b/J]]:   J q'' + b q' = u - tau_d
@@ -216,7 +220,8 @@ Integration: u and tau_in held over [t, t + h]; n_substeps classical RK4 sub-ste
 Sensor:      q_m = round(q / res) res, res = 2 pi / encoder_counts (if > 0);
              qd_m = q' + N(0, velocity_noise^2) from a generator seeded with seed (if > 0).
 Outputs at the communication point t: q_m, qd_m, u_applied = u held over the last step,
-             tau_d(t) (the true disturbance, not the nominal tau_dn of eq. (2)).""",
+             tau_d(t) (the true disturbance, not the nominal tau_dn of eq. (2)),
+             q_true, qd_true (the true state, for analysis when the sensor model is on).""",
     _PLANT_STOP,
     _PLANT_STEP,
 )
