@@ -14,12 +14,13 @@ columns.  A bound of 0 means bit-identical.
    its (k+1)-th ``step()``), and the outputs read after it are sample ``k`` of the core.
 3. Closed loop, Gauss-Seidel: the fmpy master on ``models/<key>.ssd`` = the monolithic reference
    (:mod:`hpdob_fmu.reference`), every output at every point, bit for bit.
-4. Closed loop, Jacobi (``Jn/J = 2``: the paper's 4 is unstable under Jacobi delays): the fmpy
+4. Closed loop, Jacobi (``Jn/J = 2``: the paper's 4.5 is unstable under Jacobi delays): the fmpy
    master = the Jacobi reference bit for bit; libcosim and ecos on the same SSP system = the fmpy
-   master at ``Ts = 1e-4`` within 1e-12, or within the tool's step round-off
-   (:func:`time_grid_roundoff`, ~2.2e-16 t/Ts: 6.6e-12 at 8 s) when that is larger, since the
-   plant integrates over the step it is given; and bit for bit at the dyadic step ``2^-9 s``,
-   where the tools' times and steps are exact.
+   master bit for bit when the master repeats the tool's own communication points and step sizes
+   (``Master.run(timing=...)``, :func:`~hpdob_fmu.cosim.libcosim.step_sizes`: libcosim forms
+   ``h`` as a difference of integer-nanosecond times, ecos adds up ``h``), at ``Ts = 1e-4`` and
+   at the dyadic step ``2^-9 s``.  The note gives the deviation from the master's own
+   ``t0 + k h`` (at 1 s: ~2e-14 for libcosim, ~1.2e-12 for ecos, whose clock drifts).
 5. Each FMU through fmpy in a fresh virtual environment without this package, scipy or
    pythonfmu = the same run in this process, bit for bit.
 6. A subset of the analytic oracles (the rest is in ``tests/oracle``): on the exact discrete
@@ -56,7 +57,6 @@ QUICK_KEYS = ("dob_g0.15", "hpdob1_g0.15", "hpdob2_g0.15")
 ALL_KEYS = tuple(c.key for c in cfg.CONFIGURATIONS)
 OBSERVER_FMUS = tuple(fmu_variables.OBSERVER_ORDERS)
 REPLAY_BOUND = 1e-12
-IMPORTER_BOUND = 1e-12
 ORACLE_BOUND = 1e-12  # steady error relative to the disturbance's size
 JACOBI_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi delays (analysis)
 DYADIC_STEP = 2.0 ** -9  # 1953125 ns: libcosim's t and h are then exact doubles
@@ -249,17 +249,6 @@ def _versus_reference(result: np.ndarray, reference: np.ndarray, units: Mapping[
     return max_deviation(result, reference, pairs, units, result["time"])
 
 
-def time_grid_roundoff(times: np.ndarray, h: float) -> float:
-    """Largest relative deviation of an importer's steps ``t_{n+1} - t_n`` from ``h``.
-
-    libcosim's times are whole nanoseconds and its steps differences of doubles; ecos adds ``h``
-    to a double: both drift as ~2.2e-16 t/h.  A plant integrating over the step it is given moves
-    by that relative amount, so it bounds a tool-vs-master deviation (with ``IMPORTER_BOUND``).
-    """
-    steps = np.diff(np.asarray(times, dtype=float))
-    return float(np.max(np.abs(steps - h), initial=0.0)) / h
-
-
 def _units(system) -> Dict[str, str]:
     return output_units({c.name: c.fmu for c in system.components})
 
@@ -311,7 +300,7 @@ def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: fl
 
         rows.append(_guarded(4, f"jacobi {key}: master = reference", "fmpy master", 0, reference))
         for tool in libcosim.TOOLS:
-            for h, bound, text in ((cfg.TS, IMPORTER_BOUND, f"{cfg.TS:g}"), (DYADIC_STEP, 0.0, "2^-9")):
+            for h, bound, text in ((cfg.TS, 0.0, f"{cfg.TS:g}"), (DYADIC_STEP, 0.0, "2^-9")):
                 label = f"jacobi {key}: {tool} = master, h = {text} s"
                 reason = libcosim.unavailable(tool)
                 if reason:
@@ -319,15 +308,16 @@ def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: fl
                     continue
 
                 def compare(h=h, bound=bound, tool=tool, label=label) -> Check:
-                    expected = master(h)
-                    got = libcosim.run_ssp(ssd, len(expected) - 1, fmu_dir=fmu_dir, start_values=overrides(h),
+                    got = libcosim.run_ssp(ssd, len(master(h)) - 1, fmu_dir=fmu_dir, start_values=overrides(h),
                                            step_size=h, tool=tool)
-                    d, worst = max_deviation(got, expected, [(c, c) for c in got.dtype.names], _units(system),
-                                             got["time"])
-                    grid = time_grid_roundoff(got["time"], h)
-                    if bound:
-                        return verdict(4, label, tool, d, max(bound, grid), f"{worst}; step round-off {grid:.1e}")
-                    return verdict(4, label, tool, d, bound, worst)
+                    timing = (got["time"], libcosim.step_sizes(tool, got["time"], h))
+                    same_steps = Master(replace(system, step_size=h), "jacobi", start_values=overrides(h))
+                    expected = same_steps.run(timing=timing)
+                    pairs = [(c, c) for c in got.dtype.names]
+                    d, worst = max_deviation(got, expected, pairs, _units(system), got["time"])
+                    plain, _ = max_deviation(got, master(h), pairs, _units(system), got["time"])
+                    return verdict(4, label, tool, d, bound,
+                                   f"{worst}; on t0 + k h instead of the tool's times: {plain:.1e}")
 
                 rows.append(_guarded(4, label, tool, bound, compare))
     return rows

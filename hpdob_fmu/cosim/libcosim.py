@@ -439,6 +439,18 @@ def _libcosim_initial_values(execution, index: int, variables, values: Mapping[s
                              component=name)
 
 
+def step_sizes(tool: str, times: Sequence[float], step_size: float) -> List[float]:
+    """The step sizes ``tool`` passed to the FMUs at the recorded communication points ``times``.
+
+    libcosim passes the difference of its (integer-nanosecond, hence exact) times; ecos adds
+    ``step_size`` to its time and passes ``step_size`` (libcosim.md, measured).  With these and
+    ``times``, :meth:`~hpdob_fmu.cosim.master.Master.run` (``timing=``) repeats the tool's doSteps.
+    """
+    if tool == "ecos":
+        return [float(step_size)] * (len(times) - 1)
+    return [float(b) - float(a) for a, b in zip(times[:-1], times[1:])]
+
+
 def _samples(series, index: int, reference: int, n: int):
     """Every sample of one Real variable: ``(times in s, values)``, ``n`` of them from step 0.
 

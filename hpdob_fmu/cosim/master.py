@@ -28,7 +28,7 @@ import math
 import shutil
 import sys
 from collections import deque
-from typing import Deque, Dict, List, Mapping, Optional, Sequence
+from typing import Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -138,6 +138,7 @@ class Master:
         output_interval: Optional[float] = None,
         record: Optional[Sequence[str]] = None,
         progress: Optional[bool] = None,
+        timing: Optional[Tuple[Sequence[float], Sequence[float]]] = None,
     ) -> np.ndarray:
         """Run from the system's start time to ``stop_time`` and return the recorded rows.
 
@@ -151,6 +152,11 @@ class Master:
             ``"<component>.<variable>"`` outputs to record (default: all outputs).
         progress : bool, optional
             Show a progress bar (default: when stderr is a terminal and the run is long).
+        timing : (points, steps), optional
+            Communication points ``t_0 .. t_n`` and step sizes ``h_0 .. h_(n-1)`` to use instead
+            of ``t0 + k h`` and ``h``: another importer's own time arithmetic (libcosim forms
+            ``h`` as a difference of integer-nanosecond times, ecos adds up ``h``), so that a
+            verification compares the same doSteps.  ``stop_time`` is then ``t_n``.
 
         Raises
         ------
@@ -159,10 +165,16 @@ class Master:
         """
         plan, system = self.plan, self.plan.system
         h, t0 = system.step_size, system.start_time
+        points = steps = None
+        if timing is not None:
+            points, steps = (list(map(float, timing[0])), list(map(float, timing[1])))
+            if len(points) != len(steps) + 1 or not steps:
+                raise SystemDefinitionError(f"timing: {len(points)} points need {len(points) - 1} steps, got {len(steps)}")
+            t0, stop_time = points[0], points[-1]
         stop_time = system.stop_time if stop_time is None else float(stop_time)
         if stop_time is None:
             raise SystemDefinitionError(f"system {system.name!r} has no stop time: give one")
-        n_steps = _whole(stop_time - t0, h, "stop time - start time", "step")
+        n_steps = len(steps) if steps is not None else _whole(stop_time - t0, h, "stop time - start time", "step")
         decimation = 1 if output_interval is None else _whole(output_interval, h, "output interval", "step")
         if n_steps < 1:
             raise SystemDefinitionError(f"stop time {stop_time!r} must be after the start time {t0!r}")
@@ -216,10 +228,12 @@ class Master:
             bar = _progress_bar(progress, n_steps)
             try:
                 for k in range(n_steps):
-                    t = t0 + k * h
-                    step_all(kernels, buffer, t, h)
+                    if points is None:
+                        step_all(kernels, buffer, t0 + k * h, h)
+                    else:
+                        step_all(kernels, buffer, points[k], steps[k])
                     if (k + 1) % decimation == 0:
-                        times[rows_done] = t0 + (k + 1) * h
+                        times[rows_done] = t0 + (k + 1) * h if points is None else points[k + 1]
                         np.take(outputs, record_index, out=values[rows_done])
                         rows_done += 1
                     if bar is not None and (k + 1) % 1000 == 0:
@@ -228,7 +242,7 @@ class Master:
                 if bar is not None:
                     bar.close()
             for inst in instances:
-                inst.call("fmi2Terminate", t0 + n_steps * h)
+                inst.call("fmi2Terminate", stop_time)
                 inst.initialized = False
         except CosimError as error:
             error.result = result()

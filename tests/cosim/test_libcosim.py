@@ -3,8 +3,10 @@
 * Open-loop replay of each observer FMU = the core, sample by sample (row ``k + 1`` after the
   ``doStep`` from ``t_k`` is sample ``k``).
 * Each observer configuration, Jacobi, 0.5 s: the importer on the SSP system = the fmpy master on
-  the same file, within 1e-12 of the signals' size at ``Ts = 1e-4`` (the importers' steps carry
-  round-off and the plant integrates over them) and bit for bit at the dyadic step ``2^-9 s``.
+  the same file, within 1e-12 of the signals' size at ``Ts = 1e-4`` on the master's own times
+  ``t0 + k h`` (the importers form their times differently and the plant integrates over the step
+  it is given), bit for bit when the master repeats the importer's times and steps
+  (``Master.run(timing=...)``), and bit for bit at the dyadic step ``2^-9 s``.
 """
 
 import shutil
@@ -102,6 +104,18 @@ def test_jacobi_master_equals_the_importer_on_the_same_system(fmu_dir, jacobi_ma
     deviation, where = max_deviation(got, expected, [(c, c) for c in got.dtype.names], units, got["time"])
     assert deviation <= 1e-12, where
     assert np.ptp(got["observer.tau_hat"]) > 0.1
+
+
+@pytest.mark.parametrize("tool", TOOLS)
+@pytest.mark.parametrize("key", KEYS)
+def test_importer_equals_master_bit_for_bit_on_the_importers_times(fmu_dir, jacobi_master, key, tool):
+    expected, values, system = jacobi_master(key)
+    got = libcosim.run_ssp(MODELS / f"{key}.ssd", len(expected) - 1, fmu_dir=fmu_dir, start_values=values, tool=tool)
+    timing = (got["time"], libcosim.step_sizes(tool, got["time"], TS))
+    same = Master(system, "jacobi", start_values=values).run(timing=timing)
+    np.testing.assert_array_equal(same["time"], got["time"])
+    for column in expected.dtype.names:
+        np.testing.assert_array_equal(got[column], same[column], err_msg=column)
 
 
 @pytest.mark.parametrize("tool", TOOLS)

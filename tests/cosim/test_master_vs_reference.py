@@ -62,3 +62,18 @@ def test_output_interval_decimates_and_record_selects(system):
     assert some.dtype.names == ("time", "plant.q", "observer.tau_hat")
     np.testing.assert_array_equal(some["plant.q"], full["plant.q"][::10])
     np.testing.assert_allclose(some["time"], np.arange(51) * 1e-3, rtol=0, atol=1e-15)
+
+
+def test_timing_option_with_the_masters_own_times_changes_nothing(system):
+    master = Master(system("hpdob1_g0.15"))
+    plain = master.run(stop_time=0.05)
+    points = [k * 1e-4 for k in range(501)]
+    timed = master.run(timing=(points, [1e-4] * 500))
+    np.testing.assert_array_equal(timed, plain)
+
+
+def test_timing_option_checks_its_lengths(system):
+    from hpdob_fmu.core.errors import SystemDefinitionError
+
+    with pytest.raises(SystemDefinitionError, match="3 points need 2 steps, got 3"):
+        Master(system("pd")).run(timing=([0.0, 1e-4, 2e-4], [1e-4] * 3))
