@@ -23,6 +23,15 @@ becomes ``fmi2Fatal``.  No path yields ``fmi2Error``.  A refused step is logged 
 debug logging (``fmpy simulate --debug-logging``).  Parameter errors at
 ``fmi2ExitInitializationMode`` raise, so that call returns ``fmi2Fatal`` with the message.
 
+The FMI 2.0 Co-Simulation state machine (section 4.2.4), which PythonFMU does not track, is kept in
+``fmi_state`` (instantiated -> initializationMode -> stepComplete -> terminated; ``fmi2Reset``
+makes PythonFMU create a fresh slave).  A call the state machine forbids raises (``fmi2Fatal``,
+the only error a Python slave can return) with a message naming the call and the state; a
+``fmi2DoStep`` outside stepComplete is refused like any bad step (``fmi2Discard``).  A refused
+step leaves the slave in stepComplete at the end of the last accepted step, so the importer may
+retry it (FMI's stepFailed state, which forbids that, is not entered).  A stop time given to
+``fmi2SetupExperiment`` is enforced: a step past it is refused.
+
 PythonFMU 0.7.0 reference-count bugs, worked around here (each crashes the importing process):
 
 * every ``fmi2Instantiate`` releases the slave module's ``__dict__`` once too often (a borrowed
@@ -45,7 +54,7 @@ import sys
 from typing import Any, Callable, Dict, Optional, Tuple
 
 from .core import fmu_variables, observers
-from .core.errors import HpdobError, NonFiniteError, StepError, UsageError
+from .core.errors import HpdobError, NonFiniteError, ParameterError, StepError, UsageError
 from .pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from .pythonfmu.enums import Fmi2Status
 
@@ -60,7 +69,16 @@ GRID_TOLERANCE = 1e-3
 1e-7 Ts after 10^5 (measured; the drift grows like k^2), so a tolerance of 1e-9 Ts refused its step
 10 570.  A skipped or repeated sample is a whole sample off, which the integer sample count catches."""
 
+TIME_RTOL = 1e-12
+"""Relative round-off of a communication time (a few thousand ulps).  A continuous FMU's ``t`` may
+lie ``STEP_RTOL h + TIME_RTOL |t|`` from the end of its last step; the former ``STEP_RTOL |t|`` let
+a master skip a whole 1e-4 s step unnoticed at t = 100 s."""
+
 STATE_FORMAT = 1
+INSTANTIATED, INITIALIZATION_MODE, STEP_COMPLETE, TERMINATED = (
+    "instantiated", "initializationMode", "stepComplete", "terminated")
+GETTABLE = (INITIALIZATION_MODE, STEP_COMPLETE, TERMINATED)
+SETTABLE = (INSTANTIATED, INITIALIZATION_MODE, STEP_COMPLETE)
 BUNDLE = __name__.rpartition(".")[0]
 LOGGER = logging.getLogger("hpdob_fmu.fmu")
 
@@ -86,6 +104,27 @@ def _keep_alive_after_raise(slave: Fmi2Slave) -> None:
         _incref(obj)
 
 
+def _printf_safe(error: BaseException) -> None:
+    """Double every ``%`` in ``error``'s arguments: PythonFMU passes ``repr(error)`` to the FMI
+    logger as its printf format, so a ``%n`` (say, from a crafted FMU state) crashed the host."""
+    error.args = tuple(a.replace("%", "%%") if isinstance(a, str)
+                       else repr(a).replace("%", "%%") if "%" in repr(a) else a for a in error.args)
+
+
+def _non_finite_fields(record: Any, path: str = "") -> list:
+    """Dotted names of the non-finite floats in a (nested) NamedTuple of core parameters."""
+    fields = getattr(record, "_fields", None)
+    items = zip(fields, record) if fields else enumerate(record) if isinstance(record, tuple) else ()
+    found = []
+    for name, value in items:
+        where = f"{path}.{name}" if path else str(name)
+        if isinstance(value, float) and not math.isfinite(value):
+            found.append(where)
+        elif isinstance(value, tuple):
+            found += _non_finite_fields(value, where)
+    return found
+
+
 def _fatal_on_error(method: Callable) -> Callable:
     """Let an exception become ``fmi2Fatal`` without the PythonFMU reference-count crash."""
 
@@ -93,11 +132,32 @@ def _fatal_on_error(method: Callable) -> Callable:
     def guarded(self, *args, **kwargs):
         try:
             return method(self, *args, **kwargs)
-        except Exception:
+        except BaseException as error:  # also a KeyboardInterrupt of the host landing in here
+            _printf_safe(error)
             _keep_alive_after_raise(self)
             raise
 
     return guarded
+
+
+def _allowed_in(function: str, *states: str) -> Callable:
+    """Refuse ``function`` outside ``states`` of the FMI 2.0 state machine (raise -> ``fmi2Fatal``)."""
+
+    def decorate(method: Callable) -> Callable:
+        @functools.wraps(method)
+        def guarded(self, *args, **kwargs):
+            try:
+                if self.fmi_state not in states:
+                    self._refuse_call(function, states)
+                return method(self, *args, **kwargs)
+            except BaseException as error:
+                _printf_safe(error)
+                _keep_alive_after_raise(self)
+                raise
+
+        return guarded
+
+    return decorate
 
 
 class HpdobSlave(Fmi2Slave):
@@ -123,7 +183,9 @@ class HpdobSlave(Fmi2Slave):
         self.params: Any = None
         self.state: Any = None
         self.start_time = 0.0
+        self.stop_time: Optional[float] = None
         self.initialized = False
+        self.fmi_state = INSTANTIATED
         self._parameters = tuple(v for v in declaration.variables if v.causality == "parameter")
         self._inputs = tuple(v.name for v in declaration.variables if v.causality == "input")
         self._outputs = tuple(v.name for v in declaration.variables if v.causality == "output")
@@ -178,11 +240,41 @@ class HpdobSlave(Fmi2Slave):
 
     # -- FMI life cycle ----------------------------------------------------------------------------
 
-    @_fatal_on_error
-    def setup_experiment(self, start_time: float, stop_time: Optional[float], tolerance: Optional[float]):
-        self.start_time = float(start_time)
+    def to_xml(self, model_options: Optional[Dict[str, str]] = None):
+        """PythonFMU's builder reads the start values through the getters, at build time only."""
+        saved, self.fmi_state = self.fmi_state, INITIALIZATION_MODE
+        try:
+            return super().to_xml(model_options or {})
+        finally:
+            self.fmi_state = saved
 
-    @_fatal_on_error
+    def _refuse_call(self, function: str, allowed: Tuple[str, ...]) -> None:
+        """Raise the :class:`UsageError` of ``function`` called in a state that forbids it."""
+        message = (f"{self.modelName} {self.instance_name!r}: {function} is not allowed in state {self.fmi_state} "
+                   f"(FMI 2.0 Co-Simulation state machine: only in {' or '.join(allowed)})")
+        LOGGER.error(message)
+        raise UsageError(message)
+
+    @_allowed_in("fmi2SetupExperiment", INSTANTIATED)
+    def setup_experiment(self, start_time: float, stop_time: Optional[float], tolerance: Optional[float]):
+        if not math.isfinite(start_time) or (stop_time is not None and not start_time <= stop_time < math.inf):
+            message = (f"{self.modelName} {self.instance_name!r}: fmi2SetupExperiment(startTime = {start_time!r} s, "
+                       f"stopTime = {stop_time!r} s): the start time must be finite and the stop time, if "
+                       f"defined, finite and not before it")
+            LOGGER.error(message)
+            raise UsageError(message)
+        self.start_time = float(start_time)
+        self.stop_time = None if stop_time is None else float(stop_time)
+
+    @_allowed_in("fmi2EnterInitializationMode", INSTANTIATED)
+    def enter_initialization_mode(self) -> None:
+        self.fmi_state = INITIALIZATION_MODE
+
+    @_allowed_in("fmi2Terminate", STEP_COMPLETE)
+    def terminate(self) -> None:
+        self.fmi_state = TERMINATED
+
+    @_allowed_in("fmi2ExitInitializationMode", INITIALIZATION_MODE)
     def exit_initialization_mode(self) -> None:
         try:
             self.params = self._build_params()
@@ -195,6 +287,7 @@ class HpdobSlave(Fmi2Slave):
         self.state = state
         self.values.update(outputs)
         self.initialized = True
+        self.fmi_state = STEP_COMPLETE
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         # Commit or refuse: advance() returns a new state and outputs without touching self, and
@@ -202,14 +295,16 @@ class HpdobSlave(Fmi2Slave):
         # only what advance() mutates in place (volatile_state: the plant's noise generator).
         saved = self.volatile_state()
         try:
-            if not self.initialized:
-                raise UsageError("doStep before fmi2ExitInitializationMode")
+            if self.fmi_state != STEP_COMPLETE:
+                raise UsageError(f"doStep in state {self.fmi_state}: only in stepComplete (between "
+                                 f"fmi2ExitInitializationMode and fmi2Terminate)")
             self.check_communication(current_time, step_size)
             state, outputs = self.advance(current_time, step_size, self._checked_inputs())
             self._check_outputs(outputs)
-        except Exception as error:  # refuse the step, keep the process and the state
+        except (Exception, KeyboardInterrupt) as error:  # refuse the step, keep the process and the state
             self.restore_volatile_state(saved)
-            kind = "" if isinstance(error, HpdobError) else f"internal error {type(error).__name__}: "
+            kind = ("" if isinstance(error, HpdobError) else "interrupted (Ctrl-C in the host)"
+                    if isinstance(error, KeyboardInterrupt) else f"internal error {type(error).__name__}: ")
             message = (f"{self.modelName} {self.instance_name!r}: doStep(t = {current_time!r} s, "
                        f"h = {step_size!r} s) refused, state unchanged: {kind}{error}")
             self.log(message.replace("%", "%%"), Fmi2Status.error)  # PythonFMU passes it as a printf format
@@ -221,7 +316,13 @@ class HpdobSlave(Fmi2Slave):
 
     def _build_params(self) -> Any:
         checked = {v.name: fmu_variables.check_parameter(v, self.values[v.name]) for v in self._parameters}
-        return self.make_params(checked)
+        params = self.make_params(checked)
+        overflowed = _non_finite_fields(params)
+        if overflowed:  # each value within its bounds, but e.g. Ts = 1e300 overflows the discretisation
+            given = ", ".join(f"{name} = {value!r}" for name, value in checked.items() if type(value) is float)
+            raise ParameterError(f"the parameters ({given}) give non-finite coefficients "
+                                 f"({', '.join(overflowed[:4])}): their magnitudes overflow")
+        return params
 
     def _checked_inputs(self) -> Dict[str, float]:
         values = self.values
@@ -255,14 +356,18 @@ class HpdobSlave(Fmi2Slave):
             "bundle": BUNDLE,
             "values": dict(self.values),
             "start_time": self.start_time,
+            "stop_time": self.stop_time,
             "initialized": self.initialized,
+            "fmi_state": self.fmi_state,
             "internal": self.export_state() if self.initialized else None,
         }
 
     def _restore(self, saved: Dict[str, Any]) -> None:
         self.values = dict(saved["values"])
         self.start_time = saved["start_time"]
+        self.stop_time = saved.get("stop_time")
         self.initialized = saved["initialized"]
+        self.fmi_state = saved.get("fmi_state", STEP_COMPLETE if self.initialized else INSTANTIATED)
         if self.initialized:
             self.params = self._build_params()
             self.import_state(saved["internal"])
@@ -292,11 +397,13 @@ class HpdobSlave(Fmi2Slave):
         except (UnicodeDecodeError, ValueError) as error:
             return {"invalid": str(error)}
 
-    # -- setters -------------------------------------------------------------------------------------
+    # -- getters and setters ---------------------------------------------------------------------------
 
     @_fatal_on_error
     def get_real(self, vrs):
         """PythonFMU's ``get_real`` over a precomputed reference -> name map (the per-step hot path)."""
+        if self.fmi_state == INSTANTIATED:
+            self._refuse_call("fmi2GetReal", GETTABLE)
         values, names = self.values, self._real_names
         try:
             return [float(values[names[vr]]) for vr in vrs]
@@ -305,7 +412,9 @@ class HpdobSlave(Fmi2Slave):
 
     @_fatal_on_error
     def set_real(self, vrs, values):
-        """PythonFMU's ``set_real``; inputs (always settable) through a precomputed map."""
+        """PythonFMU's ``set_real``; inputs (settable until fmi2Terminate) through a precomputed map."""
+        if self.fmi_state == TERMINATED:
+            self._refuse_call("fmi2SetReal", SETTABLE)
         names = self._real_inputs
         if all(vr in names for vr in vrs):
             store = self.values
@@ -314,9 +423,13 @@ class HpdobSlave(Fmi2Slave):
             return None
         return Fmi2Slave.set_real(self, vrs, values)  # parameters and errors: the checking setters
 
-    set_integer = _fatal_on_error(Fmi2Slave.set_integer)
-    set_boolean = _fatal_on_error(Fmi2Slave.set_boolean)
-    set_string = _fatal_on_error(Fmi2Slave.set_string)
+    # an exception in any of these (unknown reference, wrong type, wrong state) must not crash the host
+    get_integer = _allowed_in("fmi2GetInteger", *GETTABLE)(Fmi2Slave.get_integer)
+    get_boolean = _allowed_in("fmi2GetBoolean", *GETTABLE)(Fmi2Slave.get_boolean)
+    get_string = _allowed_in("fmi2GetString", *GETTABLE)(Fmi2Slave.get_string)
+    set_integer = _allowed_in("fmi2SetInteger", *SETTABLE)(Fmi2Slave.set_integer)
+    set_boolean = _allowed_in("fmi2SetBoolean", *SETTABLE)(Fmi2Slave.set_boolean)
+    set_string = _allowed_in("fmi2SetString", *SETTABLE)(Fmi2Slave.set_string)
 
 
 class FixedStepSlave(HpdobSlave):
@@ -352,7 +465,8 @@ class FixedStepSlave(HpdobSlave):
             )
         k = self.next_sample
         elapsed = t - self.start_time
-        n = round(elapsed / Ts)
+        samples = elapsed / Ts
+        n = round(samples) if math.isfinite(samples) else None
         if n != k or abs(elapsed - n * Ts) > GRID_TOLERANCE * Ts:
             expected = self.start_time + k * Ts
             raise StepError(
@@ -360,6 +474,11 @@ class FixedStepSlave(HpdobSlave):
                 f"t = {expected!r} s (t_start = {self.start_time!r} s, Ts = {Ts!r} s); samples must not "
                 f"be skipped or repeated (to repeat, restore an FMU state; fmpy: --output-interval {Ts!r})"
             )
+        if not t + h > t:
+            raise StepError(f"the step h = {h!r} s is below the resolution of t = {t!r} s: time would not advance")
+        if self.stop_time is not None and k + 1 > (self.stop_time - self.start_time) / Ts + GRID_TOLERANCE:
+            raise StepError(f"the step to t = {self.start_time + (k + 1) * Ts!r} s (sample {k + 1}) would pass the "
+                            f"stop time {self.stop_time!r} s given to fmi2SetupExperiment")
 
     def _capture(self):
         saved = super()._capture()
@@ -395,11 +514,16 @@ class ContinuousSlave(HpdobSlave):
     def check_communication(self, t: float, h: float) -> None:
         if not (math.isfinite(h) and h > 0.0):
             raise StepError(f"step size h = {h!r} s must be finite and > 0")
-        if not abs(t - self.time) <= STEP_RTOL * max(abs(h), abs(t)):
+        if not abs(t - self.time) <= STEP_RTOL * h + TIME_RTOL * abs(self.time):
             raise StepError(
                 f"communication point t = {t!r} s does not continue the last step, which ended at "
                 f"t = {self.time!r} s (to go back, restore an FMU state)"
             )
+        if not t + h > t:
+            raise StepError(f"the step h = {h!r} s is below the resolution of t = {t!r} s: time would not advance")
+        if self.stop_time is not None and t + h > self.stop_time + GRID_TOLERANCE * h + TIME_RTOL * abs(self.stop_time):
+            raise StepError(f"the step to t = {t + h!r} s would pass the stop time {self.stop_time!r} s given to "
+                            f"fmi2SetupExperiment")
 
     def _capture(self):
         saved = super()._capture()
@@ -435,6 +559,9 @@ class ObserverSlave(FixedStepSlave):
     def sample(self, k, state, inputs):
         if k == 0:
             new = observers.start(self.params, inputs["q"], inputs["qd"], self.values["tau_hat_start"])
+            if not (math.isfinite(new.z) and math.isfinite(new.z_p)):  # step() checks what derives from them
+                raise NonFiniteError(f"sample 0: the observer state is not finite (z = {new.z!r}, z_p = "
+                                     f"{new.z_p!r}): L'x(0) overflows for q = {inputs['q']!r}, qd = {inputs['qd']!r}")
         else:
             new = observers.step(self.params, state, inputs["q"], inputs["qd"], inputs["u"])
         return new, {name: getattr(new, name) for name in self._outputs}
