@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..core.errors import CosimError, SystemDefinitionError
+from ..core.errors import CosimError, SystemDefinitionError, UsageError
 
 
 def register(subparsers) -> None:
@@ -51,13 +51,16 @@ def parse_start_values(pairs) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read the system, co-simulate, write the CSV (also the partial one on a failure)."""
+    """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
     from ..cosim.master import Master
     from ..cosim.results import write_csv
     from ..cosim.system import read_ssd
 
     system = read_ssd(args.system, fmu_dir=args.fmu_dir)
     output = args.output_file or Path(f"{args.system.stem}_out.csv")
+    folder = output.resolve().parent
+    if not folder.is_dir():  # before a run that may be long
+        raise UsageError(f"--output-file {output}: the folder {folder} does not exist or is not a folder")
     master = Master(system, schedule=args.schedule, order=args.order, start_values=parse_start_values(args.start_values))
     try:
         result = master.run(stop_time=args.stop_time, output_interval=args.output_interval,
@@ -65,9 +68,14 @@ def run(args: argparse.Namespace) -> int:
     except (CosimError, KeyboardInterrupt) as error:
         partial = getattr(error, "result", None)
         if partial is not None and len(partial):
-            kept = output.with_name(output.stem + "_failed" + output.suffix)
-            write_csv(kept, partial)
-            print(f"hpdob-fmu simulate: {len(partial)} rows recorded before the failure are in {kept}", file=sys.stderr)
+            interrupted = isinstance(error, KeyboardInterrupt)
+            kept = output.with_name(f"{output.stem}_{'interrupted' if interrupted else 'failed'}{output.suffix}")
+            what = f"{len(partial)} rows recorded before the {'interruption' if interrupted else 'failure'}"
+            try:
+                write_csv(kept, partial)
+                print(f"hpdob-fmu simulate: {what} are in {kept}", file=sys.stderr)
+            except OSError as write_error:  # report it, then the failure itself
+                print(f"hpdob-fmu simulate: the {what} could not be written: {write_error}", file=sys.stderr)
         raise
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")

@@ -26,7 +26,9 @@ from __future__ import annotations
 import ctypes
 import math
 import shutil
+import signal
 import sys
+import threading
 from collections import deque
 from typing import Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
@@ -202,6 +204,8 @@ class Master:
         callbacks = _callbacks(messages)
         buffer = (ctypes.c_double * max(plan.n_outputs, 1))()
         outputs = np.ctypeslib.as_array(buffer)[: plan.n_outputs]
+        interrupt = _Interrupt()
+        requested = interrupt.requested
         try:
             from fmpy import extract
 
@@ -236,6 +240,8 @@ class Master:
                         times[rows_done] = t0 + (k + 1) * h if points is None else points[k + 1]
                         np.take(outputs, record_index, out=values[rows_done])
                         rows_done += 1
+                    if requested:  # Ctrl-C, deferred to the end of a macro step (see _Interrupt)
+                        raise KeyboardInterrupt
                     if bar is not None and (k + 1) % 1000 == 0:
                         bar.update(1000)
             finally:
@@ -246,11 +252,16 @@ class Master:
                 inst.initialized = False
         except CosimError as error:
             error.result = result()
+            if requested:  # a second Ctrl-C reached an FMU, which refused its call
+                interrupted = KeyboardInterrupt()
+                interrupted.result = error.result  # type: ignore[attr-defined]
+                raise interrupted from error
             raise
         except BaseException as error:  # KeyboardInterrupt and friends: keep what was recorded
             error.result = result()  # type: ignore[attr-defined]
             raise
         finally:
+            interrupt.restore()
             quiet.restore()
             for inst in instances:
                 try:
@@ -259,9 +270,37 @@ class Master:
                     inst.fmu.freeInstance()
                 except Exception:  # freeing must not hide the original error
                     pass
+            _ROUTES.pop(id(messages), None)
             for directory in unzip_dirs.values():
                 shutil.rmtree(directory, ignore_errors=True)
         return result()
+
+
+class _Interrupt:
+    """Ctrl-C during a run, delivered by the master between macro steps.
+
+    PythonFMU FMUs run their Python code in this process's interpreter and thread, and a run spends
+    most of its time there: a ``KeyboardInterrupt`` raised inside an FMU reaches PythonFMU, which
+    turns it into ``fmi2Fatal`` (the run then ended with a misleading FMU error, exit code 1).  So
+    while the master runs, the first SIGINT only appends to :attr:`requested`, which the loop tests
+    after every macro step; a second Ctrl-C interrupts at once, for an FMU that hangs.  Only the
+    default handler is replaced, and only in the main thread.
+    """
+
+    def __init__(self) -> None:
+        self.requested: List[bool] = []
+        self.installed = (threading.current_thread() is threading.main_thread()
+                          and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+        if self.installed:
+            signal.signal(signal.SIGINT, self._handler)
+
+    def _handler(self, signum, frame) -> None:
+        self.requested.append(True)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    def restore(self) -> None:
+        if self.installed:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 class _QuietFmuLogger:
@@ -269,19 +308,30 @@ class _QuietFmuLogger:
 
     The FMUs log every refusal both through the FMI logger callback (which the master keeps and
     puts into its errors) and through :mod:`logging` for importers without debug logging; in the
-    master the second copy would only repeat the first on stderr.
+    master the second copy would only repeat the first on stderr.  Runs may overlap (masters in
+    threads): the first one to start mutes, the last one to end restores.
     """
+
+    _lock = threading.Lock()
+    _active = 0
+    _saved: tuple = ()
 
     def __init__(self) -> None:
         import logging
 
         self.logger = logging.getLogger("hpdob_fmu.fmu")
-        self.saved = (self.logger.propagate, list(self.logger.handlers))
-        self.logger.propagate = False
-        self.logger.handlers = [logging.NullHandler()]
+        with _QuietFmuLogger._lock:
+            if _QuietFmuLogger._active == 0:
+                _QuietFmuLogger._saved = (self.logger.propagate, list(self.logger.handlers))
+                self.logger.propagate = False
+                self.logger.handlers = [logging.NullHandler()]
+            _QuietFmuLogger._active += 1
 
     def restore(self) -> None:
-        self.logger.propagate, self.logger.handlers = self.saved[0], self.saved[1]
+        with _QuietFmuLogger._lock:
+            _QuietFmuLogger._active -= 1
+            if _QuietFmuLogger._active == 0:
+                self.logger.propagate, self.logger.handlers = _QuietFmuLogger._saved
 
 
 def _whole(span: float, h: float, what: str, unit: str) -> int:
@@ -336,20 +386,45 @@ def _jacobi(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
                 inst.fail(status, "fmi2GetReal", t_end)
 
 
+_ROUTES: Dict[int, Dict[str, Deque[str]]] = {}
+"""The message stores of the running masters, by the FMI component environment of each run."""
+_LOGGER: List = []
+"""The one logger callback of all runs, created once and never freed (see :func:`_callbacks`)."""
+
+
+def _route(environment, instance_name, status, category, message) -> None:
+    name = instance_name.decode(errors="replace") if instance_name else "?"
+    text = " ".join((message.decode(errors="replace") if message else "").split())  # one line
+    label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+    messages = _ROUTES.get(environment or 0)
+    if messages is None:  # an instance of other code, whose messages fmpy's proxy now sends here
+        import logging
+
+        logging.getLogger("hpdob_fmu.fmu").info("%s: [%s] %s", name, label, text)
+        return
+    messages.setdefault(name, deque(maxlen=LOG_LINES)).append(f"[{label}] {text}")
+
+
 def _callbacks(messages: Dict[str, Deque[str]]):
-    """FMI callbacks whose logger keeps the last messages of each instance (fmpy formats them)."""
+    """FMI callbacks whose logger keeps the last messages of each instance (fmpy formats them).
+
+    fmpy's logger proxy, which formats the variadic messages in C, has a single target per process:
+    the callback registered last.  A callback per run, freed after the run, left it pointing to
+    freed memory, and the next message of any FMU instance in the process crashed it.  So every run
+    registers the same callback, which lives as long as the process, and its messages are told
+    apart by the component environment (``messages`` is registered in :data:`_ROUTES` until the
+    run removes it).
+    """
     from fmpy import calloc, free
     from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
                            fmi2CallbackLoggerTYPE)
 
-    def logger(environment, instance_name, status, category, message) -> None:
-        name = instance_name.decode(errors="replace") if instance_name else "?"
-        text = " ".join((message.decode(errors="replace") if message else "").split())  # one line
-        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-        messages.setdefault(name, deque(maxlen=LOG_LINES)).append(f"[{label}] {text}")
-
+    if not _LOGGER:
+        _LOGGER.append(fmi2CallbackLoggerTYPE(_route))
+    _ROUTES[id(messages)] = messages
     callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(logger)
+    callbacks.logger = _LOGGER[0]
+    callbacks.componentEnvironment = id(messages)
     callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     try:

@@ -1,12 +1,15 @@
 """Writing co-simulation results: FMPy's CSV format, never left half-written.
 
-The CSV is FMPy's own (:func:`fmpy.util.write_csv`: quoted header, ``time`` first); it is written
-to ``<name>.partial`` and renamed over the target only when complete, so a reader never sees a
-truncated file under the final name.
+The CSV is FMPy's own (:func:`fmpy.util.write_csv`: quoted header, ``time`` first).  A regular
+file is written to ``<name>.partial`` and renamed over the target only when complete, so a reader
+never sees a truncated file under the final name; a device or a pipe (``/dev/stdout``) is written
+in place, since renaming over it would replace it by a regular file.  A failed write raises an
+:class:`OSError` whose message names the target and says what became of it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 from typing import Union
@@ -17,15 +20,33 @@ PARTIAL_SUFFIX = ".partial"
 
 
 def write_csv(path: Union[str, Path], result: np.ndarray) -> Path:
-    """Write ``result`` (structured array, ``time`` first) to ``path`` atomically."""
+    """Write ``result`` (structured array, ``time`` first) to ``path``, atomically if it is a file.
+
+    Raises
+    ------
+    OSError
+        If it cannot be written (no space left, no such folder, ...): a regular file is then left
+        as it was, with no ``.partial`` file beside it.
+    """
     from fmpy.util import write_csv as fmpy_write_csv
 
     path = Path(path)
+    if path.exists() and not path.is_file() and not path.is_dir():  # a device or a pipe
+        try:
+            fmpy_write_csv(str(path), result)
+        except OSError as error:
+            raise OSError(error.errno, f"cannot write {path}: {error.strerror or error}; "
+                                       f"what it received is incomplete") from error
+        return path
     partial = path.with_name(path.name + PARTIAL_SUFFIX)
     try:
         fmpy_write_csv(str(partial), result)
         os.replace(partial, path)
-    except BaseException:
-        partial.unlink(missing_ok=True)
+    except BaseException as error:
+        with contextlib.suppress(OSError):
+            partial.unlink()
+        if isinstance(error, OSError):
+            raise OSError(error.errno, f"cannot write {path}: {error.strerror or error}; "
+                                       f"{path.name} was left as it was") from error
         raise
     return path
