@@ -1,0 +1,55 @@
+"""Fixtures of the reliability tests: the FMU fixtures of ``tests/fmu`` (the five FMUs built once per
+session, extracted once, and the ``open_fmu`` factory of fmpy-driven instances) and the paper's
+systems read with those FMUs."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+TESTS = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(TESTS / "fmu"))  # fmu_helpers: the fmpy Instance driver of the FMU tests
+
+import fmu_helpers  # noqa: E402
+from .reliability_helpers import MODELS, load_module  # noqa: E402
+
+_fmu_fixtures = load_module("fmu_conftest", TESTS / "fmu" / "conftest.py")
+fmu_paths = _fmu_fixtures.fmu_paths
+unpacked = _fmu_fixtures.unpacked
+open_fmu = _fmu_fixtures.open_fmu
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(fmu_paths) -> Path:
+    """The folder of the session's five FMUs."""
+    return next(iter(fmu_paths.values())).parent
+
+
+@pytest.fixture
+def system(fmu_dir):
+    """``system(key)``: the paper's configuration ``key`` read from models/ with the session's FMUs."""
+    from hpdob_fmu.cosim.system import read_ssd
+
+    return lambda key: read_ssd(MODELS / f"{key}.ssd", fmu_dir=fmu_dir)
+
+
+_ROUTE_TO_FMU_HELPERS = []
+
+
+@pytest.fixture(autouse=True)
+def fmu_helpers_receive_their_messages():
+    """fmpy's logger proxy has one target per process, the callback registered last; a master run
+    registers its own.  Give it back to ``fmu_helpers``' router before each test, whose instances'
+    log messages the tests read."""
+    from ctypes import byref
+
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.logging import addLoggerProxy
+
+    if not _ROUTE_TO_FMU_HELPERS:
+        _ROUTE_TO_FMU_HELPERS.append(fmi2CallbackLoggerTYPE(fmu_helpers._route_log))  # lives as long as the process
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _ROUTE_TO_FMU_HELPERS[0]
+    addLoggerProxy(byref(callbacks))
