@@ -45,6 +45,7 @@ import ctypes
 import json
 import logging
 import math
+import shutil
 import sys
 import time
 from collections import Counter
@@ -687,6 +688,7 @@ def main(argv=None) -> int:
             break
         finally:
             batches += 1
+    shutil.rmtree(library.directory, ignore_errors=True)  # the extracted FMU (needed until here)
     report = {
         "fmu": args.name, "seed": args.seed, "batches": batches, "seconds": round(time.monotonic() - began, 2),
         "failure": failure, "max_length": fuzzer.max_length, **dict(fuzzer.stats),
