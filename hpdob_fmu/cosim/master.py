@@ -1,4 +1,8 @@
-"""Fixed-step co-simulation master over FMPy's ``FMU2Slave`` (DESIGN section 4).
+"""Fixed-step co-simulation master over FMPy's ``FMU2Slave`` and ``FMU3Slave`` (DESIGN section 4).
+
+FMI 2.0 and FMI 3.0 Co-Simulation FMUs run in the same loop; what differs between the versions
+(function names, the arguments FMI 3.0 adds, initialisation, logging) is the small call table of
+:mod:`.fmi_calls`, bound once per instance.
 
 Schedules
 ---------
@@ -10,7 +14,7 @@ Schedules
 ``jacobi``
     Every component's inputs are set from the outputs at ``t_k``, then all step.
 
-FMI 2.0 forbids ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` between them: the loop
+FMI 2.0 forbids ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` between them (FMI 3.0 alike): the loop
 sets a component's inputs, steps it and only then reads its outputs.  Time is ``t0 + k * h``.
 
 The loop calls the FMUs' C functions directly with value-reference arrays built once; every call
@@ -35,43 +39,37 @@ from typing import Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
+from .fmi_calls import LOG_LINES, STATUS, calls_for
 from .plan import ComponentPlan, Plan, make_plan
 from .system import System, Value
 
 SCHEDULES = ("gauss-seidel", "jacobi")
-STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-LOG_LINES = 8
 
 
 class _Instance:
     """One instantiated FMU with its value-reference arrays and raw C entry points."""
 
     def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]]) -> None:
-        from fmpy.fmi2 import FMU2Slave
-
         self.plan = plan
         self.name = plan.component.name
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
-        model = plan.model
-        self.fmu = FMU2Slave(
-            guid=model.guid,
-            unzipDirectory=unzip_dir,
-            modelIdentifier=model.coSimulation.modelIdentifier,
-            instanceName=self.name,
-        )
-        self.fmu.instantiate(callbacks=callbacks, loggingOn=True)
+        self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
+        self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages)
         self.initialized = False
         self.failed = False
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
-        self._do_step = functions["fmi2DoStep"]
-        self._set_real = functions["fmi2SetReal"]
-        self._get_real = functions["fmi2GetReal"]
+        self._do_step = functions[self.api.do_step]
+        self._set_real = functions[self.api.set_real]
+        self._get_real = functions[self.api.get_real]
         self.c = self.fmu.component
         n_in, n_out = len(plan.input_vrs), len(plan.output_vrs)
         self.n_in, self.n_out = n_in, n_out
         self.in_vrs = (ctypes.c_uint * max(n_in, 1))(*plan.input_vrs)
         self.in_values = (ctypes.c_double * max(n_in, 1))()
         self.out_vrs = (ctypes.c_uint * max(n_out, 1))(*plan.output_vrs)
+        # what FMI 3.0 adds after FMI 2.0's arguments (nothing for FMI 2.0), bound once
+        self.set_tail, self.get_tail = self.api.set_tail(n_in), self.api.set_tail(n_out)
+        self.step_tail = self.api.step_tail(self.fmu)
 
     def check(self, status: int, function: str, time: float) -> None:
         """The choke point of every FMI call: raise on a status above ``fmi2Warning``."""
@@ -88,30 +86,32 @@ class _Instance:
             component=self.name, time=time,
         )
 
+    def outputs_in(self, buffer):
+        """A pointer to this instance's outputs in the system's output buffer."""
+        return ctypes.cast(ctypes.addressof(buffer) + 8 * self.plan.output_offset, ctypes.POINTER(ctypes.c_double))
+
     def kernel(self, buffer) -> tuple:
         """Everything one macro step needs from this instance, bound once (see :func:`_gauss_seidel`)."""
-        out_ptr = ctypes.cast(ctypes.addressof(buffer) + 8 * self.plan.output_offset, ctypes.POINTER(ctypes.c_double))
         pairs = tuple(enumerate(self.plan.input_sources))
         return (self._set_real, self._do_step, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
-                pairs, self.out_vrs, self.n_out, out_ptr, self)
+                pairs, self.out_vrs, self.n_out, self.outputs_in(buffer), self.set_tail, self.step_tail, self.get_tail,
+                self)
 
     def call(self, function: str, time: float, *args) -> None:
-        """Call an ``fmi2*`` function by name through :meth:`check` (set-up and tear-down only)."""
+        """Call an ``fmi2*``/``fmi3*`` function by name through :meth:`check` (set-up and tear-down only)."""
         self.check(self.fmu._functions[function](self.c, *args), function, time)
 
     def set_parameters(self) -> None:
-        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real, fmi2ValueReference
-
-        kinds = {"Real": ("fmi2SetReal", fmi2Real, float), "Integer": ("fmi2SetInteger", fmi2Integer, int),
-                 "Boolean": ("fmi2SetBoolean", fmi2Boolean, bool),
-                 "String": ("fmi2SetString", ctypes.c_char_p, lambda v: str(v).encode())}
         for name, vr, kind, value in self.plan.parameters:
-            function, ctype, convert = kinds[kind]
+            function, ctype, convert = self.api.setter(kind)
             try:
                 converted = convert(value)
             except (TypeError, ValueError):
                 raise SystemDefinitionError(f"{self.name}.{name} = {value!r} is not a valid {kind}") from None
-            self.call(function, 0.0, (fmi2ValueReference * 1)(vr), 1, (ctype * 1)(converted))
+            self.call(function, 0.0, (ctypes.c_uint * 1)(vr), 1, (ctype * 1)(converted), *self.api.set_tail(1))
+
+    def terminate(self, time: float) -> None:
+        self.call(self.api.terminate, time)
 
 
 class Master:
@@ -215,16 +215,15 @@ class Master:
                     unzip_dirs[key] = extract(key)
                 instances.append(_Instance(cp, unzip_dirs[key], callbacks, messages))
             for inst in instances:
-                inst.call("fmi2SetupExperiment", t0, 0, 0.0, t0, 1, stop_time)
-                inst.set_parameters()
-                inst.call("fmi2EnterInitializationMode", t0)
+                inst.api.enter_initialization(inst.call, inst.set_parameters, t0, stop_time)
             for inst in instances:
-                inst.call("fmi2ExitInitializationMode", t0)
+                inst.call(inst.api.exit_initialization, t0)
                 inst.initialized = True
             kernels = [inst.kernel(buffer) for inst in instances]
-            for *_, n_out, out_ptr, inst in kernels:
-                if n_out:
-                    inst.check(inst._get_real(inst.c, inst.out_vrs, n_out, out_ptr), "fmi2GetReal", t0)
+            for inst in instances:
+                if inst.n_out:
+                    inst.check(inst._get_real(inst.c, inst.out_vrs, inst.n_out, inst.outputs_in(buffer), *inst.get_tail),
+                               inst.api.get_real, t0)
             times[0] = t0
             np.take(outputs, record_index, out=values[0])
             rows_done = 1
@@ -248,7 +247,7 @@ class Master:
                 if bar is not None:
                     bar.close()
             for inst in instances:
-                inst.call("fmi2Terminate", stop_time)
+                inst.terminate(stop_time)
                 inst.initialized = False
         except CosimError as error:
             error.result = result()
@@ -266,7 +265,7 @@ class Master:
             for inst in instances:
                 try:
                     if inst.initialized and not inst.failed:
-                        inst.fmu.fmi2Terminate(inst.c)
+                        inst.fmu._functions[inst.api.terminate](inst.c)
                     inst.fmu.freeInstance()
                 except Exception:  # freeing must not hide the original error
                     pass
@@ -349,41 +348,42 @@ def _gauss_seidel(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
     (faster than a NumPy call for a handful of values) and the status is tested inline.
     """
     t_end = t + h
-    for set_real, do_step, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr, inst in kernels:
+    for (set_real, do_step, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr,
+         set_tail, step_tail, get_tail, inst) in kernels:
         if n_in:
             for i, source in pairs:
                 in_values[i] = buffer[source]
-            status = set_real(c, in_vrs, n_in, in_values)
+            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
             if status > 1:
-                inst.fail(status, "fmi2SetReal", t)
-        status = do_step(c, t, h, 1)
+                inst.fail(status, inst.api.set_real, t)
+        status = do_step(c, t, h, 1, *step_tail)
         if status > 1:
-            inst.fail(status, "fmi2DoStep", t)
+            inst.fail(status, inst.api.do_step, t)
         if n_out:
-            status = get_real(c, out_vrs, n_out, out_ptr)
+            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
             if status > 1:
-                inst.fail(status, "fmi2GetReal", t_end)
+                inst.fail(status, inst.api.get_real, t_end)
 
 
 def _jacobi(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
     """One macro step: every component's inputs from the outputs at ``t``, then all step, then read."""
     t_end = t + h
-    for set_real, _, _, c, in_vrs, n_in, in_values, pairs, _, _, _, inst in kernels:
+    for set_real, _, _, c, in_vrs, n_in, in_values, pairs, _, _, _, set_tail, _, _, inst in kernels:
         if n_in:
             for i, source in pairs:
                 in_values[i] = buffer[source]
-            status = set_real(c, in_vrs, n_in, in_values)
+            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
             if status > 1:
-                inst.fail(status, "fmi2SetReal", t)
-    for _, do_step, _, c, *_, inst in kernels:
-        status = do_step(c, t, h, 1)
+                inst.fail(status, inst.api.set_real, t)
+    for _, do_step, _, c, *_, step_tail, _, inst in kernels:
+        status = do_step(c, t, h, 1, *step_tail)
         if status > 1:
-            inst.fail(status, "fmi2DoStep", t)
-    for *_, get_real, c, _, _, _, _, out_vrs, n_out, out_ptr, inst in kernels:
+            inst.fail(status, inst.api.do_step, t)
+    for _, _, get_real, c, _, _, _, _, out_vrs, n_out, out_ptr, _, _, get_tail, inst in kernels:
         if n_out:
-            status = get_real(c, out_vrs, n_out, out_ptr)
+            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
             if status > 1:
-                inst.fail(status, "fmi2GetReal", t_end)
+                inst.fail(status, inst.api.get_real, t_end)
 
 
 _ROUTES: Dict[int, Dict[str, Deque[str]]] = {}

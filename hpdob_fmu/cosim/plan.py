@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ..core.errors import SystemDefinitionError
+from .fmi_calls import ssp_type
 from .system import Component, System, Value, model_description
 
 STEP_TOLERANCE = 1e-9  # relative; fmpy's own steps carry ~1e-12 round-off
@@ -142,7 +143,7 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
                 f"connection {src}.{src_var} -> {dst}.{dst_var}: {dst}.{dst_var} has causality "
                 f"{inp.causality!r}, expected 'input'"
             )
-        if out.type != inp.type or out.type != "Real":
+        if out.type != inp.type or ssp_type(out.type) != "Real":
             raise SystemDefinitionError(
                 f"connection {src}.{src_var} -> {dst}.{dst_var}: types {out.type} -> {inp.type}; "
                 "only Real -> Real connections are supported"
@@ -171,7 +172,7 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
     for name in order:
         outs = [v for v in models[name].modelVariables if v.causality == "output"]
         for v in outs:
-            if v.type != "Real":
+            if ssp_type(v.type) != "Real":
                 raise SystemDefinitionError(f"output {name}.{v.name} has type {v.type}; only Real outputs are supported")
         offsets[name] = (offset, outs)
         names.extend(f"{name}.{v.name}" for v in outs)
@@ -191,7 +192,7 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
                     "only parameters and inputs can be given values"
                 )
             declared = component.parameter_types.get(var_name)
-            if declared is not None and var_name not in overrides[name] and declared != var.type:
+            if declared is not None and var_name not in overrides[name] and declared != ssp_type(var.type):
                 raise SystemDefinitionError(
                     f"parameter binding {name}.{var_name} has type {declared}, but the FMU's variable is {var.type}"
                 )

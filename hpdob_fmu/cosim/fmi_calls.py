@@ -1,0 +1,164 @@
+"""The per-version call table of the master: FMI 2.0 and FMI 3.0 Co-Simulation through FMPy.
+
+The master (:mod:`.master`) has one loop for both versions.  What differs between them is kept
+here, in one small table per version (:class:`Calls`):
+
+- the fmpy class (``FMU2Slave`` / ``FMU3Slave``) and how an instance is created and logs;
+- the names of the three hot-path functions (``fmi2SetReal``/``fmi3SetFloat64``,
+  ``fmi2DoStep``/``fmi3DoStep``, ``fmi2GetReal``/``fmi3GetFloat64``) and the arguments that FMI 3.0
+  adds after those of FMI 2.0: ``nValues`` of the array setters and getters, and the four output
+  flags of ``fmi3DoStep`` (event encountered, terminate simulation, early return, last successful
+  time), bound once per instance;
+- initialisation: FMI 2.0 ``fmi2SetupExperiment`` + ``fmi2EnterInitializationMode``, FMI 3.0
+  ``fmi3EnterInitializationMode`` with the same start and stop time;
+- the setter of each variable type (FMI 2.0 ``Real``/``Integer``/``Boolean``/``String``; FMI 3.0
+  ``Float64``, the integer types, ``Boolean``, ``String``).
+
+The loop calls ``set(c, vrs, n, values, *set_tail)``, ``do_step(c, t, h, 1, *step_tail)`` and
+``get(c, vrs, n, values, *get_tail)``; the tails are ``()`` for FMI 2.0, so an FMI 2.0 run makes
+exactly the calls it made before this table existed.
+
+FMI 3.0 messages arrive through ``logMessage(instanceEnvironment, status, category, message)``,
+already formatted (no variadic arguments, so no fmpy logger proxy); each instance gets its own
+callback, which knows the instance's name and appends to the same per-instance message store as
+the FMI 2.0 logger.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from collections import deque
+from typing import Callable, Deque, Dict, Mapping, Tuple
+
+STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
+LOG_LINES = 8
+
+INTEGER_TYPES = {  # FMI 3.0 integer types -> ctypes
+    "Int8": ctypes.c_int8, "UInt8": ctypes.c_uint8, "Int16": ctypes.c_int16, "UInt16": ctypes.c_uint16,
+    "Int32": ctypes.c_int32, "UInt32": ctypes.c_uint32, "Int64": ctypes.c_int64, "UInt64": ctypes.c_uint64,
+}
+SSP_TYPES = {"Float64": "Real", "Float32": "Real", **{name: "Integer" for name in INTEGER_TYPES}}
+"""FMI 3.0 variable types as the SSP (and FMI 2.0) type names: what an SSD binding is compared with."""
+
+
+def ssp_type(fmi_type: str) -> str:
+    """The FMI 2.0 / SSP name of a variable type (``Float64`` -> ``Real``, ``Int32`` -> ``Integer``)."""
+    return SSP_TYPES.get(fmi_type, fmi_type)
+
+
+def fmi_major(model) -> int:
+    """2 or 3: the major FMI version of an fmpy ``ModelDescription``."""
+    return int(str(model.fmiVersion).split(".")[0])
+
+
+def message_line(status: int, message) -> str:
+    """``[Label] text`` on one line, as the master keeps its FMUs' messages."""
+    text = " ".join((message.decode(errors="replace") if isinstance(message, bytes) else str(message or "")).split())
+    label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+    return f"[{label}] {text}"
+
+
+class Calls:
+    """What one FMI version needs from the master: instantiate, initialise, set, step, get."""
+
+    version = 0
+    set_real = do_step = get_real = terminate = exit_initialization = ""
+
+    def open(self, model, unzip_dir: str, name: str, fmi2_callbacks, messages: Dict[str, Deque[str]]):
+        """The fmpy slave of a new, instantiated instance (with logging on)."""
+        raise NotImplementedError
+
+    def enter_initialization(self, call: Callable, set_parameters: Callable[[], None], t0: float,
+                             stop_time: float) -> None:
+        """Set the parameters and enter initialization mode at ``t0`` with ``stop_time`` defined
+        (``call(function, time, *args)`` makes one checked call)."""
+        raise NotImplementedError
+
+    def setter(self, kind: str) -> Tuple[str, object, Callable]:
+        """``(function, ctype, convert)`` of a variable type; ``KeyError`` if unknown."""
+        raise NotImplementedError
+
+    def set_tail(self, n: int) -> tuple:
+        return ()
+
+    def step_tail(self, fmu) -> tuple:
+        """The arguments of the doStep function after ``noSetFMUStatePriorToCurrentPoint``."""
+        return ()
+
+
+class Fmi2Calls(Calls):
+    version = 2
+    set_real, do_step, get_real, terminate = "fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2Terminate"
+    exit_initialization = "fmi2ExitInitializationMode"
+
+    def open(self, model, unzip_dir, name, fmi2_callbacks, messages):
+        from fmpy.fmi2 import FMU2Slave
+
+        fmu = FMU2Slave(guid=model.guid, unzipDirectory=unzip_dir,
+                        modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
+        fmu.instantiate(callbacks=fmi2_callbacks, loggingOn=True)
+        return fmu
+
+    def enter_initialization(self, call, set_parameters, t0, stop_time):
+        call("fmi2SetupExperiment", t0, 0, 0.0, t0, 1, stop_time)
+        set_parameters()
+        call("fmi2EnterInitializationMode", t0)
+
+    def setter(self, kind):
+        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real
+
+        return {"Real": ("fmi2SetReal", fmi2Real, float), "Integer": ("fmi2SetInteger", fmi2Integer, int),
+                "Boolean": ("fmi2SetBoolean", fmi2Boolean, bool),
+                "String": ("fmi2SetString", ctypes.c_char_p, lambda v: str(v).encode())}[kind]
+
+
+class Fmi3Calls(Calls):
+    version = 3
+    set_real, do_step, get_real, terminate = "fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3Terminate"
+    exit_initialization = "fmi3ExitInitializationMode"
+
+    def open(self, model, unzip_dir, name, fmi2_callbacks, messages):
+        from fmpy.fmi3 import FMU3Slave
+
+        log: Deque[str] = messages.setdefault(name, deque(maxlen=LOG_LINES))
+
+        def log_message(environment, status, category, message) -> None:
+            log.append(message_line(status, message))
+
+        fmu = FMU3Slave(guid=model.guid, unzipDirectory=unzip_dir,
+                        modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
+        fmu.instantiate(loggingOn=True, logMessage=log_message)  # fmpy keeps the callback on ``fmu``
+        fmu._hpdob_flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
+        return fmu
+
+    def enter_initialization(self, call, set_parameters, t0, stop_time):
+        set_parameters()  # FMI 3.0 has no setupExperiment: the times come with fmi3EnterInitializationMode
+        call("fmi3EnterInitializationMode", t0, False, 0.0, t0, True, stop_time)
+
+    def setter(self, kind):
+        if kind in INTEGER_TYPES:
+            return f"fmi3Set{kind}", INTEGER_TYPES[kind], int
+        return {"Float64": ("fmi3SetFloat64", ctypes.c_double, float),
+                "Float32": ("fmi3SetFloat32", ctypes.c_float, float),
+                "Boolean": ("fmi3SetBoolean", ctypes.c_bool, bool),
+                "String": ("fmi3SetString", ctypes.c_char_p, lambda v: str(v).encode())}[kind]
+
+    def set_tail(self, n):
+        return (n,)  # nValues: one value per scalar variable
+
+    def step_tail(self, fmu) -> tuple:
+        return tuple(ctypes.byref(flag) for flag in fmu._hpdob_flags)
+
+
+CALLS: Mapping[int, Calls] = {2: Fmi2Calls(), 3: Fmi3Calls()}
+
+
+def calls_for(model) -> Calls:
+    """The call table of an fmpy ``ModelDescription`` (FMI 2.0 or 3.0 Co-Simulation)."""
+    major = fmi_major(model)
+    if major not in CALLS:
+        from ..core.errors import SystemDefinitionError
+
+        raise SystemDefinitionError(f"FMI version {model.fmiVersion!r} of {model.modelName!r} is not supported: "
+                                    "use FMI 2.0 or 3.0 Co-Simulation FMUs")
+    return CALLS[major]
