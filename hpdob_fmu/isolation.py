@@ -20,8 +20,9 @@ from .core.errors import CosimError, SystemDefinitionError
 
 
 def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dict:
-    """Drive one FMU through fmpy's ``FMU2Slave``: row 0 after initialisation, row ``k + 1`` after
-    the ``doStep`` from ``t_k = k * step_size`` with input row ``k``; ``{"time"/output: list}``.
+    """Drive one FMU through fmpy's ``FMU2Slave`` or ``FMU3Slave`` (FMI 2.0 or 3.0 Co-Simulation):
+    row 0 after initialisation, row ``k + 1`` after the ``doStep`` from ``t_k = k * step_size`` with
+    input row ``k``; ``{"time"/output: list}``.
 
     Imports only fmpy and the standard library: it also runs, from its source, in the isolated
     interpreter of item 5.
@@ -29,36 +30,50 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     import shutil
 
     from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
 
     md = read_model_description(fmu)
+    fmi3 = md.fmiVersion.startswith("3")
     variables = {v.name: v for v in md.modelVariables}
-    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type in ("Real", "Float64")]
     names = list(inputs)
     unzip = extract(fmu)
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName=md.modelName)
+    messages = []
+    if fmi3:
+        from fmpy.fmi3 import FMU3Slave as Slave
+    else:
+        from fmpy.fmi2 import FMU2Slave as Slave
+    slave = Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=md.modelName)
     t = 0.0
     try:
-        slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
+        if fmi3:
+            slave.instantiate(logMessage=lambda env, status, category, message: messages.append(message))
+            setters = {"Float64": slave.setFloat64, "Int32": slave.setInt32, "Int64": slave.setInt64,
+                       "UInt32": slave.setUInt32, "UInt64": slave.setUInt64, "Boolean": slave.setBoolean}
+            set_real, get_real = slave.setFloat64, slave.getFloat64
+        else:
+            slave.instantiate()
+            slave.setupExperiment(startTime=0.0)
+            setters = {"Real": slave.setReal, "Integer": slave.setInteger, "Boolean": slave.setBoolean}
+            set_real, get_real = slave.setReal, slave.getReal
         for name, value in parameters.items():
             v = variables[name]
-            setter = {"Real": slave.setReal, "Integer": slave.setInteger, "Boolean": slave.setBoolean}[v.type]
-            setter([v.valueReference], [value])
-        slave.enterInitializationMode()
+            setters[v.type]([v.valueReference], [value])
+        slave.enterInitializationMode(**({"startTime": 0.0} if fmi3 else {}))
         slave.exitInitializationMode()
         out_vrs = [v.valueReference for v in outputs]
         in_vrs = [variables[name].valueReference for name in names]
-        rows = [[0.0] + slave.getReal(out_vrs)]
+        rows = [[0.0] + get_real(out_vrs)]
         for k in range(len(inputs[names[0]]) if names else 0):
             t = k * step_size
-            slave.setReal(in_vrs, [float(inputs[name][k]) for name in names])
+            set_real(in_vrs, [float(inputs[name][k]) for name in names])
             slave.doStep(currentCommunicationPoint=t, communicationStepSize=step_size)
-            rows.append([(k + 1) * step_size] + slave.getReal(out_vrs))
+            rows.append([(k + 1) * step_size] + get_real(out_vrs))
         slave.terminate()
     except Exception as error:  # args: message, FMU, time (run_fmu makes a CosimError of them)
-        raise RuntimeError(f"fmpy: {md.modelName}: failed at t = {t!r} s: {error}", md.modelName, t) from None
+        log = "; ".join(m.decode(errors="replace") if isinstance(m, bytes) else str(m) for m in messages[-3:])
+        raise RuntimeError(f"fmpy: {md.modelName}: failed at t = {t!r} s: {error}" + (f" ({log})" if log else ""),
+                           md.modelName, t) from None
     finally:
         try:
             slave.freeInstance()

@@ -83,6 +83,7 @@ class Check(NamedTuple):
     bound: float
     status: str  # PASS, FAIL or SKIPPED
     note: str = ""
+    flavour: str = ""  # pythonfmu, native2, native3 (see hpdob_fmu.flavours); "" when run on one folder
 
 
 def verdict(item: int, check: str, tool: str, deviation: float, bound: float, note: str = "") -> Check:
@@ -134,6 +135,13 @@ def output_units(fmus: Mapping[str, Path]) -> Dict[str, str]:
 
     return {f"{name}.{v.name}" if name else v.name: v.unit or "" for name, fmu in fmus.items()
             for v in model_description(Path(fmu)).modelVariables if v.causality == "output"}
+
+
+def _fmpy_tool(fmu: Path) -> str:
+    """``fmpy FMU2Slave`` or ``fmpy FMU3Slave``: the fmpy class that drives ``fmu``."""
+    from .cosim.system import model_description
+
+    return f"fmpy FMU{str(model_description(Path(fmu)).fmiVersion)[0]}Slave"
 
 
 def _guarded(item: int, check: str, tool: str, bound: float, run: Callable[[], Check]) -> Check:
@@ -207,11 +215,11 @@ def check_replay(fmu_dir: Path, n_samples: int) -> List[Check]:
         parameters = dict(cfg.NOMINAL, **REPLAY_PARAMETERS[name])
         expected = core_observer(name, seq, parameters)
         fmu = fmu_dir / f"{name}.fmu"
-        runs = {"fmpy FMU2Slave": lambda: run_fmu(fmu, parameters, seq, cfg.TS)}
+        runs = {_fmpy_tool(fmu): lambda: run_fmu(fmu, parameters, seq, cfg.TS)}
         for tool in libcosim.TOOLS:
             runs[tool] = lambda tool=tool: libcosim.replay(fmu, seq, cfg.TS, parameters, tool=tool)
         for tool, run in runs.items():
-            reason = libcosim.unavailable(tool) if tool in libcosim.TOOLS else None
+            reason = libcosim.unavailable(tool, fmu) if tool in libcosim.TOOLS else None
             label = f"replay {name}, {n_samples} samples"
             if reason:
                 rows.append(Check(2, label, tool, math.nan, REPLAY_BOUND, SKIPPED, reason))
@@ -302,7 +310,7 @@ def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: fl
         for tool in libcosim.TOOLS:
             for h, bound, text in ((cfg.TS, 0.0, f"{cfg.TS:g}"), (DYADIC_STEP, 0.0, "2^-9")):
                 label = f"jacobi {key}: {tool} = master, h = {text} s"
-                reason = libcosim.unavailable(tool)
+                reason = libcosim.unavailable(tool, system.components[0].fmu)
                 if reason:
                     rows.append(Check(4, label, tool, math.nan, bound, SKIPPED, reason))
                     continue
@@ -410,10 +418,11 @@ def check_oracles(fmu_dir: Path, n: int = 800) -> List[Check]:
                 tau_hat = run_fmu(fmu_dir / f"{name}.fmu", dict(Jn=Jn, bn=bn, Ts=Ts, **gains), seq, Ts)["tau_hat"][1:]
                 error = (tau - tau_hat)[-n // 4:]  # steady state: the transient (1 - g)^k is gone
                 d = float(np.max(np.abs(error - expected))) / float(np.max(np.abs(tau)))
-                return verdict(6, f"oracle {name}: {shape}", "fmpy FMU2Slave", d, ORACLE_BOUND,
+                return verdict(6, f"oracle {name}: {shape}", tool, d, ORACLE_BOUND,
                                f"steady error {float(np.mean(error)):.6g}, expected {expected:.6g}")
 
-            rows.append(_guarded(6, f"oracle {name}: {shape}", "fmpy FMU2Slave", ORACLE_BOUND, one))
+            tool = _fmpy_tool(fmu_dir / f"{name}.fmu")
+            rows.append(_guarded(6, f"oracle {name}: {shape}", tool, ORACLE_BOUND, one))
     return rows
 
 
@@ -473,10 +482,14 @@ def _number(x: float) -> str:
 
 
 def format_table(rows: Sequence[Check]) -> str:
-    """The rows as a fixed-width text table with a summary line."""
+    """The rows as a fixed-width text table with a summary line (a flavour column first when the
+    rows come from several flavours)."""
     header = ("#", "check", "tool", "max deviation", "bound", "result", "note")
     cells = [header] + [(str(r.item), r.check, r.tool, _number(r.deviation), _number(r.bound), r.status, r.note)
                         for r in rows]
+    if any(r.flavour for r in rows):
+        cells = [("flavour",) + cells[0]] + [(r.flavour,) + c for r, c in zip(rows, cells[1:])]
+        header = cells[0]
     widths = [max(len(c[j]) for c in cells) for j in range(len(header) - 1)]
     lines = ["  ".join(c[j].ljust(widths[j]) for j in range(len(widths))) + "  " + c[-1] for c in cells]
     lines.insert(1, "  ".join("-" * w for w in widths) + "  ----")
@@ -488,3 +501,26 @@ def format_table(rows: Sequence[Check]) -> str:
 def failed(rows: Sequence[Check]) -> bool:
     """True if any row failed."""
     return any(r.status == FAIL for r in rows)
+
+
+def run_flavours(fmu_dirs: Mapping[str, Path], unbuilt: Mapping[str, Tuple[str, str]] = {},
+                 progress: Optional[Callable[[str], None]] = None, **matrix) -> List[Check]:
+    """:func:`run_matrix` on the FMUs of every flavour, each row tagged with its flavour.
+
+    Parameters
+    ----------
+    fmu_dirs : mapping
+        ``{flavour: folder of its five FMUs}`` (see :mod:`hpdob_fmu.flavours`).
+    unbuilt : mapping
+        ``{flavour: (status, why)}`` of flavours that could not be built: one row each, ``SKIPPED``
+        when the flavour was only looked for, ``FAIL`` when it was asked for.
+    matrix
+        The other arguments of :func:`run_matrix`.
+    """
+    rows: List[Check] = []
+    for flavour, (status, why) in unbuilt.items():
+        rows.append(Check(0, f"build {flavour}", "hpdob-fmu build", math.nan, 0, status, why, flavour))
+    for flavour, fmu_dir in fmu_dirs.items():
+        tagged = (lambda group, flavour=flavour: progress(f"{flavour}: {group}")) if progress else None
+        rows += [r._replace(flavour=flavour) for r in run_matrix(fmu_dir, progress=tagged, **matrix)]
+    return rows

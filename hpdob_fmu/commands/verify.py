@@ -18,12 +18,17 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "verify",
         help="run the verification matrix (validate, replay, closed loops, isolation, oracles)",
-        description="Build the FMUs (unless --fmu-dir is given) and run the tool-independent "
-        "verification matrix of DESIGN section 5 through fmpy, libcosim and ecos; print one row per "
-        "check and exit non-zero if any check fails.",
+        description="Build the FMUs of every flavour (PythonFMU FMI 2.0, native FMI 2.0 and 3.0; unless "
+        "--fmu-dir is given) and run the tool-independent verification matrix of DESIGN section 5 on each "
+        "through fmpy, libcosim and ecos; print one row per check and flavour and exit non-zero if any check fails.",
     )
-    parser.add_argument("--fmu-dir", type=Path,
-                        help="verify the FMUs in this folder (default: build them into a temporary one)")
+    parser.add_argument("--fmu-dir", type=Path, action="append", default=[],
+                        help="verify the FMUs in this folder; repeat it for several flavours (the flavour of each "
+                        "folder is read from its FMUs; default: build every flavour into a temporary folder)")
+    parser.add_argument("--flavour", metavar="LIST",
+                        help="comma-separated flavours to verify: pythonfmu, native2 (FMI 2.0, C), native3 (FMI 3.0, "
+                        "C), or all; those not given by --fmu-dir are built (default: every flavour that can be "
+                        "built here, or only the --fmu-dir folders)")
     parser.add_argument("--stop-time", type=float,
                         help="closed-loop duration and replay length in s (default: 0.25 with --quick, else 1)")
     parser.add_argument("--quick", action="store_true",
@@ -38,8 +43,10 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build or find the FMUs, run the matrix, print the table; 1 if a check failed."""
-    from ..verify import failed, format_table, run_matrix
+    """Build or find the FMUs of every flavour, run the matrix, print the table; 1 if a check failed."""
+    from .. import flavours
+    from ..core.errors import UsageError
+    from ..verify import FAIL, SKIPPED, failed, format_table, run_flavours
 
     started = time.perf_counter()
 
@@ -47,16 +54,22 @@ def run(args: argparse.Namespace) -> int:
         print(f"hpdob-fmu verify: [{time.perf_counter() - started:5.1f} s] {group} ...", file=sys.stderr, flush=True)
 
     isolated = "skip" if args.skip_isolated else args.isolated
+    given = flavours.labelled_dirs(args.fmu_dir)
+    asked = flavours.parse(args.flavour) if args.flavour else None
+    wanted = asked or (list(given) if given else list(flavours.FLAVOURS))
     with tempfile.TemporaryDirectory(prefix="hpdob-verify-fmus-") as tmp:
-        fmu_dir = args.fmu_dir
-        if fmu_dir is None:
-            from ..build import build_all
-
-            fmu_dir = Path(tmp)
-            build_all(fmu_dir)
-            print(f"hpdob-fmu verify: built the FMUs into {fmu_dir}", file=sys.stderr)
-        rows = run_matrix(fmu_dir, stop_time=args.stop_time, quick=args.quick, isolated=isolated,
-                          groups=args.checks, progress=progress)
+        dirs, unbuilt = {}, {}
+        for flavour in wanted:
+            if flavour in given:
+                dirs[flavour] = given[flavour]
+                continue
+            progress(f"building the {flavour} FMUs")
+            try:
+                dirs[flavour] = flavours.build(flavour, Path(tmp) / flavour)
+            except UsageError as error:  # looked for: skipped; asked for: failed
+                unbuilt[flavour] = (FAIL if asked else SKIPPED, str(error))
+        rows = run_flavours(dirs, unbuilt, stop_time=args.stop_time, quick=args.quick, isolated=isolated,
+                            groups=args.checks, progress=progress)
     print(format_table(rows))
     print(f"({time.perf_counter() - started:.1f} s)")
     return EXIT_FAILED if failed(rows) else 0

@@ -56,9 +56,18 @@ SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 
-def unavailable(tool: str) -> Optional[str]:
-    """Why ``tool`` cannot run here (e.g. ``"ecospy: OSError: libtbb.so.12 ..."``), or None."""
+FMI_VERSIONS = {"libcosim": ("2",), "ecos": ("2",)}
+"""The FMI versions each tool runs (its Python package here): libcosim loads FMI 1.0 and 2.0 FMUs only."""
+
+
+def unavailable(tool: str, fmu: Optional[Path] = None) -> Optional[str]:
+    """Why ``tool`` cannot run here (e.g. ``"ecospy: OSError: libtbb.so.12 ..."``), or cannot run
+    ``fmu`` (an FMI version it does not load), or None."""
     _check_tool(tool)
+    if fmu is not None:
+        version = str(model_description(Path(fmu)).fmiVersion)
+        if version.split(".")[0] not in FMI_VERSIONS[tool]:
+            return f"{tool} runs FMI {', '.join(v + '.0' for v in FMI_VERSIONS[tool])} FMUs only, not FMI {version}"
     try:
         if tool == "libcosim":
             import libcosimpy.CosimExecution  # noqa: F401

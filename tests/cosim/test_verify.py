@@ -10,7 +10,7 @@ import pytest
 from conftest import MODELS
 from hpdob_fmu import cli, verify
 
-ROW = re.compile(r"^(\d)\s{2}(.+?)\s{2,}.*?\s(pass|FAIL|skipped)(\s|$)")
+ROW = re.compile(r"^(?:[a-z0-9]+\s{2,})?(\d)\s{2}(.+?)\s{2,}.*?\s(pass|FAIL|skipped)(\s|$)")  # flavour first
 
 
 def _rows(text):
