@@ -33,9 +33,11 @@ SYSTEM = ROOT / "models" / "hpdob2_g0.15.ssd"
 JACOBI_STABLE = {"controller.Jn": 0.25, "observer.Jn": 0.25}  # Jn/J = 2: the Jacobi loop is stable there
 
 FULL = dict(cosim_steps=100_000, repeats=5, offline_samples=1_000_000, per_sample_samples=200_000,
-            fmu_samples=100_000, scaling=(10_000, 100_000, 1_000_000))
+            fmu_samples=100_000, scaling=(10_000, 100_000, 1_000_000), importer_steps=20_000, c_samples=10_000_000)
 SMOKE = dict(cosim_steps=500, repeats=2, offline_samples=20_000, per_sample_samples=2_000,
-             fmu_samples=500, scaling=(100, 1_000))
+             fmu_samples=500, scaling=(100, 1_000), importer_steps=200, c_samples=10_000)
+NATIVE = ("native2", "native3")  # the C flavours (hpdob_fmu.flavours), FMI 2.0 and 3.0
+TARGETS = {"native_speedup": 10.0, "native_master_over_floor": 1.5, "c_observer_ns": 100.0}
 
 
 # --------------------------------------------------------------------------------------------- #
@@ -58,7 +60,7 @@ def _floor_run(system, schedule: str, n_steps: int, start_values) -> float:
     arrays by index; no checks of the returned status, no recording, no progress.
     """
     from fmpy import extract
-    from fmpy.fmi2 import FMU2Slave
+    from hpdob_fmu.cosim.fmi_calls import calls_for
     from hpdob_fmu.cosim.plan import make_plan
 
     plan = make_plan(system, start_values=start_values)
@@ -70,49 +72,52 @@ def _floor_run(system, schedule: str, n_steps: int, start_values) -> float:
         for cp in plan.components:
             key = str(cp.component.fmu)
             unzip.setdefault(key, extract(key))
-            model = cp.model
-            fmu = FMU2Slave(guid=model.guid, unzipDirectory=unzip[key],
-                            modelIdentifier=model.coSimulation.modelIdentifier, instanceName=cp.component.name)
-            fmu.instantiate()
+            api = calls_for(cp.model)  # FMI 2.0 or 3.0: the master's call table
+            fmu = api.open(cp.model, unzip[key], cp.component.name, None, {})
             fmus.append(fmu)
-            fmu.setupExperiment(startTime=0.0)
-            for _, vr, kind, value in cp.parameters:
-                {"Real": fmu.setReal, "Integer": fmu.setInteger, "Boolean": fmu.setBoolean}[kind]([vr], [value])
-            fmu.enterInitializationMode()
-            fmu.exitInitializationMode()
+            functions, c = fmu._functions, fmu.component
+
+            def set_parameters(cp=cp, api=api, functions=functions, c=c):
+                for _, vr, kind, value in cp.parameters:
+                    function, ctype, convert = api.setter(kind)
+                    functions[function](c, (ctypes.c_uint * 1)(vr), 1, (ctype * 1)(convert(value)), *api.set_tail(1))
+
+            api.enter_initialization(lambda function, _t, *args: functions[function](c, *args), set_parameters,
+                                     0.0, n_steps * system.step_size)
+            functions[api.exit_initialization](c)
             n_in, n_out = len(cp.input_vrs), len(cp.output_vrs)
-            functions = fmu._functions
-            calls.append((functions["fmi2SetReal"], functions["fmi2DoStep"], functions["fmi2GetReal"],
-                          fmu.component, (ctypes.c_uint * n_in)(*cp.input_vrs), n_in, (ctypes.c_double * n_in)(),
+            calls.append((functions[api.set_real], functions[api.do_step], functions[api.get_real],
+                          c, (ctypes.c_uint * n_in)(*cp.input_vrs), n_in, (ctypes.c_double * n_in)(),
                           tuple(cp.input_sources), (ctypes.c_uint * n_out)(*cp.output_vrs), n_out,
-                          (ctypes.c_double * n_out)(), cp.output_offset))
+                          (ctypes.c_double * n_out)(), cp.output_offset,
+                          api.set_tail(n_in), api.step_tail(fmu), api.set_tail(n_out), functions[api.terminate]))
         h = system.step_size
-        for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset in calls:
-            gr(c, ovr, n_out, ov)
+        for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset, st, dt, gt, _ in calls:
+            gr(c, ovr, n_out, ov, *gt)
             out[offset:offset + n_out] = ov[:]
         gauss_seidel = schedule == "gauss-seidel"
         for k in range(n_steps):
             t = k * h
             if gauss_seidel:
-                for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset in calls:
+                for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset, st, dt, gt, _ in calls:
                     for i, s in enumerate(src):
                         iv[i] = out[s]
-                    sr(c, ivr, n_in, iv)
-                    ds(c, t, h, 1)
-                    gr(c, ovr, n_out, ov)
+                    sr(c, ivr, n_in, iv, *st)
+                    ds(c, t, h, 1, *dt)
+                    gr(c, ovr, n_out, ov, *gt)
                     out[offset:offset + n_out] = ov[:]
             else:
-                for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset in calls:
+                for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset, st, dt, gt, _ in calls:
                     for i, s in enumerate(src):
                         iv[i] = out[s]
-                    sr(c, ivr, n_in, iv)
-                for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset in calls:
-                    ds(c, t, h, 1)
-                for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset in calls:
-                    gr(c, ovr, n_out, ov)
+                    sr(c, ivr, n_in, iv, *st)
+                for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset, st, dt, gt, _ in calls:
+                    ds(c, t, h, 1, *dt)
+                for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset, st, dt, gt, _ in calls:
+                    gr(c, ovr, n_out, ov, *gt)
                     out[offset:offset + n_out] = ov[:]
-        for fmu in fmus:
-            fmu.terminate()
+        for call in calls:
+            call[-1](call[3])  # terminate
     finally:
         for fmu in fmus:
             fmu.freeInstance()
@@ -142,6 +147,77 @@ def cosim_throughput(fmu_dir: Path, sizes: dict) -> dict:
             "master_runs_s": master, "floor_runs_s": floor,
         }
     return results
+
+
+# --------------------------------------------------------------------------------------------- #
+# native flavours: the same closed loop, in the fmpy master, libcosim and ecos
+
+def build_flavours(work: Path) -> tuple:
+    """``({flavour: folder}, {flavour: why not})``: every flavour that builds here."""
+    from hpdob_fmu import flavours
+    from hpdob_fmu.core.errors import UsageError
+
+    dirs, unbuilt = {}, {}
+    for flavour in flavours.FLAVOURS:
+        try:
+            dirs[flavour] = flavours.build(flavour, work / flavour)
+        except UsageError as error:
+            unbuilt[flavour] = str(error)
+    return dirs, unbuilt
+
+
+def native_cosim(dirs: dict, pythonfmu: dict, sizes: dict) -> dict:
+    """Master and floor on each native flavour, and the speed-up over the PythonFMU flavour's master
+    (``pythonfmu``: :func:`cosim_throughput` of the PythonFMU FMUs, measured in the same run)."""
+    out = {}
+    for flavour in NATIVE:
+        if flavour not in dirs:
+            continue
+        run = cosim_throughput(dirs[flavour], sizes)
+        for schedule, r in run.items():
+            r["speedup_over_pythonfmu"] = r["master_steps_per_s"] / pythonfmu[schedule]["master_steps_per_s"]
+        out[flavour] = run
+    return out
+
+
+def importer_throughput(dirs: dict, sizes: dict) -> dict:
+    """The closed loop (Jacobi, ``Jn/J = 2``) in libcosim and ecos, per flavour: steps/s of
+    :func:`hpdob_fmu.cosim.libcosim.run_ssp` (load, initialise, run, collect every output)."""
+    from hpdob_fmu.cosim import libcosim
+
+    n = sizes["importer_steps"]
+    out = {}
+    for tool in libcosim.TOOLS:
+        for flavour, fmu_dir in dirs.items():
+            reason = libcosim.unavailable(tool, fmu_dir / "HPDOb2.fmu")
+            key = f"{tool} {flavour}"
+            if reason:
+                out[key] = {"skipped": reason}
+                continue
+            runs = []
+            for _ in range(sizes["repeats"]):
+                t0 = time.perf_counter()
+                libcosim.run_ssp(SYSTEM, n, fmu_dir=fmu_dir, start_values=JACOBI_STABLE, tool=tool)
+                runs.append(time.perf_counter() - t0)
+            out[key] = {"tool": tool, "flavour": flavour, "macro_steps": n, "seconds": statistics.median(runs),
+                        "steps_per_s": n / statistics.median(runs), "runs_s": runs}
+    return out
+
+
+C_BENCH = ROOT / "benchmarks" / "native"
+
+
+def c_observer(sizes: dict) -> dict:
+    """One HPDOb2 sample in C: the model library's micro-benchmark in ``benchmarks/native/``,
+    compiled with the library's flags and run ``repeats`` times; the median ns per sample."""
+    sources = sorted(C_BENCH.glob("*.c")) if C_BENCH.is_dir() else []
+    if not sources:
+        return {"skipped": "no C micro-benchmark in benchmarks/native/"}
+    return _run_c_bench(sources, sizes)
+
+
+def _run_c_bench(sources, sizes: dict) -> dict:
+    return {"skipped": "not wired yet"}
 
 
 # --------------------------------------------------------------------------------------------- #
@@ -302,8 +378,51 @@ def markdown(results: dict, command: str) -> str:
     for r in s:
         lines.append(f"| {r['steps']} | {r['seconds']:.2f} | {r['us_per_step']:.1f} | {r['rows']} | "
                      f"{r['peak_rss_kb'] / 1024:.1f} |")
+    lines += native_markdown(results)
     lines += ["", "Raw numbers: `benchmarks/results.json`.", ""]
     return "\n".join(lines)
+
+
+def _verdict(value: float, target: float, at_least: bool) -> str:
+    ok = value >= target if at_least else value <= target
+    return f"{'met' if ok else 'NOT met'} ({'>=' if at_least else '<='} {target:g})"
+
+
+def native_markdown(results: dict) -> list:
+    """The native flavours' sections of RESULTS.md."""
+    t, native, importers, c = results["targets"], results["native"], results["importers"], results["c_observer"]
+    lines = ["", "## Native FMUs (C) against the PythonFMU flavour, same closed loop, same run", ""]
+    for flavour, why in results["unbuilt"].items():
+        lines.append(f"- {flavour}: not measured: {why}")
+    if native:
+        lines += ["| flavour | schedule | master [steps/s] | real-time factor | floor [steps/s] | master / floor "
+                  "(median of pairs) | master speed-up over PythonFMU |", "|---|---|---|---|---|---|---|"]
+        for flavour, run in native.items():
+            for schedule, r in run.items():
+                lines.append(f"| {flavour} | {schedule} | {r['master_steps_per_s']:.0f} | {r['real_time_factor']:.1f} "
+                             f"| {r['floor_steps_per_s']:.0f} | {r['overhead_pairs_median']:.3f} "
+                             f"| {r['speedup_over_pythonfmu']:.1f}x |")
+        worst_speedup = min(r["speedup_over_pythonfmu"] for run in native.values() for r in run.values())
+        worst_overhead = max(r["overhead_pairs_median"] for run in native.values() for r in run.values())
+        lines += ["", f"Targets: speed-up of the master with native FMUs over PythonFMU FMUs, worst case "
+                  f"{worst_speedup:.1f}x: {_verdict(worst_speedup, t['native_speedup'], True)}; master / bare-call "
+                  f"floor on native FMUs, worst case {worst_overhead:.3f}: "
+                  f"{_verdict(worst_overhead, t['native_master_over_floor'], False)}."]
+    lines += ["", "## The closed loop in libcosim and ecos (Jacobi, Jn/J = 2, every output collected)", "",
+              "| importer | flavour | macro steps | steps/s |", "|---|---|---|---|"]
+    for key, r in importers.items():
+        if "skipped" in r:
+            tool, flavour = key.split(" ", 1)
+            lines.append(f"| {tool} | {flavour} | - | skipped: {r['skipped']} |")
+        else:
+            lines.append(f"| {r['tool']} | {r['flavour']} | {r['macro_steps']} | {r['steps_per_s']:.0f} |")
+    lines += ["", "## One observer sample in C", ""]
+    if "skipped" in c:
+        lines.append(f"Not measured: {c['skipped']}")
+    else:
+        lines.append(f"`{c['command']}`: {c['ns_per_sample']:.1f} ns per HPDOb2 sample (median of {c['repeats']} runs "
+                     f"of {c['samples']} samples): {_verdict(c['ns_per_sample'], t['c_observer_ns'], False)}.")
+    return lines
 
 
 def main(argv=None) -> int:
@@ -313,14 +432,18 @@ def main(argv=None) -> int:
                         "with --smoke a temporary file)")
     args = parser.parse_args(argv)
     sizes = SMOKE if args.smoke else FULL
-    from hpdob_fmu.build import build_all
-
     work = Path(tempfile.mkdtemp(prefix="hpdob-bench-"))
     try:
-        fmu_dir = work / "fmus"
-        build_all(fmu_dir)
-        results = {"date": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), "machine": machine(), "sizes": sizes}
+        dirs, unbuilt = build_flavours(work)
+        if "pythonfmu" not in dirs:
+            raise SystemExit(f"benchmarks: {unbuilt['pythonfmu']}")
+        fmu_dir = dirs["pythonfmu"]
+        results = {"date": datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), "machine": machine(), "sizes": sizes,
+                   "targets": TARGETS, "unbuilt": unbuilt}
         results["cosim"] = cosim_throughput(fmu_dir, sizes)
+        results["native"] = native_cosim(dirs, results["cosim"], sizes)
+        results["importers"] = importer_throughput(dirs, sizes)
+        results["c_observer"] = c_observer(sizes)
         results["offline"] = offline(fmu_dir, sizes)
         results["scaling"] = scaling(fmu_dir, sizes)
     finally:
