@@ -1,0 +1,92 @@
+"""The master on the native flavours: FMI 2.0 and FMI 3.0 Co-Simulation FMUs in the same loop.
+
+Every configuration of ``models/`` under both schedules, with the native FMI 2.0 FMUs and with the
+native FMI 3.0 FMUs, equals the monolithic reference (:mod:`hpdob_fmu.reference`, the Python core)
+bit for bit, and so the two versions equal each other; the command line gives the same file with
+either folder; an FMI 3.0 FMU's refusal reaches the error with its message.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hpdob_fmu import cli, flavours
+from hpdob_fmu.core.errors import CosimError
+from hpdob_fmu.cosim.configurations import CONFIGURATIONS
+from hpdob_fmu.cosim.master import Master
+from hpdob_fmu.cosim.system import read_ssd
+from hpdob_fmu.reference import simulate
+from hpdob_fmu.verify import COLUMNS, JACOBI_JN, loop_config
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+KEYS = [c.key for c in CONFIGURATIONS]
+NATIVE = ("native2", "native3")
+
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("hpdob_fmu.native") is None,
+                                reason="the native flavour (hpdob_fmu.native) is not in this checkout")
+
+
+@pytest.fixture(scope="module")
+def native_dirs(tmp_path_factory):
+    """``{flavour: folder}`` of the native FMI 2.0 and 3.0 FMUs, built once for the module."""
+    root = tmp_path_factory.mktemp("native_flavours")
+    return {flavour: flavours.build(flavour, root / flavour) for flavour in NATIVE}
+
+
+def _compare(result, reference):
+    assert len(result) == len(reference)
+    np.testing.assert_array_equal(result["time"], reference["time"])
+    compared = [c for c in COLUMNS if c in result.dtype.names]
+    for column in compared:
+        np.testing.assert_array_equal(result[column], reference[COLUMNS[column]], err_msg=column)
+    assert len(compared) >= 7 and np.all(np.isfinite(result["plant.q"]))
+
+
+def test_the_folders_hold_the_flavours_they_were_built_as(native_dirs):
+    assert {flavour: flavours.detect(d) for flavour, d in native_dirs.items()} == {f: f for f in NATIVE}
+
+
+@pytest.mark.parametrize("flavour", NATIVE)
+@pytest.mark.parametrize("key", KEYS)
+def test_gauss_seidel_equals_the_reference_bit_for_bit(native_dirs, flavour, key):
+    system = read_ssd(MODELS / f"{key}.ssd", fmu_dir=native_dirs[flavour])
+    result = Master(system, "gauss-seidel").run(stop_time=0.5)
+    _compare(result, simulate(loop_config(key), 5_000, "gauss-seidel"))
+
+
+@pytest.mark.parametrize("flavour", NATIVE)
+@pytest.mark.parametrize("key", ["pd", "dob_g0.25", "hpdob2_g0.15"])
+def test_jacobi_equals_the_reference_bit_for_bit(native_dirs, flavour, key):
+    system = read_ssd(MODELS / f"{key}.ssd", fmu_dir=native_dirs[flavour])
+    overrides = {f"{c.name}.Jn": JACOBI_JN for c in system.components if c.name != "plant"}
+    result = Master(system, "jacobi", start_values=overrides).run(stop_time=0.5)
+    _compare(result, simulate(loop_config(key, JACOBI_JN), 5_000, "jacobi"))
+
+
+def _simulate_csv(ssd: Path, fmu_dir: Path, out: Path):
+    code = cli.main(["simulate", str(ssd), "--fmu-dir", str(fmu_dir), "--stop-time", "0.2",
+                     "--output-file", str(out), "--start-values", "plant.step_load", "0.7"])
+    assert code == 0
+    with open(out, newline="") as f:
+        return list(csv.reader(f))
+
+
+def test_simulate_gives_the_same_file_with_fmi2_and_fmi3_fmus(native_dirs, tmp_path):
+    ssd = MODELS / "hpdob1_g0.15.ssd"
+    rows2 = _simulate_csv(ssd, native_dirs["native2"], tmp_path / "fmi2.csv")
+    rows3 = _simulate_csv(ssd, native_dirs["native3"], tmp_path / "fmi3.csv")
+    assert len(rows2) == 2_002 and rows2 == rows3  # header + 2001 rows, every character the same
+
+
+def test_an_fmi3_refusal_names_the_component_and_carries_the_fmu_message(native_dirs):
+    system = read_ssd(MODELS / "hpdob2_g0.15.ssd", fmu_dir=native_dirs["native3"])
+    with pytest.raises(CosimError) as caught:
+        Master(system, start_values={"observer.g_o": 2.5}).run(stop_time=0.01)
+    message = str(caught.value)
+    assert "component 'observer'" in message and "fmi3ExitInitializationMode" in message, message
+    assert "g_o = 2.5" in message, message  # the FMU's own log line, through the FMI 3.0 logMessage callback
