@@ -85,6 +85,8 @@ class Fuzzer:
     def run(self, data) -> None:
         """One call sequence on a fresh fuzzed instance and its twin; both are freed at the end."""
         self.stats["sequences"] += 1
+        if self.lib.script is not None:
+            self.lib.script.sequence()
         self.fuzzed = self.lib.instantiate("fuzzed")
         self.twin = self.lib.instantiate("twin")
         self.model = Model(self.lib)
@@ -670,12 +672,18 @@ def main(argv=None) -> int:
     parser.add_argument("--max-batches", type=int, default=1000)
     parser.add_argument("--seconds", type=float, default=20.0, help="no new batch after this wall-clock time")
     parser.add_argument("--trace", type=Path, help="write every call here first (to find a crash)")
+    parser.add_argument("--script", type=Path, help="also write every call as a call script of the C host "
+                        "(tests/native/host, fmi_host --script), with the statuses seen here")
     args = parser.parse_args(argv)
 
     fmu_logger = logging.getLogger("hpdob_fmu.fmu")  # the FMUs' second copy of each message: not on stderr
     fmu_logger.propagate = False
     fmu_logger.addHandler(logging.NullHandler())
     library = Library(args.name, args.fmu)
+    if args.script:
+        from fmi_call_script import ScriptWriter
+
+        library.script = ScriptWriter(args.script)
     fuzzer = Fuzzer(library, args.trace)
     began = time.monotonic()
     failure, batches = None, 0
@@ -689,11 +697,12 @@ def main(argv=None) -> int:
         finally:
             batches += 1
     shutil.rmtree(library.directory, ignore_errors=True)  # the extracted FMU (needed until here)
+    script = library.script.close() if library.script is not None else None
     report = {
         "fmu": args.name, "seed": args.seed, "batches": batches, "seconds": round(time.monotonic() - began, 2),
         "failure": failure, "max_length": fuzzer.max_length, **dict(fuzzer.stats),
         "statuses": dict(sorted(fuzzer.status_counts.items())), "limitations": dict(fuzzer.limitations),
-        "refusal_examples": fuzzer.refusal_examples,
+        "refusal_examples": fuzzer.refusal_examples, "script": script,
     }
     sys.stdout.flush()
     print(json.dumps(report))

@@ -97,6 +97,7 @@ class Library:
         self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
         self.fixed_step = fmu_variables.FMUS[name].fixed_step
         self.counter = 0
+        self.script = None  # a fmi_call_script.ScriptWriter that also writes every call, or None
 
     def _log(self, environment, instance_name, status, category, message) -> None:
         key = instance_name.decode(errors="replace") if instance_name else ""
@@ -109,6 +110,8 @@ class Library:
         name = f"{role}%s%n#{self.counter}"
         component = self.f["fmi2Instantiate"](name.encode(), kind, guid or self.md.guid.encode(), self.resources,
                                               ctypes.byref(self.callbacks), 0, 1)
+        if self.script is not None and guid is None and kind == 1:
+            self.script.instantiated(name, 1, bool(component))
         if not component:
             raise PropertyFailure(f"fmi2Instantiate({name!r}) returned NULL for a valid call")
         return Instance(self, name, component)
@@ -122,8 +125,14 @@ class Instance:
         self.alive = True
 
     def call(self, function: str, *args) -> int:
-        """Call ``function(c, *args)`` and return its status."""
-        return self.lib.f[function](self.c, *args)
+        """Call ``function(c, *args)`` and return its status (and write it to the library's script)."""
+        script = self.lib.script
+        if script is None:
+            return self.lib.f[function](self.c, *args)
+        freed = args[0]._obj.value if function == "fmi2FreeFMUstate" else None  # the call clears it
+        status = self.lib.f[function](self.c, *args)
+        script.call(self.name, function, args, status, freed)
+        return status
 
     def messages(self) -> List[Tuple[int, str]]:
         return self.lib.logs.setdefault(self.name, [])
@@ -140,6 +149,8 @@ class Instance:
     def free(self) -> None:
         if self.alive:
             self.lib.f["fmi2FreeInstance"](self.c)
+            if self.lib.script is not None:
+                self.lib.script.freed(self.name)
             self.alive = False
             self.lib.logs.pop(self.name, None)
 
