@@ -55,11 +55,11 @@ from typing import Dict, List, Optional, Tuple
 from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
-from fmi_fuzz_model import (ALLOWED, FATAL, GETTABLE, GRID_TOLERANCE, INF, INIT, INSTANTIATED,
+from fmi_fuzz_model import (ALLOWED, ERROR, FATAL, GETTABLE, GRID_TOLERANCE, INF, INIT, INSTANTIATED,
                             LAST_SUCCESSFUL_TIME, NAN, SETTABLE, SPECIAL_INTEGERS, SPECIAL_REALS, STEP,
                             TERMINATED, TERMINATED_KIND, TIME_RTOL, UNSUPPORTED, WARNING, Instance, Library,
-                            Model, PropertyFailure, as_bits, bad_real, integer_values, parameter_valid,
-                            real_values, snapshot, vr_array)
+                            Model, Profile, PROFILES, PropertyFailure, as_bits, bad_real, integer_values,
+                            parameter_valid, profile_of, real_values, snapshot, vr_array)
 
 # -- the fuzzer ---------------------------------------------------------------------------------------------
 
@@ -71,8 +71,9 @@ class Fuzzer:
              "set_string", "get", "do_step", "get_state", "set_state", "free_state", "serialize",
              "deserialize", "unsupported", "debug_logging", "real_status")
 
-    def __init__(self, library: Library, trace: Optional[Path]) -> None:
+    def __init__(self, library: Library, trace: Optional[Path], profile: Profile = PROFILES["pythonfmu"]) -> None:
         self.lib = library
+        self.profile = profile
         self.stats: Counter = Counter()
         self.status_counts: Counter = Counter()
         self.limitations: Counter = Counter()
@@ -162,18 +163,22 @@ class Fuzzer:
         """A call the FMU must refuse (``call()`` performs it), sent to the fuzzed instance only."""
         self._trace(f"{function} [forbidden: {why}]")
         self.stats["forbidden_calls"] += 1
+        saved = self._save([self.fuzzed])
         before = len(self.fuzzed.messages())
         status = call()
         self._record(function, status)
         if status <= WARNING:
             raise PropertyFailure(f"{function} ({why}) in state {self.model.state} returned {status}, "
                                   f"expected a status above fmi2Warning")
+        self._refusal_status(function, why, status)
         message = self.fuzzed.new_message(before)
         if self.logging and not message:
             raise PropertyFailure(f"{function} ({why}) was refused without a log message")
         self.refusal_examples.setdefault(function, message[:300])
         if status == FATAL:
             self._end()
+        else:
+            self._recover(saved, [self.fuzzed], function)
 
     def _forbidden_call(self, function: str, *args, why: str) -> None:
         """:meth:`_forbidden` of ``function(c, *args)`` on the fuzzed instance."""
@@ -183,6 +188,7 @@ class Fuzzer:
                  may_refuse: bool = False) -> int:
         """Perform an allowed call on both instances; their statuses must agree."""
         self._trace(f"{function} {why}")
+        saved = self._save([self.fuzzed, self.twin]) if must_refuse or may_refuse else None
         before = len(self.fuzzed.messages())
         status = call(self.fuzzed)
         twin_status = call(self.twin)
@@ -197,12 +203,71 @@ class Fuzzer:
             if not (must_refuse or may_refuse):
                 raise PropertyFailure(f"allowed {function} ({why}) in state {self.model.state} was refused "
                                       f"({status}): {self.message}")
+            self._refusal_status(function, why, status)
             if self.logging and not self.message:
                 raise PropertyFailure(f"{function} ({why}) was refused without a log message")
             self.refusal_examples.setdefault(function, self.message[:300])
             if status == FATAL:
                 self._end()
+            else:
+                self._recover(saved, [self.fuzzed, self.twin], function)
+        else:
+            self._release(saved)
         return status
+
+    # ---- the native profile: exact statuses, FMI's error state and the recovery from it ----------
+
+    def _refusal_status(self, function: str, why: str, status: int) -> None:
+        if status not in self.profile.refusals:
+            raise PropertyFailure(f"{function} ({why}) was refused with status {status}; the {self.profile.name} "
+                                  f"flavour refuses with {sorted(self.profile.refusals)} only (2 Discard, 3 Error, "
+                                  f"4 Fatal)")
+
+    def _save(self, instances) -> Optional[dict]:
+        """With the error-state profile: an FMU state of each instance, to recover from a refusal."""
+        if not self.profile.error_state:
+            return None
+        saved = {}
+        for inst in instances:
+            pointer = ctypes.c_void_p()
+            status = inst.call("fmi2GetFMUstate", ctypes.byref(pointer))
+            if status > WARNING:
+                raise PropertyFailure(f"fmi2GetFMUstate refused in state {self.model.state}: {inst.last_message()}")
+            saved[inst.name] = pointer.value
+        return saved
+
+    def _release(self, saved: Optional[dict]) -> None:
+        for inst in (self.fuzzed, self.twin):
+            if saved and inst.name in saved:
+                inst.call("fmi2FreeFMUstate", ctypes.byref(ctypes.c_void_p(saved[inst.name])))
+
+    def _recover(self, saved: Optional[dict], instances, function: str) -> None:
+        """After a refusal with the error-state profile: each instance is in FMI's error state (a
+        step is refused), still holds the values of before the call (same as the twin's), and
+        ``fmi2SetFMUstate`` of the state saved before the call brings it back."""
+        if not self.profile.error_state:
+            return
+        m = self.model
+        t = m.start_time + m.k * m.values["Ts"] if self.lib.fixed_step else m.time
+        h = m.values["Ts"] if self.lib.fixed_step else 1e-4
+        for inst in instances:
+            status = inst.call("fmi2DoStep", t, h, 1)
+            if status != ERROR:
+                raise PropertyFailure(f"after {function} was refused, fmi2DoStep in FMI's error state returned "
+                                      f"{status}, expected fmi2Error")
+        if m.state in GETTABLE:  # getters answer in the error state: the values of before the call
+            fuzzed, twin = snapshot(self.fuzzed), snapshot(self.twin)
+            if fuzzed[0] > WARNING or fuzzed != twin:
+                raise PropertyFailure(f"after {function} was refused, the instance in the error state holds "
+                                      f"{fuzzed}, the twin {twin}")
+            self.stats["comparisons"] += 1
+        for inst in instances:
+            status = inst.call("fmi2SetFMUstate", ctypes.c_void_p(saved[inst.name]))
+            if status > WARNING:
+                raise PropertyFailure(f"fmi2SetFMUstate did not recover from the error state after {function}: "
+                                      f"{inst.last_message()}")
+        self._release(saved)
+        self.stats["error_state_recoveries"] += 1
 
     def _end(self) -> None:
         """After fmi2Fatal only fmi2FreeInstance is allowed (FMI 2.0 section 2.1.3)."""
@@ -563,14 +628,19 @@ class Fuzzer:
         if not self.blobs:
             return self.call_serialize(data)
         blob_f, blob_t, model = self.blobs[data.draw(st.integers(0, len(self.blobs) - 1), label="blob")]
-        corruption = data.draw(st.sampled_from(["none"] * 6 + ["truncate", "garbage", "not-a-dict", "other-fmu",
-                                                              "empty", "printf"]), label="corruption")
+        corruption = data.draw(st.sampled_from(["none"] * 6 + list(self.profile.corruptions)), label="corruption")
         if corruption != "none":
-            self.stats["bad_values"] += 1
-            blob_f = {"truncate": blob_f[: len(blob_f) // 2], "garbage": bytes(range(256)) * 2,
-                      "not-a-dict": b"[1, 2, 3]", "empty": b"",
-                      "other-fmu": blob_f.replace(self.lib.name.encode(), b"OtherFmu"),
-                      "printf": blob_f.replace(b'"format": 1', b'"format": "%s%s%s%s%n%n"', 1)}[corruption]
+            corrupt = {"truncate": lambda b: b[: len(b) // 2], "garbage": lambda b: bytes(range(256)) * 2,
+                       "not-a-dict": lambda b: b"[1, 2, 3]", "empty": lambda b: b"",
+                       "other-fmu": lambda b: b.replace(self.lib.name.encode(), b"OtherFmu"[: len(self.lib.name)]),
+                       "printf": lambda b: b.replace(b'"format": 1', b'"format": "%s%s%s%s%n%n"', 1),
+                       "header": lambda b: bytes([b[0] ^ 0xFF]) + b[1:] if b else b"\xff",
+                       "long": lambda b: b + bytes(8)}[corruption](blob_f)
+            if corrupt == blob_f:  # the corruption does not apply to this state: it is a valid one
+                corruption = "none"
+            else:
+                blob_f = corrupt
+                self.stats["bad_values"] += 1
         states = {}
 
         def deserialize(inst, blob):
@@ -578,6 +648,10 @@ class Fuzzer:
             buffer = ctypes.create_string_buffer(blob, max(len(blob), 1))
             return inst.call("fmi2DeSerializeFMUstate", buffer, len(blob), ctypes.byref(states[inst.name]))
 
+        if corruption != "none" and not self.profile.lazy_state_check:  # refused when deserialized
+            self._forbidden("fmi2DeSerializeFMUstate", lambda: deserialize(self.fuzzed, blob_f),
+                            f"corrupt state ({corruption})")
+            return
         if corruption != "none":  # PythonFMU decodes lazily: the corrupt state is refused when set
             self._trace(f"fmi2DeSerializeFMUstate [{corruption}]")
             status = deserialize(self.fuzzed, blob_f)
@@ -600,6 +674,8 @@ class Fuzzer:
     # ---- functions PythonFMU's C++ layer answers by itself ---------------------------------------
 
     def call_unsupported(self, data) -> None:
+        if self.profile.strict_status_queries:
+            return self._call_status_query(data)
         function = data.draw(st.sampled_from(UNSUPPORTED), label="function")
         vr = (ctypes.c_uint * 1)(0)
         order, real, out = (ctypes.c_int * 1)(1), (ctypes.c_double * 1)(0.0), (ctypes.c_double * 1)()
@@ -627,16 +703,49 @@ class Fuzzer:
             raise PropertyFailure(f"{function} is not supported but returned {status}")
         self.limitations["fmi2Error of an unimplemented function leaves the instance usable"] += 1
 
+    def _call_status_query(self, data) -> None:
+        """The native profile: ``fmi2GetBooleanStatus(fmi2Terminated)`` answers where FMI allows it and
+        is true only after ``fmi2Terminate``; every other function of :data:`UNSUPPORTED` (status
+        kinds the FMUs do not have, asynchronous steps, derivatives) is refused with fmi2Error."""
+        function = data.draw(st.sampled_from(UNSUPPORTED), label="function")
+        vr = (ctypes.c_uint * 1)(0)
+        order, real, out = (ctypes.c_int * 1)(1), (ctypes.c_double * 1)(0.0), (ctypes.c_double * 1)()
+        kind = data.draw(st.integers(0, 4), label="status_kind")
+        value = ctypes.c_int()
+        args = {
+            "fmi2GetStatus": (kind, ctypes.byref(value)), "fmi2GetIntegerStatus": (kind, ctypes.byref(value)),
+            "fmi2GetBooleanStatus": (kind, ctypes.byref(value)),
+            "fmi2GetStringStatus": (kind, ctypes.byref(ctypes.c_char_p())), "fmi2CancelStep": (),
+            "fmi2SetRealInputDerivatives": (vr, 1, order, real), "fmi2GetRealOutputDerivatives": (vr, 1, order, out),
+            "fmi2GetDirectionalDerivative": (vr, 1, vr, 1, real, out),
+        }[function]
+        self.stats["unsupported_calls"] += 1
+        answers = function == "fmi2GetBooleanStatus" and kind == TERMINATED_KIND
+        if answers and self.model.state in ALLOWED["fmi2GetRealStatus"]:
+            status = self.fuzzed.call(function, *args)
+            self._record(function, status)
+            if status > WARNING or (value.value and self.model.state != TERMINATED):
+                raise PropertyFailure(f"fmi2GetBooleanStatus(fmi2Terminated) in state {self.model.state} returned "
+                                      f"status {status}, value {value.value}: true only after fmi2Terminate")
+            return
+        self._forbidden(function, lambda: self.fuzzed.call(function, *args),
+                        "not provided" if not answers else "state")
+
     def call_debug_logging(self, data) -> None:
         on = data.draw(st.sampled_from([0, 1]), label="on")
         categories = (ctypes.c_char_p * 2)(b"logStatusError", b"logAll")
         n = data.draw(st.integers(0, 2), label="n")
         self._allowed("fmi2SetDebugLogging", lambda i: i.call("fmi2SetDebugLogging", on, n, categories), why=str(on))
+        if not self.profile.quiet_category_filter:
+            self.logging = bool(on)  # logStatusError, alone or with logAll, keeps every refusal's message
+            return
         self.logging = bool(on) and n == 0  # a category filter drops the uncategorised Fatal messages
         if not self.logging:
             self.limitations["no FMI log message at all with debug logging off"] += 1
 
     def call_real_status(self, data) -> None:
+        if self.profile.strict_status_queries:
+            return self._call_real_status_strict()
         value = ctypes.c_double()
         status = self.fuzzed.call("fmi2GetRealStatus", LAST_SUCCESSFUL_TIME, ctypes.byref(value))
         self._record("fmi2GetRealStatus", status)
@@ -647,6 +756,23 @@ class Fuzzer:
                 self.model.start_time + self.model.k * self.model.values["Ts"]
             if not math.isclose(value.value, expected, rel_tol=1e-9, abs_tol=1e-12):
                 self.limitations["fmi2LastSuccessfulTime is the start of a refused step, not the last good time"] += 1
+
+
+    def _call_real_status_strict(self) -> None:
+        """``fmi2GetRealStatus(fmi2LastSuccessfulTime)``: where FMI allows it, the end of the last
+        accepted step (the start time before the first); elsewhere refused."""
+        value = ctypes.c_double()
+        args = (LAST_SUCCESSFUL_TIME, ctypes.byref(value))
+        if self.model.state not in ALLOWED["fmi2GetRealStatus"]:
+            return self._forbidden("fmi2GetRealStatus", lambda: self.fuzzed.call("fmi2GetRealStatus", *args), "state")
+        status = self.fuzzed.call("fmi2GetRealStatus", *args)
+        self._record("fmi2GetRealStatus", status)
+        m = self.model
+        expected = (m.start_time + m.k * m.values["Ts"]) if self.lib.fixed_step else (m.time if m.stepped else
+                                                                                      m.start_time)
+        if status > WARNING or not math.isclose(value.value, expected, rel_tol=1e-9, abs_tol=1e-12):
+            raise PropertyFailure(f"fmi2GetRealStatus(fmi2LastSuccessfulTime) in state {m.state} returned status "
+                                  f"{status}, {value.value!r}; expected {expected!r}")
 
 
 def run_batch(fuzzer: Fuzzer, batch_seed: int, examples: int) -> None:
@@ -672,6 +798,8 @@ def main(argv=None) -> int:
     parser.add_argument("--max-batches", type=int, default=1000)
     parser.add_argument("--seconds", type=float, default=20.0, help="no new batch after this wall-clock time")
     parser.add_argument("--trace", type=Path, help="write every call here first (to find a crash)")
+    parser.add_argument("--flavour", choices=sorted(PROFILES), help="what the FMU must answer where FMI leaves a "
+                        "choice (default: native for FMUs that carry their C sources, else pythonfmu)")
     parser.add_argument("--script", type=Path, help="also write every call as a call script of the C host "
                         "(tests/native/host, fmi_host --script), with the statuses seen here")
     args = parser.parse_args(argv)
@@ -684,7 +812,8 @@ def main(argv=None) -> int:
         from fmi_call_script import ScriptWriter
 
         library.script = ScriptWriter(args.script)
-    fuzzer = Fuzzer(library, args.trace)
+    profile = PROFILES[args.flavour] if args.flavour else profile_of(args.fmu)
+    fuzzer = Fuzzer(library, args.trace, profile)
     began = time.monotonic()
     failure, batches = None, 0
     while batches < args.max_batches and time.monotonic() - began < args.seconds:
@@ -699,7 +828,7 @@ def main(argv=None) -> int:
     shutil.rmtree(library.directory, ignore_errors=True)  # the extracted FMU (needed until here)
     script = library.script.close() if library.script is not None else None
     report = {
-        "fmu": args.name, "seed": args.seed, "batches": batches, "seconds": round(time.monotonic() - began, 2),
+        "fmu": args.name, "flavour": profile.name, "seed": args.seed, "batches": batches, "seconds": round(time.monotonic() - began, 2),
         "failure": failure, "max_length": fuzzer.max_length, **dict(fuzzer.stats),
         "statuses": dict(sorted(fuzzer.status_counts.items())), "limitations": dict(fuzzer.limitations),
         "refusal_examples": fuzzer.refusal_examples, "script": script,

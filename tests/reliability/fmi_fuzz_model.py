@@ -8,7 +8,7 @@ import ctypes
 import math
 import struct
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, NamedTuple, Optional, Tuple
 
 from fmpy import calloc, extract, free, read_model_description
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
@@ -58,6 +58,44 @@ SPECIAL_INTEGERS = (0, 1, 2, 3, -1, 7, 2**31 - 1, -(2**31), 1000, 4096)
 WORK_PARAMETERS = {"n_substeps": 64}
 """Integer parameters whose value is work per step: fuzzed only up to this value (2**31 - 1 RK4
 sub-steps per step is valid and would simply run for hours; see the README)."""
+
+
+class Profile(NamedTuple):
+    """What a flavour's FMUs must answer where FMI 2.0 leaves the FMU a choice, or where PythonFMU
+    0.7.0's C++ layer answers before the slave's code runs (``python fmi_fuzz_driver.py --flavour``).
+
+    ``pythonfmu`` keeps the documented limits of that layer (README, reliability section);
+    ``native`` is what the C FMUs promise: exactly ``fmi2Error`` for every refusal (never
+    ``fmi2Discard`` or ``fmi2Fatal``), FMI's error state after it (the driver checks a step is then
+    refused, that the values are still the last good ones, and recovers with ``fmi2SetFMUstate``
+    of a state saved before the call), ``fmi2Terminated`` never true before ``fmi2Terminate``,
+    ``fmi2LastSuccessfulTime`` exact, corrupt FMU states refused, messages with logging off too.
+    """
+
+    name: str
+    refusals: frozenset  # the statuses a refusal may have
+    error_state: bool  # a refusal puts the instance into FMI's error state
+    strict_status_queries: bool  # fmi2Get*Status as the standard says (no PythonFMU limitations)
+    corruptions: Tuple[str, ...]  # of serialized FMU states (see the driver's call_deserialize)
+    lazy_state_check: bool  # a corrupt serialized state may be accepted until it is set
+    quiet_category_filter: bool  # with a log-category filter, some refusals are not logged
+
+
+PROFILES: Dict[str, Profile] = {
+    "pythonfmu": Profile("pythonfmu", frozenset({DISCARD, ERROR, FATAL}), False, False,
+                         ("truncate", "garbage", "not-a-dict", "other-fmu", "empty", "printf"), True, True),
+    "native": Profile("native", frozenset({ERROR}), True, True,
+                      ("truncate", "garbage", "other-fmu", "empty", "header", "long"), False, False),
+}
+
+
+def profile_of(fmu_path: str) -> Profile:
+    """The profile of an FMU's flavour: ``native`` for FMUs that carry their C sources."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu_path) as archive:
+        native = any(n.startswith("sources/") for n in archive.namelist())
+    return PROFILES["native" if native else "pythonfmu"]
 
 
 class PropertyFailure(AssertionError):
