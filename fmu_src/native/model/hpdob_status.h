@@ -14,7 +14,7 @@ typedef enum {
     HPDOB_STEP_ERROR = 3       /* StepError: a step the model cannot take (negative or NaN length) */
 } HpdobStatus;
 
-#define HPDOB_REASON_SIZE 320
+#define HPDOB_REASON_SIZE 512 /* the longest message (a non-finite plant state) needs 327 */
 
 typedef struct {
     char text[HPDOB_REASON_SIZE];
