@@ -1,0 +1,18 @@
+"""Fixtures of the native tests: the model library compiled once per session."""
+
+from __future__ import annotations
+
+import pytest
+
+from . import model_lib as cmodel
+
+
+@pytest.fixture(scope="session")
+def model_lib(tmp_path_factory):
+    """The model library and the test entry points as one shared object, bound with ctypes."""
+    cc = cmodel.system_cc()
+    if cc is None:
+        pytest.skip("no system C compiler (cc) on PATH")
+    out = tmp_path_factory.mktemp("native_model") / "libhpdob_model.so"
+    cmodel.compile_library([cc], out, extra_sources=[cmodel.ENTRY])
+    return cmodel.load(out)
