@@ -1,0 +1,136 @@
+/* The instance core shared by the FMI 2.0 and FMI 3.0 layers of every hpdob-fmu FMU.
+ *
+ * An instance holds the values of all variables (one double per variable, in value-reference
+ * order: Integer and Boolean values are exact in a double), the model's own data (parameters and
+ * state structs of fmu_src/native/model, laid out by the per-FMU glue in models/<Name>.c), the
+ * co-simulation bookkeeping (start and stop time, sample counter, end of the last step) and the
+ * logging switches.  Everything is allocated at instantiation; a doStep works on a second copy
+ * of values and data and commits it by swapping only when the whole step succeeded, so a refused
+ * step leaves the instance exactly as the last good step left it.
+ *
+ * Nothing here knows an FMI type: the version layers (hpdob_fmi2.c, hpdob_fmi3.c) own the state
+ * machine tables, translate statuses and call the importer's logger through `log_message`.
+ */
+#ifndef HPDOB_INSTANCE_H
+#define HPDOB_INSTANCE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "hpdob_status.h"
+
+typedef enum { HPDOB_REAL = 0, HPDOB_INTEGER = 1, HPDOB_BOOLEAN = 2 } HpdobType;
+typedef enum { HPDOB_PARAMETER = 0, HPDOB_INPUT = 1, HPDOB_OUTPUT = 2 } HpdobCausality;
+
+/* One row of the variable table that hpdob_fmu.native.codegen writes from the Python declaration. */
+typedef struct {
+    const char *name;
+    unsigned int vr;            /* value reference = index into the values array */
+    HpdobType type;
+    HpdobCausality causality;
+    double start;               /* parameters and inputs: the start value; outputs: value before init */
+    int has_low, has_high, low_open, high_open;
+    double low, high;
+    const char *bound_message;  /* "must satisfy 0 < g < 2" / "must be > 0", Python's wording */
+} HpdobVariable;
+
+/* States of the co-simulation state machine; each FMI layer maps its standard's states onto these. */
+typedef enum {
+    HPDOB_INSTANTIATED = 1 << 0,
+    HPDOB_INITIALIZATION_MODE = 1 << 1,
+    HPDOB_STEP_COMPLETE = 1 << 2,   /* FMI 2.0 stepComplete, FMI 3.0 Step Mode */
+    HPDOB_TERMINATED = 1 << 3,
+    HPDOB_ERROR = 1 << 4            /* after an fmi2Error/fmi3Error: fmi?Reset or a stored state recovers */
+} HpdobState;
+
+typedef enum { HPDOB_LOG_OK, HPDOB_LOG_WARNING, HPDOB_LOG_DISCARD, HPDOB_LOG_ERROR, HPDOB_LOG_FATAL } HpdobLogLevel;
+
+struct HpdobInstance;
+
+/* The per-FMU glue (models/<Name>.c): its variable table and three hooks over caller-owned data. */
+typedef struct {
+    const char *name;             /* model identifier */
+    const char *token;            /* GUID / instantiation token (generated) */
+    const HpdobVariable *variables;
+    size_t n_variables;
+    int fixed_step;               /* 1: one doStep = one sample of period values[ts_vr] */
+    unsigned int ts_vr;
+    size_t data_size;             /* bytes of the model's parameter and state structs */
+    /* Core parameters from the bound-checked values (the model's hpdob_make_*). */
+    HpdobStatus (*setup)(const double *values, void *data, HpdobReason *why);
+    /* Outputs before the first step, written into values; t0 = start time. */
+    HpdobStatus (*initial)(double *values, double t0, void *data, HpdobReason *why);
+    /* One step [t, t + h]; k = index of the sample it processes (fixed-step FMUs). */
+    HpdobStatus (*step)(double *values, int64_t k, double t, double h, void *data, HpdobReason *why);
+} HpdobModel;
+
+typedef void (*HpdobLogFunction)(struct HpdobInstance *instance, HpdobLogLevel level, const char *category,
+                                 const char *message);
+
+enum { HPDOB_CATEGORY_WARNING, HPDOB_CATEGORY_DISCARD, HPDOB_CATEGORY_ERROR, HPDOB_CATEGORY_FATAL,
+       HPDOB_CATEGORY_ALL, HPDOB_N_CATEGORIES };
+extern const char *const hpdob_log_categories[HPDOB_N_CATEGORIES];
+
+/* What an FMU state holds besides the header: all of it, memcpy'd. */
+typedef struct {
+    int state;
+    int initialized;
+    int has_stop_time;
+    double start_time, stop_time;
+    int64_t next_sample;          /* fixed-step: index of the sample the next doStep processes */
+    double time;                  /* continuous: end of the last accepted step */
+    double last_successful_time;
+} HpdobClock;
+
+typedef struct HpdobInstance {
+    const HpdobModel *model;
+    char *instance_name;
+    HpdobLogFunction log_message;
+    void *environment;            /* the importer's componentEnvironment / instanceEnvironment */
+    void (*callback)(void);       /* the importer's logger (cast back by the layer), called by log_message */
+    int logging_on;
+    int log_category[HPDOB_N_CATEGORIES];
+    HpdobClock clock;
+    double *values;               /* current values, n_variables */
+    unsigned char *data;          /* current model data, data_size bytes */
+    double *next_values;          /* scratch copies a doStep works on */
+    unsigned char *next_data;
+} HpdobInstance;
+
+/* The one model of this FMU, defined by the glue models/<Name>.c. */
+extern const HpdobModel hpdob_model;
+
+/* Lifecycle.  NULL on failure to allocate.  */
+HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on);
+void hpdob_instance_free(HpdobInstance *instance);
+void hpdob_instance_reset(HpdobInstance *instance);   /* back to Instantiated with the start values */
+
+/* Logging: printf-style message, prefixed "<model> '<instance>': " for errors as the Python flavour. */
+void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, const char *const categories[]);
+
+/* Variables. */
+const HpdobVariable *hpdob_variable(const HpdobInstance *instance, unsigned int vr);
+/* Checks a get (setting = 0) or set of nvr values of `type` before any is touched: NULL arrays, unknown
+ * references, wrong types, outputs and fixed parameters that may not be set now.  The layers then
+ * read or write instance->values[vr[i]] themselves, converting to their types. */
+int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType type, const unsigned int vr[],
+                       size_t nvr, const void *values, int setting);
+
+/* Co-simulation. Each returns 0 on success; on failure it has logged the reason (status Error). */
+int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
+                           double stop_time);
+int hpdob_exit_initialization(HpdobInstance *instance, const char *function);
+int hpdob_do_step(HpdobInstance *instance, double t, double h);
+
+/* FMU state: one flat, pointer-free blob with a header naming the format, the model and the token. */
+size_t hpdob_state_size(const HpdobInstance *instance);
+void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob);
+int hpdob_state_check(HpdobInstance *instance, const char *function, const unsigned char *blob, size_t size);
+void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob);
+
+#endif

@@ -1,0 +1,132 @@
+"""Assemble the native FMUs: ``hpdob-fmu build --dest DIR --native [--fmi-version 3] [--cc CC]``.
+
+For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
+
+1. **Sources.** The model library ``fmu_src/native/model``, the instance core and the FMI layer of
+   the version (``fmu_src/native/fmi``), the glue ``fmu_src/native/models/<Name>.c``, and the
+   generated ``hpdob_timing.h`` and ``hpdob_variables.h`` (:mod:`.codegen`) are staged in one flat
+   folder; they are also the FMU's ``sources/``.
+2. **Binary.** :func:`.toolchain.compile_binary` for this machine's target, against fmpy's headers.
+3. **Description.** ``modelDescription.xml`` (:mod:`.model_description`), FMI 3.0 also
+   ``sources/buildDescription.xml``; ``documentation/index.html`` from the PythonFMU flavour's
+   generator with the native flavour's facts.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from typing import Iterable, List, Optional
+
+from .. import __version__
+from ..build import documentation_html
+from ..core import fmu_variables
+from ..core.errors import UsageError
+from . import codegen, model_description, toolchain
+
+NATIVE_SRC = codegen.ROOT / "fmu_src" / "native"
+MODEL_DIR = NATIVE_SRC / "model"
+FMI_DIR = NATIVE_SRC / "fmi"
+MODELS_DIR = NATIVE_SRC / "models"
+FMI_VERSIONS = (2, 3)
+
+
+def source_files(name: str, fmi_version: int) -> List[Path]:
+    """The repository's C sources and headers that go into FMU ``name`` (generated headers excluded)."""
+    if fmi_version not in FMI_VERSIONS:
+        raise UsageError(f"--fmi-version must be one of {FMI_VERSIONS}, not {fmi_version!r}")
+    glue = MODELS_DIR / f"{name}.c"
+    if not glue.is_file():
+        raise UsageError(f"no native glue {glue.relative_to(codegen.ROOT)} for FMU {name!r}")
+    files = sorted(MODEL_DIR.glob("*.[ch]"))
+    files += [FMI_DIR / "hpdob_instance.h", FMI_DIR / "hpdob_instance.c", FMI_DIR / f"hpdob_fmi{fmi_version}.c"]
+    files += sorted(MODELS_DIR.glob("*.h")) + [glue]
+    return files
+
+
+def stage_sources(name: str, fmi_version: int, folder: Path) -> str:
+    """Copy and generate the sources of FMU ``name`` into ``folder``; return its instantiation token."""
+    declaration = fmu_variables.FMUS[name]
+    folder.mkdir(parents=True, exist_ok=True)
+    files = source_files(name, fmi_version)
+    for path in files:
+        shutil.copyfile(path, folder / path.name)
+    (folder / "hpdob_timing.h").write_text(codegen.timing_header())
+    token = codegen.instantiation_token(declaration, [folder / p.name for p in files] + [folder / "hpdob_timing.h"])
+    (folder / "hpdob_variables.h").write_text(codegen.variables_header(declaration, token))
+    return token
+
+
+_NATIVE_INTRO = ("<p>{summary}. hpdob-fmu {version}, FMI {fmi} Co-Simulation, native: C99 compiled into the "
+                 "binary (no Python, no execution tool); the C sources are in <code>sources/</code>.</p>")
+_NATIVE_ERRORS = (
+    "<p>Parameters are checked at ExitInitializationMode; a violation returns Error (fmi{v}Error) with a "
+    "message naming the parameter, its value and the bound (category logStatusError, logged even with "
+    "debug logging off). A refused doStep (wrong step size, skipped or repeated sample, past the stop time, "
+    "NaN/Inf input or result) returns Error with the reason in the log and leaves the instance as the last "
+    "good step left it; a call the FMI state machine forbids, or a bad argument, returns Error too. After an "
+    "Error, Reset or a stored FMU state recovers the instance. Discard and Fatal are never returned for a "
+    "refusal; the FMU never terminates the simulation by itself.</p>")
+
+
+def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int) -> str:
+    """``documentation/index.html``: the PythonFMU flavour's page with the native flavour's facts."""
+    page = documentation_html(declaration)
+    intro = _NATIVE_INTRO.format(summary=declaration.description, version=__version__, fmi=f"{fmi_version}.0")
+    page, found_intro = re.subn(r"<p>[^<]*hpdob-fmu [^<]*PythonFMU.*?</p>", lambda _: intro, page, count=1,
+                                flags=re.S)
+    page, found_errors = re.subn(r"<p>Parameters are checked.*?</p>\s*<p>PythonFMU[^<]*.*?</p>"
+                                 r"|<p>Parameters are checked.*?</p>",
+                                 lambda _: _NATIVE_ERRORS.format(v=fmi_version), page, count=1, flags=re.S)
+    if not (found_intro and found_errors):
+        raise UsageError("hpdob_fmu.build.documentation_html changed: update hpdob_fmu.native.fmu.documentation")
+    return page
+
+
+def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional[str]) -> Path:
+    declaration = fmu_variables.FMUS[name]
+    sources = work / "sources"
+    token = stage_sources(name, fmi_version, sources)
+    c_files = sorted(p.name for p in sources.glob("*.c"))
+    target = toolchain.host_target()
+    platform_folder = toolchain.TARGETS[target].fmi2_platform if fmi_version == 2 else \
+        toolchain.TARGETS[target].fmi3_platform
+    binary = work / "binaries" / platform_folder / f"{name}{toolchain.TARGETS[target].suffix}"
+    toolchain.compile_binary([sources / f for f in c_files], target, binary, cc=cc, include_dirs=[sources])
+    if fmi_version == 2:
+        description = model_description.fmi2(declaration, token, c_files)
+    else:
+        description = model_description.fmi3(declaration, token)
+        (sources / "buildDescription.xml").write_bytes(model_description.fmi3_build_description(declaration, c_files))
+    out = Path(dest) / f"{name}.fmu"
+    partial = Path(dest) / f".{name}.fmu.partial"
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as fmu:
+        fmu.writestr("modelDescription.xml", description)
+        fmu.write(binary, f"binaries/{platform_folder}/{binary.name}")
+        for path in sorted(sources.iterdir()):
+            fmu.write(path, f"sources/{path.name}")
+        fmu.writestr("documentation/index.html", documentation(declaration, fmi_version))
+    os.replace(partial, out)
+    return out
+
+
+def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version: int = 2,
+                 cc: Optional[str] = None) -> List[Path]:
+    """Build the native FMUs ``names`` (default: all) for FMI ``fmi_version`` into ``dest``.
+
+    ``cc``: see :func:`.toolchain.find_cc`.  Returns the FMU paths in the order of ``names``.
+    """
+    names = fmu_variables.FMU_NAMES if names is None else tuple(names)
+    unknown = [n for n in names if n not in fmu_variables.FMUS]
+    if unknown:
+        raise UsageError(f"unknown FMU name(s) {unknown}; expected some of {list(fmu_variables.FMU_NAMES)}")
+    if fmi_version not in FMI_VERSIONS:
+        raise UsageError(f"--fmi-version must be one of {FMI_VERSIONS}, not {fmi_version!r}")
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="hpdob_fmu_native_") as tmp:
+        return [_build_one(name, fmi_version, Path(tmp) / name, dest, cc) for name in names]
