@@ -17,10 +17,14 @@ and valgrind) and checks that the FMU answers the same.  The format, as the host
     corrupt B OFFSET BYTE       truncate B SIZE            (host directives on buffer B)
 
 ``I`` is an instance slot, ``S`` an FMU-state slot, ``B`` a buffer slot.  A call the format cannot
-express (a String access, a function the host does not call, a corrupt state that is not a
+express (a String access, a function the host does not call) that was refused with ``fmi2Error`` is
+replayed as another refused call (``GetReal I`` of an unknown value reference: the same error
+state), counted in ``stand_ins``; a status query answered ``fmi2Discard`` is a comment.  Anything
+else the format cannot express (such a call that was answered, a corrupt state that is not a
 truncated or byte-patched copy of a buffer the host holds) becomes a ``#`` comment and is counted
 in ``skipped``; whatever it would have changed is then absent from the replay, so a sequence with
-such a call is cut there (the rest of it becomes comments) and the next sequence starts clean.
+such a call is cut there (the rest of it becomes comments, except the frees of its instances and of
+the states the script holds) and the next sequence starts clean.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from typing import Dict, List, Optional
 STATUS_NAMES = ("OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING")
 INSTANCE_SLOTS, STATE_SLOTS, BUFFER_SLOTS = 16, 32, 32
 MAX_PATCHED_BYTES = 64
+UNKNOWN_VR = 2**32 - 1  # a value reference no FMU here has
 PLAIN = {"fmi2EnterInitializationMode": "EnterInitializationMode", "fmi2ExitInitializationMode": "ExitInitializationMode",
          "fmi2Terminate": "Terminate", "fmi2Reset": "Reset"}
 ACCESS = {"fmi2SetReal": ("SetReal", float), "fmi2SetInteger": ("SetInteger", int),
@@ -80,10 +85,11 @@ class ScriptWriter:
     def freed(self, name: str) -> None:
         if name in self.instances:
             slot = self.instances.pop(name)
-            self._line(f"FreeInstance {slot}", None)
-            for pointer, owner in list(self.owners.items()):  # gone with their instance
-                if owner == slot:
+            for pointer, owner in list(self.owners.items()):
+                if owner == slot:  # states the cut part of a sequence would have freed
+                    self.out.write(f"FreeFMUstate {slot} {self.states[pointer]}\n")
                     del self.owners[pointer], self.states[pointer]
+            self.out.write(f"FreeInstance {slot}\n")  # even in a cut sequence: the next one needs the slot
 
     def call(self, name: str, function: str, args: tuple, status: int, freed_state: Optional[int] = None) -> None:
         """One call ``function(c, *args)`` of instance ``name`` that returned ``status``
@@ -113,11 +119,11 @@ class ScriptWriter:
         self.out.write(text + "\n")
 
     def _skip(self, what: str) -> None:
-        self.counts["skipped"] += 1
         if not self.cut:
+            self.counts["skipped"] += 1
             self.counts["cut_sequences"] += 1
+            self.out.write(f"# not replayable, the rest of this sequence is left out: {what}\n")
         self.cut = True
-        self.out.write(f"# not replayable: {what}\n")
 
     def _state_slot(self, pointer: Optional[int]) -> Optional[int]:
         return self.states.get(pointer or 0)
@@ -178,6 +184,19 @@ class ScriptWriter:
             return f"SerializeFMUstate {slot} {state} {buffer}"
         if function == "fmi2DeSerializeFMUstate":
             return self._deserialize(slot, bytes(args[0][: args[1]]), args[2]._obj, status)
+        return self._stand_in(slot, function, status)
+
+    def _stand_in(self, slot: int, function: str, status: int) -> Optional[str]:
+        """A call the format cannot express: one that changed nothing (a status query answered
+        fmi2Discard) is a comment; one refused with fmi2Error is replayed as another refused call
+        (a get of an unknown value reference), which puts the FMU into the same error state."""
+        if status == 2 and function.startswith("fmi2Get") and function.endswith("Status"):
+            self.out.write(f"# {function} {slot} -> DISCARD (not in the host's script format; changes nothing)\n")
+            return None
+        if status == 3:
+            self.counts["stand_ins"] = self.counts.get("stand_ins", 0) + 1
+            self.out.write(f"# {function} {slot} -> ERROR, replayed as a refused get:\n")
+            return f"GetReal {slot} {UNKNOWN_VR}"
         return self._skip(f"{function} (not in the host's script format)")
 
     def _deserialize(self, slot: int, blob: bytes, state: ctypes.c_void_p, status: int) -> Optional[str]:

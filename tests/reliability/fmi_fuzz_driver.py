@@ -55,7 +55,7 @@ from typing import Dict, List, Optional, Tuple
 from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
-from fmi_fuzz_model import (ALLOWED, ERROR, FATAL, GETTABLE, GRID_TOLERANCE, INF, INIT, INSTANTIATED,
+from fmi_fuzz_model import (ALLOWED, DISCARD, ERROR, FATAL, GETTABLE, GRID_TOLERANCE, INF, INIT, INSTANTIATED,
                             LAST_SUCCESSFUL_TIME, NAN, SETTABLE, SPECIAL_INTEGERS, SPECIAL_REALS, STEP,
                             TERMINATED, TERMINATED_KIND, TIME_RTOL, UNSUPPORTED, WARNING, Instance, Library,
                             Model, Profile, PROFILES, PropertyFailure, as_bits, bad_real, integer_values,
@@ -721,15 +721,18 @@ class Fuzzer:
         }[function]
         self.stats["unsupported_calls"] += 1
         answers = function == "fmi2GetBooleanStatus" and kind == TERMINATED_KIND
-        if answers and self.model.state in ALLOWED["fmi2GetRealStatus"]:
+        query = function.startswith("fmi2Get") and function.endswith("Status")
+        if query and self.model.state in ALLOWED["fmi2GetRealStatus"]:
             status = self.fuzzed.call(function, *args)
             self._record(function, status)
-            if status > WARNING or (value.value and self.model.state != TERMINATED):
+            if answers and (status > WARNING or (value.value and self.model.state != TERMINATED)):
                 raise PropertyFailure(f"fmi2GetBooleanStatus(fmi2Terminated) in state {self.model.state} returned "
                                       f"status {status}, value {value.value}: true only after fmi2Terminate")
+            if not answers and status != DISCARD:  # FMI 2.0: a status the slave cannot give is fmi2Discard
+                raise PropertyFailure(f"{function}(kind {kind}) in state {self.model.state} returned {status}, "
+                                      "expected fmi2Discard (status information not available)")
             return
-        self._forbidden(function, lambda: self.fuzzed.call(function, *args),
-                        "not provided" if not answers else "state")
+        self._forbidden(function, lambda: self.fuzzed.call(function, *args), "state" if query else "not provided")
 
     def call_debug_logging(self, data) -> None:
         on = data.draw(st.sampled_from([0, 1]), label="on")
@@ -770,7 +773,8 @@ class Fuzzer:
         m = self.model
         expected = (m.start_time + m.k * m.values["Ts"]) if self.lib.fixed_step else (m.time if m.stepped else
                                                                                       m.start_time)
-        if status > WARNING or not math.isclose(value.value, expected, rel_tol=1e-9, abs_tol=1e-12):
+        h = m.values["Ts"] if self.lib.fixed_step else 1e-7  # the grid time, or the end of the step as passed
+        if status > WARNING or not math.isclose(value.value, expected, rel_tol=1e-12, abs_tol=1e-6 * h):
             raise PropertyFailure(f"fmi2GetRealStatus(fmi2LastSuccessfulTime) in state {m.state} returned status "
                                   f"{status}, {value.value!r}; expected {expected!r}")
 

@@ -35,10 +35,11 @@ SLOW_SECONDS = 150.0
 WORKERS = max(1, min(len(FMU_NAMES), os.cpu_count() or 1))
 
 
-def _fuzz(name: str, path: Path, seconds: float, seed: int, trace: Path) -> dict:
-    """Run the driver on one FMU; its report, with the exit code and the end of the call trace."""
+def _fuzz(name: str, path: Path, seconds: float, seed: int, trace: Path, extra=()) -> dict:
+    """Run the driver on one FMU; its report, with the exit code and the end of the call trace
+    (``extra``: more driver arguments, ``{name}`` replaced by the FMU's name)."""
     command = [sys.executable, str(DRIVER), name, str(path), "--seed", str(seed), "--seconds", str(seconds),
-               "--trace", str(trace)]
+               "--trace", str(trace)] + [a.format(name=name) for a in extra]
     result = subprocess.run(command, capture_output=True, text=True, timeout=seconds + 600)
     lines = result.stdout.strip().splitlines()
     try:
@@ -49,9 +50,9 @@ def _fuzz(name: str, path: Path, seconds: float, seed: int, trace: Path) -> dict
     return {**report, "returncode": result.returncode, "stderr": result.stderr[-3000:], "trace_tail": tail}
 
 
-def _fuzz_all(fmu_paths, tmp_path: Path, seconds: float, seed: int) -> dict:
+def _fuzz_all(fmu_paths, tmp_path: Path, seconds: float, seed: int, extra=()) -> dict:
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
-        futures = {name: pool.submit(_fuzz, name, path, seconds, seed, tmp_path / f"{name}.trace")
+        futures = {name: pool.submit(_fuzz, name, path, seconds, seed, tmp_path / f"{name}.trace", extra)
                    for name, path in fmu_paths.items()}
         return {name: future.result() for name, future in futures.items()}
 

@@ -1,0 +1,111 @@
+"""FMI call fuzzing of the native FMI 2.0 FMUs, with the native flavour's stricter statuses.
+
+The same driver and properties as ``test_fuzz_fmi.py`` (one subprocess per FMU), with the driver's
+``native`` profile (:data:`fmi_fuzz_model.PROFILES`): every refusal is exactly ``fmi2Error`` (never
+``fmi2Discard``, except a status query the FMU cannot answer, and never ``fmi2Fatal``), puts the
+instance into FMI's error state (a step is then refused, the values are those of before the call)
+and ``fmi2SetFMUstate`` of an earlier state recovers from it; ``fmi2Terminated`` is never true
+before ``fmi2Terminate``; ``fmi2LastSuccessfulTime`` is exact; corrupt FMU states are refused when
+deserialized; none of PythonFMU's limitations remain.
+
+Every call the driver made is also written as a call script of the C host (``tests/native/host``,
+``fmi_host --script``; see ``fmi_call_script.py``), with the statuses fmpy saw; when the host's
+sources are in the checkout and a C compiler is on ``PATH``, the scripts are replayed there, in a
+process with no Python, and every status must be the same.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import re
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from hpdob_fmu import flavours
+from hpdob_fmu.build import FMU_NAMES
+from .test_fuzz_fmi import CI_SECONDS, SLOW_SECONDS, _check, _fuzz_all
+
+ROOT = Path(__file__).resolve().parents[2]
+HOST_SOURCES = ROOT / "tests" / "native" / "host"
+
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("hpdob_fmu.native") is None,
+                                reason="the native flavour (hpdob_fmu.native) is not in this checkout")
+
+
+@pytest.fixture(scope="module")
+def native_fmu_paths(tmp_path_factory):
+    """The five native FMI 2.0 FMUs, built once for the module."""
+    dest = flavours.build("native2", tmp_path_factory.mktemp("native2_fuzz"))
+    return {name: dest / f"{name}.fmu" for name in FMU_NAMES}
+
+
+def _scripts(folder: Path):
+    return ["--script", str(folder / "{name}.script")]
+
+
+@pytest.fixture(scope="module")
+def native_fuzz(native_fmu_paths, tmp_path_factory):
+    """``(folder of the call scripts, reports)`` of the CI fuzzing of the five native FMUs."""
+    folder = tmp_path_factory.mktemp("native_fuzz")
+    return folder, _fuzz_all(native_fmu_paths, folder, CI_SECONDS, seed=1, extra=_scripts(folder))
+
+
+def _check_native(report: dict, min_sequences: int) -> None:
+    _check(report, min_sequences)
+    assert report["flavour"] == "native"
+    statuses = report["statuses"]  # "function:status" -> count
+    assert not [k for k in statuses if k.endswith(":4")], statuses  # never fmi2Fatal
+    discards = [k for k in statuses if k.endswith(":2")]
+    assert all(re.fullmatch(r"fmi2Get\w*Status:2", k) for k in discards), discards  # only unanswerable queries
+    assert sum(n for k, n in statuses.items() if k.endswith(":3")) >= min_sequences // 5, statuses
+    assert report["error_state_recoveries"] >= min_sequences // 5, report
+    assert report["limitations"] == {}, report["limitations"]
+    script = report["script"]
+    assert script["sequences"] == report["sequences"] and script["calls"] > report["calls"], script
+    assert script["cut_sequences"] <= report["sequences"] // 3, script  # most sequences replay whole
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_native_fuzzing_holds_the_stricter_properties(native_fuzz, name):
+    _check_native(native_fuzz[1][name], min_sequences=100)
+
+
+def _compiled_host(folder: Path) -> Path:
+    sources = sorted(HOST_SOURCES.glob("*.c"))
+    if not sources or shutil.which("cc") is None:
+        pytest.skip("the C host (tests/native/host) or a C compiler is not here: the scripts are not replayed")
+    import fmpy
+
+    host = folder / "fmi_host"
+    headers = Path(fmpy.__file__).parent / "c-code"
+    subprocess.run(["cc", "-std=c99", "-O1", f"-I{headers}", *map(str, sources), "-o", str(host), "-ldl", "-lm"],
+                   check=True, capture_output=True, text=True)
+    return host
+
+
+def test_the_fuzzed_sequences_replay_in_the_c_host_with_the_same_statuses(native_fuzz, native_fmu_paths, tmp_path):
+    folder, reports = native_fuzz
+    host = _compiled_host(tmp_path)
+    for name, fmu in native_fmu_paths.items():
+        unpacked = tmp_path / name
+        zipfile.ZipFile(fmu).extractall(unpacked)
+        done = subprocess.run([str(host), "--script", str(folder / f"{name}.script"), "--quiet", str(unpacked)],
+                              capture_output=True, text=True, timeout=600)
+        summary = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
+        assert done.returncode == 0 and "status mismatches: 0" in summary, (name, summary, done.stderr[-2000:])
+        replayed = int(re.search(r"calls: (\d+)", summary).group(1))
+        assert replayed >= reports[name]["script"]["calls"], (name, summary, reports[name]["script"])
+
+
+@pytest.mark.slow
+def test_native_fuzzing_long(native_fmu_paths, tmp_path):
+    reports = _fuzz_all(native_fmu_paths, tmp_path, SLOW_SECONDS, seed=1000, extra=_scripts(tmp_path))
+    print(json.dumps({name: {k: v for k, v in r.items() if k not in ("statuses", "refusal_examples", "stderr")}
+                      for name, r in reports.items()}, indent=1))
+    for report in reports.values():
+        _check_native(report, min_sequences=2000)
