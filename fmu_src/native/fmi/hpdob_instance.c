@@ -58,6 +58,7 @@ HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_
         return NULL;
     }
     strcpy(instance->instance_name, instance_name);
+    instance->setup_function = "fmi2SetupExperiment";
     instance->logging_on = logging_on != 0;
     for (i = 0; i < HPDOB_N_CATEGORIES; i++) instance->log_category[i] = instance->logging_on;
     instance->log_category[HPDOB_CATEGORY_ERROR] = 1;  /* errors are reported unless switched off */
@@ -305,9 +306,9 @@ static int check_fixed_step(const HpdobInstance *instance, double t, double h, c
         return 1;
     }
     if (c->has_stop_time && (double)(k + 1) > (c->stop_time - c->start_time) / Ts + HPDOB_GRID_TOLERANCE) {
-        snprintf(text, size, "the step to t = %s s (sample %lld) would pass the stop time %s s given to "
-                 "fmi2SetupExperiment", hpdob_repr(c->start_time + (double)(k + 1) * Ts, a), (long long)(k + 1),
-                 hpdob_repr(c->stop_time, b));
+        snprintf(text, size, "the step to t = %s s (sample %lld) would pass the stop time %s s given to %s",
+                 hpdob_repr(c->start_time + (double)(k + 1) * Ts, a), (long long)(k + 1), hpdob_repr(c->stop_time, b),
+                 instance->setup_function);
         return 1;
     }
     return 0;
@@ -332,8 +333,8 @@ static int check_continuous(const HpdobInstance *instance, double t, double h, c
     }
     if (c->has_stop_time &&
         t + h > c->stop_time + HPDOB_GRID_TOLERANCE * h + HPDOB_TIME_RTOL * fabs(c->stop_time)) {
-        snprintf(text, size, "the step to t = %s s would pass the stop time %s s given to fmi2SetupExperiment",
-                 hpdob_repr(t + h, a), hpdob_repr(c->stop_time, b));
+        snprintf(text, size, "the step to t = %s s would pass the stop time %s s given to %s",
+                 hpdob_repr(t + h, a), hpdob_repr(c->stop_time, b), instance->setup_function);
         return 1;
     }
     return 0;

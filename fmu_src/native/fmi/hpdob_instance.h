@@ -86,6 +86,7 @@ typedef struct HpdobInstance {
     const HpdobModel *model;
     char *instance_name;
     HpdobLogFunction log_message;
+    const char *setup_function;   /* where the stop time came from, for messages: fmi2SetupExperiment, ... */
     void *environment;            /* the importer's componentEnvironment / instanceEnvironment */
     void (*callback)(void);       /* the importer's logger (cast back by the layer), called by log_message */
     int logging_on;

@@ -1,0 +1,605 @@
+/* The FMI 3.0 Co-Simulation layer of every hpdob-fmu native FMU, over the instance core.
+ *
+ * Co-Simulation only, without Event Mode and clocks (hasEventMode = false): Instantiated ->
+ * (fmi3EnterInitializationMode) Initialization Mode -> (fmi3ExitInitializationMode) Step Mode ->
+ * (fmi3Terminate) Terminated.  Every function checks the instance, the state machine (the table
+ * `allowed`), then its arguments (NULL pointers, unknown value references, wrong types, nValues
+ * that differ from nValueReferences); a violation or a refused step is logged and returns
+ * fmi3Error, after which the instance is in an error state from which fmi3Reset, fmi3FreeInstance
+ * or fmi3SetFMUState (with a state saved before) recover; the getters keep giving the values of
+ * the last good step.  A refused doStep leaves the instance unchanged, and *terminateSimulation is
+ * false: the FMU never ends the simulation by itself.
+ *
+ * The variables are those of the declaration (Float64, Int32, Boolean) plus the independent
+ * variable `time`, value reference n_variables.
+ */
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi3Functions.h"
+#include "hpdob_instance.h"
+
+#define ANY_INSTANCE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE | HPDOB_TERMINATED | HPDOB_ERROR)
+#define NOT_IN_ERROR (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE | HPDOB_TERMINATED)
+#define WRITABLE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE)
+
+typedef enum {
+    F_SetDebugLogging, F_FreeInstance, F_EnterInitializationMode, F_ExitInitializationMode, F_Terminate, F_Reset,
+    F_Get, F_Set, F_GetFMUState, F_SetFMUState, F_FreeFMUState, F_SerializedFMUStateSize, F_SerializeFMUState,
+    F_DeserializeFMUState, F_DoStep, F_NotProvided, N_FUNCTIONS
+} Function;
+
+/* State x function -> allowed (FMI 3.0, Co-Simulation without Event Mode). */
+static const int allowed[N_FUNCTIONS] = {
+    [F_SetDebugLogging] = ANY_INSTANCE,
+    [F_FreeInstance] = ANY_INSTANCE,
+    [F_EnterInitializationMode] = HPDOB_INSTANTIATED,
+    [F_ExitInitializationMode] = HPDOB_INITIALIZATION_MODE,
+    [F_Terminate] = HPDOB_STEP_COMPLETE,
+    [F_Reset] = ANY_INSTANCE,
+    [F_Get] = ANY_INSTANCE,       /* in error: the values of the last good step, for diagnostics */
+    [F_Set] = WRITABLE,           /* parameters only before ExitInitializationMode, inputs always: core */
+    [F_GetFMUState] = NOT_IN_ERROR,
+    [F_SetFMUState] = ANY_INSTANCE,
+    [F_FreeFMUState] = ANY_INSTANCE,
+    [F_SerializedFMUStateSize] = ANY_INSTANCE,
+    [F_SerializeFMUState] = ANY_INSTANCE,
+    [F_DeserializeFMUState] = ANY_INSTANCE,
+    [F_DoStep] = HPDOB_STEP_COMPLETE,
+    [F_NotProvided] = ANY_INSTANCE, /* Event Mode, clocks, Model Exchange, derivatives: fmi3Error, logged */
+};
+
+static const char *state_name(int state) {
+    switch (state) {
+    case HPDOB_INSTANTIATED: return "Instantiated";
+    case HPDOB_INITIALIZATION_MODE: return "Initialization Mode";
+    case HPDOB_STEP_COMPLETE: return "Step Mode";
+    case HPDOB_TERMINATED: return "Terminated";
+    default: return "error (after fmi3Error)";
+    }
+}
+
+static void log_to_importer(HpdobInstance *instance, HpdobLogLevel level, const char *category, const char *message) {
+    static const fmi3Status status_of[] = {fmi3OK, fmi3Warning, fmi3Discard, fmi3Error, fmi3Fatal};
+    fmi3LogMessageCallback logger = (fmi3LogMessageCallback)instance->callback;
+    if (logger) logger(instance->environment, status_of[level], category, message);
+}
+
+static fmi3Status fail(HpdobInstance *instance) {
+    instance->clock.state = HPDOB_ERROR;
+    return fmi3Error;
+}
+
+static HpdobInstance *enter(fmi3Instance c, Function f, const char *name) {
+    HpdobInstance *instance = (HpdobInstance *)c;
+    if (!instance) return NULL;
+    if (!(allowed[f] & instance->clock.state)) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is not allowed in state %s (FMI 3.0 Co-Simulation state "
+                  "machine)", instance->model->name, instance->instance_name, name, state_name(instance->clock.state));
+        instance->clock.state = HPDOB_ERROR;
+        return NULL;
+    }
+    return instance;
+}
+
+#define ENTER(F, NAME)                                     \
+    HpdobInstance *instance = enter(c, F_##F, NAME);      \
+    if (!instance) return fmi3Error
+
+static fmi3Status not_provided(fmi3Instance c, const char *name, const char *why) {
+    ENTER(NotProvided, name);
+    hpdob_log(instance, HPDOB_LOG_ERROR, "%s: not provided by %s (%s)", name, instance->model->name, why);
+    return fail(instance);
+}
+
+/* ---- inquire, instantiate, free -------------------------------------------------------------------- */
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[]) {
+    ENTER(SetDebugLogging, "fmi3SetDebugLogging");
+    return hpdob_set_debug_logging(instance, loggingOn, nCategories, categories) ? fail(instance) : fmi3OK;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
+    if (logMessage)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   "fmi3InstantiateModelExchange: this is a Co-Simulation FMU; Model Exchange is not provided");
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    HpdobInstance *instance;
+    const char *problem = NULL;
+    (void)resourcePath, (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
+    (void)intermediateUpdate;
+    if (!instanceName || !instanceName[0]) problem = "instanceName must be a non-empty string";
+    else if (!instantiationToken || strcmp(instantiationToken, hpdob_model.token) != 0)
+        problem = "the instantiationToken does not match this binary";
+    else if (eventModeUsed) problem = "eventModeUsed = true, but this FMU has no Event Mode (hasEventMode = false)";
+    else if (nRequiredIntermediateVariables > 0) problem = "no intermediate update (providesIntermediateUpdate = false)";
+    if (problem) {
+        if (logMessage) {
+            char message[512];
+            strcpy(message, hpdob_model.name);
+            strcat(message, ": fmi3InstantiateCoSimulation: ");
+            strncat(message, problem, sizeof message - strlen(message) - 1);
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError", message);
+        }
+        return NULL;
+    }
+    instance = hpdob_instance_new(&hpdob_model, instanceName, loggingOn);
+    if (!instance) {
+        if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", "fmi3InstantiateCoSimulation: "
+                                   "out of memory");
+        return NULL;
+    }
+    instance->log_message = log_to_importer;
+    instance->setup_function = "fmi3EnterInitializationMode";
+    instance->environment = instanceEnvironment;
+    instance->callback = (void (*)(void))logMessage;
+    return instance;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
+    (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
+    if (logMessage)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   "fmi3InstantiateScheduledExecution: this is a Co-Simulation FMU; Scheduled Execution is not provided");
+    return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance c) { hpdob_instance_free(enter(c, F_FreeInstance, "fmi3FreeInstance")); }
+
+/* ---- initialisation, termination, reset ---------------------------------------------------------- */
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+    ENTER(EnterInitializationMode, "fmi3EnterInitializationMode");
+    (void)toleranceDefined, (void)tolerance;
+    if (hpdob_setup_experiment(instance, "fmi3EnterInitializationMode", startTime, stopTimeDefined, stopTime))
+        return fail(instance);
+    instance->clock.last_successful_time = startTime;
+    instance->clock.state = HPDOB_INITIALIZATION_MODE;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+    ENTER(ExitInitializationMode, "fmi3ExitInitializationMode");
+    if (hpdob_exit_initialization(instance, "fmi3ExitInitializationMode")) return fail(instance);
+    instance->clock.state = HPDOB_STEP_COMPLETE;  /* no Event Mode: straight into Step Mode */
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance c) {
+    return not_provided(c, "fmi3EnterEventMode", "hasEventMode = false");
+}
+
+fmi3Status fmi3Terminate(fmi3Instance c) {
+    ENTER(Terminate, "fmi3Terminate");
+    instance->clock.state = HPDOB_TERMINATED;
+    return fmi3OK;
+}
+
+fmi3Status fmi3Reset(fmi3Instance c) {
+    ENTER(Reset, "fmi3Reset");
+    hpdob_instance_reset(instance);
+    return fmi3OK;
+}
+
+/* ---- variables ----------------------------------------------------------------------------------- */
+
+/* Checks of a get/set: nValues, then every reference (the independent variable `time` is Float64). */
+static int check_values(HpdobInstance *instance, const char *name, HpdobType type, const fmi3ValueReference vr[],
+                        size_t nvr, const void *values, size_t nValues, int setting) {
+    size_t i;
+    const unsigned int time_vr = (unsigned int)instance->model->n_variables;
+    if (nValues != nvr) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: nValues = %lu but nValueReferences = %lu (every variable of %s is "
+                  "a scalar)", name, (unsigned long)nValues, (unsigned long)nvr, instance->model->name);
+        return 1;
+    }
+    if (nvr > 0 && (!vr || !values)) return hpdob_check_access(instance, name, type, vr, nvr, values, setting);
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] == time_vr && type == HPDOB_REAL) {
+            if (setting) {
+                hpdob_log(instance, HPDOB_LOG_ERROR, "%s: time (independent) cannot be set", name);
+                return 1;
+            }
+        } else if (hpdob_check_access(instance, name, type, &vr[i], 1, values, setting)) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* Variables of a type this FMU does not have: any reference is an error. */
+static fmi3Status no_such_type(fmi3Instance c, Function f, const char *name, const fmi3ValueReference vr[], size_t nvr,
+                               const void *values, size_t nValues) {
+    HpdobInstance *instance = enter(c, f, name);
+    if (!instance) return fmi3Error;
+    if (nvr == 0 && nValues == 0) return fmi3OK;
+    if (!vr || !values) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", name, !vr ? "valueReferences" : "values");
+    } else {
+        const HpdobVariable *v = hpdob_variable(instance, vr[0]);
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: value reference %u is %s%s (%s has only Float64, Int32 and Boolean "
+                  "variables)", name, vr[0], v ? "" : "unknown", v ? v->name : "", instance->model->name);
+    }
+    return fail(instance);
+}
+
+fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
+                          size_t nValues) {
+    size_t i;
+    ENTER(Get, "fmi3GetFloat64");
+    if (check_values(instance, "fmi3GetFloat64", HPDOB_REAL, vr, nvr, values, nValues, 0)) return fail(instance);
+    for (i = 0; i < nvr; i++)
+        values[i] = vr[i] == instance->model->n_variables ? instance->clock.last_successful_time
+                                                          : instance->values[vr[i]];
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
+                        size_t nValues) {
+    size_t i;
+    ENTER(Get, "fmi3GetInt32");
+    if (check_values(instance, "fmi3GetInt32", HPDOB_INTEGER, vr, nvr, values, nValues, 0)) return fail(instance);
+    for (i = 0; i < nvr; i++) values[i] = (fmi3Int32)instance->values[vr[i]];
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
+                          size_t nValues) {
+    size_t i;
+    ENTER(Get, "fmi3GetBoolean");
+    if (check_values(instance, "fmi3GetBoolean", HPDOB_BOOLEAN, vr, nvr, values, nValues, 0)) return fail(instance);
+    for (i = 0; i < nvr; i++) values[i] = instance->values[vr[i]] != 0.0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[],
+                          size_t nValues) {
+    size_t i;
+    ENTER(Set, "fmi3SetFloat64");
+    if (check_values(instance, "fmi3SetFloat64", HPDOB_REAL, vr, nvr, values, nValues, 1)) return fail(instance);
+    for (i = 0; i < nvr; i++) instance->values[vr[i]] = values[i];
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
+                        size_t nValues) {
+    size_t i;
+    ENTER(Set, "fmi3SetInt32");
+    if (check_values(instance, "fmi3SetInt32", HPDOB_INTEGER, vr, nvr, values, nValues, 1)) return fail(instance);
+    for (i = 0; i < nvr; i++) instance->values[vr[i]] = (double)values[i];
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[],
+                          size_t nValues) {
+    size_t i;
+    ENTER(Set, "fmi3SetBoolean");
+    if (check_values(instance, "fmi3SetBoolean", HPDOB_BOOLEAN, vr, nvr, values, nValues, 1)) return fail(instance);
+    for (i = 0; i < nvr; i++) instance->values[vr[i]] = values[i] ? 1.0 : 0.0;
+    return fmi3OK;
+}
+
+#define NO_SUCH_GETTER(T, CT)                                                                                 \
+    fmi3Status fmi3Get##T(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, CT values[], size_t n) { \
+        return no_such_type(c, F_Get, "fmi3Get" #T, vr, nvr, values, n);                                   \
+    }
+#define NO_SUCH_SETTER(T, CT)                                                                                       \
+    fmi3Status fmi3Set##T(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const CT values[], size_t n) { \
+        return no_such_type(c, F_Set, "fmi3Set" #T, vr, nvr, values, n);                                         \
+    }
+
+NO_SUCH_GETTER(Float32, fmi3Float32)
+NO_SUCH_GETTER(Int8, fmi3Int8)
+NO_SUCH_GETTER(UInt8, fmi3UInt8)
+NO_SUCH_GETTER(Int16, fmi3Int16)
+NO_SUCH_GETTER(UInt16, fmi3UInt16)
+NO_SUCH_GETTER(UInt32, fmi3UInt32)
+NO_SUCH_GETTER(Int64, fmi3Int64)
+NO_SUCH_GETTER(UInt64, fmi3UInt64)
+NO_SUCH_GETTER(String, fmi3String)
+NO_SUCH_SETTER(Float32, fmi3Float32)
+NO_SUCH_SETTER(Int8, fmi3Int8)
+NO_SUCH_SETTER(UInt8, fmi3UInt8)
+NO_SUCH_SETTER(Int16, fmi3Int16)
+NO_SUCH_SETTER(UInt16, fmi3UInt16)
+NO_SUCH_SETTER(UInt32, fmi3UInt32)
+NO_SUCH_SETTER(Int64, fmi3Int64)
+NO_SUCH_SETTER(UInt64, fmi3UInt64)
+NO_SUCH_SETTER(String, fmi3String)
+
+fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[],
+                         fmi3Binary values[], size_t nValues) {
+    (void)valueSizes;
+    return no_such_type(c, F_Get, "fmi3GetBinary", vr, nvr, values, nValues);
+}
+
+fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[],
+                         const fmi3Binary values[], size_t nValues) {
+    (void)valueSizes;
+    return no_such_type(c, F_Set, "fmi3SetBinary", vr, nvr, values, nValues);
+}
+
+fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
+    return no_such_type(c, F_Get, "fmi3GetClock", vr, nvr, values, nvr);
+}
+
+fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
+    return no_such_type(c, F_Set, "fmi3SetClock", vr, nvr, values, nvr);
+}
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReference valueReference,
+                                               size_t *nDependencies) {
+    (void)valueReference, (void)nDependencies;
+    return not_provided(c, "fmi3GetNumberOfVariableDependencies", "providesPerElementDependencies = false");
+}
+
+fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
+    (void)dependent, (void)elementIndicesOfDependent, (void)independents, (void)elementIndicesOfIndependents;
+    (void)dependencyKinds, (void)nDependencies;
+    return not_provided(c, "fmi3GetVariableDependencies", "providesPerElementDependencies = false");
+}
+
+/* ---- FMU state ----------------------------------------------------------------------------------- */
+
+fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
+    ENTER(GetFMUState, "fmi3GetFMUState");
+    if (!FMUState) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3GetFMUState: FMUState must not be NULL");
+        return fail(instance);
+    }
+    if (!*FMUState) {  /* a new state; a given one (made by this FMU, same size) is overwritten */
+        *FMUState = malloc(hpdob_state_size(instance));
+        if (!*FMUState) {
+            hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3GetFMUState: out of memory");
+            return fail(instance);
+        }
+    }
+    hpdob_state_write(instance, (unsigned char *)*FMUState);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
+    ENTER(SetFMUState, "fmi3SetFMUState");
+    if (!FMUState) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3SetFMUState: FMUState must not be NULL");
+        return fail(instance);
+    }
+    if (hpdob_state_check(instance, "fmi3SetFMUState", (const unsigned char *)FMUState, hpdob_state_size(instance)))
+        return fail(instance);
+    hpdob_state_read(instance, (const unsigned char *)FMUState);
+    return fmi3OK;
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
+    ENTER(FreeFMUState, "fmi3FreeFMUState");
+    if (!FMUState) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3FreeFMUState: FMUState must not be NULL");
+        return fail(instance);
+    }
+    free(*FMUState);
+    *FMUState = NULL;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
+    ENTER(SerializedFMUStateSize, "fmi3SerializedFMUStateSize");
+    if (!FMUState || !size) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3SerializedFMUStateSize: %s must not be NULL",
+                  !FMUState ? "FMUState" : "size");
+        return fail(instance);
+    }
+    *size = hpdob_state_size(instance);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
+    ENTER(SerializeFMUState, "fmi3SerializeFMUState");
+    if (!FMUState || !serializedState) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3SerializeFMUState: %s must not be NULL",
+                  !FMUState ? "FMUState" : "serializedState");
+        return fail(instance);
+    }
+    if (size != hpdob_state_size(instance)) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3SerializeFMUState: size = %lu, expected %lu "
+                  "(fmi3SerializedFMUStateSize)", (unsigned long)size, (unsigned long)hpdob_state_size(instance));
+        return fail(instance);
+    }
+    memcpy(serializedState, FMUState, size);
+    return fmi3OK;
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
+                                   fmi3FMUState *FMUState) {
+    ENTER(DeserializeFMUState, "fmi3DeserializeFMUState");
+    if (!serializedState || !FMUState) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3DeserializeFMUState: %s must not be NULL",
+                  !serializedState ? "serializedState" : "FMUState");
+        return fail(instance);
+    }
+    if (hpdob_state_check(instance, "fmi3DeserializeFMUState", (const unsigned char *)serializedState, size))
+        return fail(instance);
+    if (!*FMUState) *FMUState = malloc(size);
+    if (!*FMUState) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3DeserializeFMUState: out of memory");
+        return fail(instance);
+    }
+    memcpy(*FMUState, serializedState, size);
+    return fmi3OK;
+}
+
+/* ---- Co-Simulation --------------------------------------------------------------------------------- */
+
+fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *eventHandlingNeeded,
+                      fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime) {
+    int refused;
+    ENTER(DoStep, "fmi3DoStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3DoStep: eventHandlingNeeded, terminateSimulation, earlyReturn and "
+                  "lastSuccessfulTime must not be NULL");
+        return fail(instance);
+    }
+    refused = hpdob_do_step(instance, currentCommunicationPoint, communicationStepSize);
+    *eventHandlingNeeded = fmi3False;
+    *terminateSimulation = fmi3False;  /* the FMU never ends the simulation by itself */
+    *earlyReturn = fmi3False;
+    *lastSuccessfulTime = instance->clock.last_successful_time;
+    return refused ? fail(instance) : fmi3OK;
+}
+
+fmi3Status fmi3EnterStepMode(fmi3Instance c) {
+    return not_provided(c, "fmi3EnterStepMode", "no Event Mode: fmi3ExitInitializationMode enters Step Mode");
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                    const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues) {
+    (void)vr, (void)nvr, (void)orders, (void)values, (void)nValues;
+    return not_provided(c, "fmi3GetOutputDerivatives", "maxOutputDerivativeOrder = 0");
+}
+
+/* ---- not provided: exported so that every function of the standard exists ------------------------ */
+
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                        size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity;
+    (void)nSensitivity;
+    return not_provided(c, "fmi3GetDirectionalDerivative", "providesDirectionalDerivatives = false");
+}
+
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
+                                    size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
+    (void)unknowns, (void)nUnknowns, (void)knowns, (void)nKnowns, (void)seed, (void)nSeed, (void)sensitivity;
+    (void)nSensitivity;
+    return not_provided(c, "fmi3GetAdjointDerivative", "providesAdjointDerivatives = false");
+}
+
+#define NO_CLOCKS "no clocks"
+#define NO_ME "Model Exchange is not provided"
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
+    return not_provided(c, "fmi3EnterConfigurationMode", "no structural parameters");
+}
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) {
+    return not_provided(c, "fmi3ExitConfigurationMode", "no structural parameters");
+}
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 intervals[],
+                                  fmi3IntervalQualifier qualifiers[]) {
+    (void)vr, (void)nvr, (void)intervals, (void)qualifiers;
+    return not_provided(c, "fmi3GetIntervalDecimal", NO_CLOCKS);
+}
+fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
+                                   fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]) {
+    (void)vr, (void)nvr, (void)counters, (void)resolutions, (void)qualifiers;
+    return not_provided(c, "fmi3GetIntervalFraction", NO_CLOCKS);
+}
+fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[]) {
+    (void)vr, (void)nvr, (void)shifts;
+    return not_provided(c, "fmi3GetShiftDecimal", NO_CLOCKS);
+}
+fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
+                                fmi3UInt64 resolutions[]) {
+    (void)vr, (void)nvr, (void)counters, (void)resolutions;
+    return not_provided(c, "fmi3GetShiftFraction", NO_CLOCKS);
+}
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                  const fmi3Float64 intervals[]) {
+    (void)vr, (void)nvr, (void)intervals;
+    return not_provided(c, "fmi3SetIntervalDecimal", NO_CLOCKS);
+}
+fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                   const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr, (void)nvr, (void)counters, (void)resolutions;
+    return not_provided(c, "fmi3SetIntervalFraction", NO_CLOCKS);
+}
+fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 shifts[]) {
+    (void)vr, (void)nvr, (void)shifts;
+    return not_provided(c, "fmi3SetShiftDecimal", NO_CLOCKS);
+}
+fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
+                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
+    (void)vr, (void)nvr, (void)counters, (void)resolutions;
+    return not_provided(c, "fmi3SetShiftFraction", NO_CLOCKS);
+}
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) {
+    return not_provided(c, "fmi3EvaluateDiscreteStates", "hasEventMode = false");
+}
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate,
+                                    fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+                                    fmi3Float64 *nextEventTime) {
+    (void)discreteStatesNeedUpdate, (void)terminateSimulation, (void)nominalsOfContinuousStatesChanged;
+    (void)valuesOfContinuousStatesChanged, (void)nextEventTimeDefined, (void)nextEventTime;
+    return not_provided(c, "fmi3UpdateDiscreteStates", "hasEventMode = false");
+}
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { return not_provided(c, "fmi3EnterContinuousTimeMode", NO_ME); }
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
+    (void)noSetFMUStatePriorToCurrentPoint, (void)enterEventMode, (void)terminateSimulation;
+    return not_provided(c, "fmi3CompletedIntegratorStep", NO_ME);
+}
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
+    (void)time;
+    return not_provided(c, "fmi3SetTime", NO_ME);
+}
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
+    (void)continuousStates, (void)nContinuousStates;
+    return not_provided(c, "fmi3SetContinuousStates", NO_ME);
+}
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nContinuousStates) {
+    (void)derivatives, (void)nContinuousStates;
+    return not_provided(c, "fmi3GetContinuousStateDerivatives", NO_ME);
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
+    (void)eventIndicators, (void)nEventIndicators;
+    return not_provided(c, "fmi3GetEventIndicators", NO_ME);
+}
+fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[], size_t nContinuousStates) {
+    (void)continuousStates, (void)nContinuousStates;
+    return not_provided(c, "fmi3GetContinuousStates", NO_ME);
+}
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nContinuousStates) {
+    (void)nominals, (void)nContinuousStates;
+    return not_provided(c, "fmi3GetNominalsOfContinuousStates", NO_ME);
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators) {
+    (void)nEventIndicators;
+    return not_provided(c, "fmi3GetNumberOfEventIndicators", NO_ME);
+}
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates) {
+    (void)nContinuousStates;
+    return not_provided(c, "fmi3GetNumberOfContinuousStates", NO_ME);
+}
+fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
+    (void)clockReference, (void)activationTime;
+    return not_provided(c, "fmi3ActivateModelPartition", "no Scheduled Execution");
+}
