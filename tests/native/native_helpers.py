@@ -1,0 +1,89 @@
+"""Helpers of the native-flavour tests: an FMI 3.0 twin of the FMI 2.0 test driver of tests/fmu, and
+the two drivers behind one name (a uniquely named module, imported by the tests and conftest.py)."""
+
+from __future__ import annotations
+
+import itertools
+import sys
+from pathlib import Path
+from typing import List, Optional, Tuple
+
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu"))
+import fmu_helpers  # noqa: E402  (the FMI 2.0 driver, recorded sequences and core answers of tests/fmu)
+
+FMI_OK, FMI_DISCARD, FMI_ERROR, FMI_FATAL = 0, 2, 3, 4
+VERSIONS = (2, 3)
+_COUNTER = itertools.count()
+
+
+class Instance3:
+    """One FMI 3.0 instance driven through fmpy's FMU3Slave, with the interface of ``fmu_helpers.Instance``."""
+
+    def __init__(self, name: str, unpacked, instance_name: Optional[str] = None) -> None:
+        self.name = name
+        self.description, directory = unpacked[name]
+        self.variables = {v.name: v for v in self.description.modelVariables}
+        self.logs: List[Tuple[int, str, str]] = []
+        self.instance_name = f"{instance_name or name}#{next(_COUNTER)}"
+        self.fmu = FMU3Slave(guid=self.description.guid, unzipDirectory=directory, modelIdentifier=name,
+                             instanceName=self.instance_name)
+        self._logger = fmi3LogMessageCallback(self._log)  # kept alive as long as the instance
+        self.fmu.instantiate(loggingOn=True, logMessage=self._logger)
+        self.alive = True
+
+    def _log(self, environment, status, category, message):
+        self.logs.append((status, (category or b"").decode(), message.decode()))
+
+    def messages(self) -> str:
+        return "\n".join(message for _, _, message in self.logs)
+
+    def call(self, method: str, *args) -> int:
+        try:
+            getattr(self.fmu, method)(*args)
+        except FMICallException as error:
+            return error.status
+        return FMI_OK
+
+    def _accessor(self, kind: str, type_: str):
+        return getattr(self.fmu, f"{kind}{type_}")
+
+    def set(self, **values) -> None:
+        for name, value in values.items():
+            variable = self.variables[name]
+            self._accessor("set", variable.type)([variable.valueReference], [value])
+
+    def get(self, *names: str) -> list:
+        return [self._accessor("get", self.variables[n].type)([self.variables[n].valueReference])[0] for n in names]
+
+    def outputs(self) -> list:
+        return self.get(*[v.name for v in self.description.modelVariables if v.causality == "output"])
+
+    def initialize(self, start_time: float = 0.0, stop_time: Optional[float] = None, **parameters) -> int:
+        self.fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
+        self.set(**parameters)
+        return self.call("exitInitializationMode")
+
+    def step(self, t: float, h: float, **inputs) -> int:
+        self.set(**inputs)
+        return self.call("doStep", t, h)
+
+    def free(self) -> None:
+        if self.alive:
+            self.fmu.freeInstance()
+            self.alive = False
+
+
+class Instance2(fmu_helpers.Instance):
+    """The FMI 2.0 driver of tests/fmu, with a stop time."""
+
+    def initialize(self, start_time: float = 0.0, stop_time: Optional[float] = None, **parameters) -> int:
+        self.fmu.setupExperiment(startTime=start_time, stopTime=stop_time)
+        self.fmu.enterInitializationMode()
+        self.set(**parameters)
+        return self.call("exitInitializationMode")
+
+
+DRIVERS = {2: Instance2, 3: Instance3}
