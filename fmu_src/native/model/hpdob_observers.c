@@ -166,6 +166,7 @@ HpdobStatus hpdob_observer_step(const HpdobObserverParams *p, const HpdobObserve
     HpdobObserverState new_state;
     HpdobStatus status;
     double z, tau_hat;
+    int j;
     if ((status = check_input("q", q, why)) != HPDOB_OK || (status = check_input("qd", qd, why)) != HPDOB_OK ||
         (status = check_input("u", u_prev, why)) != HPDOB_OK) {
         return status;
@@ -173,17 +174,21 @@ HpdobStatus hpdob_observer_step(const HpdobObserverParams *p, const HpdobObserve
     /* eq. (17): z_o(k) = (1 - L'D) z_o(k-1) + L'(A + D L' - I) x(k-1) + L'B u(k-1) + Delta_hat(k-1) */
     z = o->a * s->z + o->c1 * s->q + o->c2 * s->qd + o->lb * u_prev + s->delta_hat;
     tau_hat = z - o->l1 * q - o->l2 * qd; /* eq. (8) */
-    memset(&new_state, 0, sizeof new_state);
     new_state.k = s->k + 1;
     new_state.z = z;
+    new_state.z_p = 0.0;
     new_state.tau_hat = tau_hat;
+    new_state.tau_hat_p = 0.0;
+    new_state.delta_hat = 0.0;
+    for (j = p->order; j < HPDOB_MAX_ORDER; ++j) {
+        new_state.history[j] = 0.0;
+    }
     new_state.q = q;
     new_state.qd = qd;
     if (p->order > 0) {
         const HpdobLoopCoefficients *pr = &p->predictor;
         const double *w = p->weights;
         double z_p, tau_hat_p, delta_hat;
-        int j;
         /* eq. (12): the predictor is a conventional DOb with gain g_p */
         z_p = pr->a * s->z_p + pr->c1 * s->q + pr->c2 * s->qd + pr->lb * u_prev;
         tau_hat_p = z_p - pr->l1 * q - pr->l2 * qd;
