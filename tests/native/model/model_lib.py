@@ -153,6 +153,8 @@ SIGNATURES = {
     "hpdob_plant_step": (c_int, [P(PlantParams), P(SensorParams), P(Rng), P(PlantSample)] + [c_double] * 4 + [
         P(PlantSample), P(Reason)]),
     "hpdob_test_sizeof": (ctypes.c_size_t, [ctypes.c_char_p]),
+    "hpdob_test_closed_loop": (c_int, [P(PlantParams), P(SensorParams), P(ControllerParams), P(ObserverParams)]
+                               + [c_double] * 4 + [c_int64, c_int, P(c_double), P(Reason)]),
 }
 
 

@@ -1,0 +1,89 @@
+"""Every configuration in models/ as a closed loop of C model calls against the Python reference, bit for bit.
+
+``hpdob_test_closed_loop`` (tests/native/model/model_entry.c) makes the calls of
+``hpdob_fmu.reference.simulate`` with the C library: plant + sensor, observer, PD controller, under
+both schedules.  Every recorded field (measured and true q, qd, u_applied, tau_d, tau_hat,
+tau_hat_p, delta_hat, u, q_ref, qd_ref) must be equal to the last bit.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+import pytest
+
+from hpdob_fmu import reference
+from hpdob_fmu.core import errors, plant
+from hpdob_fmu.paper import scenario
+
+from . import model_lib as cm
+
+N_STEPS = 35_000  # 3.5 s at 1e-4 s: the load step at 1 s, tracking from 2 s, the blend ends at 3 s
+SENSOR = dict(encoder_counts=4096, velocity_noise=0.01, seed=11)
+CONFIGURATIONS = {c.key: c for c in scenario.CONFIGURATIONS}
+
+
+def test_every_model_file_has_a_configuration():
+    assert sorted(p.stem for p in (cm.REPO / "models").glob("*.ssd")) == sorted(CONFIGURATIONS)
+
+
+def c_structs(lib, config: reference.LoopConfig):
+    """The C parameters of a Python LoopConfig, built (and checked) by the C make_* functions."""
+    why = cm.Reason()
+    pl, c, r = config.plant, config.controller, config.controller.reference
+    d = cm.DisturbanceParams(*pl.disturbance)
+    plant = cm.PlantParams()
+    assert lib.hpdob_make_plant_params(pl.J, pl.b, ctypes.byref(d), pl.n_substeps, ctypes.byref(plant), None) == 0
+    sensor = cm.SensorParams()
+    assert lib.hpdob_make_sensor_params(*config.sensor, ctypes.byref(sensor), None) == 0
+    controller = cm.ControllerParams()
+    assert lib.hpdob_make_controller_params(c.Kp, c.Kd, c.Jn, c.bn, c.Ts, int(c.use_dob), ctypes.byref(cm.ReferenceParams(*r)),
+                                            ctypes.byref(controller), ctypes.byref(why)) == 0, cm.text(why)
+    observer = None
+    if config.observer is not None:
+        o = config.observer
+        observer = cm.ObserverParams()
+        assert lib.hpdob_make_observer_params(o.Jn, o.bn, o.Ts, o.g_o, o.g_p, o.order, ctypes.byref(observer),
+                                              ctypes.byref(why)) == 0, cm.text(why)
+    return plant, sensor, controller, observer
+
+
+def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
+    plant, sensor, controller, observer = c_structs(lib, config)
+    rows = np.zeros(n_steps + 1, dtype=[(f, float) for f in reference.FIELDS])
+    why = cm.Reason()
+    status = lib.hpdob_test_closed_loop(
+        ctypes.byref(plant), ctypes.byref(sensor), ctypes.byref(controller),
+        ctypes.byref(observer) if observer is not None else None, config.q0, config.qd0, config.tau_in,
+        config.tau_hat_start, n_steps, schedule == "gauss-seidel",
+        rows.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(why))
+    return rows, (cm.STATUS[status], cm.text(why)) if status else (None, None)
+
+
+@pytest.mark.parametrize("schedule", reference.SCHEDULES)
+@pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
+def test_closed_loop_of_every_configuration_equals_the_python_reference(model_lib, key, schedule):
+    config = scenario.loop_config(CONFIGURATIONS[key], SENSOR)
+    rows, refused = c_simulate(model_lib, config, N_STEPS, schedule)
+    try:
+        expected = reference.simulate(config, N_STEPS, schedule)
+    except errors.HpdobError as exc:  # a loop that diverges must be refused at the same point, alike
+        assert refused == (type(exc).__name__, str(exc))
+        return
+    assert refused == (None, None)
+    differing = [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()]
+    assert differing == []
+    assert np.ptp(expected["q_ref"]) > 0.5 and np.ptp(expected["tau_d"]) > 0.1  # every phase is reached
+
+
+@pytest.mark.parametrize("key", [k for k, c in sorted(CONFIGURATIONS.items()) if c.observer_order is not None])
+def test_stable_jacobi_loop_with_an_observer_equals_the_python_reference(model_lib, key):
+    """Jn / J = 2, where the Jacobi loop with its extra delays is stable (the benchmarks' setting)."""
+    from hpdob_fmu import verify
+
+    config = verify.loop_config(key, Jn=0.25)._replace(sensor=plant.make_sensor_params(**SENSOR))
+    rows, refused = c_simulate(model_lib, config, N_STEPS, "jacobi")
+    expected = reference.simulate(config, N_STEPS, "jacobi")
+    assert refused == (None, None)
+    assert [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []
