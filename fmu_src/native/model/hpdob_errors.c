@@ -112,6 +112,12 @@ char *hpdob_repr(double x, char buf[HPDOB_REPR_SIZE])
     return buf;
 }
 
+/* A bound as the messages print it; today Python's repr (the Python core writes {low!r}). */
+static char *format_bound(double bound, char buf[HPDOB_REPR_SIZE])
+{
+    return hpdob_repr(bound, buf);
+}
+
 HpdobStatus hpdob_fail(HpdobReason *why, HpdobStatus status, const char *format, ...)
 {
     if (why != NULL) {
@@ -159,7 +165,7 @@ HpdobStatus hpdob_require_open_interval(const char *name, double value, double l
     HpdobStatus status = hpdob_require_finite(name, value, why);
     if (status == HPDOB_OK && !(low < value && value < high)) {
         return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %s must satisfy %s < %s < %s", name,
-                          hpdob_repr(value, v), hpdob_repr(low, lo), name, hpdob_repr(high, hi));
+                          hpdob_repr(value, v), format_bound(low, lo), name, format_bound(high, hi));
     }
     return status;
 }

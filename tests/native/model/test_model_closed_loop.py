@@ -87,3 +87,22 @@ def test_stable_jacobi_loop_with_an_observer_equals_the_python_reference(model_l
     expected = reference.simulate(config, N_STEPS, "jacobi")
     assert refused == (None, None)
     assert [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []
+
+
+@pytest.fixture(scope="module")
+def zig_model_lib(tmp_path_factory):
+    """The same library built by ``python -m ziglang cc`` (clang), the toolchain where there is no cc."""
+    zig = cm.zig_cc()
+    if zig is None:
+        pytest.skip("the ziglang package is not installed")
+    out = tmp_path_factory.mktemp("native_model_zig") / "libhpdob_model.so"
+    return cm.load(cm.compile_library(zig, out, extra_sources=[cm.ENTRY]))
+
+
+@pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
+def test_the_zig_built_library_gives_the_same_bits(zig_model_lib, key):
+    config = scenario.loop_config(CONFIGURATIONS[key], SENSOR)
+    rows, refused = c_simulate(zig_model_lib, config, N_STEPS, "gauss-seidel")
+    expected = reference.simulate(config, N_STEPS, "gauss-seidel")
+    assert refused == (None, None)
+    assert [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []
