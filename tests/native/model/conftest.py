@@ -13,6 +13,4 @@ def model_lib(tmp_path_factory):
     cc = cmodel.system_cc()
     if cc is None:
         pytest.skip("no system C compiler (cc) on PATH")
-    out = tmp_path_factory.mktemp("native_model") / "libhpdob_model.so"
-    cmodel.compile_library([cc], out, extra_sources=[cmodel.ENTRY])
-    return cmodel.load(out)
+    return cmodel.build_and_load([cc], tmp_path_factory.mktemp("native_model"))

@@ -158,6 +158,11 @@ SIGNATURES = {
 }
 
 
+def build_and_load(cc: list[str], directory: Path) -> ctypes.CDLL:
+    """The model library and the test entry points as one shared object, bound with ctypes."""
+    return load(compile_library(cc, directory / "libhpdob_model.so", extra_sources=[ENTRY]))
+
+
 def load(path: Path) -> ctypes.CDLL:
     lib = ctypes.CDLL(str(path))
     for name, (restype, argtypes) in SIGNATURES.items():
@@ -174,6 +179,27 @@ def bits(x: float) -> bytes:
 
 def text(reason: Reason) -> str:
     return reason.text.decode()
+
+
+def python_refusal(function, *args) -> tuple:
+    """(class name, message) of what the Python core raises, (None, None) if it accepts.
+
+    math's ValueError and ZeroDivisionError are the C library's HPDOB_NONFINITE_ERROR (its
+    ArithmeticError class), so they read as "NonFiniteError"."""
+    from hpdob_fmu.core import errors
+
+    try:
+        function(*args)
+    except errors.HpdobError as exc:
+        return type(exc).__name__, str(exc)
+    except (ValueError, ZeroDivisionError) as exc:
+        return "NonFiniteError", str(exc)
+    return None, None
+
+
+def c_refusal(status: int, why: Reason) -> tuple:
+    """(class name, message) of a C status and reason, (None, None) for HPDOB_OK."""
+    return (STATUS[status], text(why)) if status else (None, None)
 
 
 # --- random.Random state <-> HpdobRng ------------------------------------------------------------

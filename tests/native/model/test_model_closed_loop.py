@@ -58,7 +58,7 @@ def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
         ctypes.byref(observer) if observer is not None else None, config.q0, config.qd0, config.tau_in,
         config.tau_hat_start, n_steps, schedule == "gauss-seidel",
         rows.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), ctypes.byref(why))
-    return rows, (cm.STATUS[status], cm.text(why)) if status else (None, None)
+    return rows, cm.c_refusal(status, why)
 
 
 @pytest.mark.parametrize("schedule", reference.SCHEDULES)
@@ -95,8 +95,7 @@ def zig_model_lib(tmp_path_factory):
     zig = cm.zig_cc()
     if zig is None:
         pytest.skip("the ziglang package is not installed")
-    out = tmp_path_factory.mktemp("native_model_zig") / "libhpdob_model.so"
-    return cm.load(cm.compile_library(zig, out, extra_sources=[cm.ENTRY]))
+    return cm.build_and_load(zig, tmp_path_factory.mktemp("native_model_zig"))
 
 
 @pytest.mark.parametrize("key", sorted(CONFIGURATIONS))

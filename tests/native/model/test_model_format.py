@@ -10,8 +10,6 @@ import sys
 
 import pytest
 
-from hpdob_fmu.core import errors
-
 from . import model_lib as cm
 
 
@@ -58,18 +56,14 @@ def test_repr_of_random_bit_patterns_and_decimals(model_lib):
     assert mismatches == []
 
 
-def python_refusal(function, *args):
-    try:
-        function(*args)
-    except errors.HpdobError as exc:
-        return type(exc).__name__, str(exc)
-    return None, None
 
 
-def c_refusal(lib, function_name, *args):
+
+
+
+def c_call(function, *args):
     why = cm.Reason()
-    status = getattr(lib, function_name)(*args, ctypes.byref(why))
-    return cm.STATUS[status], cm.text(why) if status else None
+    return cm.c_refusal(function(*args, ctypes.byref(why)), why)
 
 
 VALUES = [-1.0, 0.0, -0.0, 1e-300, 0.5, 1.0, 1.9999999999999998, 2.0, 2.5, math.inf, -math.inf, math.nan, 1e308]
@@ -82,8 +76,8 @@ def test_observer_gain_bound_messages_equal_python(model_lib, value):
 
     out = cm.ObserverParams()
     for order, g_o, g_p in ((0, value, 0.5), (1, value, 0.5), (2, 0.5, value)):
-        expected = python_refusal(observers.make_observer_params, 0.125, 0.045, 1e-4, g_o, g_p, order)
-        assert c_refusal(model_lib, "hpdob_make_observer_params", 0.125, 0.045, 1e-4, g_o, g_p, order,
+        expected = cm.python_refusal(observers.make_observer_params, 0.125, 0.045, 1e-4, g_o, g_p, order)
+        assert c_call(model_lib.hpdob_make_observer_params, 0.125, 0.045, 1e-4, g_o, g_p, order,
                          ctypes.byref(out)) == expected
 
 
@@ -93,5 +87,5 @@ def test_positive_and_nonnegative_messages_equal_python(model_lib, value):
 
     out = cm.DiscreteServo()
     for args in ((value, 0.045, 1e-4), (0.125, value, 1e-4), (0.125, 0.045, value)):
-        expected = python_refusal(discretization.zoh_servo, *args)
-        assert c_refusal(model_lib, "hpdob_zoh_servo", *args, ctypes.byref(out)) == expected
+        expected = cm.python_refusal(discretization.zoh_servo, *args)
+        assert c_call(model_lib.hpdob_zoh_servo, *args, ctypes.byref(out)) == expected

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hpdob_fmu.core import discretization, errors, observers
+from hpdob_fmu.core import discretization, observers
 
 from . import model_lib as cm
 
@@ -120,12 +120,6 @@ def test_observer_run_of_10k_samples_equals_python(model_lib, order):
     assert abs(py_s.tau_hat) > 0.0  # the run did estimate something
 
 
-def python_refusal(function, *args):
-    try:
-        function(*args)
-    except errors.HpdobError as exc:
-        return type(exc).__name__, str(exc)
-    return None, None
 
 
 BAD = [-1.0, 0.0, -0.0, 2.0, math.nan, math.inf, -math.inf]
@@ -137,19 +131,19 @@ BAD = [-1.0, 0.0, -0.0, 2.0, math.nan, math.inf, -math.inf]
 def test_make_observer_params_refusals_equal_python(model_lib, order, position, value):
     args = [0.125, 0.045, 1e-4, 0.15, 0.3]
     args[position] = value
-    expected = python_refusal(observers.make_observer_params, *args, order)
+    expected = cm.python_refusal(observers.make_observer_params, *args, order)
     why = cm.Reason()
     status = model_lib.hpdob_make_observer_params(*args, order, ctypes.byref(cm.ObserverParams()), ctypes.byref(why))
-    assert (cm.STATUS[status], cm.text(why) if status else None) == expected
+    assert cm.c_refusal(status, why) == expected
 
 
 @pytest.mark.parametrize("order", [-1, 9, 100])
 def test_order_out_of_range_is_refused_as_python(model_lib, order):
-    expected = python_refusal(observers.make_observer_params, 0.125, 0.045, 1e-4, 0.15, 0.3, order)
+    expected = cm.python_refusal(observers.make_observer_params, 0.125, 0.045, 1e-4, 0.15, 0.3, order)
     why = cm.Reason()
     status = model_lib.hpdob_make_observer_params(0.125, 0.045, 1e-4, 0.15, 0.3, order,
                                                   ctypes.byref(cm.ObserverParams()), ctypes.byref(why))
-    assert (cm.STATUS[status], cm.text(why)) == expected
+    assert cm.c_refusal(status, why) == expected
 
 
 def test_a_model_whose_gain_norm_underflows_is_refused_as_python_divides_by_zero(model_lib):
@@ -174,7 +168,7 @@ def test_start_refusals_equal_python(model_lib, order, position, value):
     args[position] = value
     why = cm.Reason()
     status = model_lib.hpdob_observer_start(ctypes.byref(p), *args, ctypes.byref(cm.ObserverState()), ctypes.byref(why))
-    assert (cm.STATUS[status], cm.text(why)) == python_refusal(observers.start, py_p, *args)
+    assert cm.c_refusal(status, why) == cm.python_refusal(observers.start, py_p, *args)
 
 
 @pytest.mark.parametrize("order", [0, 1, 3])
@@ -193,7 +187,7 @@ def test_step_refusals_equal_python_and_keep_the_state(model_lib, order, args):
         py_s = observers.step(py_p, py_s, 0.1, 0.2, 0.3)
     before = bytes(s)
     status = model_lib.hpdob_observer_step(ctypes.byref(p), ctypes.byref(s), *args, ctypes.byref(s), ctypes.byref(why))
-    expected = python_refusal(observers.step, py_p, py_s, *args)
+    expected = cm.python_refusal(observers.step, py_p, py_s, *args)
     assert expected[0] == "NonFiniteError"
-    assert (cm.STATUS[status], cm.text(why)) == expected
+    assert cm.c_refusal(status, why) == expected
     assert bytes(s) == before

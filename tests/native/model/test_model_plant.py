@@ -9,7 +9,7 @@ import random
 import numpy as np
 import pytest
 
-from hpdob_fmu.core import controller, errors, plant, sampled_plant
+from hpdob_fmu.core import controller, plant, sampled_plant
 
 from . import model_lib as cm
 
@@ -18,20 +18,8 @@ ALL_TERMS = dict(coulomb=0.1, coulomb_velocity=0.01, gravity=0.3, periodic_ampli
                  periodic_frequency=2.0, periodic_phase=0.4, step_load=0.15, step_time=0.05037)
 
 
-def python_refusal(function, *args):
-    """(class, message) of what the Python core raises; math's ValueError and ZeroDivisionError are
-    the C library's HPDOB_NONFINITE_ERROR (its ArithmeticError class)."""
-    try:
-        function(*args)
-    except errors.HpdobError as exc:
-        return type(exc).__name__, str(exc)
-    except (ValueError, ZeroDivisionError) as exc:
-        return "NonFiniteError", str(exc)
-    return None, None
 
 
-def c_status(status: int, why: cm.Reason):
-    return cm.STATUS[status], cm.text(why) if status else None
 
 
 def c_plant(lib, J, b, disturbance: dict, n_substeps) -> cm.PlantParams:
@@ -126,9 +114,9 @@ def test_plant_parameter_refusals_equal_python(model_lib, field, value):
     why = cm.Reason()
     status = model_lib.hpdob_make_plant_params(values["J"], values["b"], ctypes.byref(d), 2,
                                                ctypes.byref(cm.PlantParams()), ctypes.byref(why))
-    expected = python_refusal(plant.make_plant_params, values["J"], values["b"],
+    expected = cm.python_refusal(plant.make_plant_params, values["J"], values["b"],
                               plant.DisturbanceParams(**disturbance), 2)
-    assert c_status(status, why) == expected
+    assert cm.c_refusal(status, why) == expected
 
 
 @pytest.mark.parametrize("counts, noise, seed, n_substeps", [
@@ -137,11 +125,11 @@ def test_plant_parameter_refusals_equal_python(model_lib, field, value):
 def test_integer_and_sensor_refusals_equal_python(model_lib, counts, noise, seed, n_substeps):
     why = cm.Reason()
     status = model_lib.hpdob_make_sensor_params(counts, noise, seed, ctypes.byref(cm.SensorParams()), ctypes.byref(why))
-    assert c_status(status, why) == python_refusal(plant.make_sensor_params, counts, noise, seed)
+    assert cm.c_refusal(status, why) == cm.python_refusal(plant.make_sensor_params, counts, noise, seed)
     d = cm.DisturbanceParams(*(getattr(plant.DisturbanceParams(), f) for f in cm.DISTURBANCE_FIELDS))
     status = model_lib.hpdob_make_plant_params(0.125, 0.045, ctypes.byref(d), n_substeps,
                                                ctypes.byref(cm.PlantParams()), ctypes.byref(why))
-    assert c_status(status, why) == python_refusal(plant.make_plant_params, 0.125, 0.045, plant.DisturbanceParams(),
+    assert cm.c_refusal(status, why) == cm.python_refusal(plant.make_plant_params, 0.125, 0.045, plant.DisturbanceParams(),
                                                    n_substeps)
 
 
@@ -162,8 +150,8 @@ def test_advance_refusals_equal_python(model_lib, args):
     py_p = plant.make_plant_params(0.125, 0.045, plant.DisturbanceParams(**ALL_TERMS), 2)
     q1, qd1, why = D(7.0), D(7.0), cm.Reason()
     status = model_lib.hpdob_advance(ctypes.byref(p), *args, ctypes.byref(q1), ctypes.byref(qd1), ctypes.byref(why))
-    expected = python_refusal(plant.advance, py_p, *args)
-    assert c_status(status, why) == expected
+    expected = cm.python_refusal(plant.advance, py_p, *args)
+    assert cm.c_refusal(status, why) == expected
     if expected[0] is None:
         assert (cm.bits(q1.value), cm.bits(qd1.value)) == tuple(cm.bits(x) for x in plant.advance(py_p, *args))
     else:
@@ -191,9 +179,9 @@ def test_plant_start_at_an_infinite_position_is_refused_as_python(model_lib):
     status = model_lib.hpdob_plant_start(ctypes.byref(p), ctypes.byref(sensor), None, 0.0, math.inf, 0.0, 0.0,
                                          ctypes.byref(cm.PlantSample()), ctypes.byref(why))
     py_p, py_sensor = plant.make_plant_params(0.125, 0.045), plant.make_sensor_params()
-    expected = python_refusal(sampled_plant.plant_start, py_p, py_sensor, plant.make_rng(py_sensor), 0.0, math.inf,
+    expected = cm.python_refusal(sampled_plant.plant_start, py_p, py_sensor, plant.make_rng(py_sensor), 0.0, math.inf,
                               0.0, 0.0)
-    assert c_status(status, why) == expected == ("NonFiniteError", "math domain error")
+    assert cm.c_refusal(status, why) == expected == ("NonFiniteError", "math domain error")
 
 
 # --- controller ---------------------------------------------------------------------------------
@@ -203,7 +191,7 @@ def c_controller(lib, Kp, Kd, Jn, bn, Ts, use_dob, reference: controller.Referen
     c, why = cm.ControllerParams(), cm.Reason()
     status = lib.hpdob_make_controller_params(Kp, Kd, Jn, bn, Ts, use_dob, ctypes.byref(r), ctypes.byref(c),
                                               ctypes.byref(why))
-    return c, c_status(status, why)
+    return c, cm.c_refusal(status, why)
 
 
 @pytest.mark.parametrize("use_dob", [1, 0])
@@ -247,8 +235,8 @@ def test_reference_refusals_equal_python(model_lib, t, blend_time):
     c_r, why = cm.ReferenceParams(*r), cm.Reason()
     out = [D(), D(), D()]
     status = model_lib.hpdob_reference(ctypes.byref(c_r), t, *map(ctypes.byref, out), ctypes.byref(why))
-    expected = python_refusal(controller.reference, r, t)
-    assert c_status(status, why) == expected
+    expected = cm.python_refusal(controller.reference, r, t)
+    assert cm.c_refusal(status, why) == expected
     if expected[0] is None:
         assert [cm.bits(x.value) for x in out] == [cm.bits(x) for x in controller.reference(r, t)]
 
@@ -263,10 +251,10 @@ def test_controller_refusals_equal_python(model_lib, field, value):
     else:
         reference = reference._replace(**{field: value})
     _, refused = c_controller(model_lib, *gains.values(), 1, reference)
-    assert refused == python_refusal(controller.make_controller_params, *gains.values(), True, reference)
+    assert refused == cm.python_refusal(controller.make_controller_params, *gains.values(), True, reference)
 
 
 @pytest.mark.parametrize("use_dob", [2, -1])
 def test_use_dob_must_be_0_or_1_as_python(model_lib, use_dob):
     _, refused = c_controller(model_lib, 100.0, 10.0, 0.125, 0.045, 1e-4, use_dob, controller.ReferenceParams())
-    assert refused == python_refusal(controller.make_controller_params, 100.0, 10.0, 0.125, 0.045, 1e-4, use_dob)
+    assert refused == cm.python_refusal(controller.make_controller_params, 100.0, 10.0, 0.125, 0.045, 1e-4, use_dob)
