@@ -33,9 +33,11 @@ SYSTEM = ROOT / "models" / "hpdob2_g0.15.ssd"
 JACOBI_STABLE = {"controller.Jn": 0.25, "observer.Jn": 0.25}  # Jn/J = 2: the Jacobi loop is stable there
 
 FULL = dict(cosim_steps=100_000, repeats=5, offline_samples=1_000_000, per_sample_samples=200_000,
-            fmu_samples=100_000, scaling=(10_000, 100_000, 1_000_000), importer_steps=20_000, c_samples=10_000_000)
+            fmu_samples=100_000, scaling=(10_000, 100_000, 1_000_000), importer_steps=20_000, c_samples=10_000_000,
+            native_steps=200_000)
 SMOKE = dict(cosim_steps=500, repeats=2, offline_samples=20_000, per_sample_samples=2_000,
-             fmu_samples=500, scaling=(100, 1_000), importer_steps=200, c_samples=10_000)
+             fmu_samples=500, scaling=(100, 1_000), importer_steps=200, c_samples=10_000,
+             native_steps=2_000)
 NATIVE = ("native2", "native3")  # the C flavours (hpdob_fmu.flavours), FMI 2.0 and 3.0
 TARGETS = {"native_speedup": 10.0, "native_master_over_floor": 1.5, "c_observer_ns": 100.0}
 
@@ -52,12 +54,15 @@ def _master_run(system, schedule: str, n_steps: int, start_values, output_interv
     return time.perf_counter() - t0
 
 
-def _floor_run(system, schedule: str, n_steps: int, start_values) -> float:
+def _floor_run(system, schedule: str, n_steps: int, start_values, in_c: bool = False) -> float:
     """The same FMUs and the same FMI calls per macro step as the master, in a bare loop.
 
     Same instantiation, parameters and initialisation; per step and FMU one fmi2SetReal of its
-    inputs, one fmi2DoStep and one fmi2GetReal of its outputs, with values moved between ctypes
-    arrays by index; no checks of the returned status, no recording, no progress.
+    inputs, one fmi2DoStep and one fmi2GetReal of its outputs (fmi3SetFloat64, fmi3DoStep,
+    fmi3GetFloat64 for FMI 3.0), with values moved between ctypes arrays by index; no checks of the
+    returned status, no recording, no progress.  ``in_c``: the loop is the master's C loop
+    (``hpdob_fmu/cosim/kernel.c``) called once for all steps, with nothing recorded: the floor of a
+    master whose loop is in C (it tests each status, a compare per call).
     """
     from fmpy import extract
     from hpdob_fmu.cosim.fmi_calls import calls_for
@@ -96,7 +101,9 @@ def _floor_run(system, schedule: str, n_steps: int, start_values) -> float:
             gr(c, ovr, n_out, ov, *gt)
             out[offset:offset + n_out] = ov[:]
         gauss_seidel = schedule == "gauss-seidel"
-        for k in range(n_steps):
+        if in_c:
+            _c_loop(plan, calls, out, schedule, n_steps, h)
+        for k in range(0 if in_c else n_steps):
             t = k * h
             if gauss_seidel:
                 for sr, ds, gr, c, ivr, n_in, iv, src, ovr, n_out, ov, offset, st, dt, gt, _ in calls:
@@ -126,18 +133,37 @@ def _floor_run(system, schedule: str, n_steps: int, start_values) -> float:
     return time.perf_counter() - t0
 
 
-def cosim_throughput(fmu_dir: Path, sizes: dict) -> dict:
+def _c_loop(plan, calls, out, schedule: str, n_steps: int, h: float) -> None:
+    """All macro steps through the master's C loop, over the floor's bound functions and arrays."""
+    from types import SimpleNamespace
+
+    from hpdob_fmu.cosim import kernel
+    from hpdob_fmu.cosim.fmi_calls import calls_for
+
+    instances = [SimpleNamespace(plan=cp, api=calls_for(cp.model), c=call[3], _set_real=call[0], _do_step=call[1],
+                                 _get_real=call[2], in_vrs=call[4], n_in=call[5], in_values=call[6], out_vrs=call[8],
+                                 n_out=call[9]) for cp, call in zip(plan.components, calls)]
+    loop = kernel.Loop(kernel.library(), instances, out, schedule == "jacobi")
+    loop.run(0, n_steps, 0.0, h, None, None, np.zeros(0, dtype=np.int64), n_steps + 1, np.zeros((1, 0)),
+             np.zeros(1), 0)
+
+
+def cosim_throughput(fmu_dir: Path, sizes: dict, n: int = None, c_floor: bool = False) -> dict:
+    """Master and floor (interleaved A/B) on the HPDOb2 loop, both schedules, ``n`` macro steps
+    (default ``cosim_steps``); ``c_floor``: also the floor in C (:func:`_floor_run` ``in_c``)."""
     from hpdob_fmu.cosim.system import read_ssd
 
     system = read_ssd(SYSTEM, fmu_dir=fmu_dir)
-    n = sizes["cosim_steps"]
+    n = n or sizes["cosim_steps"]
     results = {}
     for schedule in ("gauss-seidel", "jacobi"):
         start_values = JACOBI_STABLE if schedule == "jacobi" else None
-        master, floor = [], []
+        master, floor, in_c = [], [], []
         for _ in range(sizes["repeats"]):  # interleaved A/B
             master.append(_master_run(system, schedule, n, start_values))
             floor.append(_floor_run(system, schedule, n, start_values))
+            if c_floor:
+                in_c.append(_floor_run(system, schedule, n, start_values, in_c=True))
         m, f = statistics.median(master), statistics.median(floor)
         results[schedule] = {
             "macro_steps": n, "master_s": m, "floor_s": f,
@@ -146,6 +172,11 @@ def cosim_throughput(fmu_dir: Path, sizes: dict) -> dict:
             "overhead": m / f, "overhead_pairs_median": statistics.median(a / b for a, b in zip(master, floor)),
             "master_runs_s": master, "floor_runs_s": floor,
         }
+        if c_floor:
+            results[schedule].update({
+                "c_floor_s": statistics.median(in_c), "c_floor_steps_per_s": n / statistics.median(in_c),
+                "over_c_floor_pairs_median": statistics.median(a / b for a, b in zip(master, in_c)),
+                "c_floor_runs_s": in_c})
     return results
 
 
@@ -173,7 +204,7 @@ def native_cosim(dirs: dict, pythonfmu: dict, sizes: dict) -> dict:
     for flavour in NATIVE:
         if flavour not in dirs:
             continue
-        run = cosim_throughput(dirs[flavour], sizes)
+        run = cosim_throughput(dirs[flavour], sizes, n=sizes["native_steps"], c_floor=True)
         for schedule, r in run.items():
             r["speedup_over_pythonfmu"] = r["master_steps_per_s"] / pythonfmu[schedule]["master_steps_per_s"]
         out[flavour] = run
@@ -207,17 +238,39 @@ def importer_throughput(dirs: dict, sizes: dict) -> dict:
 C_BENCH = ROOT / "benchmarks" / "native"
 
 
+C_MODEL = ROOT / "fmu_src" / "native" / "model"
+
+
 def c_observer(sizes: dict) -> dict:
-    """One HPDOb2 sample in C: the model library's micro-benchmark in ``benchmarks/native/``,
-    compiled with the library's flags and run ``repeats`` times; the median ns per sample."""
-    sources = sorted(C_BENCH.glob("*.c")) if C_BENCH.is_dir() else []
-    if not sources:
-        return {"skipped": "no C micro-benchmark in benchmarks/native/"}
-    return _run_c_bench(sources, sizes)
+    """One observer sample in C: ``benchmarks/native/observer_step.c`` (the model library's
+    micro-benchmark), compiled with the library's flags by the native flavour's compiler; its
+    median ns per sample for every order (HPDOb2 is order 2)."""
+    source = C_BENCH / "observer_step.c"
+    if not source.is_file() or not C_MODEL.is_dir():
+        return {"skipped": "no C micro-benchmark (benchmarks/native/observer_step.c) in this checkout"}
+    try:
+        from hpdob_fmu.native.toolchain import CFLAGS, find_cc
 
-
-def _run_c_bench(sources, sizes: dict) -> dict:
-    return {"skipped": "not wired yet"}
+        cc = find_cc()
+    except Exception as error:  # noqa: BLE001 - no compiler here: reported, not fatal
+        return {"skipped": f"no C compiler: {error}"}
+    with tempfile.TemporaryDirectory(prefix="hpdob-cbench-") as tmp:
+        exe = Path(tmp) / "observer_step"
+        build = [*cc, *CFLAGS, f"-I{C_MODEL}", str(source), *map(str, sorted(C_MODEL.glob("hpdob_*.c"))),
+                 "-o", str(exe), "-lm"]
+        subprocess.run(build, check=True, capture_output=True, text=True)
+        run = [str(exe), str(sizes["c_samples"]), str(sizes["repeats"])]
+        out = subprocess.run(run, check=True, capture_output=True, text=True).stdout
+    orders = {}
+    for line in out.splitlines():
+        fields = dict(f.split("=", 1) for f in line.split() if "=" in f)
+        if "order" in fields:
+            orders[int(fields["order"])] = float(fields["ns_per_sample"])
+    command = " ".join([Path(cc[-1]).name if len(cc) == 1 else " ".join(cc[-3:]), *CFLAGS, "-I fmu_src/native/model",
+                        "benchmarks/native/observer_step.c fmu_src/native/model/hpdob_*.c -o observer_step -lm && "
+                        f"./observer_step {sizes['c_samples']} {sizes['repeats']}"])
+    return {"command": command, "ns_per_sample": orders[2], "ns_per_sample_by_order": orders,
+            "samples": sizes["c_samples"], "repeats": sizes["repeats"]}
 
 
 # --------------------------------------------------------------------------------------------- #
@@ -395,16 +448,22 @@ def native_markdown(results: dict) -> list:
     for flavour, why in results["unbuilt"].items():
         lines.append(f"- {flavour}: not measured: {why}")
     if native:
-        lines += ["| flavour | schedule | master [steps/s] | real-time factor | floor [steps/s] | master / floor "
-                  "(median of pairs) | master speed-up over PythonFMU |", "|---|---|---|---|---|---|---|"]
+        lines += ["| flavour | schedule | macro steps | master [steps/s] | real-time factor | floor in C [steps/s] "
+                  "| master / floor in C (median of pairs) | floor in Python [steps/s] | master speed-up over PythonFMU |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for flavour, run in native.items():
             for schedule, r in run.items():
-                lines.append(f"| {flavour} | {schedule} | {r['master_steps_per_s']:.0f} | {r['real_time_factor']:.1f} "
-                             f"| {r['floor_steps_per_s']:.0f} | {r['overhead_pairs_median']:.3f} "
+                lines.append(f"| {flavour} | {schedule} | {r['macro_steps']} | {r['master_steps_per_s']:.0f} "
+                             f"| {r['real_time_factor']:.1f} | {r['c_floor_steps_per_s']:.0f} "
+                             f"| {r['over_c_floor_pairs_median']:.3f} | {r['floor_steps_per_s']:.0f} "
                              f"| {r['speedup_over_pythonfmu']:.1f}x |")
         worst_speedup = min(r["speedup_over_pythonfmu"] for run in native.values() for r in run.values())
-        worst_overhead = max(r["overhead_pairs_median"] for run in native.values() for r in run.values())
-        lines += ["", f"Targets: speed-up of the master with native FMUs over PythonFMU FMUs, worst case "
+        worst_overhead = max(r["over_c_floor_pairs_median"] for run in native.values() for r in run.values())
+        lines += ["", "With native FMUs the master runs its macro-step loop in C (`hpdob_fmu/cosim/kernel.c`: the same "
+                  "calls, bit for bit); the floor in C is that loop called once for all steps with nothing recorded, "
+                  "the floor in Python the bare ctypes calls of the table above. The speed-up divides the master's "
+                  "steps/s by the PythonFMU flavour's master steps/s of the same schedule, measured above in this run.",
+                  "", f"Targets: speed-up of the master with native FMUs over PythonFMU FMUs, worst case "
                   f"{worst_speedup:.1f}x: {_verdict(worst_speedup, t['native_speedup'], True)}; master / bare-call "
                   f"floor on native FMUs, worst case {worst_overhead:.3f}: "
                   f"{_verdict(worst_overhead, t['native_master_over_floor'], False)}."]

@@ -39,6 +39,7 @@ from typing import Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
+from . import kernel
 from .fmi_calls import LOG_LINES, STATUS, calls_for
 from .plan import ComponentPlan, Plan, make_plan
 from .system import System, Value
@@ -229,8 +230,22 @@ class Master:
             rows_done = 1
             step_all = _gauss_seidel if self.schedule == "gauss-seidel" else _jacobi
             bar = _progress_bar(progress, n_steps)
+            c_loop = kernel.library() if kernel.eligible(instances) else None
             try:
-                for k in range(n_steps):
+                if c_loop is not None:  # native FMUs: the same calls from C (see kernel.py)
+                    loop = kernel.Loop(c_loop, instances, buffer, self.schedule == "jacobi")
+                    arrays = (None, None) if points is None else (np.array(points), np.array(steps))
+                    for k in range(0, n_steps, kernel.CHUNK):
+                        k1 = min(k + kernel.CHUNK, n_steps)
+                        try:
+                            loop.run(k, k1, t0, h, *arrays, record_index, decimation, values, times, rows_done)
+                        finally:
+                            rows_done = loop.rows_done
+                        if requested:
+                            raise KeyboardInterrupt
+                        if bar is not None:
+                            bar.update(k1 - k)
+                for k in range(n_steps if c_loop is None else 0):
                     if points is None:
                         step_all(kernels, buffer, t0 + k * h, h)
                     else:

@@ -90,3 +90,47 @@ def test_an_fmi3_refusal_names_the_component_and_carries_the_fmu_message(native_
     message = str(caught.value)
     assert "component 'observer'" in message and "fmi3ExitInitializationMode" in message, message
     assert "g_o = 2.5" in message, message  # the FMU's own log line, through the FMI 3.0 logMessage callback
+
+
+@pytest.fixture
+def python_loop(monkeypatch):
+    """The master's Python loop instead of the C one (kernel.py), for this test."""
+    from hpdob_fmu.cosim import kernel
+
+    monkeypatch.setattr(kernel, "_LIBRARY", [None])
+
+
+@pytest.mark.parametrize("flavour", NATIVE)
+@pytest.mark.parametrize("schedule", ["gauss-seidel", "jacobi"])
+def test_the_c_loop_gives_the_python_loops_rows(native_dirs, flavour, schedule, monkeypatch):
+    from hpdob_fmu.cosim import kernel
+
+    assert kernel.library() is not None, "the C loop was not compiled: nothing to compare"
+    system = read_ssd(MODELS / "hpdob2_g0.15.ssd", fmu_dir=native_dirs[flavour])
+    overrides = {"controller.Jn": JACOBI_JN, "observer.Jn": JACOBI_JN} if schedule == "jacobi" else None
+    record = ["plant.q", "observer.tau_hat", "controller.u"]
+    kwargs = dict(stop_time=1.0, output_interval=3e-4, record=record)  # 10 000 steps: chunks and a remainder
+    in_c = Master(system, schedule, start_values=overrides).run(**kwargs)
+    monkeypatch.setattr(kernel, "_LIBRARY", [None])
+    in_python = Master(system, schedule, start_values=overrides).run(**kwargs)
+    assert in_c.dtype.names == ("time", *record) and len(in_c) == 3_334
+    for column in in_c.dtype.names:
+        np.testing.assert_array_equal(in_c[column], in_python[column], err_msg=column)
+
+
+@pytest.mark.parametrize("flavour", NATIVE)
+@pytest.mark.parametrize("loop", ["c", "python"])
+def test_a_refused_step_mid_run_names_component_function_and_time_and_keeps_the_rows(native_dirs, flavour, loop,
+                                                                                      request):
+    if loop == "python":
+        request.getfixturevalue("python_loop")
+    system = read_ssd(MODELS / "dob_g0.15.ssd", fmu_dir=native_dirs[flavour])
+    h = system.step_size
+    points = [k * h for k in range(11)]
+    steps = [h] * 5 + [2 * h] + [h] * 4  # the sixth step is two samples long: the discrete FMUs refuse it
+    with pytest.raises(CosimError) as caught:
+        Master(system).run(timing=(points, steps))
+    message, rows = str(caught.value), caught.value.result
+    assert "component 'observer'" in message and f"fmi{flavour[-1]}DoStep returned Error" in message, message
+    assert f"t = {points[5]!r}" in message and "refused" in message, message
+    assert len(rows) == 6 and list(rows["time"]) == points[:6]  # the rows before the refused step
