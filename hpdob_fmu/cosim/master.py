@@ -280,7 +280,7 @@ class Master:
             for inst in instances:
                 try:
                     if inst.initialized and not inst.failed:
-                        inst.fmu._functions[inst.api.terminate](inst.c)
+                        getattr(inst.fmu, inst.api.terminate)(inst.c)  # fmpy's fmi2Terminate / fmi3Terminate
                     inst.fmu.freeInstance()
                 except Exception:  # freeing must not hide the original error
                     pass
