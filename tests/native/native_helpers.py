@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 from typing import List, Optional, Tuple
 
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu"))
@@ -19,7 +18,7 @@ VERSIONS = (2, 3)
 _COUNTER = itertools.count()
 
 
-class Instance3:
+class Instance3(fmu_helpers.Instance):
     """One FMI 3.0 instance driven through fmpy's FMU3Slave, with the interface of ``fmu_helpers.Instance``."""
 
     def __init__(self, name: str, unpacked, instance_name: Optional[str] = None) -> None:
@@ -37,43 +36,19 @@ class Instance3:
     def _log(self, environment, status, category, message):
         self.logs.append((status, (category or b"").decode(), message.decode()))
 
-    def messages(self) -> str:
-        return "\n".join(message for _, _, message in self.logs)
-
-    def call(self, method: str, *args) -> int:
-        try:
-            getattr(self.fmu, method)(*args)
-        except FMICallException as error:
-            return error.status
-        return FMI_OK
-
-    def _accessor(self, kind: str, type_: str):
-        return getattr(self.fmu, f"{kind}{type_}")
-
     def set(self, **values) -> None:
         for name, value in values.items():
             variable = self.variables[name]
-            self._accessor("set", variable.type)([variable.valueReference], [value])
+            getattr(self.fmu, f"set{variable.type}")([variable.valueReference], [value])
 
     def get(self, *names: str) -> list:
-        return [self._accessor("get", self.variables[n].type)([self.variables[n].valueReference])[0] for n in names]
-
-    def outputs(self) -> list:
-        return self.get(*[v.name for v in self.description.modelVariables if v.causality == "output"])
+        return [getattr(self.fmu, f"get{self.variables[n].type}")([self.variables[n].valueReference])[0]
+                for n in names]
 
     def initialize(self, start_time: float = 0.0, stop_time: Optional[float] = None, **parameters) -> int:
         self.fmu.enterInitializationMode(startTime=start_time, stopTime=stop_time)
         self.set(**parameters)
         return self.call("exitInitializationMode")
-
-    def step(self, t: float, h: float, **inputs) -> int:
-        self.set(**inputs)
-        return self.call("doStep", t, h)
-
-    def free(self) -> None:
-        if self.alive:
-            self.fmu.freeInstance()
-            self.alive = False
 
 
 class Instance2(fmu_helpers.Instance):

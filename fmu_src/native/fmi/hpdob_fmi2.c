@@ -12,8 +12,6 @@
  * discards), so fmi2GetBooleanStatus(fmi2Terminated) is always false: the FMU never terminates by
  * itself.
  */
-#include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
 #include "fmi2Functions.h"
@@ -281,92 +279,38 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return no_strings(instance, "fmi2SetString", vr, nvr, value);
 }
 
-/* ---- FMU state ----------------------------------------------------------------------------------- */
+/* ---- FMU state (hpdob_instance.c: one flat blob with a header) ------------------------------------ */
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     ENTER(GetFMUstate);
-    if (!FMUstate) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2GetFMUstate: FMUstate must not be NULL");
-        return fail(instance);
-    }
-    if (!*FMUstate) {  /* a new state; a given one (made by this FMU, same size) is overwritten */
-        *FMUstate = malloc(hpdob_state_size(instance));
-        if (!*FMUstate) {
-            hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2GetFMUstate: out of memory");
-            return fail(instance);
-        }
-    }
-    hpdob_state_write(instance, (unsigned char *)*FMUstate);
-    return fmi2OK;
+    return hpdob_get_state(instance, "fmi2GetFMUstate", FMUstate) ? fail(instance) : fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
     ENTER(SetFMUstate);
-    if (!FMUstate) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2SetFMUstate: FMUstate must not be NULL");
-        return fail(instance);
-    }
-    if (hpdob_state_check(instance, "fmi2SetFMUstate", (const unsigned char *)FMUstate, hpdob_state_size(instance)))
-        return fail(instance);
-    hpdob_state_read(instance, (const unsigned char *)FMUstate);
-    return fmi2OK;
+    return hpdob_set_state(instance, "fmi2SetFMUstate", FMUstate) ? fail(instance) : fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     ENTER(FreeFMUstate);
-    if (!FMUstate) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2FreeFMUstate: FMUstate must not be NULL");
-        return fail(instance);
-    }
-    free(*FMUstate);
-    *FMUstate = NULL;
-    return fmi2OK;
+    return hpdob_free_state(instance, "fmi2FreeFMUstate", FMUstate) ? fail(instance) : fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     ENTER(SerializedFMUstateSize);
-    if (!FMUstate || !size) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2SerializedFMUstateSize: %s must not be NULL",
-                  !FMUstate ? "FMUstate" : "size");
-        return fail(instance);
-    }
-    *size = hpdob_state_size(instance);
-    return fmi2OK;
+    return hpdob_serialized_size(instance, "fmi2SerializedFMUstateSize", FMUstate, size) ? fail(instance) : fmi2OK;
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
+                                 size_t size) {
     ENTER(SerializeFMUstate);
-    if (!FMUstate || !serializedState) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2SerializeFMUstate: %s must not be NULL",
-                  !FMUstate ? "FMUstate" : "serializedState");
-        return fail(instance);
-    }
-    if (size != hpdob_state_size(instance)) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2SerializeFMUstate: size = %lu, expected %lu "
-                  "(fmi2SerializedFMUstateSize)", (unsigned long)size, (unsigned long)hpdob_state_size(instance));
-        return fail(instance);
-    }
-    memcpy(serializedState, FMUstate, size);
-    return fmi2OK;
+    return hpdob_serialize(instance, "fmi2SerializeFMUstate", FMUstate, serializedState, size) ? fail(instance) : fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
     ENTER(DeSerializeFMUstate);
-    if (!serializedState || !FMUstate) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2DeSerializeFMUstate: %s must not be NULL",
-                  !serializedState ? "serializedState" : "FMUstate");
-        return fail(instance);
-    }
-    if (hpdob_state_check(instance, "fmi2DeSerializeFMUstate", (const unsigned char *)serializedState, size))
-        return fail(instance);
-    if (!*FMUstate) *FMUstate = malloc(size);
-    if (!*FMUstate) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2DeSerializeFMUstate: out of memory");
-        return fail(instance);
-    }
-    memcpy(*FMUstate, serializedState, size);
-    return fmi2OK;
+    return hpdob_deserialize(instance, "fmi2DeSerializeFMUstate", serializedState, size, FMUstate) ? fail(instance) : fmi2OK;
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

@@ -13,7 +13,6 @@
  * The variables are those of the declaration (Float64, Int32, Boolean) plus the independent
  * variable `time`, value reference n_variables.
  */
-#include <stdlib.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
@@ -366,92 +365,38 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
     return not_provided(c, "fmi3GetVariableDependencies", "providesPerElementDependencies = false");
 }
 
-/* ---- FMU state ----------------------------------------------------------------------------------- */
+/* ---- FMU state (hpdob_instance.c: one flat blob with a header) ------------------------------------ */
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
     ENTER(GetFMUState, "fmi3GetFMUState");
-    if (!FMUState) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3GetFMUState: FMUState must not be NULL");
-        return fail(instance);
-    }
-    if (!*FMUState) {  /* a new state; a given one (made by this FMU, same size) is overwritten */
-        *FMUState = malloc(hpdob_state_size(instance));
-        if (!*FMUState) {
-            hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3GetFMUState: out of memory");
-            return fail(instance);
-        }
-    }
-    hpdob_state_write(instance, (unsigned char *)*FMUState);
-    return fmi3OK;
+    return hpdob_get_state(instance, "fmi3GetFMUState", FMUState) ? fail(instance) : fmi3OK;
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
     ENTER(SetFMUState, "fmi3SetFMUState");
-    if (!FMUState) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3SetFMUState: FMUState must not be NULL");
-        return fail(instance);
-    }
-    if (hpdob_state_check(instance, "fmi3SetFMUState", (const unsigned char *)FMUState, hpdob_state_size(instance)))
-        return fail(instance);
-    hpdob_state_read(instance, (const unsigned char *)FMUState);
-    return fmi3OK;
+    return hpdob_set_state(instance, "fmi3SetFMUState", FMUState) ? fail(instance) : fmi3OK;
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
     ENTER(FreeFMUState, "fmi3FreeFMUState");
-    if (!FMUState) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3FreeFMUState: FMUState must not be NULL");
-        return fail(instance);
-    }
-    free(*FMUState);
-    *FMUState = NULL;
-    return fmi3OK;
+    return hpdob_free_state(instance, "fmi3FreeFMUState", FMUState) ? fail(instance) : fmi3OK;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
     ENTER(SerializedFMUStateSize, "fmi3SerializedFMUStateSize");
-    if (!FMUState || !size) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3SerializedFMUStateSize: %s must not be NULL",
-                  !FMUState ? "FMUState" : "size");
-        return fail(instance);
-    }
-    *size = hpdob_state_size(instance);
-    return fmi3OK;
+    return hpdob_serialized_size(instance, "fmi3SerializedFMUStateSize", FMUState, size) ? fail(instance) : fmi3OK;
 }
 
-fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
+fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[],
+                                 size_t size) {
     ENTER(SerializeFMUState, "fmi3SerializeFMUState");
-    if (!FMUState || !serializedState) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3SerializeFMUState: %s must not be NULL",
-                  !FMUState ? "FMUState" : "serializedState");
-        return fail(instance);
-    }
-    if (size != hpdob_state_size(instance)) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3SerializeFMUState: size = %lu, expected %lu "
-                  "(fmi3SerializedFMUStateSize)", (unsigned long)size, (unsigned long)hpdob_state_size(instance));
-        return fail(instance);
-    }
-    memcpy(serializedState, FMUState, size);
-    return fmi3OK;
+    return hpdob_serialize(instance, "fmi3SerializeFMUState", FMUState, serializedState, size) ? fail(instance) : fmi3OK;
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
     ENTER(DeserializeFMUState, "fmi3DeserializeFMUState");
-    if (!serializedState || !FMUState) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3DeserializeFMUState: %s must not be NULL",
-                  !serializedState ? "serializedState" : "FMUState");
-        return fail(instance);
-    }
-    if (hpdob_state_check(instance, "fmi3DeserializeFMUState", (const unsigned char *)serializedState, size))
-        return fail(instance);
-    if (!*FMUState) *FMUState = malloc(size);
-    if (!*FMUState) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3DeserializeFMUState: out of memory");
-        return fail(instance);
-    }
-    memcpy(*FMUState, serializedState, size);
-    return fmi3OK;
+    return hpdob_deserialize(instance, "fmi3DeserializeFMUState", serializedState, size, FMUState) ? fail(instance) : fmi3OK;
 }
 
 /* ---- Co-Simulation --------------------------------------------------------------------------------- */

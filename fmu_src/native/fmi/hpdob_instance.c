@@ -448,3 +448,81 @@ void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
     memcpy(instance->values, blob, n);
     memcpy(instance->data, blob + n, instance->model->data_size);
 }
+
+/* ---- FMU state objects: the bookkeeping both layers share (a state is a malloc'd blob) ------------ */
+
+int hpdob_get_state(HpdobInstance *instance, const char *function, void **state) {
+    if (!state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state pointer must not be NULL", function);
+        return 1;
+    }
+    if (!*state) {  /* a new state; a given one (made by this FMU, same size) is overwritten */
+        *state = malloc(hpdob_state_size(instance));
+        if (!*state) {
+            hpdob_log(instance, HPDOB_LOG_ERROR, "%s: out of memory", function);
+            return 1;
+        }
+    }
+    hpdob_state_write(instance, (unsigned char *)*state);
+    return 0;
+}
+
+int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state) {
+    if (!state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state must not be NULL", function);
+        return 1;
+    }
+    if (hpdob_state_check(instance, function, (const unsigned char *)state, hpdob_state_size(instance))) return 1;
+    hpdob_state_read(instance, (const unsigned char *)state);
+    return 0;
+}
+
+int hpdob_free_state(HpdobInstance *instance, const char *function, void **state) {
+    if (!state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state pointer must not be NULL", function);
+        return 1;
+    }
+    free(*state);
+    *state = NULL;
+    return 0;
+}
+
+int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size) {
+    if (!state || !size) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function, !state ? "the FMU state" : "size");
+        return 1;
+    }
+    *size = hpdob_state_size(instance);
+    return 0;
+}
+
+int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size) {
+    if (!state || !bytes) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function,
+                  !state ? "the FMU state" : "serializedState");
+        return 1;
+    }
+    if (size != hpdob_state_size(instance)) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: size = %lu, expected %lu (the serialized FMU state size)", function,
+                  (unsigned long)size, (unsigned long)hpdob_state_size(instance));
+        return 1;
+    }
+    memcpy(bytes, state, size);
+    return 0;
+}
+
+int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state) {
+    if (!bytes || !state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function,
+                  !bytes ? "serializedState" : "the FMU state pointer");
+        return 1;
+    }
+    if (hpdob_state_check(instance, function, (const unsigned char *)bytes, size)) return 1;
+    if (!*state) *state = malloc(size);
+    if (!*state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: out of memory", function);
+        return 1;
+    }
+    memcpy(*state, bytes, size);
+    return 0;
+}

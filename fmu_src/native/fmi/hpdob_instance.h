@@ -133,5 +133,12 @@ size_t hpdob_state_size(const HpdobInstance *instance);
 void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob);
 int hpdob_state_check(HpdobInstance *instance, const char *function, const unsigned char *blob, size_t size);
 void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob);
+/* The FMU-state functions of both standards over such blobs (0 on success, else logged). */
+int hpdob_get_state(HpdobInstance *instance, const char *function, void **state);
+int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state);
+int hpdob_free_state(HpdobInstance *instance, const char *function, void **state);
+int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size);
+int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size);
+int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state);
 
 #endif
