@@ -205,31 +205,25 @@ static int check_parameters(HpdobInstance *instance, const char *function) {
     return 0;
 }
 
-static int check_outputs(HpdobInstance *instance, const double *values, char *text, size_t size) {
+/* The first non-finite input or output, in plumbing's wording ("input q = nan is not finite"). */
+static int check_finite(HpdobInstance *instance, const double *values, HpdobCausality causality, char *text,
+                        size_t size) {
     size_t i;
     char value[32];
     for (i = 0; i < instance->model->n_variables; i++) {
         const HpdobVariable *v = &instance->model->variables[i];
-        if (v->causality == HPDOB_OUTPUT && !isfinite(values[i])) {
-            snprintf(text, size, "output %s = %s would not be finite", v->name, hpdob_repr(values[i], value));
+        if (v->causality == causality && !isfinite(values[i])) {
+            snprintf(text, size, causality == HPDOB_INPUT ? "input %s = %s is not finite"
+                                                          : "output %s = %s would not be finite",
+                     v->name, hpdob_repr(values[i], value));
             return 1;
         }
     }
     return 0;
 }
 
-static int check_inputs(HpdobInstance *instance, const double *values, char *text, size_t size) {
-    size_t i;
-    char value[32];
-    for (i = 0; i < instance->model->n_variables; i++) {
-        const HpdobVariable *v = &instance->model->variables[i];
-        if (v->causality == HPDOB_INPUT && !isfinite(values[i])) {
-            snprintf(text, size, "input %s = %s is not finite", v->name, hpdob_repr(values[i], value));
-            return 1;
-        }
-    }
-    return 0;
-}
+#define check_inputs(instance, values, text, size) check_finite(instance, values, HPDOB_INPUT, text, size)
+#define check_outputs(instance, values, text, size) check_finite(instance, values, HPDOB_OUTPUT, text, size)
 
 int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
                            double stop_time) {
