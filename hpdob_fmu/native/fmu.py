@@ -20,7 +20,7 @@ import shutil
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Iterable, List, Optional
+from typing import Iterable, List, Optional, Sequence
 
 from .. import __version__
 from ..build import documentation_html
@@ -87,16 +87,21 @@ def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int) -
     return page
 
 
-def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional[str]) -> Path:
+def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional[str],
+               targets: Sequence[str]) -> Path:
     declaration = fmu_variables.FMUS[name]
     sources = work / "sources"
     token = stage_sources(name, fmi_version, sources)
     c_files = sorted(p.name for p in sources.glob("*.c"))
-    target = toolchain.host_target()
-    platform_folder = toolchain.TARGETS[target].fmi2_platform if fmi_version == 2 else \
-        toolchain.TARGETS[target].fmi3_platform
-    binary = work / "binaries" / platform_folder / f"{name}{toolchain.TARGETS[target].suffix}"
-    toolchain.compile_binary([sources / f for f in c_files], target, binary, cc=cc, include_dirs=[sources])
+    binaries = []
+    for target in targets:
+        spec = toolchain.TARGETS[target]
+        platform_folder = spec.fmi2_platform if fmi_version == 2 else spec.fmi3_platform
+        if platform_folder is None:
+            raise UsageError(f"FMI {fmi_version}.0 has no platform folder for target {target}")
+        binary = work / "binaries" / platform_folder / f"{name}{spec.suffix}"
+        toolchain.compile_binary([sources / f for f in c_files], target, binary, cc=cc, include_dirs=[sources])
+        binaries.append(binary)
     if fmi_version == 2:
         description = model_description.fmi2(declaration, token, c_files)
     else:
@@ -106,7 +111,8 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
     partial = Path(dest) / f".{name}.fmu.partial"
     with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as fmu:
         fmu.writestr("modelDescription.xml", description)
-        fmu.write(binary, f"binaries/{platform_folder}/{binary.name}")
+        for binary in binaries:
+            fmu.write(binary, binary.relative_to(work).as_posix())
         for path in sorted(sources.iterdir()):
             fmu.write(path, f"sources/{path.name}")
         fmu.writestr("documentation/index.html", documentation(declaration, fmi_version))
@@ -115,10 +121,12 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
 
 
 def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version: int = 2,
-                 cc: Optional[str] = None) -> List[Path]:
+                 cc: Optional[str] = None, targets: Optional[Sequence[str]] = None) -> List[Path]:
     """Build the native FMUs ``names`` (default: all) for FMI ``fmi_version`` into ``dest``.
 
-    ``cc``: see :func:`.toolchain.find_cc`.  Returns the FMU paths in the order of ``names``.
+    ``cc``: see :func:`.toolchain.find_cc`; ``targets``: triples of :data:`.toolchain.TARGETS` whose
+    binaries go into each FMU (default: this machine's).  Returns the FMU paths in the order of
+    ``names``.
     """
     names = fmu_variables.FMU_NAMES if names is None else tuple(names)
     unknown = [n for n in names if n not in fmu_variables.FMUS]
@@ -129,4 +137,5 @@ def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version:
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="hpdob_fmu_native_") as tmp:
-        return [_build_one(name, fmi_version, Path(tmp) / name, dest, cc) for name in names]
+        targets = tuple(targets or (toolchain.host_target(),))
+        return [_build_one(name, fmi_version, Path(tmp) / name, dest, cc, targets) for name in names]

@@ -100,21 +100,24 @@ def compile_binary(sources: Sequence[Path], target: str, out: Path, cc: Optional
                    include_dirs: Sequence[Path] = ()) -> Path:
     """Compile ``sources`` into the shared library ``out`` for the triple ``target``.
 
-    ``include_dirs`` come before fmpy's FMI headers.  Only the FMI functions are exported
+    ``cc`` as for :func:`find_cc`; ``None`` is zig for a target other than this machine.
+    ``include_dirs`` come before fmpy's FMI headers (included as system headers).  Only the FMI functions are exported
     (``-fvisibility=hidden``; the FMI headers mark them visible).  Raises :class:`UsageError` with
     the compiler's output if it fails, or if ``target`` needs a cross compiler and ``cc`` is not zig.
     """
     if target not in TARGETS:
         raise UsageError(f"unknown target {target!r}; known: {sorted(TARGETS)}")
-    command = find_cc(cc)
+    cross = target != host_target()
+    command = find_cc("zig" if cc is None and cross else cc)  # only zig cross-compiles
     flags = list(CFLAGS) + ["-shared", "-fvisibility=hidden"]
     if is_zig(command):
         flags += ["-target", TARGETS[target].zig_target]
-    elif target != host_target():
+    elif cross:
         raise UsageError(f"target {target} needs a cross compiler: use --cc zig")
     if TARGETS[target].suffix == ".so":
         flags.append("-fPIC")
-    includes = [f"-I{d}" for d in [*include_dirs, fmi_headers()]]
+    # the standard's headers as system headers: their own warnings (clang: -Wstrict-prototypes) are not ours
+    includes = [f"-I{d}" for d in include_dirs] + ["-isystem", str(fmi_headers())]
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     libs = ["-lm"] if TARGETS[target].suffix != ".dll" else []
