@@ -205,31 +205,25 @@ static int check_parameters(HpdobInstance *instance, const char *function) {
     return 0;
 }
 
-static int check_outputs(HpdobInstance *instance, const double *values, char *text, size_t size) {
+/* The first non-finite input or output, in plumbing's wording ("input q = nan is not finite"). */
+static int check_finite(HpdobInstance *instance, const double *values, HpdobCausality causality, char *text,
+                        size_t size) {
     size_t i;
     char value[32];
     for (i = 0; i < instance->model->n_variables; i++) {
         const HpdobVariable *v = &instance->model->variables[i];
-        if (v->causality == HPDOB_OUTPUT && !isfinite(values[i])) {
-            snprintf(text, size, "output %s = %s would not be finite", v->name, hpdob_repr(values[i], value));
+        if (v->causality == causality && !isfinite(values[i])) {
+            snprintf(text, size, causality == HPDOB_INPUT ? "input %s = %s is not finite"
+                                                          : "output %s = %s would not be finite",
+                     v->name, hpdob_repr(values[i], value));
             return 1;
         }
     }
     return 0;
 }
 
-static int check_inputs(HpdobInstance *instance, const double *values, char *text, size_t size) {
-    size_t i;
-    char value[32];
-    for (i = 0; i < instance->model->n_variables; i++) {
-        const HpdobVariable *v = &instance->model->variables[i];
-        if (v->causality == HPDOB_INPUT && !isfinite(values[i])) {
-            snprintf(text, size, "input %s = %s is not finite", v->name, hpdob_repr(values[i], value));
-            return 1;
-        }
-    }
-    return 0;
-}
+#define check_inputs(instance, values, text, size) check_finite(instance, values, HPDOB_INPUT, text, size)
+#define check_outputs(instance, values, text, size) check_finite(instance, values, HPDOB_OUTPUT, text, size)
 
 int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
                            double stop_time) {
@@ -447,4 +441,82 @@ void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
     blob += sizeof instance->clock;
     memcpy(instance->values, blob, n);
     memcpy(instance->data, blob + n, instance->model->data_size);
+}
+
+/* ---- FMU state objects: the bookkeeping both layers share (a state is a malloc'd blob) ------------ */
+
+int hpdob_get_state(HpdobInstance *instance, const char *function, void **state) {
+    if (!state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state pointer must not be NULL", function);
+        return 1;
+    }
+    if (!*state) {  /* a new state; a given one (made by this FMU, same size) is overwritten */
+        *state = malloc(hpdob_state_size(instance));
+        if (!*state) {
+            hpdob_log(instance, HPDOB_LOG_ERROR, "%s: out of memory", function);
+            return 1;
+        }
+    }
+    hpdob_state_write(instance, (unsigned char *)*state);
+    return 0;
+}
+
+int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state) {
+    if (!state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state must not be NULL", function);
+        return 1;
+    }
+    if (hpdob_state_check(instance, function, (const unsigned char *)state, hpdob_state_size(instance))) return 1;
+    hpdob_state_read(instance, (const unsigned char *)state);
+    return 0;
+}
+
+int hpdob_free_state(HpdobInstance *instance, const char *function, void **state) {
+    if (!state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state pointer must not be NULL", function);
+        return 1;
+    }
+    free(*state);
+    *state = NULL;
+    return 0;
+}
+
+int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size) {
+    if (!state || !size) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function, !state ? "the FMU state" : "size");
+        return 1;
+    }
+    *size = hpdob_state_size(instance);
+    return 0;
+}
+
+int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size) {
+    if (!state || !bytes) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function,
+                  !state ? "the FMU state" : "serializedState");
+        return 1;
+    }
+    if (size != hpdob_state_size(instance)) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: size = %lu, expected %lu (the serialized FMU state size)", function,
+                  (unsigned long)size, (unsigned long)hpdob_state_size(instance));
+        return 1;
+    }
+    memcpy(bytes, state, size);
+    return 0;
+}
+
+int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state) {
+    if (!bytes || !state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function,
+                  !bytes ? "serializedState" : "the FMU state pointer");
+        return 1;
+    }
+    if (hpdob_state_check(instance, function, (const unsigned char *)bytes, size)) return 1;
+    if (!*state) *state = malloc(size);
+    if (!*state) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: out of memory", function);
+        return 1;
+    }
+    memcpy(*state, bytes, size);
+    return 0;
 }
