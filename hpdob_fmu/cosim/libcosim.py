@@ -48,6 +48,7 @@ import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
 from .ssd_writer import PARAMETER_SET
+from .fmi_calls import ssp_type
 from .system import Value, model_description
 
 TOOLS = ("libcosim", "ecos")
@@ -56,8 +57,10 @@ SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 
-FMI_VERSIONS = {"libcosim": ("2",), "ecos": ("2",)}
-"""The FMI versions each tool runs (its Python package here): libcosim loads FMI 1.0 and 2.0 FMUs only."""
+FMI_VERSIONS = {"libcosim": ("2",), "ecos": ("2", "3")}
+"""The FMI versions each tool runs here: libcosim (libcosimpy 0.0.6) loads FMI 1.0 and 2.0 FMUs only;
+ecos (ecospy 0.7.2) also loads FMI 3.0 Co-Simulation FMUs (it prints "Loading FMI version 3..." and a
+line about ``fmi3GetVersion`` on stdout while it probes the binary; the results equal fmpy's)."""
 
 
 def unavailable(tool: str, fmu: Optional[Path] = None) -> Optional[str]:
@@ -93,7 +96,7 @@ def step_ns(step_size: float) -> int:
 
 
 def _real_outputs(fmu: Path):
-    return [v for v in model_description(fmu).modelVariables if v.causality == "output" and v.type == "Real"]
+    return [v for v in model_description(fmu).modelVariables if v.causality == "output" and ssp_type(v.type) == "Real"]
 
 
 # -- (a) open-loop replay --------------------------------------------------------------------------------
@@ -135,7 +138,8 @@ def replay(
     fmu = Path(fmu).resolve()
     names = [v.name for v in _real_outputs(fmu)]
     columns = {name: np.asarray(values, dtype=float) for name, values in inputs.items()}
-    known = {v.name for v in model_description(fmu).modelVariables if v.causality == "input" and v.type == "Real"}
+    known = {v.name for v in model_description(fmu).modelVariables
+             if v.causality == "input" and ssp_type(v.type) == "Real"}
     if not columns or not set(columns) <= known:
         raise SystemDefinitionError(f"{fmu.name}: inputs {sorted(columns)} must be some of its Real inputs "
                                     f"{sorted(known)}")
@@ -277,7 +281,7 @@ def _relative(path: Path, start: Path) -> str:
 def _typed(types: Mapping[str, str], name: str, value: Value, fmu: Path) -> Value:
     if name not in types:
         raise SystemDefinitionError(f"{fmu.name} has no variable {name!r}")
-    kind = types[name]
+    kind = ssp_type(types[name])  # FMI 3.0 Float64 -> Real, Int32 -> Integer
     converters = {"Real": float, "Integer": int, "Boolean": bool}
     if kind not in converters:
         raise SystemDefinitionError(f"{fmu.name}: {name} has type {kind}; only Real, Integer, Boolean can be set")

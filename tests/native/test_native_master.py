@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import re
 from pathlib import Path
 
 import numpy as np
@@ -134,3 +135,17 @@ def test_a_refused_step_mid_run_names_component_function_and_time_and_keeps_the_
     assert "component 'observer'" in message and f"fmi{flavour[-1]}DoStep returned Error" in message, message
     assert f"t = {points[5]!r}" in message and "refused" in message, message
     assert len(rows) == 6 and list(rows["time"]) == points[:6]  # the rows before the refused step
+
+
+def test_verify_runs_the_matrix_on_both_native_flavours_with_a_flavour_column(native_dirs, capsys):
+    code = cli.main(["verify", "--quick", "--fmu-dir", str(native_dirs["native2"]), "--fmu-dir",
+                     str(native_dirs["native3"]), "--checks", "validate", "replay", "gauss-seidel"])
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith(("native2 ", "native3 "))]
+    assert code == 0, out
+    for flavour in NATIVE:  # validate 5, replay 3 observers x 3 tools, closed loops 3
+        assert len([r for r in rows if r.startswith(flavour)]) == 5 + 9 + 3, out
+    ecos_fmi3 = [r for r in rows if r.startswith("native3") and " replay " in r and re.search(r"\secos\s", r)]
+    assert len(ecos_fmi3) == 3 and all(re.search(r"\spass(\s|$)", r) for r in ecos_fmi3), out  # ecos runs FMI 3.0 too
+    for r in rows:
+        assert re.search(r"\spass(\s|$)", r) or (r.startswith("native3") and "skipped  libcosim runs FMI 2.0" in r), r
