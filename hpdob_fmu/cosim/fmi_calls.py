@@ -16,7 +16,10 @@ here, in one small table per version (:class:`Calls`):
 
 The loop calls ``set(c, vrs, n, values, *set_tail)``, ``do_step(c, t, h, 1, *step_tail)`` and
 ``get(c, vrs, n, values, *get_tail)``; the tails are ``()`` for FMI 2.0, so an FMI 2.0 run makes
-exactly the calls it made before this table existed.
+exactly the calls it made before this table existed.  The master reads only the status of
+``fmi3DoStep``: an FMU of this package that cannot complete a step returns ``fmi3Error``; the output
+flags (``terminateSimulation`` with an OK status, ``earlyReturn``, which the master does not
+allow) are not looked at.
 
 FMI 3.0 messages arrive through ``logMessage(instanceEnvironment, status, category, message)``,
 already formatted (no variadic arguments, so no fmpy logger proxy); each instance gets its own
