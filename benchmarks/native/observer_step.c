@@ -8,9 +8,11 @@
  *
  * Each run times `calls` consecutive steps of one observer (the state of one step feeds the next,
  * as in a controller, so nothing can be hoisted out of the loop) over 1024 precomputed inputs; the
- * line per order gives the median over the runs, in ns per sample:
+ * line per order gives the median over the runs of the wall-clock time per sample, its minimum and
+ * maximum, and the median of the process CPU time per sample (less sensitive to a loaded machine,
+ * which deschedules the process), all in ns:
  *
- *   order=2 ns_per_sample=9.87 min=9.80 max=10.1 calls=10000000 runs=5
+ *   order=2 ns_per_sample=38.7 min=35.6 max=38.9 cpu_ns_per_sample=37.9 calls=10000000 runs=5
  */
 #define _POSIX_C_SOURCE 199309L
 
@@ -24,10 +26,10 @@
 #define N_INPUTS 1024
 #define MAX_RUNS 101
 
-static double now_ns(void)
+static double now_ns(clockid_t clock)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(clock, &ts);
     return (double)ts.tv_sec * 1e9 + (double)ts.tv_nsec;
 }
 
@@ -56,7 +58,7 @@ int main(int argc, char **argv)
     for (order = 0; order <= HPDOB_MAX_ORDER; ++order) {
         HpdobObserverParams p;
         HpdobReason why;
-        double ns[MAX_RUNS];
+        double ns[MAX_RUNS], cpu_ns[MAX_RUNS];
         int run;
         if (hpdob_make_observer_params(0.125, 0.045, 1e-4, 0.15, 0.15, order, &p, &why) != HPDOB_OK) {
             fprintf(stderr, "%s\n", why.text);
@@ -64,10 +66,11 @@ int main(int argc, char **argv)
         }
         for (run = 0; run < runs; ++run) {
             HpdobObserverState s;
-            double start;
+            double start, cpu_start;
             long k;
             hpdob_observer_start(&p, q[0], qd[0], 0.0, &s, &why);
-            start = now_ns();
+            cpu_start = now_ns(CLOCK_PROCESS_CPUTIME_ID);
+            start = now_ns(CLOCK_MONOTONIC);
             for (k = 0; k < calls; ++k) {
                 int j = (int)(k & (N_INPUTS - 1));
                 if (hpdob_observer_step(&p, &s, q[j], qd[j], u[j], &s, &why) != HPDOB_OK) {
@@ -75,12 +78,14 @@ int main(int argc, char **argv)
                     return 1;
                 }
             }
-            ns[run] = (now_ns() - start) / (double)calls;
+            ns[run] = (now_ns(CLOCK_MONOTONIC) - start) / (double)calls;
+            cpu_ns[run] = (now_ns(CLOCK_PROCESS_CPUTIME_ID) - cpu_start) / (double)calls;
             checksum += s.tau_hat;
         }
         qsort(ns, (size_t)runs, sizeof ns[0], compare);
-        printf("order=%d ns_per_sample=%.3g min=%.3g max=%.3g calls=%ld runs=%d\n", order, ns[runs / 2], ns[0],
-               ns[runs - 1], calls, runs);
+        qsort(cpu_ns, (size_t)runs, sizeof cpu_ns[0], compare);
+        printf("order=%d ns_per_sample=%.3g min=%.3g max=%.3g cpu_ns_per_sample=%.3g calls=%ld runs=%d\n", order,
+               ns[runs / 2], ns[0], ns[runs - 1], cpu_ns[runs / 2], calls, runs);
     }
     fprintf(stderr, "checksum %g\n", checksum); /* keeps the results observable */
     return 0;

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import ctypes.util
 import math
 import random
 
@@ -108,7 +109,7 @@ def test_encoder_quantisation_equals_python_round_on_ties_and_signed_zeros(model
 
 def _rint(x: float) -> float:
     """The C library's rint, called through ctypes (independent of the model library)."""
-    libm = ctypes.CDLL("libm.so.6")
+    libm = ctypes.CDLL(ctypes.util.find_library("m"))
     libm.rint.restype = ctypes.c_double
     libm.rint.argtypes = [ctypes.c_double]
     return libm.rint(x)
