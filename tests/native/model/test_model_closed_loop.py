@@ -9,6 +9,7 @@ tau_hat_p, delta_hat, u, q_ref, qd_ref) must be equal to the last bit.
 from __future__ import annotations
 
 import ctypes
+import functools
 
 import numpy as np
 import pytest
@@ -26,6 +27,16 @@ CONFIGURATIONS = {c.key: c for c in scenario.CONFIGURATIONS}
 
 def test_every_model_file_has_a_configuration():
     assert sorted(p.stem for p in (cm.REPO / "models").glob("*.ssd")) == sorted(CONFIGURATIONS)
+
+
+@functools.lru_cache(maxsize=None)
+def python_rows(key: str, schedule: str):
+    """The Python reference of configuration ``key`` with the sensor on (shared by the gcc and zig
+    tests), or the (class, message) of its refusal."""
+    try:
+        return reference.simulate(scenario.loop_config(CONFIGURATIONS[key], SENSOR), N_STEPS, schedule)
+    except errors.HpdobError as exc:
+        return type(exc).__name__, str(exc)
 
 
 def c_structs(lib, config: reference.LoopConfig):
@@ -64,12 +75,10 @@ def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
 @pytest.mark.parametrize("schedule", reference.SCHEDULES)
 @pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
 def test_closed_loop_of_every_configuration_equals_the_python_reference(model_lib, key, schedule):
-    config = scenario.loop_config(CONFIGURATIONS[key], SENSOR)
-    rows, refused = c_simulate(model_lib, config, N_STEPS, schedule)
-    try:
-        expected = reference.simulate(config, N_STEPS, schedule)
-    except errors.HpdobError as exc:  # a loop that diverges must be refused at the same point, alike
-        assert refused == (type(exc).__name__, str(exc))
+    rows, refused = c_simulate(model_lib, scenario.loop_config(CONFIGURATIONS[key], SENSOR), N_STEPS, schedule)
+    expected = python_rows(key, schedule)
+    if isinstance(expected, tuple):  # a loop that diverges must be refused at the same point, alike
+        assert refused == expected
         return
     assert refused == (None, None)
     differing = [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()]
@@ -100,8 +109,8 @@ def zig_model_lib(tmp_path_factory):
 
 @pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
 def test_the_zig_built_library_gives_the_same_bits(zig_model_lib, key):
-    config = scenario.loop_config(CONFIGURATIONS[key], SENSOR)
-    rows, refused = c_simulate(zig_model_lib, config, N_STEPS, "gauss-seidel")
-    expected = reference.simulate(config, N_STEPS, "gauss-seidel")
+    rows, refused = c_simulate(zig_model_lib, scenario.loop_config(CONFIGURATIONS[key], SENSOR), N_STEPS,
+                               "gauss-seidel")
+    expected = python_rows(key, "gauss-seidel")
     assert refused == (None, None)
     assert [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []
