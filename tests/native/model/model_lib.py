@@ -8,6 +8,7 @@ makes a drift fail loudly instead of reading garbage.
 from __future__ import annotations
 
 import ctypes
+import importlib.util
 import shutil
 import struct
 import subprocess
@@ -37,9 +38,7 @@ def system_cc() -> str | None:
 
 def zig_cc() -> list[str] | None:
     """``python -m ziglang cc`` if the ziglang package is installed, else None."""
-    try:
-        import ziglang  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("ziglang") is None:
         return None
     return [sys.executable, "-m", "ziglang", "cc"]
 

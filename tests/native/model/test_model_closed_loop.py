@@ -14,7 +14,7 @@ import functools
 import numpy as np
 import pytest
 
-from hpdob_fmu import reference
+from hpdob_fmu import reference, verify
 from hpdob_fmu.core import errors, plant
 from hpdob_fmu.paper import scenario
 
@@ -89,8 +89,6 @@ def test_closed_loop_of_every_configuration_equals_the_python_reference(model_li
 @pytest.mark.parametrize("key", [k for k, c in sorted(CONFIGURATIONS.items()) if c.observer_order is not None])
 def test_stable_jacobi_loop_with_an_observer_equals_the_python_reference(model_lib, key):
     """Jn / J = 2, where the Jacobi loop with its extra delays is stable (the benchmarks' setting)."""
-    from hpdob_fmu import verify
-
     config = verify.loop_config(key, Jn=0.25)._replace(sensor=plant.make_sensor_params(**SENSOR))
     rows, refused = c_simulate(model_lib, config, N_STEPS, "jacobi")
     expected = reference.simulate(config, N_STEPS, "jacobi")

@@ -10,6 +10,8 @@ import sys
 
 import pytest
 
+from hpdob_fmu.core import discretization, observers
+
 from . import model_lib as cm
 
 
@@ -56,11 +58,6 @@ def test_repr_of_random_bit_patterns_and_decimals(model_lib):
     assert mismatches == []
 
 
-
-
-
-
-
 def c_call(function, *args):
     why = cm.Reason()
     return cm.c_refusal(function(*args, ctypes.byref(why)), why)
@@ -72,19 +69,15 @@ VALUES = [-1.0, 0.0, -0.0, 1e-300, 0.5, 1.0, 1.9999999999999998, 2.0, 2.5, math.
 @pytest.mark.parametrize("value", VALUES, ids=repr)
 def test_observer_gain_bound_messages_equal_python(model_lib, value):
     """g_o's open interval (0, 2): the open-interval wording, the finite wording."""
-    from hpdob_fmu.core import observers
-
     out = cm.ObserverParams()
     for order, g_o, g_p in ((0, value, 0.5), (1, value, 0.5), (2, 0.5, value)):
         expected = cm.python_refusal(observers.make_observer_params, 0.125, 0.045, 1e-4, g_o, g_p, order)
         assert c_call(model_lib.hpdob_make_observer_params, 0.125, 0.045, 1e-4, g_o, g_p, order,
-                         ctypes.byref(out)) == expected
+                      ctypes.byref(out)) == expected
 
 
 @pytest.mark.parametrize("value", VALUES, ids=repr)
 def test_positive_and_nonnegative_messages_equal_python(model_lib, value):
-    from hpdob_fmu.core import discretization
-
     out = cm.DiscreteServo()
     for args in ((value, 0.045, 1e-4), (0.125, value, 1e-4), (0.125, 0.045, value)):
         expected = cm.python_refusal(discretization.zoh_servo, *args)
