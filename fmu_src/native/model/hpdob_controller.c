@@ -32,10 +32,8 @@ HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double
 {
     HpdobControllerParams c;
     HpdobStatus status;
-    if (use_dob != 0 && use_dob != 1) { /* Python accepts True/False and 0/1 */
-        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "use_dob = %d must be a bool", use_dob);
-    }
-    if ((status = hpdob_require_nonnegative("Kp", Kp, why)) != HPDOB_OK ||
+    if ((status = hpdob_require_bool("use_dob", use_dob, why)) != HPDOB_OK ||
+        (status = hpdob_require_nonnegative("Kp", Kp, why)) != HPDOB_OK ||
         (status = hpdob_require_nonnegative("Kd", Kd, why)) != HPDOB_OK ||
         (status = hpdob_require_positive("Jn", Jn, why)) != HPDOB_OK ||
         (status = hpdob_require_nonnegative("bn", bn, why)) != HPDOB_OK ||

@@ -170,6 +170,14 @@ HpdobStatus hpdob_require_open_interval(const char *name, double value, double l
     return status;
 }
 
+HpdobStatus hpdob_require_bool(const char *name, int value, HpdobReason *why)
+{
+    if (value != 0 && value != 1) { /* Python accepts True/False and 0/1 */
+        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %d must be a bool", name, value);
+    }
+    return HPDOB_OK;
+}
+
 HpdobStatus hpdob_require_int(const char *name, int64_t value, int64_t low, HpdobReason *why)
 {
     if (value < low) {

@@ -35,6 +35,8 @@ HpdobStatus hpdob_require_nonnegative(const char *name, double value, HpdobReaso
 /* require_open_interval: low < value < high, else "NAME = VALUE must satisfy LOW < NAME < HIGH". */
 HpdobStatus hpdob_require_open_interval(const char *name, double value, double low, double high,
                                         HpdobReason *why);
+/* make_controller_params' use_dob check: 0 or 1, else "NAME = VALUE must be a bool". */
+HpdobStatus hpdob_require_bool(const char *name, int value, HpdobReason *why);
 /* _require_int of plant.py: value >= low, else "NAME = VALUE must be an integer >= LOW". */
 HpdobStatus hpdob_require_int(const char *name, int64_t value, int64_t low, HpdobReason *why);
 

@@ -14,8 +14,8 @@ import functools
 import numpy as np
 import pytest
 
-from hpdob_fmu import reference, verify
-from hpdob_fmu.core import errors, plant
+from hpdob_fmu import reference
+from hpdob_fmu.core import controller, errors, observers
 from hpdob_fmu.paper import scenario
 
 from . import model_lib as cm
@@ -34,7 +34,7 @@ def python_rows(key: str, schedule: str):
     """The Python reference of configuration ``key`` with the sensor on (shared by the gcc and zig
     tests), or the (class, message) of its refusal."""
     try:
-        return reference.simulate(scenario.loop_config(CONFIGURATIONS[key], SENSOR), N_STEPS, schedule)
+        return reference.simulate(scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS, schedule)
     except errors.HpdobError as exc:
         return type(exc).__name__, str(exc)
 
@@ -48,16 +48,16 @@ def c_structs(lib, config: reference.LoopConfig):
     assert lib.hpdob_make_plant_params(pl.J, pl.b, ctypes.byref(d), pl.n_substeps, ctypes.byref(plant), None) == 0
     sensor = cm.SensorParams()
     assert lib.hpdob_make_sensor_params(*config.sensor, ctypes.byref(sensor), None) == 0
-    controller = cm.ControllerParams()
+    pd = cm.ControllerParams()
     assert lib.hpdob_make_controller_params(c.Kp, c.Kd, c.Jn, c.bn, c.Ts, int(c.use_dob), ctypes.byref(cm.ReferenceParams(*r)),
-                                            ctypes.byref(controller), ctypes.byref(why)) == 0, cm.text(why)
+                                            ctypes.byref(pd), ctypes.byref(why)) == 0, cm.text(why)
     observer = None
     if config.observer is not None:
         o = config.observer
         observer = cm.ObserverParams()
         assert lib.hpdob_make_observer_params(o.Jn, o.bn, o.Ts, o.g_o, o.g_p, o.order, ctypes.byref(observer),
                                               ctypes.byref(why)) == 0, cm.text(why)
-    return plant, sensor, controller, observer
+    return plant, sensor, pd, observer
 
 
 def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
@@ -75,7 +75,7 @@ def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
 @pytest.mark.parametrize("schedule", reference.SCHEDULES)
 @pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
 def test_closed_loop_of_every_configuration_equals_the_python_reference(model_lib, key, schedule):
-    rows, refused = c_simulate(model_lib, scenario.loop_config(CONFIGURATIONS[key], SENSOR), N_STEPS, schedule)
+    rows, refused = c_simulate(model_lib, scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS, schedule)
     expected = python_rows(key, schedule)
     if isinstance(expected, tuple):  # a loop that diverges must be refused at the same point, alike
         assert refused == expected
@@ -89,7 +89,11 @@ def test_closed_loop_of_every_configuration_equals_the_python_reference(model_li
 @pytest.mark.parametrize("key", [k for k, c in sorted(CONFIGURATIONS.items()) if c.observer_order is not None])
 def test_stable_jacobi_loop_with_an_observer_equals_the_python_reference(model_lib, key):
     """Jn / J = 2, where the Jacobi loop with its extra delays is stable (the benchmarks' setting)."""
-    config = verify.loop_config(key, Jn=0.25)._replace(sensor=plant.make_sensor_params(**SENSOR))
+    config = scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR)
+    c, o = config.controller, config.observer
+    config = config._replace(
+        controller=controller.make_controller_params(c.Kp, c.Kd, 0.25, c.bn, c.Ts, c.use_dob, c.reference),
+        observer=observers.make_observer_params(0.25, o.bn, o.Ts, o.g_o, o.g_p, o.order))
     rows, refused = c_simulate(model_lib, config, N_STEPS, "jacobi")
     expected = reference.simulate(config, N_STEPS, "jacobi")
     assert refused == (None, None)
@@ -107,7 +111,7 @@ def zig_model_lib(tmp_path_factory):
 
 @pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
 def test_the_zig_built_library_gives_the_same_bits(zig_model_lib, key):
-    rows, refused = c_simulate(zig_model_lib, scenario.loop_config(CONFIGURATIONS[key], SENSOR), N_STEPS,
+    rows, refused = c_simulate(zig_model_lib, scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS,
                                "gauss-seidel")
     expected = python_rows(key, "gauss-seidel")
     assert refused == (None, None)
