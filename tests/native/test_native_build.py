@@ -115,3 +115,12 @@ def test_unknown_name_and_version_are_refused(tmp_path):
         build_native(tmp_path, ["Nope"])
     with pytest.raises(UsageError, match="fmi-version"):
         build_native(tmp_path, fmi_version=4)
+
+
+def test_cli_cc_flag_selects_the_compiler(tmp_path):
+    ok = subprocess.run([sys.executable, "-m", "hpdob_fmu", "build", "--dest", str(tmp_path), "--native", "--cc",
+                         "system", "PDController"], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    bad = subprocess.run([sys.executable, "-m", "hpdob_fmu", "build", "--dest", str(tmp_path / "x"), "--native",
+                          "--cc", "no-such-compiler-here", "PDController"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "'no-such-compiler-here' not found on PATH" in bad.stderr
