@@ -9,12 +9,13 @@ tau_hat_p, delta_hat, u, q_ref, qd_ref) must be equal to the last bit.
 from __future__ import annotations
 
 import ctypes
+import functools
 
 import numpy as np
 import pytest
 
 from hpdob_fmu import reference
-from hpdob_fmu.core import errors, plant
+from hpdob_fmu.core import controller, errors, observers
 from hpdob_fmu.paper import scenario
 
 from . import model_lib as cm
@@ -28,6 +29,16 @@ def test_every_model_file_has_a_configuration():
     assert sorted(p.stem for p in (cm.REPO / "models").glob("*.ssd")) == sorted(CONFIGURATIONS)
 
 
+@functools.lru_cache(maxsize=None)
+def python_rows(key: str, schedule: str):
+    """The Python reference of configuration ``key`` with the sensor on (shared by the gcc and zig
+    tests), or the (class, message) of its refusal."""
+    try:
+        return reference.simulate(scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS, schedule)
+    except errors.HpdobError as exc:
+        return type(exc).__name__, str(exc)
+
+
 def c_structs(lib, config: reference.LoopConfig):
     """The C parameters of a Python LoopConfig, built (and checked) by the C make_* functions."""
     why = cm.Reason()
@@ -37,16 +48,16 @@ def c_structs(lib, config: reference.LoopConfig):
     assert lib.hpdob_make_plant_params(pl.J, pl.b, ctypes.byref(d), pl.n_substeps, ctypes.byref(plant), None) == 0
     sensor = cm.SensorParams()
     assert lib.hpdob_make_sensor_params(*config.sensor, ctypes.byref(sensor), None) == 0
-    controller = cm.ControllerParams()
+    pd = cm.ControllerParams()
     assert lib.hpdob_make_controller_params(c.Kp, c.Kd, c.Jn, c.bn, c.Ts, int(c.use_dob), ctypes.byref(cm.ReferenceParams(*r)),
-                                            ctypes.byref(controller), ctypes.byref(why)) == 0, cm.text(why)
+                                            ctypes.byref(pd), ctypes.byref(why)) == 0, cm.text(why)
     observer = None
     if config.observer is not None:
         o = config.observer
         observer = cm.ObserverParams()
         assert lib.hpdob_make_observer_params(o.Jn, o.bn, o.Ts, o.g_o, o.g_p, o.order, ctypes.byref(observer),
                                               ctypes.byref(why)) == 0, cm.text(why)
-    return plant, sensor, controller, observer
+    return plant, sensor, pd, observer
 
 
 def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
@@ -64,12 +75,10 @@ def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
 @pytest.mark.parametrize("schedule", reference.SCHEDULES)
 @pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
 def test_closed_loop_of_every_configuration_equals_the_python_reference(model_lib, key, schedule):
-    config = scenario.loop_config(CONFIGURATIONS[key], SENSOR)
-    rows, refused = c_simulate(model_lib, config, N_STEPS, schedule)
-    try:
-        expected = reference.simulate(config, N_STEPS, schedule)
-    except errors.HpdobError as exc:  # a loop that diverges must be refused at the same point, alike
-        assert refused == (type(exc).__name__, str(exc))
+    rows, refused = c_simulate(model_lib, scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS, schedule)
+    expected = python_rows(key, schedule)
+    if isinstance(expected, tuple):  # a loop that diverges must be refused at the same point, alike
+        assert refused == expected
         return
     assert refused == (None, None)
     differing = [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()]
@@ -80,9 +89,11 @@ def test_closed_loop_of_every_configuration_equals_the_python_reference(model_li
 @pytest.mark.parametrize("key", [k for k, c in sorted(CONFIGURATIONS.items()) if c.observer_order is not None])
 def test_stable_jacobi_loop_with_an_observer_equals_the_python_reference(model_lib, key):
     """Jn / J = 2, where the Jacobi loop with its extra delays is stable (the benchmarks' setting)."""
-    from hpdob_fmu import verify
-
-    config = verify.loop_config(key, Jn=0.25)._replace(sensor=plant.make_sensor_params(**SENSOR))
+    config = scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR)
+    c, o = config.controller, config.observer
+    config = config._replace(
+        controller=controller.make_controller_params(c.Kp, c.Kd, 0.25, c.bn, c.Ts, c.use_dob, c.reference),
+        observer=observers.make_observer_params(0.25, o.bn, o.Ts, o.g_o, o.g_p, o.order))
     rows, refused = c_simulate(model_lib, config, N_STEPS, "jacobi")
     expected = reference.simulate(config, N_STEPS, "jacobi")
     assert refused == (None, None)
@@ -100,8 +111,8 @@ def zig_model_lib(tmp_path_factory):
 
 @pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
 def test_the_zig_built_library_gives_the_same_bits(zig_model_lib, key):
-    config = scenario.loop_config(CONFIGURATIONS[key], SENSOR)
-    rows, refused = c_simulate(zig_model_lib, config, N_STEPS, "gauss-seidel")
-    expected = reference.simulate(config, N_STEPS, "gauss-seidel")
+    rows, refused = c_simulate(zig_model_lib, scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS,
+                               "gauss-seidel")
+    expected = python_rows(key, "gauss-seidel")
     assert refused == (None, None)
     assert [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []
