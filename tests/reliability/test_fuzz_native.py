@@ -8,7 +8,11 @@ and ``fmi2SetFMUstate`` of an earlier state recovers from it; ``fmi2Terminated``
 before ``fmi2Terminate``; ``fmi2LastSuccessfulTime`` is exact; corrupt FMU states are refused when
 deserialized; none of PythonFMU's limitations remain.
 
-Every call the driver made is also written as a call script of the C host (``tests/native/host``,
+The FMI 3.0 FMUs get a smaller driver of their own (``fmi3_fuzz_driver.py``, no twin; its
+docstring lists the properties), with the same statuses: exactly ``fmi3Error`` for every refusal,
+the error state after it, ``fmi3Reset`` out of it, and an FMU state that repeats a step bit for bit.
+
+Every call the FMI 2.0 driver made is also written as a call script of the C host (``tests/native/host``,
 ``fmi_host --script``; see ``fmi_call_script.py``), with the statuses fmpy saw; when the host's
 sources are in the checkout and a C compiler is on ``PATH``, the scripts are replayed there, in a
 process with no Python, and every status must be the same.
@@ -21,14 +25,16 @@ import json
 import re
 import shutil
 import subprocess
+import sys
 import zipfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
 
 from hpdob_fmu import flavours
 from hpdob_fmu.build import FMU_NAMES
-from .test_fuzz_fmi import CI_SECONDS, SLOW_SECONDS, _check, _fuzz_all
+from .test_fuzz_fmi import CI_SECONDS, SLOW_SECONDS, WORKERS, _check, _fuzz_all
 
 ROOT = Path(__file__).resolve().parents[2]
 HOST_SOURCES = ROOT / "tests" / "native" / "host"
@@ -102,6 +108,41 @@ def test_the_fuzzed_sequences_replay_in_the_c_host_with_the_same_statuses(native
         assert replayed >= reports[name]["script"]["calls"], (name, summary, reports[name]["script"])
 
 
+FMI3_DRIVER = Path(__file__).with_name("fmi3_fuzz_driver.py")
+
+
+def _fuzz_fmi3(name: str, path: Path, seconds: float, seed: int) -> dict:
+    command = [sys.executable, str(FMI3_DRIVER), name, str(path), "--seed", str(seed), "--seconds", str(seconds)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=seconds + 600)
+    lines = done.stdout.strip().splitlines()
+    report = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else {}
+    return {**report, "returncode": done.returncode, "stderr": done.stderr[-3000:]}
+
+
+@pytest.fixture(scope="module")
+def fmi3_fuzz(tmp_path_factory):
+    """The CI fuzzing of the five native FMI 3.0 FMUs (``fmi3_fuzz_driver.py``), one process each."""
+    dest = flavours.build("native3", tmp_path_factory.mktemp("native3_fuzz"))
+    with ThreadPoolExecutor(max_workers=WORKERS) as pool:
+        futures = {n: pool.submit(_fuzz_fmi3, n, dest / f"{n}.fmu", CI_SECONDS, 1) for n in FMU_NAMES}
+        return {n: f.result() for n, f in futures.items()}
+
+
+def _check_fmi3(report: dict, min_sequences: int) -> None:
+    assert report["returncode"] == 0 and report.get("failure") is None, (report.get("failure"), report["stderr"])
+    assert report["sequences"] >= min_sequences, report
+    for key, least in (("accepted_steps", min_sequences), ("refusals", min_sequences), ("resets", min_sequences),
+                       ("state_calls", min_sequences), ("state_repeats", min_sequences // 50)):
+        assert report.get(key, 0) >= least, (key, report)
+    statuses = report["statuses"]
+    assert not [k for k in statuses if k.endswith((":2", ":4"))], statuses  # no fmi3Discard, no fmi3Fatal
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_fmi3_fuzzing_holds_the_stricter_properties(fmi3_fuzz, name):
+    _check_fmi3(fmi3_fuzz[name], min_sequences=50)
+
+
 @pytest.mark.slow
 def test_native_fuzzing_long(native_fmu_paths, tmp_path):
     reports = _fuzz_all(native_fmu_paths, tmp_path, SLOW_SECONDS, seed=1000, extra=_scripts(tmp_path))
@@ -109,3 +150,9 @@ def test_native_fuzzing_long(native_fmu_paths, tmp_path):
                       for name, r in reports.items()}, indent=1))
     for report in reports.values():
         _check_native(report, min_sequences=2000)
+    dest = flavours.build("native3", tmp_path / "native3")
+    fmi3 = {n: _fuzz_fmi3(n, dest / f"{n}.fmu", SLOW_SECONDS / 3, 1000) for n in FMU_NAMES}
+    print(json.dumps({n: {k: v for k, v in r.items() if k not in ("statuses", "stderr")} for n, r in fmi3.items()},
+                     indent=1))
+    for report in fmi3.values():
+        _check_fmi3(report, min_sequences=500)

@@ -1,0 +1,345 @@
+"""Fuzz driver of ``test_fuzz_native.py`` for FMI 3.0: random FMI 3.0 Co-Simulation call sequences
+on one native FMU through fmpy's raw entry points (``FMU3Slave._functions``)::
+
+    python fmi3_fuzz_driver.py NAME FMU_PATH [--seed S] [--seconds T] [--batch N]
+
+prints one JSON report as its last line; exit code 0 when every property held.  Smaller than the
+FMI 2.0 driver (no clean twin): each Hypothesis example instantiates the FMU, then makes up to 40
+calls drawn from the FMI 3.0 life cycle (enter/exit initialization mode with valid and invalid
+times, terminate, reset), fmi3SetFloat64/Int32/Boolean of every variable with good, out-of-bound
+and non-finite values and unknown or mistyped value references, fmi3GetFloat64, fmi3DoStep with
+the next step and with skipped, repeated, off-grid, zero, negative and non-finite ones, and FMU
+states (get, set, free, serialize, deserialize, truncated); with the state machine of FMI 3.0
+Co-Simulation without event mode (:data:`ALLOWED`).  Properties, after every call:
+
+1. the process never crashes;
+2. a call the state machine forbids, or one with an unknown reference, a wrong type or invalid
+   values, returns exactly ``fmi3Error`` with a log message (never ``fmi3Discard``/``fmi3Fatal``);
+3. a call the state machine allows with valid values returns ``fmi3OK``;
+4. after ``fmi3Error`` the instance is in FMI's error state: ``fmi3DoStep`` is refused with
+   ``fmi3Error``, and ``fmi3Reset`` brings it back to Instantiated, where the life cycle works;
+5. every output read after an accepted step is finite; an FMU state saved before a step and set
+   after it gives the same outputs on the same step again, bit for bit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import math
+import shutil
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
+from hypothesis import HealthCheck, Phase, given, seed, settings
+from hypothesis import strategies as st
+
+from fmi_fuzz_model import (INIT, INSTANTIATED, STEP, TERMINATED, PropertyFailure, as_bits, integer_values,
+                            parameter_valid, real_values)
+from hpdob_fmu.core import fmu_variables
+
+OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
+ERROR_STATE = "error"
+ALLOWED = {  # FMI 3.0 Co-Simulation (no event mode): states in which each call is allowed
+    "fmi3EnterInitializationMode": {INSTANTIATED}, "fmi3ExitInitializationMode": {INIT},
+    "fmi3Terminate": {STEP}, "fmi3DoStep": {STEP}, "fmi3GetFloat64": {INIT, STEP, TERMINATED},
+}
+STEP_KINDS = ["next"] * 8 + ["skip", "repeat", "off_grid", "wrong_h", "zero_h", "negative_h", "nan_t", "inf_h"]
+
+
+class Fuzzer:
+    def __init__(self, name: str, fmu_path: str) -> None:
+        self.md = read_model_description(fmu_path)
+        self.directory = extract(fmu_path)
+        self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.directory, modelIdentifier=name)
+        self.f = self.slave._functions
+        self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
+        self.variables = list(self.md.modelVariables)
+        self.fixed_step = fmu_variables.FMUS[name].fixed_step
+        self.messages = []
+        self.logger = fmi3LogMessageCallback(lambda env, status, category, message: self.messages.append(message))
+        self.resources = (str(Path(self.directory, "resources")) + "/").encode()
+        self.stats: Counter = Counter()
+        self.statuses: Counter = Counter()
+
+    # -- one sequence ----------------------------------------------------------------------------------
+
+    def run(self, data) -> None:
+        self.stats["sequences"] += 1
+        self.c = self.f["fmi3InstantiateCoSimulation"](b"fuzzed", self.md.guid.encode(), self.resources, False, True,
+                                                        False, False, None, 0, None, self.logger,
+                                                        fmi3IntermediateUpdateCallback())
+        if not self.c:
+            raise PropertyFailure("fmi3InstantiateCoSimulation returned NULL for a valid call")
+        self._fresh()
+        try:
+            for _ in range(data.draw(st.integers(1, 40), label="length")):
+                call = data.draw(st.sampled_from(self._likely()) if data.draw(st.integers(0, 9)) < 9 else
+                                 st.sampled_from(["enter", "exit", "terminate", "reset", "set", "get", "step",
+                                                  "state", "serialize"]), label="call")
+                getattr(self, "call_" + call)(data)
+                self.stats["calls"] += 1
+        finally:
+            for pointer in self.fmu_states:
+                self.f["fmi3FreeFMUState"](self.c, ctypes.byref(ctypes.c_void_p(pointer)))
+            self.f["fmi3FreeInstance"](self.c)
+
+    def _fresh(self) -> None:
+        self.state = INSTANTIATED
+        self.values = {v.name: v.start for v in self.declared.values() if v.causality != "output"}
+        self.start, self.k, self.time, self.fmu_states = 0.0, 0, 0.0, []
+        self.stop = None
+
+    def _likely(self):
+        return {INSTANTIATED: ["enter", "set", "set", "state"], INIT: ["exit", "exit", "set", "get"],
+                STEP: ["step"] * 6 + ["set", "get", "state", "serialize", "terminate"],
+                TERMINATED: ["get", "reset"], ERROR_STATE: ["reset"]}[self.state] + ["reset"]
+
+    def _call(self, function: str, *args) -> int:
+        before = len(self.messages)
+        status = self.f[function](self.c, *args)
+        self.statuses[f"{function}:{status}"] += 1
+        self.new_message = self.messages[-1].decode(errors="replace") if len(self.messages) > before else ""
+        return status
+
+    def _expect(self, function: str, status: int, refuse: bool, why: str) -> None:
+        """Properties 2-4 for one call; a refusal moves the model to the error state and checks it."""
+        if refuse:
+            if status != ERROR or not self.new_message:
+                raise PropertyFailure(f"{function} ({why}) in state {self.state} returned {status} "
+                                      f"with message {self.new_message!r}, expected fmi3Error and a message")
+            self.stats["refusals"] += 1
+            self.state = ERROR_STATE
+            probe = self._call("fmi3DoStep", self.start, 1e-4, True, *self._flags())
+            if probe != ERROR:
+                raise PropertyFailure(f"after {function} was refused, fmi3DoStep in the error state returned {probe}")
+        elif status != OK:
+            raise PropertyFailure(f"{function} ({why}) in state {self.state} returned {status}: {self.new_message}")
+
+    def _flags(self):
+        return tuple(ctypes.byref(x) for x in (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()))
+
+    # -- life cycle ------------------------------------------------------------------------------------
+
+    def call_enter(self, data) -> None:
+        start = data.draw(st.sampled_from([0.0, 0.0, 0.5, -1.0, math.nan, math.inf]), label="start")
+        stop_defined = data.draw(st.booleans(), label="stop_defined")
+        stop = data.draw(st.sampled_from([start + 1.0, start + 3e-4, start - 1.0, math.nan]), label="stop")
+        valid = math.isfinite(start) and (not stop_defined or (math.isfinite(stop) and stop >= start))
+        status = self._call("fmi3EnterInitializationMode", False, 0.0, start, stop_defined, stop)
+        refuse = self.state not in ALLOWED["fmi3EnterInitializationMode"] or not valid
+        self._expect("fmi3EnterInitializationMode", status, refuse, f"start={start!r} stop={stop!r}")
+        if not refuse:
+            self.state, self.start, self.stop = INIT, start, stop if stop_defined else None
+
+    def call_exit(self, data) -> None:
+        invalid = [v.name for v in self.declared.values()
+                   if v.causality == "parameter" and not parameter_valid(v, self.values[v.name])]
+        status = self._call("fmi3ExitInitializationMode")
+        overflow = self.state == INIT and not invalid and status == ERROR  # in bounds, but a result overflows
+        self.stats["refused_in_bounds_parameters"] += overflow
+        self._expect("fmi3ExitInitializationMode", status, self.state != INIT or bool(invalid) or overflow,
+                     str(invalid))
+        if status == OK:
+            self.state, self.k, self.time = STEP, 0, self.start
+            self._outputs_finite("fmi3ExitInitializationMode")
+
+    def call_terminate(self, data) -> None:
+        status = self._call("fmi3Terminate")
+        self._expect("fmi3Terminate", status, self.state not in ALLOWED["fmi3Terminate"], "")
+        if status == OK:
+            self.state = TERMINATED
+
+    def call_reset(self, data) -> None:
+        status = self._call("fmi3Reset")
+        self._expect("fmi3Reset", status, False, f"from {self.state}")
+        self._fresh_keep()  # the FMU states outlive a reset (freed with the instance)
+        self.stats["resets"] += 1
+
+    # -- values ------------------------------------------------------------------------------------------
+
+    def call_set(self, data) -> None:
+        by_type = {"Float64": [v for v in self.variables if v.type == "Float64" and v.causality != "output"],
+                   "Int32": [v for v in self.variables if v.type == "Int32"],
+                   "Boolean": [v for v in self.variables if v.type == "Boolean"]}
+        kind = data.draw(st.sampled_from([k for k in ("Float64", "Float64", "Int32", "Boolean") if by_type[k]]),
+                         label="kind")
+        target = data.draw(st.sampled_from(by_type[kind]), label="target") if data.draw(st.integers(0, 9)) else None
+        if target is None:
+            vr, name, problem = data.draw(st.sampled_from([999, 2**32 - 1] + [v.valueReference for v in self.variables
+                                                                              if v.type != kind]), label="vr"), None, "vr"
+        else:
+            vr, name, problem = target.valueReference, target.name, None
+        declared = self.declared.get(name)
+        if kind == "Float64":
+            value = data.draw(real_values(declared) if declared else st.floats(), label="value")
+            ctype = ctypes.c_double
+        elif kind == "Int32":
+            value = data.draw(integer_values(declared) if declared else st.integers(-5, 5), label="value")
+            ctype = ctypes.c_int32
+        else:
+            value = data.draw(st.booleans(), label="value")
+            ctype = ctypes.c_bool
+        settable = declared is not None and (self.state in (INSTANTIATED, INIT) if declared.causality == "parameter"
+                                             else self.state in (INSTANTIATED, INIT, STEP))
+        bad_value = declared is not None and (not parameter_valid(declared, value) if declared.causality == "parameter"
+                                               else not math.isfinite(value))
+        status = self._call(f"fmi3Set{kind}", (ctypes.c_uint * 1)(vr), 1, (ctype * 1)(value), 1)
+        if status == ERROR and bad_value and settable:  # refused when set, or later when used
+            self._expect(f"fmi3Set{kind}", status, True, f"{name}={value!r}")
+            return
+        self._expect(f"fmi3Set{kind}", status, problem is not None or not settable, f"{name or vr}={value!r}")
+        if status == OK:
+            self.values[name] = value
+
+    def call_get(self, data) -> None:
+        outputs = [v.valueReference for v in self.variables if v.causality == "output"]
+        values = (ctypes.c_double * len(outputs))()
+        status = self._call("fmi3GetFloat64", (ctypes.c_uint * len(outputs))(*outputs), len(outputs), values,
+                            len(outputs))
+        if self.state in ALLOWED["fmi3GetFloat64"]:
+            self._expect("fmi3GetFloat64", status, False, "outputs")
+
+    def _outputs(self):
+        outputs = [v.valueReference for v in self.variables if v.causality == "output"]
+        values = (ctypes.c_double * len(outputs))()
+        status = self.f["fmi3GetFloat64"](self.c, (ctypes.c_uint * len(outputs))(*outputs), len(outputs), values,
+                                          len(outputs))
+        return status, list(values)
+
+    def _outputs_finite(self, where: str) -> None:
+        status, values = self._outputs()
+        if status != OK or not all(math.isfinite(x) for x in values):
+            raise PropertyFailure(f"after {where}: outputs {values} (status {status})")
+
+    # -- doStep ------------------------------------------------------------------------------------------
+
+    def _next(self):
+        Ts = self.values.get("Ts")
+        return (self.start + self.k * Ts, Ts) if self.fixed_step else (self.time, 1e-4)
+
+    def call_step(self, data) -> None:
+        t, h = self._next()
+        kind = data.draw(st.sampled_from(STEP_KINDS), label="step")
+        good = kind == "next"
+        t, h = {"next": (t, h), "skip": (t + 2 * h, h), "repeat": (t - h, h), "off_grid": (t + 0.3 * h, h),
+                "wrong_h": (t, 2 * h), "zero_h": (t, 0.0), "negative_h": (t, -h), "nan_t": (math.nan, h),
+                "inf_h": (t, math.inf)}[kind]
+        if kind in ("wrong_h",) and not self.fixed_step:
+            good = True
+        if self.stop is None or not good:
+            past_stop = False
+        elif self.fixed_step:  # the FMUs count samples (fmu_src/plumbing.py): a grid tolerance of 1e-3 samples
+            past_stop = self.k + 1 > (self.stop - self.start) / self.values["Ts"] + 1e-3
+        else:
+            past_stop = t + h > self.stop + 1e-3 * h + 1e-12 * abs(self.stop)
+        bad_inputs = any(not math.isfinite(self.values[v.name]) for v in self.declared.values()
+                         if v.causality == "input")
+        status = self._call("fmi3DoStep", t, h, True, *self._flags())
+        allowed = self.state in ALLOWED["fmi3DoStep"]
+        if allowed and good and not past_stop and not bad_inputs and status == ERROR and "finite" in self.new_message:
+            self.stats["refused_overflow_steps"] += 1  # extreme parameters: a finite step may overflow
+            self._expect("fmi3DoStep", status, True, "overflow")
+            return
+        self._expect("fmi3DoStep", status, not (allowed and good and not past_stop and not bad_inputs),
+                     f"{kind} t={t!r} h={h!r} past_stop={past_stop} bad_inputs={bad_inputs}")
+        if status == OK:
+            self.stats["accepted_steps"] += 1
+            self.k, self.time = self.k + 1, t + h
+            self._outputs_finite(f"fmi3DoStep(t={t!r}, h={h!r})")
+
+    # -- FMU states ----------------------------------------------------------------------------------------
+
+    def call_state(self, data) -> None:
+        """Save, step, restore, step again: the same outputs (and get/set/free in any state)."""
+        pointer = ctypes.c_void_p()
+        status = self._call("fmi3GetFMUState", ctypes.byref(pointer))
+        self._expect("fmi3GetFMUState", status, self.state == ERROR_STATE, "")
+        if status != OK:
+            return
+        self.fmu_states.append(pointer.value)
+        self.stats["state_calls"] += 1
+        if self.state != STEP:
+            return
+        t, h = self._next()
+        if self.stop is not None and t + h > self.stop - 1e-3 * h:
+            return
+        first = self._call("fmi3DoStep", t, h, False, *self._flags())
+        if first != OK:
+            self._expect("fmi3DoStep", first, True, "a step from a saved state (non-finite or overflowing)")
+            self._call("fmi3Reset")
+            self._fresh_keep()
+            return
+        after_first = self._outputs()
+        self._expect("fmi3SetFMUState", self._call("fmi3SetFMUState", ctypes.c_void_p(pointer.value)), False, "")
+        second = self._call("fmi3DoStep", t, h, False, *self._flags())
+        after_second = self._outputs()
+        if second != OK or [as_bits(x) for x in after_first[1]] != [as_bits(x) for x in after_second[1]]:
+            raise PropertyFailure(f"a step repeated from a saved FMU state gave {after_second}, first {after_first}")
+        self.k, self.time = self.k + 1, t + h
+        self.stats["state_repeats"] += 1
+
+    def _fresh_keep(self) -> None:
+        states = self.fmu_states
+        self._fresh()
+        self.fmu_states = states
+
+    def call_serialize(self, data) -> None:
+        if not self.fmu_states:
+            return self.call_state(data)
+        state = ctypes.c_void_p(self.fmu_states[-1])
+        size = ctypes.c_size_t()
+        self._expect("fmi3SerializedFMUStateSize", self._call("fmi3SerializedFMUStateSize", state, ctypes.byref(size)),
+                     False, "")
+        blob = (ctypes.c_uint8 * size.value)()
+        self._expect("fmi3SerializeFMUState", self._call("fmi3SerializeFMUState", state, blob, size.value), False, "")
+        cut = data.draw(st.sampled_from([size.value, size.value, size.value // 2, 0]), label="length")
+        restored = ctypes.c_void_p()
+        status = self._call("fmi3DeserializeFMUState", blob, cut, ctypes.byref(restored))
+        self.stats["state_calls"] += 1
+        if cut != size.value:
+            self._expect("fmi3DeserializeFMUState", status, True, f"truncated to {cut} of {size.value} bytes")
+            return
+        self._expect("fmi3DeserializeFMUState", status, False, "")
+        self.fmu_states.append(restored.value)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("name")
+    parser.add_argument("fmu")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--batch", type=int, default=50)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    args = parser.parse_args(argv)
+    fuzzer = Fuzzer(args.name, args.fmu)
+    began, batches, failure = time.monotonic(), 0, None
+    while time.monotonic() - began < args.seconds:
+        @seed(args.seed + batches)
+        @settings(max_examples=args.batch, deadline=None, database=None, suppress_health_check=list(HealthCheck),
+                  phases=(Phase.generate, Phase.shrink), report_multiple_bugs=False)
+        @given(st.data())
+        def fuzz(data):
+            fuzzer.run(data)
+
+        try:
+            fuzz()
+        except Exception as error:  # noqa: BLE001 - reported in the JSON with Hypothesis' minimal example
+            failure = f"batch seed {args.seed + batches}: {type(error).__name__}: {error}\n" + \
+                "\n".join(getattr(error, "__notes__", []))
+            break
+        finally:
+            batches += 1
+    shutil.rmtree(fuzzer.directory, ignore_errors=True)
+    print(json.dumps({"fmu": args.name, "fmi": 3, "batches": batches, "failure": failure, **dict(fuzzer.stats),
+                      "statuses": dict(sorted(fuzzer.statuses.items()))}))
+    return 0 if failure is None else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
