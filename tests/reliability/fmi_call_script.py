@@ -96,6 +96,9 @@ class ScriptWriter:
         (``freed_state``: the pointer ``fmi2FreeFMUstate`` was given, before it cleared it)."""
         if name not in self.instances:
             return self._skip(f"{function} on an instance the script does not hold")
+        if self.cut and function != "fmi2FreeFMUstate":  # the host does not make it: no new slots either
+            self.out.write(f"# {function}\n")
+            return
         line = self._format(self.instances[name], function, args, status, freed_state)
         if line is None:
             return
@@ -173,6 +176,9 @@ class ScriptWriter:
             if state is None:
                 return self._skip("fmi2FreeFMUstate of a state the script does not hold")
             del self.states[pointer], self.owners[pointer]
+            if self.cut:  # a state the host holds: freed even in the cut part of a sequence
+                self.out.write(f"FreeFMUstate {slot} {state}\n")
+                return None
             return f"FreeFMUstate {slot} {state}"
         if function == "fmi2SerializeFMUstate":
             state = self._state_slot(args[0].value)

@@ -108,6 +108,22 @@ def test_the_fuzzed_sequences_replay_in_the_c_host_with_the_same_statuses(native
         assert replayed >= reports[name]["script"]["calls"], (name, summary, reports[name]["script"])
 
 
+def test_the_fuzzed_sequences_replay_under_valgrind_with_no_finding(native_fuzz, native_fmu_paths, tmp_path):
+    """Memcheck over the host and the FMU: no invalid access, no uninitialised value used, no leak."""
+    if shutil.which("valgrind") is None:
+        pytest.skip("valgrind is not installed (Debian package valgrind)")
+    folder, reports = native_fuzz
+    host = _compiled_host(tmp_path)
+    for name, fmu in native_fmu_paths.items():
+        unpacked = tmp_path / name
+        zipfile.ZipFile(fmu).extractall(unpacked)
+        command = ["valgrind", "-q", "--error-exitcode=9", "--leak-check=full", "--errors-for-leak-kinds=definite",
+                   str(host), "--script", str(folder / f"{name}.script"), "--quiet", str(unpacked)]
+        done = subprocess.run(command, capture_output=True, text=True, timeout=1200)
+        assert done.returncode == 0, (name, done.stderr[-3000:])
+        assert "status mismatches: 0" in done.stdout, (name, done.stdout[-500:])
+
+
 FMI3_DRIVER = Path(__file__).with_name("fmi3_fuzz_driver.py")
 
 
