@@ -35,6 +35,23 @@ def _route_log(env, instance, status, category, message):
         receiver.logs.append((status, (category or b"").decode(), message.decode()))
 
 
+_PROXY_TARGET: list = []
+
+
+def receive_proxied_messages() -> None:
+    """Point fmpy's logger proxy back at :func:`_route_log`.
+
+    The proxy has one target per process, the callback registered last, and a master run registers
+    its own; a test that runs the master and is followed by tests reading these instances' messages
+    calls this afterwards.  A new structure each time: registering one twice makes the proxy its own
+    target."""
+    if not _PROXY_TARGET:
+        _PROXY_TARGET.append(fmi2CallbackLoggerTYPE(_route_log))  # lives as long as the process
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _PROXY_TARGET[0]
+    addLoggerProxy(byref(callbacks))
+
+
 def _callbacks() -> fmi2CallbackFunctions:
     """One callbacks structure for all instances: fmpy's logger proxy keeps a single target, so
     messages are routed by instance name."""

@@ -32,6 +32,16 @@ pytestmark = pytest.mark.skipif(importlib.util.find_spec("hpdob_fmu.native") is 
                                 reason="the native flavour (hpdob_fmu.native) is not in this checkout")
 
 
+@pytest.fixture(autouse=True)
+def proxied_messages_back_to_the_fmu_tests():
+    """The master points fmpy's logger proxy at itself; the FMI 2.0 tests that follow read their
+    messages through it (``fmu_helpers``)."""
+    yield
+    import fmu_helpers
+
+    fmu_helpers.receive_proxied_messages()
+
+
 @pytest.fixture(scope="module")
 def native_dirs(tmp_path_factory):
     """``{flavour: folder}`` of the native FMI 2.0 and 3.0 FMUs, built once for the module."""
