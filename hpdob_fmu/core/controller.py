@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from .errors import ParameterError, require_finite, require_nonnegative, require_positive
+from .parameters import DEFAULTS, check
 
 _TWO_PI = 2.0 * math.pi
 
@@ -33,32 +33,32 @@ _TWO_PI = 2.0 * math.pi
 class ReferenceParams(NamedTuple):
     """Reference trajectory: step regulation, then a smoothly started sinusoid; FMU parameter names."""
 
-    q_set: float = 1.0
+    q_set: float = DEFAULTS["q_set"]
     """Set point held for ``t < t_track`` [rad] (the plant starts at ``q0 = 0``: a step)."""
-    t_track: float = 2.0
+    t_track: float = DEFAULTS["t_track"]
     """Start of the tracking phase [s] (>= 0)."""
-    track_amplitude: float = 0.5
+    track_amplitude: float = DEFAULTS["track_amplitude"]
     """Amplitude of the sinusoid about ``q_set`` [rad]."""
-    track_frequency: float = 0.5
+    track_frequency: float = DEFAULTS["track_frequency"]
     """Frequency of the sinusoid [Hz] (>= 0)."""
-    blend_time: float = 1.0
+    blend_time: float = DEFAULTS["blend_time"]
     """Duration of the quintic fade-in of the sinusoid [s] (> 0)."""
 
 
 class ControllerParams(NamedTuple):
     """PD + disturbance-feedback controller; build with :func:`make_controller_params`."""
 
-    Kp: float = 100.0
+    Kp: float = DEFAULTS["Kp"]
     """Proportional gain [1/s^2] (>= 0)."""
-    Kd: float = 10.0
+    Kd: float = DEFAULTS["Kd"]
     """Derivative gain [1/s] (>= 0)."""
-    Jn: float = 0.125
+    Jn: float = DEFAULTS["Jn"]
     """Nominal inertia [kg.m2] (> 0)."""
-    bn: float = 0.045
+    bn: float = DEFAULTS["bn"]
     """Nominal viscous friction [N.m.s/rad] (>= 0)."""
-    Ts: float = 1e-4
+    Ts: float = DEFAULTS["Ts"]
     """Sampling period [s] (> 0)."""
-    use_dob: bool = True
+    use_dob: bool = DEFAULTS["use_dob"]
     """Feed the disturbance estimate ``tau_hat`` back (False: plain PD + model feed-forward)."""
     reference: ReferenceParams = ReferenceParams()
     """Reference trajectory."""
@@ -73,22 +73,16 @@ def check_reference_params(r: ReferenceParams) -> ReferenceParams:
         If a value is not finite, ``t_track < 0``, ``track_frequency < 0`` or ``blend_time <= 0``;
         the message names the parameter, its value and the bound.
     """
-    return ReferenceParams(
-        q_set=require_finite("q_set", r.q_set),
-        t_track=require_nonnegative("t_track", r.t_track),
-        track_amplitude=require_finite("track_amplitude", r.track_amplitude),
-        track_frequency=require_nonnegative("track_frequency", r.track_frequency),
-        blend_time=require_positive("blend_time", r.blend_time),
-    )
+    return ReferenceParams(*(check(name, value) for name, value in zip(ReferenceParams._fields, r)))
 
 
 def make_controller_params(
-    Kp: float = 100.0,
-    Kd: float = 10.0,
-    Jn: float = 0.125,
-    bn: float = 0.045,
-    Ts: float = 1e-4,
-    use_dob: bool = True,
+    Kp: float = DEFAULTS["Kp"],
+    Kd: float = DEFAULTS["Kd"],
+    Jn: float = DEFAULTS["Jn"],
+    bn: float = DEFAULTS["bn"],
+    Ts: float = DEFAULTS["Ts"],
+    use_dob: bool = DEFAULTS["use_dob"],
     reference: ReferenceParams = ReferenceParams(),
 ) -> ControllerParams:
     """Validate and build the controller of DESIGN section 3 (defaults: paper section IV).
@@ -116,15 +110,13 @@ def make_controller_params(
     >>> make_controller_params(use_dob=False).Kp
     100.0
     """
-    if use_dob not in (True, False):  # also accepts 0 / 1 (FMI Boolean as int)
-        raise ParameterError(f"use_dob = {use_dob!r} must be a bool")
     return ControllerParams(
-        Kp=require_nonnegative("Kp", Kp),
-        Kd=require_nonnegative("Kd", Kd),
-        Jn=require_positive("Jn", Jn),
-        bn=require_nonnegative("bn", bn),
-        Ts=require_positive("Ts", Ts),
-        use_dob=bool(use_dob),
+        Kp=check("Kp", Kp),
+        Kd=check("Kd", Kd),
+        Jn=check("Jn", Jn),
+        bn=check("bn", bn),
+        Ts=check("Ts", Ts),
+        use_dob=check("use_dob", use_dob),  # also accepts 0 / 1 (FMI Boolean as int)
         reference=check_reference_params(reference),
     )
 

@@ -30,6 +30,11 @@ class UsageError(HpdobError, RuntimeError):
     """An object is used out of order (e.g. stepped before it was started)."""
 
 
+def format_number(x: float) -> str:
+    """A bound as messages print it: ``2.0`` -> ``'2'``, ``0.01`` -> ``'0.01'``."""
+    return str(int(x)) if isinstance(x, float) and x.is_integer() else str(x)
+
+
 def require_finite(name: str, value: float) -> float:
     """Return ``float(value)`` or raise :class:`ParameterError` if it is not a finite number."""
     try:
@@ -61,7 +66,7 @@ def require_open_interval(name: str, value: float, low: float, high: float) -> f
     """Return ``value`` if ``low < value < high``, else raise :class:`ParameterError`."""
     number = require_finite(name, value)
     if not low < number < high:
-        raise ParameterError(f"{name} = {number!r} must satisfy {low!r} < {name} < {high!r}")
+        raise ParameterError(f"{name} = {number!r} must satisfy {format_number(low)} < {name} < {format_number(high)}")
     return number
 
 

@@ -6,8 +6,9 @@ units, bounds, dependencies and the documentation from it, and the README table 
 generated from or checked against it.  Standard library only: this module is bundled into every
 FMU together with the rest of :mod:`hpdob_fmu.core`.
 
-Defaults are the paper's (section IV); where a core record already carries a default (the plant's
-disturbance and sensor model, the controller and its reference trajectory) it is taken from there.
+Start values and bounds are not written here: they are the tables :data:`.parameters.DEFAULTS` and
+:data:`.parameters.BOUNDS`, which the core's validators read too, so an FMU and the core refuse a
+value with the same message (:func:`check_parameter`).
 
 Examples
 --------
@@ -20,13 +21,13 @@ Examples
 
 from __future__ import annotations
 
-import math
-import operator
 from typing import Dict, NamedTuple, Optional, Tuple, Union
 
-from .controller import ControllerParams, ReferenceParams
-from .errors import ParameterError
-from .plant import DEFAULT_N_SUBSTEPS, DisturbanceParams, SensorParams
+from . import parameters
+from .errors import format_number
+from .controller import ReferenceParams
+from .observers import gain_names
+from .plant import DisturbanceParams
 
 Value = Union[float, int, bool]
 
@@ -84,6 +85,12 @@ def parameter(name: str, start: Value, unit: str, description: str, low=None, hi
     return Variable(name, "parameter", "fixed", kind, start, unit, description, low, high, low_open, high_open)
 
 
+def declared(name: str, unit: str, description: str) -> Variable:
+    """A fixed parameter whose start value and bound are those of :mod:`.parameters`."""
+    b = parameters.BOUNDS.get(name, parameters.Bound())
+    return parameter(name, parameters.DEFAULTS[name], unit, description, *b)
+
+
 def real_input(name: str, unit: str, description: str) -> Variable:
     """A Real input with start value 0."""
     return Variable(name, "input", "continuous", "Real", 0.0, unit, description)
@@ -96,26 +103,19 @@ def real_output(name: str, unit: str, description: str, depends_on: Tuple[str, .
                     initial_dependencies=tuple(depends_on))
 
 
-_CONTROLLER = ControllerParams()
-_REFERENCE = ReferenceParams()
-_DISTURBANCE = DisturbanceParams()
-_SENSOR = SensorParams()
-_GAIN = 0.15  # observer and predictor gains of the paper's simulations
 _PLANT_STOP, _PLANT_STEP = 1.0, 1e-3
 
 
 def _nominal() -> Tuple[Variable, ...]:
     return (
-        parameter("Jn", _CONTROLLER.Jn, "kg.m2", "Nominal inertia Jn", low=0.0, low_open=True),
-        parameter("bn", _CONTROLLER.bn, "N.m.s/rad", "Nominal viscous friction bn", low=0.0),
-        parameter("Ts", _CONTROLLER.Ts, "s", "Sampling period; every doStep must be one period", low=0.0,
-                  low_open=True),
+        declared("Jn", "kg.m2", "Nominal inertia Jn"),
+        declared("bn", "N.m.s/rad", "Nominal viscous friction bn"),
+        declared("Ts", "s", "Sampling period; every doStep must be one period"),
     )
 
 
 def _gain(name: str, what: str) -> Variable:
-    return parameter(name, _GAIN, "", f"{what} gain g of eq. (21), L = g/|D_Dn|_1 [1, 1]; error pole 1 - g",
-                     low=0.0, high=2.0, low_open=True, high_open=True)
+    return declared(name, "", f"{what} gain g of eq. (21), L = g/|D_Dn|_1 [1, 1]; error pole 1 - g")
 
 
 _OBSERVER_INPUTS = (
@@ -123,7 +123,7 @@ _OBSERVER_INPUTS = (
     real_input("qd", "rad/s", "Measured velocity q'(k) at t_k"),
     real_input("u", "N.m", "u(k-1): torque applied over [t_(k-1), t_k] (the plant's u_applied)"),
 )
-_TAU_HAT_START = parameter("tau_hat_start", 0.0, "N.m", "Initial estimate tau_hat(0)")
+_TAU_HAT_START = declared("tau_hat_start", "N.m", "Initial estimate tau_hat(0)")
 _TAU_HAT = real_output("tau_hat", "N.m", "Disturbance estimate tau_hat(k) after the doStep at t_k",
                        ("tau_hat_start",))
 
@@ -150,13 +150,14 @@ Timing: the doStep at t_k receives q(k), qd(k) and u(k-1) and outputs tau_hat(k)
 
 
 def _observer(name: str, order: int) -> FmuDeclaration:
-    if order == 0:
-        gains: Tuple[Variable, ...] = (_gain("g", "Observer"),)
+    observer_gain, predictor_gain = gain_names(order)
+    if predictor_gain is None:
+        gains: Tuple[Variable, ...] = (_gain(observer_gain, "Observer"),)
         outputs: Tuple[Variable, ...] = (_TAU_HAT,)
         summary = "Conventional discrete disturbance observer (DOb), eq. (5)-(9)"
         equations = _DOB_EQUATIONS
     else:
-        gains = (_gain("g_p", "Predictor"), _gain("g_o", "Observer"))
+        gains = (_gain(predictor_gain, "Predictor"), _gain(observer_gain, "Observer"))
         outputs = (
             _TAU_HAT,
             real_output("tau_hat_p", "N.m", "Predictor estimate tau_hat_p(k)", ("tau_hat_start",)),
@@ -164,7 +165,7 @@ def _observer(name: str, order: int) -> FmuDeclaration:
         )
         summary = f"High-performance disturbance observer of order {order} (HPDOb{order}), eq. (10)-(20)"
         equations = _DOB_EQUATIONS.split("\n")[0] + "\n" + _HPDOB_EQUATIONS
-    ts = _CONTROLLER.Ts
+    ts = parameters.DEFAULTS["Ts"]
     return FmuDeclaration(name, summary, True, _nominal() + gains + (_TAU_HAT_START,) + _OBSERVER_INPUTS + outputs,
                           equations, DEFAULT_SAMPLES * ts, ts)
 
@@ -176,26 +177,22 @@ _SERVO = FmuDeclaration(
     "Servo J q'' + b q' = u - tau_d with a switchable nonlinear disturbance and a sensor model",
     False,
     (
-        parameter("J", 0.125, "kg.m2", "Inertia J", low=0.0, low_open=True),
-        parameter("b", 0.045, "N.m.s/rad", "Viscous friction b", low=0.0),
-        parameter("q0", 0.0, "rad", "Initial position"),
-        parameter("qd0", 0.0, "rad/s", "Initial velocity"),
-        parameter("n_substeps", DEFAULT_N_SUBSTEPS, "", "RK4 sub-steps per communication step", low=1),
-        parameter("coulomb", _DISTURBANCE.coulomb, "N.m", "Coulomb friction level (0 = off)", low=0.0),
-        parameter("coulomb_velocity", _DISTURBANCE.coulomb_velocity, "rad/s",
-                  "Width of the smooth zero crossing: coulomb*tanh(qd/coulomb_velocity)", low=0.0, low_open=True),
-        parameter("gravity", _DISTURBANCE.gravity, "N.m", "Position-dependent load gravity*sin(q) (0 = off)"),
-        parameter("periodic_amplitude", _DISTURBANCE.periodic_amplitude, "N.m",
-                  "Periodic load amplitude (0 = off)"),
-        parameter("periodic_frequency", _DISTURBANCE.periodic_frequency, "Hz", "Periodic load frequency", low=0.0),
-        parameter("periodic_phase", _DISTURBANCE.periodic_phase, "rad", "Periodic load phase"),
-        parameter("step_load", _DISTURBANCE.step_load, "N.m", "Step load applied for t >= step_time (0 = off)"),
-        parameter("step_time", _DISTURBANCE.step_time, "s", "Switch-on time of the step load"),
-        parameter("encoder_counts", _SENSOR.encoder_counts, "", "Encoder counts per revolution (0 = exact q)",
-                  low=0),
-        parameter("velocity_noise", _SENSOR.velocity_noise, "rad/s",
-                  "Standard deviation of the Gaussian velocity noise (0 = off)", low=0.0),
-        parameter("seed", _SENSOR.seed, "", "Seed of the velocity-noise generator", low=0),
+        declared("J", "kg.m2", "Inertia J"),
+        declared("b", "N.m.s/rad", "Viscous friction b"),
+        declared("q0", "rad", "Initial position"),
+        declared("qd0", "rad/s", "Initial velocity"),
+        declared("n_substeps", "", "RK4 sub-steps per communication step"),
+        declared("coulomb", "N.m", "Coulomb friction level (0 = off)"),
+        declared("coulomb_velocity", "rad/s", "Width of the smooth zero crossing: coulomb*tanh(qd/coulomb_velocity)"),
+        declared("gravity", "N.m", "Position-dependent load gravity*sin(q) (0 = off)"),
+        declared("periodic_amplitude", "N.m", "Periodic load amplitude (0 = off)"),
+        declared("periodic_frequency", "Hz", "Periodic load frequency"),
+        declared("periodic_phase", "rad", "Periodic load phase"),
+        declared("step_load", "N.m", "Step load applied for t >= step_time (0 = off)"),
+        declared("step_time", "s", "Switch-on time of the step load"),
+        declared("encoder_counts", "", "Encoder counts per revolution (0 = exact q)"),
+        declared("velocity_noise", "rad/s", "Standard deviation of the Gaussian velocity noise (0 = off)"),
+        declared("seed", "", "Seed of the velocity-noise generator"),
         real_input("u", "N.m", "Motor torque, held over the communication step"),
         real_input("tau_in", "N.m", "Extra external load (part of tau_d), held over the step"),
         real_output("q", "rad", "Measured position at the communication point", ("q0", "encoder_counts"),
@@ -227,11 +224,11 @@ Outputs at the communication point t: q_m, qd_m, u_applied = u held over the las
 )
 
 _REFERENCE_DESCRIPTIONS = {
-    "q_set": ("rad", "Set point held for t < t_track (regulation)", {}),
-    "t_track": ("s", "Start of trajectory tracking", {"low": 0.0}),
-    "track_amplitude": ("rad", "Amplitude of the tracked sinusoid about q_set", {}),
-    "track_frequency": ("Hz", "Frequency of the tracked sinusoid", {"low": 0.0}),
-    "blend_time": ("s", "Duration of the quintic fade-in of the sinusoid", {"low": 0.0, "low_open": True}),
+    "q_set": ("rad", "Set point held for t < t_track (regulation)"),
+    "t_track": ("s", "Start of trajectory tracking"),
+    "track_amplitude": ("rad", "Amplitude of the tracked sinusoid about q_set"),
+    "track_frequency": ("Hz", "Frequency of the tracked sinusoid"),
+    "blend_time": ("s", "Duration of the quintic fade-in of the sinusoid"),
 }
 
 _CONTROLLER_DECLARATION = FmuDeclaration(
@@ -239,15 +236,12 @@ _CONTROLLER_DECLARATION = FmuDeclaration(
     "PD position controller with disturbance feedback and a built-in reference trajectory",
     True,
     (
-        parameter("Kp", _CONTROLLER.Kp, "1/s2", "Proportional gain", low=0.0),
-        parameter("Kd", _CONTROLLER.Kd, "1/s", "Derivative gain", low=0.0),
+        declared("Kp", "1/s2", "Proportional gain"),
+        declared("Kd", "1/s", "Derivative gain"),
     )
     + _nominal()
-    + (parameter("use_dob", _CONTROLLER.use_dob, "", "Feed the disturbance estimate tau_hat back"),)
-    + tuple(
-        parameter(name, getattr(_REFERENCE, name), unit, text, **bounds)
-        for name, (unit, text, bounds) in _REFERENCE_DESCRIPTIONS.items()
-    )
+    + (declared("use_dob", "", "Feed the disturbance estimate tau_hat back"),)
+    + tuple(declared(name, unit, text) for name, (unit, text) in _REFERENCE_DESCRIPTIONS.items())
     + (
         real_input("q", "rad", "Measured position q(k) at t_k"),
         real_input("qd", "rad/s", "Measured velocity q'(k) at t_k"),
@@ -265,8 +259,8 @@ Reference (time tau_k = k Ts from the first doStep):
     tau_k >= t_track: q_ref = q_set + track_amplitude s(x) sin(2 pi track_frequency (tau_k - t_track)),
                       s(x) = 10 x^3 - 15 x^4 + 6 x^5, x = min((tau_k - t_track)/blend_time, 1)
 Before the first doStep: u = 0 (no sample taken yet), q_ref = q_ref(0), qd_ref = qd_ref(0).""",
-    DEFAULT_SAMPLES * _CONTROLLER.Ts,
-    _CONTROLLER.Ts,
+    DEFAULT_SAMPLES * parameters.DEFAULTS["Ts"],
+    parameters.DEFAULTS["Ts"],
 )
 
 FMUS: Dict[str, FmuDeclaration] = {
@@ -296,50 +290,24 @@ def variable(fmu: str, name: str) -> Variable:
 
 def bound_text(v: Variable) -> str:
     """Human-readable bound of a variable, e.g. ``'0 < g < 2'``, ``'>= 0'``; ``''`` if unbounded."""
-    low = "" if v.low is None else f"{_number(v.low)} {'<' if v.low_open else '<='} "
-    high = "" if v.high is None else f" {'<' if v.high_open else '<='} {_number(v.high)}"
-    if v.low is not None and v.high is not None:
-        return f"{low}{v.name}{high}"
-    if v.low is not None:
-        return f"{'>' if v.low_open else '>='} {_number(v.low)}"
-    if v.high is not None:
-        return f"{'<' if v.high_open else '<='} {_number(v.high)}"
-    return ""
+    return parameters.bound_text(v.name, _bound(v))
+
+
+def _bound(v: Variable) -> parameters.Bound:
+    return parameters.Bound(v.low, v.high, v.low_open, v.high_open)
 
 
 def _number(x: Value) -> str:
-    return str(int(x)) if isinstance(x, float) and x.is_integer() else str(x)
+    return format_number(x)
 
 
 def check_parameter(v: Variable, value: Value) -> Value:
-    """Return ``value`` if it is valid for parameter ``v``, else raise :class:`ParameterError`.
+    """Return ``value`` if it is valid for parameter ``v``, else raise :class:`~.errors.ParameterError`.
 
     Real values must be finite, Integers integral, Booleans bool; then the declared bounds apply.
-    The message names the parameter, its value and the bound (the style of :mod:`.errors`).
+    The check and its message are the core validators' (:func:`.parameters.check`).
     """
-    if v.type == "Boolean":
-        if value not in (True, False):
-            raise ParameterError(f"{v.name} = {value!r} must be a Boolean")
-        return bool(value)
-    if v.type == "Integer":
-        try:
-            number: Value = operator.index(value)
-        except TypeError:
-            raise ParameterError(f"{v.name} = {value!r} must be an integer") from None
-    else:
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            raise ParameterError(f"{v.name} = {value!r} is not a number") from None
-        if not math.isfinite(number):
-            raise ParameterError(f"{v.name} = {number!r} must be finite")
-    too_low = v.low is not None and (number <= v.low if v.low_open else number < v.low)
-    too_high = v.high is not None and (number >= v.high if v.high_open else number > v.high)
-    if too_low or too_high:
-        bound = bound_text(v)
-        raise ParameterError(f"{v.name} = {number!r} must satisfy {bound}" if v.low is not None and v.high is not None
-                             else f"{v.name} = {number!r} must be {bound}")
-    return number
+    return parameters.check(v.name, value, _bound(v), v.type)
 
 
 def markdown_table(fmu: str) -> str:

@@ -26,15 +26,8 @@ from fractions import Fraction
 from typing import NamedTuple, Optional, Tuple
 
 from .discretization import DiscreteServo, zoh_servo
-from .errors import (
-    NonFiniteError,
-    ParameterError,
-    UsageError,
-    require_finite,
-    require_nonnegative,
-    require_open_interval,
-    require_positive,
-)
+from .errors import NonFiniteError, ParameterError, UsageError, require_finite
+from .parameters import check
 
 MAX_ORDER = 8
 
@@ -80,6 +73,19 @@ class ObserverState(NamedTuple):
     history: Tuple[float, ...]  # tau_hat_p(k-1), ..., tau_hat_p(k-order)
     q: float
     qd: float
+
+
+def gain_names(order: int) -> Tuple[str, Optional[str]]:
+    """FMU parameter names of the observer and predictor gains of an observer of ``order``.
+
+    The conventional DOb has one gain, ``g`` (its predictor is unused); an HPDOb has ``g_o`` and
+    ``g_p``.  This is the only place that knows it: the interface declaration, the adapter from
+    FMU values and the messages of :func:`make_observer_params` ask here.
+
+    >>> gain_names(0), gain_names(2)
+    (('g', None), ('g_o', 'g_p'))
+    """
+    return ("g", None) if order == 0 else ("g_o", "g_p")
 
 
 def gain_vector(model: DiscreteServo, g: float) -> Tuple[float, float]:
@@ -152,17 +158,16 @@ def make_observer_params(
     """
     if isinstance(order, bool) or not isinstance(order, int) or not 0 <= order <= MAX_ORDER:
         raise ParameterError(f"order = {order!r} must be an integer with 0 <= order <= {MAX_ORDER}")
-    Jn = require_positive("Jn", Jn)
-    bn = require_nonnegative("bn", bn)
-    Ts = require_positive("Ts", Ts)
+    Jn, bn, Ts = check("Jn", Jn), check("bn", bn), check("Ts", Ts)
     model = zoh_servo(Jn, bn, Ts)
-    g_o = require_open_interval("g" if order == 0 else "g_o", g_o, 0.0, 2.0)
-    if order == 0:
+    observer_gain, predictor_gain = gain_names(order)
+    g_o = check(observer_gain, g_o)
+    if predictor_gain is None:
         g_p = g_o if g_p is None else require_finite("g_p", g_p)
     else:
         if g_p is None:
-            raise ParameterError(f"g_p = None: an HPDOb of order {order} needs a predictor gain")
-        g_p = require_open_interval("g_p", g_p, 0.0, 2.0)
+            raise ParameterError(f"{predictor_gain} = None: an HPDOb of order {order} needs a predictor gain")
+        g_p = check(predictor_gain, g_p)
     return ObserverParams(
         order=order,
         Jn=float(Jn),
@@ -188,16 +193,28 @@ def start(p: ObserverParams, q0: float, qd0: float, tau_hat_start: float = 0.0) 
 
     ``z(0) = L_o'x(0) + tau_hat_start``; the predictor starts likewise, its history is
     ``tau_hat_p(-j) = tau_hat_p(0)``, so ``Delta_hat(0) = 0``.
+
+    Raises
+    ------
+    NonFiniteError
+        If an input is not finite, or ``L'x(0)`` overflows (finite but huge ``q0``, ``qd0``).
+    ParameterError
+        If ``tau_hat_start`` is not finite.
     """
     _check_inputs(q0, qd0, None)
     tau_hat_start = require_finite("tau_hat_start", tau_hat_start)
     o, pr = p.observer, p.predictor
     z = o.l1 * q0 + o.l2 * qd0 + tau_hat_start
     if p.order == 0:
-        return ObserverState(0, z, 0.0, tau_hat_start, 0.0, 0.0, (), q0, qd0)
-    z_p = pr.l1 * q0 + pr.l2 * qd0 + tau_hat_start
-    history = (tau_hat_start,) * p.order
-    return ObserverState(0, z, z_p, tau_hat_start, tau_hat_start, 0.0, history, q0, qd0)
+        state = ObserverState(0, z, 0.0, tau_hat_start, 0.0, 0.0, (), q0, qd0)
+    else:
+        z_p = pr.l1 * q0 + pr.l2 * qd0 + tau_hat_start
+        history = (tau_hat_start,) * p.order
+        state = ObserverState(0, z, z_p, tau_hat_start, tau_hat_start, 0.0, history, q0, qd0)
+    if not (math.isfinite(state.z) and math.isfinite(state.z_p)):  # step() checks what derives from them
+        raise NonFiniteError(f"sample 0: the observer state is not finite (z = {state.z!r}, z_p = "
+                             f"{state.z_p!r}): L'x(0) overflows for q = {q0!r}, qd = {qd0!r}")
+    return state
 
 
 def step(p: ObserverParams, s: ObserverState, q: float, qd: float, u_prev: float) -> ObserverState:

@@ -47,26 +47,20 @@ error at rounding level for ``coulomb_velocity`` down to ~0.01 rad/s and below 1
 from __future__ import annotations
 
 import math
-import operator
 import random
 from typing import NamedTuple
 
-from .errors import (
-    NonFiniteError,
-    ParameterError,
-    StepError,
-    require_finite,
-    require_nonnegative,
-    require_positive,
-)
+from .errors import NonFiniteError, StepError
+from .parameters import DEFAULTS, check
 
 STEP_TIME_TOLERANCE = 1e-9
 """A time within ``1e-9 * max(1, |step_time|)`` s of ``step_time`` counts as reaching it: masters
 that add up their time (ecos) reach a communication point on the step time a few 1e-13 s early, and
 must see the load switch at the same point as masters that compute ``t0 + k h``."""
 
-DEFAULT_N_SUBSTEPS = 2
-"""RK4 sub-steps per :func:`advance` call; exact to rounding at h = 1e-4 s (module docstring)."""
+DEFAULT_N_SUBSTEPS = DEFAULTS["n_substeps"]
+"""RK4 sub-steps per :func:`advance` call (2); exact to rounding at h = 1e-4 s (module docstring).
+At most :data:`~.parameters.N_SUBSTEPS_MAX`, which bounds the time of one step."""
 
 _TWO_PI = 2.0 * math.pi
 
@@ -77,21 +71,21 @@ class DisturbanceParams(NamedTuple):
     Each term is off when its amplitude is 0 (the default).
     """
 
-    coulomb: float = 0.0
+    coulomb: float = DEFAULTS["coulomb"]
     """Coulomb friction level [N.m], smooth sign ``coulomb * tanh(qd / coulomb_velocity)``."""
-    coulomb_velocity: float = 0.01
+    coulomb_velocity: float = DEFAULTS["coulomb_velocity"]
     """Width of the smooth zero crossing of the Coulomb friction [rad/s] (> 0)."""
-    gravity: float = 0.0
+    gravity: float = DEFAULTS["gravity"]
     """Position-dependent load ``gravity * sin(q)`` [N.m]."""
-    periodic_amplitude: float = 0.0
+    periodic_amplitude: float = DEFAULTS["periodic_amplitude"]
     """Periodic load ``periodic_amplitude * sin(2 pi periodic_frequency t + periodic_phase)`` [N.m]."""
-    periodic_frequency: float = 1.0
+    periodic_frequency: float = DEFAULTS["periodic_frequency"]
     """Frequency of the periodic load [Hz] (>= 0)."""
-    periodic_phase: float = 0.0
+    periodic_phase: float = DEFAULTS["periodic_phase"]
     """Phase of the periodic load [rad]."""
-    step_load: float = 0.0
+    step_load: float = DEFAULTS["step_load"]
     """Constant load applied for ``t >= step_time`` [N.m]."""
-    step_time: float = 0.0
+    step_time: float = DEFAULTS["step_time"]
     """Switch-on time of the step load [s]."""
 
 
@@ -105,33 +99,18 @@ class PlantParams(NamedTuple):
     disturbance: DisturbanceParams = DisturbanceParams()
     """External disturbance model (default: none)."""
     n_substeps: int = DEFAULT_N_SUBSTEPS
-    """RK4 sub-steps per communication step (>= 1)."""
+    """RK4 sub-steps per communication step (1 to ``N_SUBSTEPS_MAX``)."""
 
 
 class SensorParams(NamedTuple):
     """Encoder and velocity-sensor model of :func:`measure`; build with :func:`make_sensor_params`."""
 
-    encoder_counts: int = 0
+    encoder_counts: int = DEFAULTS["encoder_counts"]
     """Encoder counts per revolution; 0 = no quantisation."""
-    velocity_noise: float = 0.0
+    velocity_noise: float = DEFAULTS["velocity_noise"]
     """Standard deviation of the additive Gaussian velocity noise [rad/s]; 0 = none."""
-    seed: int = 0
+    seed: int = DEFAULTS["seed"]
     """Seed of the noise generator (:func:`make_rng`)."""
-
-
-def _require_int(name: str, value: object, low: int) -> int:
-    """Return ``value`` as an ``int`` if it is an integer ``>= low``, else raise ParameterError."""
-    if isinstance(value, bool):
-        raise ParameterError(f"{name} = {value!r} must be an integer >= {low}")
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    try:
-        number = operator.index(value)
-    except TypeError:
-        raise ParameterError(f"{name} = {value!r} must be an integer >= {low}") from None
-    if number < low:
-        raise ParameterError(f"{name} = {number!r} must be an integer >= {low}")
-    return number
 
 
 def check_disturbance_params(d: DisturbanceParams) -> DisturbanceParams:
@@ -143,16 +122,7 @@ def check_disturbance_params(d: DisturbanceParams) -> DisturbanceParams:
         If a value is not finite, ``coulomb < 0``, ``coulomb_velocity <= 0`` or
         ``periodic_frequency < 0``; the message names the parameter, its value and the bound.
     """
-    return DisturbanceParams(
-        coulomb=require_nonnegative("coulomb", d.coulomb),
-        coulomb_velocity=require_positive("coulomb_velocity", d.coulomb_velocity),
-        gravity=require_finite("gravity", d.gravity),
-        periodic_amplitude=require_finite("periodic_amplitude", d.periodic_amplitude),
-        periodic_frequency=require_nonnegative("periodic_frequency", d.periodic_frequency),
-        periodic_phase=require_finite("periodic_phase", d.periodic_phase),
-        step_load=require_finite("step_load", d.step_load),
-        step_time=require_finite("step_time", d.step_time),
-    )
+    return DisturbanceParams(*(check(name, value) for name, value in zip(DisturbanceParams._fields, d)))
 
 
 def make_plant_params(
@@ -172,7 +142,8 @@ def make_plant_params(
     disturbance : DisturbanceParams
         External disturbance model (checked by :func:`check_disturbance_params`).
     n_substeps : int
-        RK4 sub-steps per :func:`advance` call, ``>= 1``.
+        RK4 sub-steps per :func:`advance` call, ``1 <= n_substeps <= N_SUBSTEPS_MAX`` (which bounds
+        the time of one call, :data:`~.parameters.N_SUBSTEPS_MAX`).
 
     Raises
     ------
@@ -186,15 +157,16 @@ def make_plant_params(
     2
     """
     return PlantParams(
-        J=require_positive("J", J),
-        b=require_nonnegative("b", b),
+        J=check("J", J),
+        b=check("b", b),
         disturbance=check_disturbance_params(disturbance),
-        n_substeps=_require_int("n_substeps", n_substeps, 1),
+        n_substeps=check("n_substeps", n_substeps),
     )
 
 
 def make_sensor_params(
-    encoder_counts: int = 0, velocity_noise: float = 0.0, seed: int = 0
+    encoder_counts: int = DEFAULTS["encoder_counts"], velocity_noise: float = DEFAULTS["velocity_noise"],
+    seed: int = DEFAULTS["seed"],
 ) -> SensorParams:
     """Validate and build the sensor model of :func:`measure`.
 
@@ -205,9 +177,9 @@ def make_sensor_params(
         finite, or ``seed`` is not an integer ``>= 0``.
     """
     return SensorParams(
-        encoder_counts=_require_int("encoder_counts", encoder_counts, 0),
-        velocity_noise=require_nonnegative("velocity_noise", velocity_noise),
-        seed=_require_int("seed", seed, 0),
+        encoder_counts=check("encoder_counts", encoder_counts),
+        velocity_noise=check("velocity_noise", velocity_noise),
+        seed=check("seed", seed),
     )
 
 

@@ -188,8 +188,8 @@ def test_valid_parameters_are_normalised():
 CONTROLLER_BAD = [
     ("Kp", -1.0, ">= 0"), ("Kp", math.nan, "finite"), ("Kd", -0.5, ">= 0"), ("Kd", math.inf, "finite"),
     ("Jn", 0.0, "> 0"), ("Jn", -0.125, "> 0"), ("bn", -0.045, ">= 0"), ("Ts", 0.0, "> 0"),
-    ("Ts", math.nan, "finite"), ("Ts", "fast", "not a number"), ("use_dob", "yes", "bool"),
-    ("use_dob", 2, "bool"),
+    ("Ts", math.nan, "finite"), ("Ts", "fast", "not a number"), ("use_dob", "yes", "Boolean"),
+    ("use_dob", 2, "Boolean"),
     ("q_set", math.nan, "finite"), ("t_track", -1.0, ">= 0"), ("t_track", math.inf, "finite"),
     ("track_amplitude", math.inf, "finite"), ("track_frequency", -0.5, ">= 0"),
     ("blend_time", 0.0, "> 0"), ("blend_time", -1.0, "> 0"),

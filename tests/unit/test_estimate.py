@@ -237,7 +237,7 @@ def test_bad_log_is_refused(tmp_path, capsys, case, chunk_rows):
 
 
 BAD_PARAMETERS = {  # case: (arguments, what the error must contain)
-    "gain_out_of_range": (["--observer", "dob", "--g", "2.5"], "g = 2.5 must satisfy 0.0 < g < 2.0"),
+    "gain_out_of_range": (["--observer", "dob", "--g", "2.5"], "g = 2.5 must satisfy 0 < g < 2"),
     "predictor_gain": (["--observer", "hpdob1", "--g-p", "0"], "g_p = 0.0 must satisfy"),
     "dob_given_hpdob_gain": (["--observer", "dob", "--g-o", "0.2"], "the DOb takes --g"),
     "hpdob_given_dob_gain": (["--observer", "hpdob2", "--g", "0.2"], "an HPDOb takes --g-p and --g-o"),

@@ -353,7 +353,8 @@ def test_valid_parameters_are_normalised():
 PLANT_BAD = [
     ("J", 0.0, "> 0"), ("J", -0.125, "> 0"), ("J", math.nan, "finite"), ("J", math.inf, "finite"),
     ("J", "heavy", "not a number"), ("b", -0.01, ">= 0"), ("b", math.nan, "finite"),
-    ("n_substeps", 0, ">= 1"), ("n_substeps", -2, ">= 1"), ("n_substeps", 1.5, "integer"),
+    ("n_substeps", 0, "1 <= n_substeps <= 10000"), ("n_substeps", -2, "1 <= n_substeps <= 10000"),
+    ("n_substeps", 10_001, "1 <= n_substeps <= 10000"), ("n_substeps", 1.5, "integer"),
     ("n_substeps", True, "integer"), ("n_substeps", "2", "integer"),
     ("coulomb", -0.1, ">= 0"), ("coulomb_velocity", 0.0, "> 0"), ("coulomb_velocity", -1e-3, "> 0"),
     ("periodic_frequency", -1.0, ">= 0"), ("gravity", math.nan, "finite"),
