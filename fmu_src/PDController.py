@@ -9,17 +9,14 @@ placeholder package ``_hpdob_bundle`` by the FMU's private package.
 """
 
 from _hpdob_bundle import plumbing
-from _hpdob_bundle.core import controller
+from _hpdob_bundle.core import controller, fmu_records
 
 
 class PDController(plumbing.FixedStepSlave):
     """PD + DOb compensation; stateless apart from the sample counter."""
 
     def make_params(self, values):
-        reference = controller.ReferenceParams(**{name: values[name] for name in controller.ReferenceParams._fields})
-        return controller.make_controller_params(
-            values["Kp"], values["Kd"], values["Jn"], values["bn"], values["Ts"], values["use_dob"], reference
-        )
+        return fmu_records.params_from_values("PDController", values)
 
     def initial(self, inputs):
         """Before the first doStep: no command yet (``u = 0``) and the reference at sample 0."""

@@ -11,18 +11,14 @@ package ``_hpdob_bundle`` by the FMU's private package.
 import random
 
 from _hpdob_bundle import plumbing
-from _hpdob_bundle.core import plant, sampled_plant
+from _hpdob_bundle.core import fmu_records, plant, sampled_plant
 
 
 class ServoPlant(plumbing.ContinuousSlave):
     """True servo plant; ``self.state`` is ``(PlantSample, random.Random)``."""
 
     def make_params(self, values):
-        disturbance = plant.DisturbanceParams(**{name: values[name] for name in plant.DisturbanceParams._fields})
-        return (
-            plant.make_plant_params(values["J"], values["b"], disturbance, values["n_substeps"]),
-            plant.make_sensor_params(values["encoder_counts"], values["velocity_noise"], values["seed"]),
-        )
+        return fmu_records.params_from_values("ServoPlant", values)
 
     def initial_at(self, t0, inputs):
         params, sensor = self.params

@@ -53,7 +53,7 @@ import math
 import sys
 from typing import Any, Callable, Dict, Optional, Tuple
 
-from .core import fmu_variables, observers
+from .core import fmu_records, fmu_variables, observers
 from .core.errors import HpdobError, NonFiniteError, ParameterError, StepError, UsageError
 from .pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from .pythonfmu.enums import Fmi2Status
@@ -549,19 +549,11 @@ class ObserverSlave(FixedStepSlave):
     """
 
     def make_params(self, values):
-        order = fmu_variables.OBSERVER_ORDERS[self.modelName]
-        if order == 0:
-            return observers.make_observer_params(values["Jn"], values["bn"], values["Ts"], g_o=values["g"])
-        return observers.make_observer_params(
-            values["Jn"], values["bn"], values["Ts"], g_o=values["g_o"], g_p=values["g_p"], order=order
-        )
+        return fmu_records.params_from_values(self.modelName, values)
 
     def sample(self, k, state, inputs):
-        if k == 0:
+        if k == 0:  # start() refuses a non-finite state; step() checks what derives from it
             new = observers.start(self.params, inputs["q"], inputs["qd"], self.values["tau_hat_start"])
-            if not (math.isfinite(new.z) and math.isfinite(new.z_p)):  # step() checks what derives from them
-                raise NonFiniteError(f"sample 0: the observer state is not finite (z = {new.z!r}, z_p = "
-                                     f"{new.z_p!r}): L'x(0) overflows for q = {inputs['q']!r}, qd = {inputs['qd']!r}")
         else:
             new = observers.step(self.params, state, inputs["q"], inputs["qd"], inputs["u"])
         return new, {name: getattr(new, name) for name in self._outputs}

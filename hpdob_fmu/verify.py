@@ -43,13 +43,14 @@ from typing import Callable, Dict, List, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from .core import fmu_variables, observers
-from .core.controller import ReferenceParams, make_controller_params
+from .core import fmu_variables
 from .core.errors import CosimError, SystemDefinitionError
-from .core.plant import DisturbanceParams, make_plant_params
+from .core.fmu_records import run_core
+from .core.observers import gain_names
+from .core.parameters import DEFAULTS
 from .cosim import configurations as cfg
 from .isolation import ISOLATED_MAIN, as_array, drive_fmu, isolated_python, run_fmu
-from .reference import LoopConfig, simulate
+from .reference import simulate
 
 PASS, FAIL, SKIPPED = "pass", "FAIL", "skipped"
 GROUPS = ("validate", "replay", "gauss-seidel", "jacobi", "isolated", "oracle")
@@ -147,40 +148,16 @@ def _guarded(item: int, check: str, tool: str, bound: float, run: Callable[[], C
 # -- inputs: the paper's loops and recorded measurements ------------------------------------------------
 
 
-def loop_config(key: str, Jn: Optional[float] = None) -> LoopConfig:
-    """The monolithic-reference loop of configuration ``key`` (optionally another nominal inertia)."""
-    c = cfg.BY_KEY[key]
-    Jn = cfg.NOMINAL["Jn"] if Jn is None else Jn
-    disturbance = DisturbanceParams(**{k: v for k, v in cfg.PLANT.items() if k not in ("J", "b")})
-    plant = make_plant_params(cfg.PLANT["J"], cfg.PLANT["b"], disturbance)
-    controller = make_controller_params(c.Kp, c.Kd, Jn, cfg.NOMINAL["bn"], cfg.NOMINAL["Ts"],
-                                        c.observer_order is not None, ReferenceParams(**cfg.REFERENCE))
-    observer = None
-    if c.observer_order is not None:
-        g_o = c.gains.get("g", c.gains.get("g_o"))
-        observer = observers.make_observer_params(Jn, cfg.NOMINAL["bn"], cfg.NOMINAL["Ts"], g_o,
-                                                  c.gains.get("g_p"), c.observer_order)
-    return LoopConfig(plant, controller, observer)
-
-
 def recorded_measurements(n: int) -> Dict[str, np.ndarray]:
     """``q(k)``, ``qd(k)``, ``u(k-1)`` for ``k < n`` from the disturbed closed loop ``dob_g0.15``."""
-    rows = simulate(loop_config("dob_g0.15"), max(n - 1, 1), "gauss-seidel")[:n]
+    rows = simulate(cfg.loop_config(cfg.BY_KEY["dob_g0.15"]), max(n - 1, 1), "gauss-seidel")[:n]
     return {"q": rows["q"], "qd": rows["qd"], "u": rows["u_applied"]}
 
 
 def core_observer(name: str, seq: Mapping[str, np.ndarray], parameters: Mapping[str, float]) -> Dict[str, np.ndarray]:
     """The core's outputs of observer FMU ``name`` per sample ``k`` (DESIGN section 2)."""
-    values = {v.name: v.start for v in fmu_variables.FMUS[name].variables if v.causality == "parameter"}
-    values.update(parameters)
-    order = fmu_variables.OBSERVER_ORDERS[name]
-    p = observers.make_observer_params(values["Jn"], values["bn"], values["Ts"], values["g" if order == 0 else "g_o"],
-                                       values.get("g_p"), order)
-    states = [observers.start(p, float(seq["q"][0]), float(seq["qd"][0]), values["tau_hat_start"])]
-    for k in range(1, len(seq["q"])):
-        states.append(observers.step(p, states[-1], float(seq["q"][k]), float(seq["qd"][k]), float(seq["u"][k])))
-    outputs = [v.name for v in fmu_variables.FMUS[name].variables if v.causality == "output"]
-    return {o: np.array([getattr(s, o) for s in states]) for o in outputs}
+    outputs = run_core(name, parameters, seq).outputs
+    return {o: np.array(values[1:]) for o, values in outputs.items()}
 
 
 # -- 1, 2: validation and open-loop replay -------------------------------------------------------------
@@ -261,7 +238,7 @@ def check_gauss_seidel(fmu_dir: Path, models: Path, keys: Sequence[str], stop_ti
     def one(key: str) -> Check:
         system = read_ssd(models / f"{key}.ssd", fmu_dir=fmu_dir)
         result = Master(system, "gauss-seidel").run(stop_time=stop_time)
-        expected = simulate(loop_config(key), len(result) - 1, "gauss-seidel")
+        expected = simulate(cfg.loop_config(cfg.BY_KEY[key]), len(result) - 1, "gauss-seidel")
         d, worst = _versus_reference(result, expected, _units(system))
         return verdict(3, f"gauss-seidel {key}, {stop_time:g} s", "fmpy master", d, 0, worst)
 
@@ -294,7 +271,7 @@ def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: fl
 
         def reference() -> Check:
             result = master(cfg.TS)
-            expected = simulate(loop_config(key, JACOBI_JN), len(result) - 1, "jacobi")
+            expected = simulate(cfg.loop_config(cfg.BY_KEY[key], JACOBI_JN), len(result) - 1, "jacobi")
             d, worst = _versus_reference(result, expected, _units(system))
             return verdict(4, f"jacobi {key}: master = reference", "fmpy master", d, 0, f"{worst}; Jn/J = 2")
 
@@ -403,8 +380,9 @@ def check_oracles(fmu_dir: Path, n: int = 800) -> List[Check]:
             x[j + 1] = A @ x[j] + B * (u[j] - tau[j])
         seq = {"q": x[:, 0].tolist(), "qd": x[:, 1].tolist(), "u": [0.0] + u[:-1].tolist()}
         for name in OBSERVER_FMUS:
-            gains = {"g": 0.15} if name == "ConventionalDOb" else {"g_p": 0.15, "g_o": 0.15}
-            expected = Ts * rate / 0.15 if name == "ConventionalDOb" else 0.0
+            order, g = fmu_variables.OBSERVER_ORDERS[name], DEFAULTS["g"]
+            gains = {gain: g for gain in gain_names(order) if gain}
+            expected = Ts * rate / g if order == 0 else 0.0  # the HPDObs follow a ramp without error
 
             def one(name=name, gains=gains, expected=expected, seq=seq, tau=tau, shape=shape) -> Check:
                 tau_hat = run_fmu(fmu_dir / f"{name}.fmu", dict(Jn=Jn, bn=bn, Ts=Ts, **gains), seq, Ts)["tau_hat"][1:]

@@ -32,6 +32,8 @@ import numpy as np
 from ..core.discretization import DiscreteServo, zoh_servo
 from ..core.errors import ParameterError, require_nonnegative, require_positive
 from ..core.observers import ObserverParams, ObserverState, make_observer_params, step
+from ..core.parameters import DEFAULTS
+from ..cosim.configurations import CONFIGURATIONS
 
 SCHEDULES = ("gauss-seidel", "jacobi")
 
@@ -50,16 +52,14 @@ class LoopSpec(NamedTuple):
     Kd: float
 
 
-def paper_configurations(Kp: float = 100.0, Kd: float = 10.0) -> tuple[LoopSpec, ...]:
-    """The seven controllers of the paper's section IV (Fig. 1-4)."""
-    return (
-        LoopSpec("PD", None, 0.0, Kp, Kd),
-        LoopSpec("PD x10", None, 0.0, 10.0 * Kp, 10.0 * Kd),
-        LoopSpec("DOb g=0.15", 0, 0.15, Kp, Kd),
-        LoopSpec("DOb g=0.25", 0, 0.25, Kp, Kd),
-        LoopSpec("DOb g=0.35", 0, 0.35, Kp, Kd),
-        LoopSpec("HPDOb1 g=0.15", 1, 0.15, Kp, Kd),
-        LoopSpec("HPDOb2 g=0.15", 2, 0.15, Kp, Kd),
+def paper_configurations(Kp: float = DEFAULTS["Kp"], Kd: float = DEFAULTS["Kd"]) -> tuple[LoopSpec, ...]:
+    """The seven controllers of the paper's section IV (Fig. 1-4), from
+    :data:`~hpdob_fmu.cosim.configurations.CONFIGURATIONS`, with PD gains scaled to ``Kp``, ``Kd``
+    (the "PD x10" loop keeps ten times them)."""
+    return tuple(
+        LoopSpec(c.label, c.observer_order, c.observer_gain or 0.0, Kp * (c.Kp / DEFAULTS["Kp"]),
+                 Kd * (c.Kd / DEFAULTS["Kd"]))
+        for c in CONFIGURATIONS
     )
 
 

@@ -14,12 +14,18 @@ DESIGN section 4.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Dict, Optional, Tuple, Union
+from typing import Dict, Mapping, Optional, Tuple, Union
+
+from ..core.fmu_records import parameter_values, params_from_values
+from ..core.fmu_variables import OBSERVER_ORDERS
+from ..core.observers import gain_names
+from ..core.parameters import DEFAULTS
+from ..reference import LoopConfig
 
 Value = Union[float, int, bool]
 
-TS = 1e-4
-J, B = 0.125, 0.045
+TS = DEFAULTS["Ts"]
+J, B = DEFAULTS["J"], DEFAULTS["b"]
 INERTIA_RATIO = 4.5
 """Nominal over real inertia, ``Jn / J``, of every configuration.
 
@@ -39,7 +45,7 @@ REFERENCE: Dict[str, Value] = {"q_set": 0.0, "t_track": 2.0, "track_amplitude": 
                                "blend_time": 1.0}
 NOMINAL: Dict[str, Value] = {"Jn": INERTIA_RATIO * J, "bn": B, "Ts": TS}
 
-OBSERVER_FMUS = {0: "ConventionalDOb", 1: "HPDOb1", 2: "HPDOb2"}
+OBSERVER_FMUS = {order: name for name, order in OBSERVER_ORDERS.items()}
 
 
 @dataclass(frozen=True)
@@ -48,8 +54,8 @@ class Configuration:
 
     key: str
     description: str
-    Kp: float = 100.0
-    Kd: float = 10.0
+    Kp: float = DEFAULTS["Kp"]
+    Kd: float = DEFAULTS["Kd"]
     observer_order: Optional[int] = None
     gains: Dict[str, float] = field(default_factory=dict)
 
@@ -57,6 +63,22 @@ class Configuration:
     def observer_fmu(self) -> Optional[str]:
         """Name of the observer FMU, or None."""
         return None if self.observer_order is None else OBSERVER_FMUS[self.observer_order]
+
+    @property
+    def observer_gain(self) -> Optional[float]:
+        """``g`` of the DOb or ``g_o`` of the HPDOb (``g_p = g_o`` here); None for PD only."""
+        if self.observer_order is None:
+            return None
+        return float(self.gains[gain_names(self.observer_order)[0]])
+
+    @property
+    def label(self) -> str:
+        """Short name in tables: ``"PD"``, ``"PD x10"``, ``"DOb g=0.15"``, ``"HPDOb2 g=0.15"``."""
+        if self.observer_order is None:
+            scale = self.Kp / DEFAULTS["Kp"]
+            return "PD" if scale == 1.0 else f"PD x{scale:g}"
+        kind = "DOb" if self.observer_order == 0 else self.observer_fmu
+        return f"{kind} g={self.observer_gain:g}"
 
     def parameters(self) -> Dict[str, Dict[str, Value]]:
         """Parameter values of each component (inputs left unconnected get theirs here too)."""
@@ -97,3 +119,31 @@ CONFIGURATIONS: Tuple[Configuration, ...] = (
                   gains={"g_p": 0.15, "g_o": 0.15}),
 )
 BY_KEY = {c.key: c for c in CONFIGURATIONS}
+
+
+def loop_config(configuration: Configuration, Jn: Optional[float] = None,
+                sensor: Optional[Mapping[str, Value]] = None) -> LoopConfig:
+    """The monolithic-reference loop (:mod:`hpdob_fmu.reference`) of ``configuration``.
+
+    Built from the parameter values the ``.ssd`` file gives the FMUs
+    (:meth:`Configuration.parameters`, through the FMUs' own adapter
+    :func:`~hpdob_fmu.core.fmu_records.params_from_values`), so both compute the same samples.
+    ``Jn`` replaces the nominal inertia of the controller and the observer; ``sensor`` holds
+    ServoPlant sensor parameters (``encoder_counts``, ``velocity_noise``, ``seed``).
+    """
+    values = configuration.parameters()
+    if Jn is not None:
+        for component in ("controller", "observer"):
+            if component in values:
+                values[component]["Jn"] = Jn
+    plant_values = parameter_values("ServoPlant", dict(values["plant"], **(sensor or {})))
+    plant, sensor_params = params_from_values("ServoPlant", plant_values)
+    controller = params_from_values("PDController", values["controller"])
+    observer, tau_hat_start = None, 0.0
+    if configuration.observer_fmu is not None:
+        observer_values = parameter_values(configuration.observer_fmu, values["observer"])
+        observer = params_from_values(configuration.observer_fmu, observer_values)
+        tau_hat_start = float(observer_values["tau_hat_start"])
+    return LoopConfig(plant, controller, observer, sensor_params, q0=float(plant_values["q0"]),
+                      qd0=float(plant_values["qd0"]), tau_in=float(values["plant"].get("tau_in", 0.0)),
+                      tau_hat_start=tau_hat_start)

@@ -99,7 +99,7 @@ def n_steps(stop_time: float) -> int:
 def reference_result(variant: Variant, steps: int) -> np.ndarray:
     """The monolithic reference of ``variant`` over ``steps`` samples, with master column names."""
     sensor = SENSOR_ON if variant.sensor else None
-    rows = simulate(loop_config(variant.configuration, sensor), steps, "gauss-seidel")
+    rows = simulate(loop_config(variant.configuration, sensor=sensor), steps, "gauss-seidel")
     names = columns(variant)
     out = np.zeros(len(rows), dtype=[("time", float)] + [(c, float) for c in names])
     out["time"] = rows["time"]

@@ -4,8 +4,8 @@ The paper gives ``J = 0.125``, ``b = 0.045``, ``Ts = 0.1 ms``, ``Kp = 100``, ``K
 observer gains, and shows "regulation and trajectory tracking" under "external nonlinear
 disturbances" without giving them.  The values chosen here are declared once, in
 :mod:`hpdob_fmu.cosim.configurations` (``models/*.ssd`` are generated from it); this module adds
-what only the paper run needs: the sensor model of the "sensor on" runs, the metric windows, the
-monolithic-reference loop of each configuration and its stability margins
+what only the paper run needs: the sensor model of the "sensor on" runs, the metric windows and
+the stability margins of each configuration
 (:mod:`hpdob_fmu.analysis.closed_loop`, zero-delay Gauss-Seidel loop, DESIGN section 4).
 
 Why ``Jn/J = 4.5``
@@ -29,9 +29,6 @@ import numpy as np
 
 from ..analysis.closed_loop import closed_loop_matrix
 from ..analysis.stability import SLOW_DISTANCE, critical_ratio
-from ..core.controller import ReferenceParams, make_controller_params
-from ..core.observers import make_observer_params
-from ..core.plant import DisturbanceParams, SensorParams, make_plant_params, make_sensor_params
 from ..cosim.configurations import (
     BY_KEY,
     CONFIGURATIONS,
@@ -42,13 +39,13 @@ from ..cosim.configurations import (
     STOP_TIME,
     TS,
     Configuration,
+    loop_config,
 )
-from ..reference import LoopConfig
 
 __all__ = [
     "BY_KEY", "CONFIGURATIONS", "INERTIA_RATIO", "NOMINAL", "PLANT", "REFERENCE", "STOP_TIME", "TS",
     "SENSOR_ON", "LOAD_STEP_EXCLUSION", "SETTLING_FRACTION", "Margins", "Window", "estimation_windows",
-    "tracking_windows", "loop_config", "observer_gain", "stability_margins", "sensor_start_values",
+    "tracking_windows", "loop_config", "stability_margins", "sensor_start_values",
 ]
 
 SENSOR_ON: Dict[str, float] = {"encoder_counts": 2**20, "velocity_noise": 1e-6, "seed": 1}
@@ -104,35 +101,6 @@ def tracking_windows(stop_time: float) -> Dict[str, Window]:
     }
 
 
-def observer_gain(configuration: Configuration) -> Optional[float]:
-    """``g`` of the DOb or ``g_o`` of the HPDOb (``g_p = g_o`` here); None for PD only."""
-    if configuration.observer_order is None:
-        return None
-    return float(configuration.gains.get("g", configuration.gains.get("g_o")))
-
-
-def loop_config(configuration: Configuration, sensor: Optional[Dict[str, float]] = None) -> LoopConfig:
-    """The monolithic-reference loop (:mod:`hpdob_fmu.reference`) of ``configuration``.
-
-    Built from the same parameter values the ``.ssd`` file gives the FMUs
-    (:meth:`Configuration.parameters`), so both compute the same samples.
-    """
-    values = configuration.parameters()
-    plant_values = values["plant"]
-    disturbance = DisturbanceParams(**{f: plant_values[f] for f in DisturbanceParams._fields if f in plant_values})
-    plant = make_plant_params(plant_values["J"], plant_values["b"], disturbance)
-    c = values["controller"]
-    reference = ReferenceParams(**{f: c[f] for f in ReferenceParams._fields if f in c})
-    controller = make_controller_params(c["Kp"], c["Kd"], c["Jn"], c["bn"], c["Ts"], c["use_dob"], reference)
-    observer = None
-    if configuration.observer_order is not None:
-        o = values["observer"]
-        g_o = o.get("g", o.get("g_o"))
-        observer = make_observer_params(o["Jn"], o["bn"], o["Ts"], g_o, o.get("g_p"), configuration.observer_order)
-    sensor_params = SensorParams() if sensor is None else make_sensor_params(**sensor)
-    return LoopConfig(plant, controller, observer, sensor_params, tau_in=float(plant_values.get("tau_in", 0.0)))
-
-
 def sensor_start_values(sensor: Dict[str, float]) -> Dict[str, float]:
     """``{"plant.<name>": value}`` overrides that switch the ServoPlant's sensor model on."""
     return {f"plant.{name}": value for name, value in sensor.items()}
@@ -161,7 +129,7 @@ CRITICAL_RATIO_LIMIT = 100.0
 def stability_margins(configuration: Configuration, ratio: float = INERTIA_RATIO) -> Margins:
     """Spectral radius, fast-mode radius and damping, and the critical ``Jn/J`` of ``configuration``."""
     J, b, bn = float(PLANT["J"]), float(PLANT["b"]), float(NOMINAL["bn"])
-    order, g = configuration.observer_order, observer_gain(configuration) or 0.0
+    order, g = configuration.observer_order, configuration.observer_gain or 0.0
     kwargs = dict(J=J, b=b, bn=bn, Ts=TS, Kp=configuration.Kp, Kd=configuration.Kd)
     m = closed_loop_matrix(order, J, b, ratio * J, bn, TS, g, configuration.Kp, configuration.Kd)
     eig = np.linalg.eigvals(m)

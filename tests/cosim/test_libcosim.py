@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from conftest import MODELS
-from hpdob_fmu.core import fmu_variables, observers
+from hpdob_fmu.core.fmu_records import run_core
 from hpdob_fmu.core.errors import CosimError, HpdobError
 from hpdob_fmu.cosim import libcosim
 from hpdob_fmu.cosim.configurations import NOMINAL, TS
@@ -47,26 +47,12 @@ def _measurements(n=1500, seed=11):
     return {"q": q, "qd": qd, "u": u}
 
 
-def _core(name, seq, parameters):
-    values = {v.name: v.start for v in fmu_variables.FMUS[name].variables if v.causality == "parameter"}
-    values.update(parameters)
-    order = fmu_variables.OBSERVER_ORDERS[name]
-    p = observers.make_observer_params(values["Jn"], values["bn"], values["Ts"], values["g" if order == 0 else "g_o"],
-                                       values.get("g_p"), order)
-    s = observers.start(p, seq["q"][0], seq["qd"][0], values["tau_hat_start"])
-    states = [s]
-    for k in range(1, len(seq["q"])):
-        s = observers.step(p, s, seq["q"][k], seq["qd"][k], seq["u"][k])
-        states.append(s)
-    return {o: np.array([getattr(st, o) for st in states]) for o in ("tau_hat", "tau_hat_p", "delta_hat")}
-
-
 @pytest.mark.parametrize("tool", TOOLS)
 @pytest.mark.parametrize("name", list(PARAMETERS))
 def test_replay_of_each_observer_equals_the_core(fmu_dir, name, tool):
     seq = _measurements()
     parameters = dict(NOMINAL, **PARAMETERS[name])
-    expected = _core(name, seq, parameters)
+    expected = {o: values[1:] for o, values in run_core(name, parameters, seq).outputs.items()}  # row k+1: sample k
     got = libcosim.replay(fmu_dir / f"{name}.fmu", seq, TS, parameters, tool=tool)
     assert len(got) == len(seq["q"]) + 1
     np.testing.assert_allclose(got["time"], np.arange(len(got)) * TS, rtol=1e-12, atol=1e-15)

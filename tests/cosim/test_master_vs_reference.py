@@ -8,8 +8,7 @@ so any difference is a scheduling or plumbing error.
 import numpy as np
 import pytest
 
-from conftest import reference_config
-from hpdob_fmu.cosim.configurations import CONFIGURATIONS
+from hpdob_fmu.cosim.configurations import BY_KEY, CONFIGURATIONS, loop_config
 from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.reference import simulate
 
@@ -37,7 +36,7 @@ def _compare(result, reference):
 @pytest.mark.parametrize("key", KEYS)
 def test_gauss_seidel_equals_zero_delay_reference(system, key):
     result = Master(system(key), schedule="gauss-seidel").run(stop_time=1.0)
-    _compare(result, simulate(reference_config(key), 10_000, "gauss-seidel"))
+    _compare(result, simulate(loop_config(BY_KEY[key]), 10_000, "gauss-seidel"))
 
 
 @pytest.mark.parametrize("key", KEYS)
@@ -46,7 +45,7 @@ def test_jacobi_equals_delayed_reference(system, key):
     if "observer" in [c.name for c in system(key).components]:
         overrides["observer.Jn"] = JACOBI_STABLE_JN
     result = Master(system(key), schedule="jacobi", start_values=overrides).run(stop_time=1.0)
-    _compare(result, simulate(reference_config(key, Jn=JACOBI_STABLE_JN), 10_000, "jacobi"))
+    _compare(result, simulate(loop_config(BY_KEY[key], Jn=JACOBI_STABLE_JN), 10_000, "jacobi"))
 
 
 def test_default_gauss_seidel_order_is_observer_controller_plant(system):

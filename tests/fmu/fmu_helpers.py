@@ -17,7 +17,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.logging import addLoggerProxy
 
-from hpdob_fmu.core import fmu_variables, observers, plant, sampled_plant
+from hpdob_fmu.core import fmu_variables, plant
+from hpdob_fmu.core.fmu_records import run_core
 
 OBSERVERS = tuple(fmu_variables.OBSERVER_ORDERS)
 TS = fmu_variables.variable("ConventionalDOb", "Ts").start
@@ -127,35 +128,14 @@ def recorded_sequence(n: int = 300, seed: int = 3) -> Dict[str, np.ndarray]:
 
 def core_observer(name: str, seq: Dict[str, np.ndarray], **parameters) -> Dict[str, np.ndarray]:
     """The core's outputs per sample k (DESIGN section 2) for FMU ``name`` with ``parameters``."""
-    values = {v.name: v.start for v in fmu_variables.FMUS[name].variables if v.causality == "parameter"}
-    values.update(parameters)
-    order = fmu_variables.OBSERVER_ORDERS[name]
-    g_o = values["g"] if order == 0 else values["g_o"]
-    p = observers.make_observer_params(values["Jn"], values["bn"], values["Ts"], g_o=g_o,
-                                       g_p=values.get("g_p"), order=order)
-    s = observers.start(p, seq["q"][0], seq["qd"][0], values["tau_hat_start"])
-    states = [s]
-    for k in range(1, len(seq["q"])):
-        s = observers.step(p, s, seq["q"][k], seq["qd"][k], seq["u"][k])
-        states.append(s)
-    outputs = [v.name for v in fmu_variables.FMUS[name].variables if v.causality == "output"]
-    return {o: np.array([getattr(st, o) for st in states]) for o in outputs}
+    outputs = run_core(name, parameters, seq).outputs
+    return {o: np.array(values[1:]) for o, values in outputs.items()}  # [0] is the preview after init
 
 
 def core_plant(steps: int, h: float, u: float = 0.3, tau_in: float = 0.0, **parameters) -> np.ndarray:
     """Rows ``(q, qd, u_applied, tau_d)`` at t = 0, h, 2h, ... from the core for ServoPlant ``parameters``."""
-    values = {v.name: v.start for v in fmu_variables.FMUS["ServoPlant"].variables if v.causality == "parameter"}
-    values.update(parameters)
-    d = plant.DisturbanceParams(**{f: values[f] for f in plant.DisturbanceParams._fields})
-    p = plant.make_plant_params(values["J"], values["b"], d, values["n_substeps"])
-    sensor = plant.make_sensor_params(values["encoder_counts"], values["velocity_noise"], values["seed"])
-    rng = plant.make_rng(sensor)
-    s = sampled_plant.plant_start(p, sensor, rng, 0.0, values["q0"], values["qd0"], tau_in)
-    rows = [(s.q, s.qd, s.u_applied, s.tau_d)]
-    for k in range(steps):
-        s = sampled_plant.plant_step(p, sensor, rng, s, k * h, h, u, tau_in)
-        rows.append((s.q, s.qd, s.u_applied, s.tau_d))
-    return np.array(rows)
+    run = run_core("ServoPlant", parameters, {"u": [u] * steps, "tau_in": [tau_in] * steps}, step_size=h)
+    return np.column_stack([run.outputs[o] for o in ("q", "qd", "u_applied", "tau_d")])
 
 
 # Runs every FMU through fmpy.simulate_fmu with sinusoidal inputs and prints a JSON report.

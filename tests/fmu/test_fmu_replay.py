@@ -10,7 +10,7 @@ from fmpy import simulate_fmu
 from fmpy.util import read_csv, write_csv
 
 from fmu_helpers import OBSERVERS, TS, core_observer, core_plant, recorded_sequence
-from hpdob_fmu.core import controller, fmu_variables
+from hpdob_fmu.core.fmu_records import run_core
 
 PARAMETERS = {
     "ConventionalDOb": {"g": 0.3, "tau_hat_start": 0.05},
@@ -93,16 +93,12 @@ def test_plant_accepts_variable_steps(open_fmu):
 def test_controller_matches_core(use_dob, open_fmu):
     parameters = {"Kp": 80.0, "Kd": 12.0, "use_dob": use_dob, "t_track": 0.01, "blend_time": 0.02,
                   "track_frequency": 20.0}
-    values = {v.name: v.start for v in fmu_variables.FMUS["PDController"].variables if v.causality == "parameter"}
-    values.update(parameters)
-    reference = controller.ReferenceParams(**{f: values[f] for f in controller.ReferenceParams._fields})
-    c = controller.make_controller_params(values["Kp"], values["Kd"], values["Jn"], values["bn"], values["Ts"],
-                                          use_dob, reference)
     seq = recorded_sequence(n=400)
+    tau_hat = [0.01 * k for k in range(len(seq["q"]))]
+    expected = run_core("PDController", parameters, {"q": seq["q"], "qd": seq["qd"], "tau_hat": tau_hat}).outputs
     fmu = open_fmu("PDController")
     assert fmu.initialize(**parameters) == 0
     for k in range(len(seq["q"])):
-        tau_hat = 0.01 * k
-        assert fmu.step(k * TS, TS, q=seq["q"][k], qd=seq["qd"][k], tau_hat=tau_hat) == 0
-        np.testing.assert_allclose(fmu.get("u", "q_ref", "qd_ref"),
-                                   controller.control(c, k, seq["q"][k], seq["qd"][k], tau_hat), rtol=1e-12)
+        assert fmu.step(k * TS, TS, q=seq["q"][k], qd=seq["qd"][k], tau_hat=tau_hat[k]) == 0
+        outputs = ("u", "q_ref", "qd_ref")
+        np.testing.assert_allclose(fmu.get(*outputs), [expected[o][k + 1] for o in outputs], rtol=1e-12)

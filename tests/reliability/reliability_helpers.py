@@ -36,11 +36,6 @@ def load_module(name: str, path: Path) -> ModuleType:
     return module
 
 
-def reference_config(key: str, Jn: float = None):
-    """The monolithic-reference loop of configuration ``key`` (``tests/cosim/conftest.py``)."""
-    return load_module("cosim_conftest", ROOT / "tests" / "cosim" / "conftest.py").reference_config(key, Jn)
-
-
 def rss_mb() -> float:
     """Resident set size of this process in MB (``VmRSS`` of ``/proc/self/status``)."""
     with open("/proc/self/status") as status:

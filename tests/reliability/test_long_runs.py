@@ -19,11 +19,13 @@ import numpy as np
 import pytest
 
 from fmu_helpers import FMI_OK, OBSERVERS, TS
-from hpdob_fmu.core import fmu_variables, observers
+from hpdob_fmu.core import observers
+from hpdob_fmu.core.fmu_records import run_core
 from hpdob_fmu.cosim import master as master_module
+from hpdob_fmu.cosim.configurations import BY_KEY, loop_config
 from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.reference import simulate
-from .reliability_helpers import RssProbe, measurement_sequence, reference_config
+from .reliability_helpers import RssProbe, measurement_sequence
 
 CI_SAMPLES = 100_000
 FULL_SAMPLES = 1_000_000
@@ -36,15 +38,7 @@ DECIMATION = 100  # record every 0.01 s
 
 def core_final_state(name: str, q, qd, u) -> observers.ObserverState:
     """The core's state after the last sample of ``q(k)``, ``qd(k)``, ``u(k-1)`` (DESIGN section 2)."""
-    values = {v.name: v.start for v in fmu_variables.FMUS[name].variables if v.causality == "parameter"}
-    order = fmu_variables.OBSERVER_ORDERS[name]
-    p = observers.make_observer_params(values["Jn"], values["bn"], values["Ts"],
-                                       g_o=values["g"] if order == 0 else values["g_o"], g_p=values.get("g_p"),
-                                       order=order)
-    s = observers.start(p, q[0], qd[0], values["tau_hat_start"])
-    for k in range(1, len(q)):
-        s = observers.step(p, s, q[k], qd[k], u[k])
-    return s
+    return run_core(name, None, {"q": q, "qd": qd, "u": u}, record=False).state
 
 
 def run_observer(fmu, n: int) -> dict:
@@ -130,7 +124,7 @@ def _check_closed_loop(system, monkeypatch, n_steps: int) -> str:
         assert np.all(np.isfinite(rows[column])), column
     assert probe.growth(after=0.2) < RSS_GROWTH_MB, probe.summary()
     began = time.perf_counter()
-    reference = simulate(reference_config(LOOP), n_steps, "gauss-seidel", decimation=DECIMATION)
+    reference = simulate(loop_config(BY_KEY[LOOP]), n_steps, "gauss-seidel", decimation=DECIMATION)
     reference_seconds = time.perf_counter() - began
     np.testing.assert_array_equal(rows["time"], reference["time"])
     for column, field in (("plant.q", "q"), ("plant.qd", "qd"), ("plant.u_applied", "u_applied"),
