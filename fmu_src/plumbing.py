@@ -54,7 +54,7 @@ import sys
 from typing import Any, Callable, Dict, Optional, Tuple
 
 from .core import fmu_records, fmu_variables, observers
-from .core.errors import HpdobError, NonFiniteError, ParameterError, StepError, UsageError
+from .core.errors import HpdobError, NonFiniteError, StepError, UsageError
 from .pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from .pythonfmu.enums import Fmi2Status
 
@@ -109,20 +109,6 @@ def _printf_safe(error: BaseException) -> None:
     logger as its printf format, so a ``%n`` (say, from a crafted FMU state) crashed the host."""
     error.args = tuple(a.replace("%", "%%") if isinstance(a, str)
                        else repr(a).replace("%", "%%") if "%" in repr(a) else a for a in error.args)
-
-
-def _non_finite_fields(record: Any, path: str = "") -> list:
-    """Dotted names of the non-finite floats in a (nested) NamedTuple of core parameters."""
-    fields = getattr(record, "_fields", None)
-    items = zip(fields, record) if fields else enumerate(record) if isinstance(record, tuple) else ()
-    found = []
-    for name, value in items:
-        where = f"{path}.{name}" if path else str(name)
-        if isinstance(value, float) and not math.isfinite(value):
-            found.append(where)
-        elif isinstance(value, tuple):
-            found += _non_finite_fields(value, where)
-    return found
 
 
 def _fatal_on_error(method: Callable) -> Callable:
@@ -316,13 +302,7 @@ class HpdobSlave(Fmi2Slave):
 
     def _build_params(self) -> Any:
         checked = {v.name: fmu_variables.check_parameter(v, self.values[v.name]) for v in self._parameters}
-        params = self.make_params(checked)
-        overflowed = _non_finite_fields(params)
-        if overflowed:  # each value within its bounds, but e.g. Ts = 1e300 overflows the discretisation
-            given = ", ".join(f"{name} = {value!r}" for name, value in checked.items() if type(value) is float)
-            raise ParameterError(f"the parameters ({given}) give non-finite coefficients "
-                                 f"({', '.join(overflowed[:4])}): their magnitudes overflow")
-        return params
+        return self.make_params(checked)  # the core refuses coefficients that overflow, too
 
     def _checked_inputs(self) -> Dict[str, float]:
         values = self.values

@@ -276,13 +276,26 @@ def model_description(xml: bytes, declaration: fmu_variables.FmuDeclaration, bun
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode").encode() + b"\n"
 
 
-_TIMING = {
-    True: ("Fixed-step discrete: one doStep is one sample; the communication step must be Ts (within "
-           "a relative 1e-9) and the communication points t_start + k Ts, k = 0, 1, 2, ... in order "
-           "(with fmpy: <code>--output-interval Ts</code>; a bare <code>fmpy simulate</code> runs at Ts). "
-           "Outputs change only in doStep."),
-    False: "Continuous: any positive communication step, contiguous in time; outputs change only in doStep.",
-}
+def runtime_constant(name: str) -> float:
+    """A numeric constant of the FMU runtime in ``fmu_src/`` (``STEP_RTOL``...), read from its source.
+
+    The runtime imports its bundle relatively, so it cannot be imported here; the documentation
+    quotes the value the FMUs use, not a copy of it.
+    """
+    for path in sorted(FMU_SRC.glob("*.py")):
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == name for t in node.targets):
+                return ast.literal_eval(node.value)
+    raise UsageError(f"no constant {name} in {FMU_SRC}")
+
+
+def _timing(fixed_step: bool) -> str:
+    if not fixed_step:
+        return "Continuous: any positive communication step, contiguous in time; outputs change only in doStep."
+    return ("Fixed-step discrete: one doStep is one sample; the communication step must be Ts (within "
+            f"a relative {runtime_constant('STEP_RTOL'):g}) and the communication points t_start + k Ts, "
+            "k = 0, 1, 2, ... in order (with fmpy: <code>--output-interval Ts</code>; a bare "
+            "<code>fmpy simulate</code> runs at Ts). Outputs change only in doStep.")
 
 
 def documentation_html(declaration: fmu_variables.FmuDeclaration) -> str:
@@ -309,7 +322,7 @@ PythonFMU; runs on any Python 3 interpreter with the standard library only.</p>
 <h2>Equations</h2>
 <pre>{esc(declaration.equations)}</pre>
 <h2>Timing and errors</h2>
-<p>{_TIMING[declaration.fixed_step]}</p>
+<p>{_timing(declaration.fixed_step)}</p>
 <p>Parameters are checked at fmi2ExitInitializationMode; a violation returns fmi2Fatal (PythonFMU maps
 every Python exception to it) with a message naming the parameter, its value and the bound. A refused
 doStep (wrong step, skipped or repeated sample, NaN/Inf input) returns fmi2Discard, leaves the state

@@ -33,6 +33,7 @@ from typing import Iterator, NamedTuple, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .core.errors import HpdobError, ParameterError, require_positive
+from .core.parameters import DEFAULTS
 from .core.observers import make_observer_params
 from .offline import estimate
 
@@ -325,12 +326,12 @@ def estimate_log(
     log: PathLike,
     output: PathLike,
     order: int,
-    Jn: float = 0.125,
-    bn: float = 0.045,
-    g_o: float = 0.15,
-    g_p: float = 0.15,
+    Jn: float = DEFAULTS["Jn"],
+    bn: float = DEFAULTS["bn"],
+    g_o: float = DEFAULTS["g_o"],
+    g_p: float = DEFAULTS["g_p"],
     Ts: Optional[float] = None,
-    tau_hat_start: float = 0.0,
+    tau_hat_start: float = DEFAULTS["tau_hat_start"],
     columns: LogColumns = LogColumns(),
     u_is_applied: bool = False,
     chunk_rows: int = DEFAULT_CHUNK_ROWS,

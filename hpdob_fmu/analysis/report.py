@@ -18,6 +18,7 @@ import numpy as np
 
 from ..core.errors import ParameterError
 from ..core.observers import make_observer_params
+from ..core.parameters import DEFAULTS
 from .closed_loop import SCHEDULES, LoopSpec, closed_loop_matrix, fast_mode_radius, paper_configurations, spectral_radii
 from .plots import magnitude_figure, noise_figure, stability_map_figure
 from .stability import G_MAX, G_MIN, critical_ratio, radius_maps, stability_boundary
@@ -41,12 +42,12 @@ FILES = ("stability_map.png", "error_magnitude.png", "noise_gain.png", "analysis
 class AnalysisSetup(NamedTuple):
     """Real plant, nominal friction and controller of the analysis (defaults: paper section IV)."""
 
-    J: float = 0.125
-    b: float = 0.045
-    bn: float = 0.045
-    Ts: float = 1e-4
-    Kp: float = 100.0
-    Kd: float = 10.0
+    J: float = DEFAULTS["J"]
+    b: float = DEFAULTS["b"]
+    bn: float = DEFAULTS["bn"]
+    Ts: float = DEFAULTS["Ts"]
+    Kp: float = DEFAULTS["Kp"]
+    Kd: float = DEFAULTS["Kd"]
 
 
 def _observer_specs(setup: AnalysisSetup) -> tuple[LoopSpec, ...]:

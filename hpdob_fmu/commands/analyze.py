@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-DEFAULTS = dict(J=0.125, b=0.045, bn=0.045, Ts=1e-4, Kp=100.0, Kd=10.0)
+from ..core.parameters import DEFAULTS
 
 
 def register(subparsers) -> None:

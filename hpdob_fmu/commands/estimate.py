@@ -12,9 +12,9 @@ import sys
 from pathlib import Path
 
 from ..core.errors import ParameterError
+from ..core.parameters import DEFAULTS
 
 OBSERVERS = {"dob": 0, "hpdob1": 1, "hpdob2": 2}
-DEFAULTS = dict(Jn=0.125, bn=0.045, g=0.15)
 
 EPILOG = """\
 The torque column u is, by default, the torque commanded at each sample and held until the next
@@ -54,9 +54,10 @@ def register(subparsers) -> None:
                         help="nominal viscous friction [N.m.s/rad] (default: %(default)s)")
     parser.add_argument("--Ts", type=float, help="sampling period [s] (default: the log's sample time)")
     parser.add_argument("--g", type=float, help=f"DOb gain, 0 < g < 2 (default: {DEFAULTS['g']})")
-    parser.add_argument("--g-p", type=float, help=f"HPDOb predictor gain (default: {DEFAULTS['g']})")
-    parser.add_argument("--g-o", type=float, help=f"HPDOb observer gain (default: {DEFAULTS['g']})")
-    parser.add_argument("--tau-hat-start", type=float, default=0.0, help="tau_hat(0) [N.m] (default: 0)")
+    parser.add_argument("--g-p", type=float, help=f"HPDOb predictor gain (default: {DEFAULTS['g_p']})")
+    parser.add_argument("--g-o", type=float, help=f"HPDOb observer gain (default: {DEFAULTS['g_o']})")
+    parser.add_argument("--tau-hat-start", type=float, default=DEFAULTS["tau_hat_start"],
+                        help="tau_hat(0) [N.m] (default: %(default)s)")
     parser.add_argument("--columns", nargs="+", default=[], metavar="KEY=NAME",
                         help="header names of the columns, KEY one of time, q, qd, u (default: the keys)")
     parser.add_argument("--u-is-applied", action="store_true",
@@ -88,7 +89,7 @@ def gains(order: int, g, g_p, g_o) -> tuple:
         return g, g
     if g is not None:
         raise ParameterError("--g is the DOb's gain; an HPDOb takes --g-p and --g-o")
-    return (DEFAULTS["g"] if g_o is None else g_o), (DEFAULTS["g"] if g_p is None else g_p)
+    return (DEFAULTS["g_o"] if g_o is None else g_o), (DEFAULTS["g_p"] if g_p is None else g_p)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -20,6 +20,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence
 
 from . import controller, observers, plant, sampled_plant
@@ -55,9 +56,21 @@ def params_from_values(fmu: str, values: Mapping[str, Any]) -> Any:
     Raises
     ------
     ParameterError
-        From the core's validators: naming the parameter, its value and the bound.
+        From the core's validators, naming the parameter, its value and the bound; or if values
+        within their bounds give non-finite coefficients (e.g. ``Ts = 1e300``, ``Jn = 5e-324``).
     """
     v = parameter_values(fmu, values)
+    record = _record(fmu, v)
+    overflowed = non_finite_fields(record)
+    if overflowed:  # each value within its bounds, but e.g. Ts = 1e300 overflows the discretisation
+        reals = {x.name for x in FMUS[fmu].variables if x.causality == "parameter" and x.type == "Real"}
+        given = ", ".join(f"{name} = {float(value)!r}" for name, value in v.items() if name in reals)
+        raise ParameterError(f"the parameters ({given}) give non-finite coefficients "
+                             f"({', '.join(overflowed[:4])}): their magnitudes overflow")
+    return record
+
+
+def _record(fmu: str, v: Mapping[str, Any]) -> Any:
     if fmu in OBSERVER_ORDERS:
         order = OBSERVER_ORDERS[fmu]
         observer_gain, predictor_gain = observers.gain_names(order)
@@ -71,6 +84,20 @@ def params_from_values(fmu: str, values: Mapping[str, Any]) -> Any:
         reference = controller.ReferenceParams(**{name: v[name] for name in controller.ReferenceParams._fields})
         return controller.make_controller_params(v["Kp"], v["Kd"], v["Jn"], v["bn"], v["Ts"], v["use_dob"], reference)
     raise KeyError(f"no core record for FMU {fmu!r}")
+
+
+def non_finite_fields(record: Any, path: str = "") -> List[str]:
+    """Dotted names of the non-finite floats in a (nested) NamedTuple of core parameters."""
+    fields = getattr(record, "_fields", None)
+    items = zip(fields, record) if fields else enumerate(record) if isinstance(record, tuple) else ()
+    found: List[str] = []
+    for name, value in items:
+        where = f"{path}.{name}" if path else str(name)
+        if isinstance(value, float) and not math.isfinite(value):
+            found.append(where)
+        elif isinstance(value, tuple):
+            found += non_finite_fields(value, where)
+    return found
 
 
 class CoreRun(NamedTuple):

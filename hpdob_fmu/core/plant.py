@@ -48,9 +48,10 @@ from __future__ import annotations
 
 import math
 import random
+import sys
 from typing import NamedTuple
 
-from .errors import NonFiniteError, StepError
+from .errors import NonFiniteError, ParameterError, StepError
 from .parameters import DEFAULTS, check
 
 STEP_TIME_TOLERANCE = 1e-9
@@ -119,10 +120,15 @@ def check_disturbance_params(d: DisturbanceParams) -> DisturbanceParams:
     Raises
     ------
     ParameterError
-        If a value is not finite, ``coulomb < 0``, ``coulomb_velocity <= 0`` or
-        ``periodic_frequency < 0``; the message names the parameter, its value and the bound.
+        If a value is not finite, ``coulomb < 0``, ``coulomb_velocity <= 0`` (or so small that its
+        inverse overflows) or ``periodic_frequency < 0``; the message names the parameter, its value
+        and the bound.
     """
-    return DisturbanceParams(*(check(name, value) for name, value in zip(DisturbanceParams._fields, d)))
+    checked = DisturbanceParams(*(check(name, value) for name, value in zip(DisturbanceParams._fields, d)))
+    if math.isinf(1.0 / checked.coulomb_velocity):  # tanh(qd / coulomb_velocity) would be nan at rest
+        raise ParameterError(f"coulomb_velocity = {checked.coulomb_velocity!r} must be >= "
+                             f"{1.0 / sys.float_info.max!r}: its inverse would overflow")
+    return checked
 
 
 def make_plant_params(

@@ -109,7 +109,8 @@ class Configuration:
 
 CONFIGURATIONS: Tuple[Configuration, ...] = (
     Configuration("pd", "PD control only (paper Fig. 1)"),
-    Configuration("pd_x10", "PD control with 10x gains (paper Fig. 1)", Kp=1000.0, Kd=100.0),
+    Configuration("pd_x10", "PD control with 10x gains (paper Fig. 1)", Kp=10 * DEFAULTS["Kp"],
+                  Kd=10 * DEFAULTS["Kd"]),
     Configuration("dob_g0.15", "PD + conventional DOb, g = 0.15 (paper Fig. 2)", observer_order=0, gains={"g": 0.15}),
     Configuration("dob_g0.25", "PD + conventional DOb, g = 0.25 (paper Fig. 2)", observer_order=0, gains={"g": 0.25}),
     Configuration("dob_g0.35", "PD + conventional DOb, g = 0.35 (paper Fig. 2)", observer_order=0, gains={"g": 0.35}),

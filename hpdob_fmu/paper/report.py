@@ -17,6 +17,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional
 
 import numpy as np
 
+from ..core.parameters import DEFAULTS
 from ..cosim.configurations import BY_KEY
 from .figures import write_figures
 from .markdown import report_text
@@ -125,7 +126,7 @@ def quadrature_samples(al: Aligned) -> List[int]:
 def scenario_dict(stop_time: float) -> Dict[str, object]:
     """The scenario and conventions, for ``scenario.json``."""
     return {
-        "paper": {"J": PLANT["J"], "b": PLANT["b"], "Ts": TS, "Kp": 100.0, "Kd": 10.0},
+        "paper": {"J": PLANT["J"], "b": PLANT["b"], "Ts": TS, "Kp": DEFAULTS["Kp"], "Kd": DEFAULTS["Kd"]},
         "inertia_ratio": INERTIA_RATIO, "nominal": dict(NOMINAL),
         "plant": {k: v for k, v in PLANT.items() if k not in ("J", "b")},
         "reference": dict(REFERENCE), "stop_time": stop_time,
