@@ -1,4 +1,5 @@
-"""Every declared parameter bound walked across its edge: the FMU and the core give one verdict.
+"""Every declared parameter bound walked across its edge: the FMU and the core give one verdict;
+and the step tolerance the FMU's documentation quotes is the one it applies.
 
 For each bound of each FMU parameter, three values: just inside (``math.nextafter`` towards the
 allowed side; an Integer one step), on the bound, and just outside.  The expected verdict follows
@@ -13,10 +14,12 @@ refuse it for that reason, with the same message.
 """
 
 import math
+import re
+import zipfile
 
 import pytest
 
-from fmu_helpers import FMI_FATAL, FMI_OK
+from fmu_helpers import FMI_DISCARD, FMI_FATAL, FMI_OK, TS
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.core.errors import ParameterError
 from hpdob_fmu.core.fmu_records import params_from_values
@@ -76,3 +79,15 @@ def test_fmu_and_core_refuse_the_same_values_with_the_same_message(name, paramet
         logged_status, _, message = fmu.logs[-1]
         assert logged_status == FMI_FATAL
         assert f": {core} (fmi2ExitInitializationMode)" in message, message
+
+
+@pytest.mark.parametrize("name", [n for n in fmu_variables.FMU_NAMES if fmu_variables.FMUS[n].fixed_step])
+def test_documented_step_tolerance_is_the_one_applied(name, fmu_paths, open_fmu):
+    with zipfile.ZipFile(fmu_paths[name]) as z:
+        page = z.read("documentation/index.html").decode()
+    (quoted,) = re.findall(r"the communication step must be Ts \(within a relative ([0-9.e+-]+)\)", page)
+    rtol = float(quoted)
+    fmu = open_fmu(name)
+    assert fmu.initialize() == FMI_OK
+    assert fmu.step(0.0, TS * (1 + 2 * rtol)) == FMI_DISCARD
+    assert fmu.step(0.0, TS * (1 + rtol / 2)) == FMI_OK
