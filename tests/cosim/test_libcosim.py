@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 from conftest import MODELS
-from hpdob_fmu.core.fmu_records import run_core
 from hpdob_fmu.core.errors import CosimError, HpdobError
+from hpdob_fmu.core.fmu_records import run_core
 from hpdob_fmu.cosim import libcosim
 from hpdob_fmu.cosim.configurations import NOMINAL, TS
 from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.cosim.system import read_ssd
-from hpdob_fmu.verify import max_deviation, output_units
+from hpdob_fmu.verify import REPLAY_PARAMETERS, max_deviation, output_units
 
 KEYS = ["dob_g0.15", "hpdob1_g0.15", "hpdob2_g0.15"]
 TOOLS = [pytest.param(t, marks=pytest.mark.skipif(bool(libcosim.unavailable(t)), reason=str(libcosim.unavailable(t))))
@@ -30,11 +30,7 @@ TOOLS = [pytest.param(t, marks=pytest.mark.skipif(bool(libcosim.unavailable(t)),
 JACOBI_JN = 0.25  # Jn/J = 2: stable under Jacobi delays
 STOP_TIME = 0.5
 DYADIC = 2.0 ** -9
-PARAMETERS = {
-    "ConventionalDOb": {"g": 0.3, "tau_hat_start": 0.05},
-    "HPDOb1": {"g_p": 0.4, "g_o": 0.2, "tau_hat_start": 0.05},
-    "HPDOb2": {"g_p": 0.25, "g_o": 0.35, "tau_hat_start": -0.02},
-}
+PARAMETERS = REPLAY_PARAMETERS  # non-default gains and start, as in hpdob-fmu verify
 
 
 def _measurements(n=1500, seed=11):

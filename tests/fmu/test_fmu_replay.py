@@ -11,12 +11,9 @@ from fmpy.util import read_csv, write_csv
 
 from fmu_helpers import OBSERVERS, TS, core_observer, core_plant, recorded_sequence
 from hpdob_fmu.core.fmu_records import run_core
+from hpdob_fmu.verify import REPLAY_PARAMETERS
 
-PARAMETERS = {
-    "ConventionalDOb": {"g": 0.3, "tau_hat_start": 0.05},
-    "HPDOb1": {"g_p": 0.4, "g_o": 0.2, "tau_hat_start": 0.05},
-    "HPDOb2": {"g_p": 0.25, "g_o": 0.35, "tau_hat_start": -0.02},
-}
+PARAMETERS = REPLAY_PARAMETERS  # non-default gains and start, as in hpdob-fmu verify
 
 
 @pytest.mark.parametrize("name", OBSERVERS)
