@@ -24,8 +24,8 @@ from __future__ import annotations
 from typing import Dict, NamedTuple, Optional, Tuple, Union
 
 from . import parameters
-from .errors import format_number
 from .controller import ReferenceParams
+from .errors import format_number
 from .observers import gain_names
 from .plant import DisturbanceParams
 

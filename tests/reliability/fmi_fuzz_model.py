@@ -56,8 +56,8 @@ SPECIAL_REALS = (NAN, INF, -INF, 1e308, -1e308, 1.7976931348623157e308, 5e-324, 
                  1e-300, -1e300, 1e20, -1e20, -1.0, 1e-9)
 SPECIAL_INTEGERS = (0, 1, 2, 3, -1, 7, 2**31 - 1, -(2**31), 1000, 4096)
 WORK_PARAMETERS = {"n_substeps": 64}
-"""Integer parameters whose value is work per step: fuzzed only up to this value (2**31 - 1 RK4
-sub-steps per step is valid and would simply run for hours; see the README)."""
+"""Integer parameters whose value is work per step: fuzzed only up to this value (the declared
+maximum of n_substeps, 10000 sub-steps, is ~13 ms per step: too slow for thousands of fuzzed calls)."""
 
 
 class PropertyFailure(AssertionError):
