@@ -191,10 +191,11 @@ def _fmu_replay(fmu_path: Path, q, qd, u) -> float:
 
 
 def offline(fmu_dir: Path, sizes: dict) -> dict:
-    from hpdob_fmu.core.observers import make_observer_params, start, step
+    from hpdob_fmu.core.fmu_records import params_from_values
+    from hpdob_fmu.core.observers import start, step
     from hpdob_fmu.offline import estimate
 
-    p = make_observer_params(0.125, 0.045, 1e-4, 0.15, 0.15, order=2)
+    p = params_from_values("HPDOb2", {})  # the paper's defaults
     n = sizes["offline_samples"]
     q, qd, u = _signals(n)
     vec = []
