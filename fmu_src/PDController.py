@@ -1,4 +1,4 @@
-"""``PDController`` FMU: PD position control with disturbance feedback, DESIGN section 3.
+"""``PDController`` FMU: PD position control with disturbance feedback, docs/design.md section 3.
 
 A fixed-step discrete FMU: the doStep at ``t_k`` computes, from the inputs set at ``t_k``,
 ``u(k) = Jn (qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)) + bn qd + use_dob * tau_hat(k)`` and the

@@ -435,7 +435,7 @@ class HpdobSlave(Fmi2Slave):
 class FixedStepSlave(HpdobSlave):
     """A sampled FMU: one doStep = one sample of period ``Ts``; samples counted as integers.
 
-    The doStep at ``t_k = t_start + k Ts`` processes sample ``k`` (DESIGN section 2); subclasses
+    The doStep at ``t_k = t_start + k Ts`` processes sample ``k`` (docs/design.md section 2); subclasses
     implement :meth:`sample`.  Before the first doStep the outputs are, unless :meth:`initial` is
     overridden, a preview of sample 0 with the inputs present at ``fmi2ExitInitializationMode``
     (the observers' start values).
@@ -545,7 +545,7 @@ class ObserverSlave(FixedStepSlave):
     """The observer FMUs over :mod:`~.core.observers`; the order comes from the FMU name.
 
     Sample 0 is :func:`~.core.observers.start`, sample ``k > 0`` is :func:`~.core.observers.step`
-    with ``q(k)``, ``qd(k)`` and ``u = u(k-1)`` (DESIGN section 2).
+    with ``q(k)``, ``qd(k)`` and ``u = u(k-1)`` (docs/design.md section 2).
     """
 
     def make_params(self, values):

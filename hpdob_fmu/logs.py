@@ -5,7 +5,7 @@ A log is a CSV file: one header line naming the columns (quoted or not; FMPy wri
 ``qd(k)`` and a torque column.  Columns are found by their exact header name (surrounding blanks
 ignored); other columns are ignored and never parsed.
 
-Two meanings of the torque column, both mapped to the observer input ``u(k-1)`` of DESIGN
+Two meanings of the torque column, both mapped to the observer input ``u(k-1)`` of docs/design.md
 section 2 (the torque applied over ``[t_{k-1}, t_k]``):
 
 * *commanded* (default): ``u[k]`` is commanded at ``t_k`` and held until ``t_{k+1}``, so the
@@ -339,7 +339,7 @@ def estimate_log(
 ) -> LogEstimate:
     """Run a DOb (``order = 0``) or HPDOb over the log and write ``time, tau_hat[, tau_hat_p, delta_hat]``.
 
-    The observer is :func:`hpdob_fmu.offline.estimate` (eq. 7-8, 12, 17-19 in DESIGN section 2
+    The observer is :func:`hpdob_fmu.offline.estimate` (eq. 7-8, 12, 17-19 in docs/design.md section 2
     timing), continued chunk by chunk from its state; ``g_p`` is ignored by the DOb.  The CSV
     (FMPy's layout: quoted header, ``time`` first) is written to ``output + '.partial'`` and
     renamed to ``output`` when complete; on any failure the partial file is deleted.

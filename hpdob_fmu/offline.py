@@ -66,7 +66,7 @@ def estimate(
     state: Optional[ObserverState] = None,
     tau_hat_start: float = 0.0,
 ) -> tuple[Estimates, ObserverState]:
-    """Run the observer ``p`` over sequences, in the per-sample core's timing (DESIGN section 2).
+    """Run the observer ``p`` over sequences, in the per-sample core's timing (docs/design.md section 2).
 
     Parameters
     ----------

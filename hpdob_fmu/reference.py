@@ -1,7 +1,7 @@
 """Monolithic reference simulation of the closed loop: plant + observer + PD controller.
 
 It makes exactly the calls the co-simulation makes (the FMU slaves call the same core functions),
-in one Python loop, with the two schedule semantics of DESIGN section 4:
+in one Python loop, with the two schedule semantics of docs/design.md section 4:
 
 ``gauss-seidel`` (observer -> controller -> plant, the paper's zero-delay digital controller)
     At ``t_k`` the observer gets the plant's ``q(k)``, ``qd(k)``, ``u_applied(k-1)`` and computes

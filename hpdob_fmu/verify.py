@@ -1,4 +1,4 @@
-"""The verification matrix of DESIGN section 5, as a library: every check returns rows of a table.
+"""The verification matrix of docs/design.md section 5, as a library: every check returns rows of a table.
 
 Each :class:`Check` row names the matrix item, what was compared, the tool, the measured maximum
 deviation and its bound.  Deviations are relative to the signals' size: for every compared
@@ -76,7 +76,7 @@ REPLAY_PARAMETERS = {  # non-default gains and start: the replay must not pass b
 class Check(NamedTuple):
     """One row of the verification table."""
 
-    item: int  # DESIGN section 5 item
+    item: int  # docs/design.md section 5 item
     check: str
     tool: str
     deviation: float  # measured maximum (relative) deviation; problems for item 1; nan if not run
@@ -170,7 +170,7 @@ def recorded_measurements(n: int) -> Dict[str, np.ndarray]:
 
 
 def core_observer(name: str, seq: Mapping[str, np.ndarray], parameters: Mapping[str, float]) -> Dict[str, np.ndarray]:
-    """The core's outputs of observer FMU ``name`` per sample ``k`` (DESIGN section 2)."""
+    """The core's outputs of observer FMU ``name`` per sample ``k`` (docs/design.md section 2)."""
     values = {v.name: v.start for v in fmu_variables.FMUS[name].variables if v.causality == "parameter"}
     values.update(parameters)
     order = fmu_variables.OBSERVER_ORDERS[name]

@@ -3,7 +3,7 @@
 - :mod:`.transfer`: z-domain transfer functions on the exact discrete nominal plant, eq. (9), (20):
   disturbance -> estimation error / estimate, measurement noise -> estimate, frequency responses,
   Nyquist and RMS noise gains.
-- :mod:`.closed_loop`: the loop real plant + observer + PD controller (DESIGN sections 3-4) as a
+- :mod:`.closed_loop`: the loop real plant + observer + PD controller (docs/design.md sections 3-4) as a
   matrix ``x_cl(k+1) = M x_cl(k)``, for the Gauss-Seidel and the Jacobi schedule.
 - :mod:`.stability`: spectral-radius maps and the stability boundary in the ``(g, Jn/J)`` plane.
 - :mod:`.plots`, :mod:`.report`: figures and the ``hpdob-fmu analyze`` report.

@@ -4,11 +4,11 @@ The real plant has inertia ``J`` and friction ``b`` (exact ZOH, eq. 3); observer
 the nominal ``Jn``, ``bn``.  The loop regulates to zero with no external disturbance, so every
 signal is linear in the initial state and the per-sample map is a matrix ``M``.  It is built by
 probing that map with unit vectors, where the map itself runs the core observer
-(:func:`hpdob_fmu.core.observers.step`, eq. 7-8, 12, 17-19), the controller law of DESIGN section 3
+(:func:`hpdob_fmu.core.observers.step`, eq. 7-8, 12, 17-19), the controller law of docs/design.md section 3
 
     u(k) = Jn (Kp (0 - q(k)) + Kd (0 - qd(k))) + bn qd(k) + tau_hat          (tau_hat = 0 for PD)
 
-and the exact plant ``x(k+1) = A_D x(k) + B_D u_applied(k)``.  Two schedules (DESIGN section 4):
+and the exact plant ``x(k+1) = A_D x(k) + B_D u_applied(k)``.  Two schedules (docs/design.md section 4):
 
 ``"gauss-seidel"``
     at ``t_k`` the observer gets ``x(k)``, ``u(k-1)`` and gives ``tau_hat(k)``; the controller gives
@@ -146,9 +146,9 @@ def closed_loop_matrix(
     g : float
         Observer gain of eq. (21), ``0 < g < 2`` (ignored for the PD controller).
     Kp, Kd : float
-        PD gains of the controller law (DESIGN section 3).
+        PD gains of the controller law (docs/design.md section 3).
     schedule : {"gauss-seidel", "jacobi"}
-        Co-simulation schedule, DESIGN section 4.
+        Co-simulation schedule, docs/design.md section 4.
 
     Returns
     -------

@@ -8,7 +8,7 @@ recursion eq. (7)/(17) with ``tau_hat(k) = z(k) - L'x(k)`` (eq. 8) collapses, fo
 
 (use ``(1 - g) z(k-1) = (1 - g)(tau_hat(k-1) + L'x(k-1))`` and substitute the plant).  The error
 ``e = tau - tau_hat`` therefore obeys ``e(k) = (1 - g) e(k-1) + tau(k) - tau(k-1) - Delta_hat(k-1)``,
-which is eq. (9)/(20) with the one-sample timing of DESIGN section 2 (``Delta_hat(k-1)`` enters
+which is eq. (9)/(20) with the one-sample timing of docs/design.md section 2 (``Delta_hat(k-1)`` enters
 ``z(k)``).  With the predictor ``T_p/T = g_p / (z - a_p)`` (eq. 12) and the change model
 ``Delta_hat = W(z) T_p``, ``W(z) = sum_j w_j z^-j`` (eq. 18, corrected eq. 19):
 

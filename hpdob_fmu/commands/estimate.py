@@ -18,7 +18,7 @@ DEFAULTS = dict(Jn=0.125, bn=0.045, g=0.15)
 
 EPILOG = """\
 The torque column u is, by default, the torque commanded at each sample and held until the next
-one, so the observer's input at sample k is u of row k-1 (DESIGN section 2).  With --u-is-applied
+one, so the observer's input at sample k is u of row k-1 (docs/design.md section 2).  With --u-is-applied
 the column already is the torque applied over the interval ending at its row, used unshifted:
 that is plant.u_applied in a co-simulation result (hpdob-fmu simulate), e.g.
 

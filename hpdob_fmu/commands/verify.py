@@ -1,4 +1,4 @@
-"""``hpdob-fmu verify``: run the verification matrix of DESIGN section 5 and print its table."""
+"""``hpdob-fmu verify``: run the verification matrix of docs/design.md section 5 and print its table."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def register(subparsers) -> None:
         "verify",
         help="run the verification matrix (validate, replay, closed loops, isolation, oracles)",
         description="Build the FMUs (unless --fmu-dir is given) and run the tool-independent "
-        "verification matrix of DESIGN section 5 through fmpy, libcosim and ecos; print one row per "
+        "verification matrix of docs/design.md section 5 through fmpy, libcosim and ecos; print one row per "
         "check and exit non-zero if any check fails.",
     )
     parser.add_argument("--fmu-dir", type=Path,

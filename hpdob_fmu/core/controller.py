@@ -2,7 +2,7 @@
 
 The outer loop is the paper's PD controller (``Kp = 100``, ``Kd = 10``); the inner loop adds the
 observer's estimate ``tau_hat`` of the nominal disturbance variable (eq. (2)), which cancels it
-through the nominal model ``Jn q'' + bn q' = u - tau_dn`` (DESIGN section 3, ``PDController``)::
+through the nominal model ``Jn q'' + bn q' = u - tau_dn`` (docs/design.md section 3, ``PDController``)::
 
     u(k) = Jn (qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)) + bn qd + use_dob * tau_hat(k).
 
@@ -91,7 +91,7 @@ def make_controller_params(
     use_dob: bool = True,
     reference: ReferenceParams = ReferenceParams(),
 ) -> ControllerParams:
-    """Validate and build the controller of DESIGN section 3 (defaults: paper section IV).
+    """Validate and build the controller of docs/design.md section 3 (defaults: paper section IV).
 
     Parameters
     ----------
@@ -167,7 +167,7 @@ def control(c: ControllerParams, k: int, q: float, qd: float, tau_hat: float) ->
     """Control torque of sample ``k`` and the reference it tracks: ``(u, q_ref, qd_ref)``.
 
     ``u = Jn (qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)) + bn qd + use_dob * tau_hat`` with the
-    reference at ``t_k = k * Ts`` (integer sample count; DESIGN section 3, ``PDController``).
+    reference at ``t_k = k * Ts`` (integer sample count; docs/design.md section 3, ``PDController``).
     With ``tau_hat = tau_dn`` (eq. (2)) and continuous sampling the error obeys ``e'' + Kd e' + Kp e = 0``.
 
     Parameters

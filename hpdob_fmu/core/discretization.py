@@ -1,6 +1,6 @@
 """Exact zero-order-hold discretisation of the servo model, paper eq. (1)-(4).
 
-The nominal servo ``Jn q'' + bn q' = u - tau_dn`` has, with the sign erratum of DESIGN section 1,
+The nominal servo ``Jn q'' + bn q' = u - tau_dn`` has, with the sign erratum of docs/design.md section 1,
 
     A_C = [[0, 1], [0, -b/J]],   B_C = D_C = [0, 1/J]^T.
 

@@ -13,10 +13,10 @@ The conventional DOb is that recursion alone.  The HPDOb runs it twice: a predic
 
 (``nabla`` the backward difference), and the observer proper (gain ``g_o``, eq. 15-17) that adds
 ``Delta_hat`` to its update.  ``N = 1`` is eq. (18); ``N = 2`` gives ``3/2, -2, +1/2``, the corrected
-eq. (19) (the paper prints ``+3/2`` for the last weight; see DESIGN section 1).  ``N = 0`` is the
+eq. (19) (the paper prints ``+3/2`` for the last weight; see docs/design.md section 1).  ``N = 0`` is the
 conventional DOb.
 
-Timing follows DESIGN section 2: the sample-``k`` update receives ``q(k)``, ``qd(k)`` and ``u(k-1)``.
+Timing follows docs/design.md section 2: the sample-``k`` update receives ``q(k)``, ``qd(k)`` and ``u(k-1)``.
 """
 
 from __future__ import annotations
@@ -184,7 +184,7 @@ def _check_inputs(q: float, qd: float, u_prev: Optional[float]) -> None:
 
 
 def start(p: ObserverParams, q0: float, qd0: float, tau_hat_start: float = 0.0) -> ObserverState:
-    """State at sample ``k = 0`` (DESIGN section 2): no advance, ``tau_hat(0) = tau_hat_start``.
+    """State at sample ``k = 0`` (docs/design.md section 2): no advance, ``tau_hat(0) = tau_hat_start``.
 
     ``z(0) = L_o'x(0) + tau_hat_start``; the predictor starts likewise, its history is
     ``tau_hat_p(-j) = tau_hat_p(0)``, so ``Delta_hat(0) = 0``.
@@ -201,7 +201,7 @@ def start(p: ObserverParams, q0: float, qd0: float, tau_hat_start: float = 0.0) 
 
 
 def step(p: ObserverParams, s: ObserverState, q: float, qd: float, u_prev: float) -> ObserverState:
-    """Advance from sample ``k-1`` to ``k`` (DESIGN section 2), eq. (7)-(8), (12), (17)-(19).
+    """Advance from sample ``k-1`` to ``k`` (docs/design.md section 2), eq. (7)-(8), (12), (17)-(19).
 
     Parameters
     ----------

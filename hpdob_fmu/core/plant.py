@@ -1,6 +1,6 @@
 """Servo plant of the paper's simulations: dynamics, disturbance model and sensor.
 
-The true plant is the servo of eq. (1) with the corrected sign of ``A_C`` (DESIGN section 1)::
+The true plant is the servo of eq. (1) with the corrected sign of ``A_C`` (docs/design.md section 1)::
 
     J q'' + b q' = u - tau_d(t, q, q'),
     tau_d = coulomb * tanh(q' / coulomb_velocity) + gravity * sin(q)
@@ -161,7 +161,7 @@ def make_plant_params(
     disturbance: DisturbanceParams = DisturbanceParams(),
     n_substeps: int = DEFAULT_N_SUBSTEPS,
 ) -> PlantParams:
-    """Validate and build the true servo of eq. (1) (``A_C`` with ``-b/J``, DESIGN section 1).
+    """Validate and build the true servo of eq. (1) (``A_C`` with ``-b/J``, docs/design.md section 1).
 
     Parameters
     ----------
@@ -377,7 +377,7 @@ def measure(s: SensorParams, q: float, qd: float, rng: random.Random) -> tuple[f
 
 
 def nominal_disturbance(J: float, b: float, Jn: float, bn: float, qd: float, u: float, tau_d: float) -> float:
-    """Nominal disturbance variable ``tau_dn`` of eq. (2), corrected (DESIGN section 1).
+    """Nominal disturbance variable ``tau_dn`` of eq. (2), corrected (docs/design.md section 1).
 
     ``tau_dn = (Jn/J)(tau_d + b q' - u) + u - bn q'``: the torque that makes the nominal model
     ``Jn q'' + bn q' = u - tau_dn`` reproduce the acceleration of the true servo; this is what the

@@ -4,7 +4,7 @@ The FMU slave and the monolithic reference (:mod:`hpdob_fmu.reference`) both cal
 functions, so the co-simulation and the reference make the same floating-point operations in the
 same order and agree bit for bit.
 
-Outputs at a communication point ``t`` (DESIGN section 3): measured ``q``, ``qd`` (sensor model of
+Outputs at a communication point ``t`` (docs/design.md section 3): measured ``q``, ``qd`` (sensor model of
 :func:`~.plant.measure`, one draw per communication point), ``u_applied``, the torque held over the
 step that ended at ``t`` (0 before the first step), and ``tau_d``, the true external disturbance
 at ``t`` evaluated with the ``tau_in`` held over that step (at the start: the ``tau_in`` set

@@ -3,12 +3,12 @@
 ``models/*.ssd`` are written from these declarations by :func:`~.ssd_writer.write_models`
 (``python build_scripts/write_models.py``), and a test checks that the committed files are what
 the declarations give.  The scenario values (disturbances, reference, nominal-vs-real inertia)
-are the project's choice, documented in the README: the paper gives only ``J``, ``b``, ``Ts``,
+are the project's choice, documented in docs/paper.md: the paper gives only ``J``, ``b``, ``Ts``,
 ``Kp``, ``Kd`` and the observer gains.
 
 Every configuration has three components at most: ``plant`` (``ServoPlant``), ``controller``
 (``PDController``) and ``observer`` (``ConventionalDOb``, ``HPDOb1`` or ``HPDOb2``), wired as in
-DESIGN section 4.
+docs/design.md section 4.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ class Configuration:
         return tuple(pairs)
 
     def connections(self) -> Tuple[Tuple[str, str, str, str], ...]:
-        """``(source component, output, target component, input)`` of DESIGN section 4."""
+        """``(source component, output, target component, input)`` of docs/design.md section 4."""
         wires = [("plant", "q", "controller", "q"), ("plant", "qd", "controller", "qd"),
                  ("controller", "u", "plant", "u")]
         if self.observer_fmu:

@@ -1,4 +1,4 @@
-"""Fixed-step co-simulation master over FMPy's ``FMU2Slave`` (DESIGN section 4).
+"""Fixed-step co-simulation master over FMPy's ``FMU2Slave`` (docs/design.md section 4).
 
 Schedules
 ---------

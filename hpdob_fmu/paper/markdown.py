@@ -259,16 +259,16 @@ def assumptions_section(s: Mapping, runs: Sequence[Run]) -> List[str]:
     return [
         "## Assumptions",
         "",
-        "- The servo is eq. (1) with the physically correct A_C = [[0, 1], [0, -b/J]] (DESIGN section 1); eq. (2) "
+        "- The servo is eq. (1) with the physically correct A_C = [[0, 1], [0, -b/J]] (docs/design.md section 1); eq. (2) "
         "with the missing D_Cn^T; HPDOb2 uses the corrected eq. (19) weights 3/2, -2, +1/2.",
         "- The plant is integrated with classical RK4 (2 sub-steps per sample, split at the load step), u and tau_in "
         "held over each sample (zero-order hold); tau_in = 0.",
         "- Schedule Gauss-Seidel, observer -> controller -> plant: the paper's zero-delay digital controller "
-        "(DESIGN section 4). Every co-simulation run is compared with the monolithic reference "
+        "(docs/design.md section 4). Every co-simulation run is compared with the monolithic reference "
         "(`hpdob_fmu.reference`), column by column.",
         "- The observers get the measured q(k), qd(k) and the torque applied over the previous sample "
         "(`plant.u_applied`); tau_hat_start = 0.",
-        "- The controller is u = Jn (qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)) + bn qd + tau_hat (DESIGN section 3). "
+        "- The controller is u = Jn (qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)) + bn qd + tau_hat (docs/design.md section 3). "
         "It uses the nominal Jn also in the PD-only runs, so their effective gains on the real servo are Jn/J "
         f"= {s['inertia_ratio']:g} times Kp and Kd.",
         "- bn = b: the only model error is the inertia.",

@@ -6,7 +6,7 @@ disturbances" without giving them.  The values chosen here are declared once, in
 :mod:`hpdob_fmu.cosim.configurations` (``models/*.ssd`` are generated from it); this module adds
 what only the paper run needs: the sensor model of the "sensor on" runs, the metric windows, the
 monolithic-reference loop of each configuration and its stability margins
-(:mod:`hpdob_fmu.analysis.closed_loop`, zero-delay Gauss-Seidel loop, DESIGN section 4).
+(:mod:`hpdob_fmu.analysis.closed_loop`, zero-delay Gauss-Seidel loop, docs/design.md section 4).
 
 Why ``Jn/J = 4.5``
 ------------------
@@ -139,7 +139,7 @@ def sensor_start_values(sensor: Dict[str, float]) -> Dict[str, float]:
 
 
 class Margins(NamedTuple):
-    """Stability margins of one run's linearised loop (no disturbance, Gauss-Seidel, DESIGN section 4).
+    """Stability margins of one run's linearised loop (no disturbance, Gauss-Seidel, docs/design.md section 4).
 
     ``fast_*`` are the modes farther than ``SLOW_DISTANCE`` from ``z = 1`` (the observer modes; the
     PD poles sit at ``|z - 1| ~ Kd Ts``); the damping ratio of a pole ``z`` is that of

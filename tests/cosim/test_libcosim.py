@@ -1,4 +1,4 @@
-"""The OSP importers (libcosim, ecos) on our FMUs and systems: DESIGN section 5, items 2 and 4.
+"""The OSP importers (libcosim, ecos) on our FMUs and systems: docs/design.md section 5, items 2 and 4.
 
 * Open-loop replay of each observer FMU = the core, sample by sample (row ``k + 1`` after the
   ``doStep`` from ``t_k`` is sample ``k``).

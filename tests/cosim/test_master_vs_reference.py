@@ -1,4 +1,4 @@
-"""DESIGN section 5, items 3 and 4 (fmpy part): the co-simulation equals the monolithic reference.
+"""docs/design.md section 5, items 3 and 4 (fmpy part): the co-simulation equals the monolithic reference.
 
 Every output of every component, at every communication point, over one second with the
 nonlinear disturbances on, bit for bit: the FMUs call the same core functions as the reference,

@@ -126,7 +126,7 @@ def recorded_sequence(n: int = 300, seed: int = 3) -> Dict[str, np.ndarray]:
 
 
 def core_observer(name: str, seq: Dict[str, np.ndarray], **parameters) -> Dict[str, np.ndarray]:
-    """The core's outputs per sample k (DESIGN section 2) for FMU ``name`` with ``parameters``."""
+    """The core's outputs per sample k (docs/design.md section 2) for FMU ``name`` with ``parameters``."""
     values = {v.name: v.start for v in fmu_variables.FMUS[name].variables if v.causality == "parameter"}
     values.update(parameters)
     order = fmu_variables.OBSERVER_ORDERS[name]

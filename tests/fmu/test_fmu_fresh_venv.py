@@ -1,4 +1,4 @@
-"""Self-contained runtime (DESIGN section 5.5): every FMU runs in a fresh virtual environment that
+"""Self-contained runtime (docs/design.md section 5, item 5): every FMU runs in a fresh virtual environment that
 has fmpy but neither this package, nor scipy, nor pythonfmu, and gives the same outputs."""
 
 import subprocess

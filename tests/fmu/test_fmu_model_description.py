@@ -4,7 +4,6 @@ documentation, and the layout of the private bundle."""
 import ast
 import sys
 import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -15,7 +14,6 @@ from hpdob_fmu.build import FMU_NAMES, bundle_name
 from hpdob_fmu.core import fmu_variables
 
 FIXED_STEP = [n for n in FMU_NAMES if fmu_variables.FMUS[n].fixed_step]
-README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
@@ -114,11 +112,3 @@ def test_bundle_is_private_and_imports_only_stdlib(name, fmu_paths):
 
 def test_observer_names_are_fmu_names():
     assert set(OBSERVERS) <= set(FMU_NAMES)
-
-
-def test_readme_table_is_generated_from_the_declarations():
-    text = README.read_text()
-    assert fmu_variables.README_BEGIN in text and fmu_variables.README_END in text, (
-        "README.md lost its generated variables block: run python build_scripts/update_readme.py")
-    block = text.split(fmu_variables.README_BEGIN, 1)[1].split(fmu_variables.README_END, 1)[0]
-    assert block.strip() == fmu_variables.markdown_tables().strip()

@@ -1,4 +1,4 @@
-"""Open-loop replay: each FMU driven through fmpy gives what the core computes (DESIGN section 5.2).
+"""Open-loop replay: each FMU driven through fmpy gives what the core computes (docs/design.md section 5, item 2).
 
 Observers get recorded measurement sequences ``q(k)``, ``qd(k)``, ``u(k-1)`` step by step and through
 ``fmpy.simulate_fmu`` with an input signal; the plant and the controller are compared likewise.

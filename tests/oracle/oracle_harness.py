@@ -43,7 +43,7 @@ def core_params(nominal: NominalCase, case: ObserverCase):
 
 def run_core(params, x: np.ndarray, u: np.ndarray, tau_hat_start: float = 0.0,
              with_history: bool = False):
-    """Feed ``x(0..N)`` and ``u(0..N-1)`` to the core with the DESIGN section 2 timing.
+    """Feed ``x(0..N)`` and ``u(0..N-1)`` to the core with the docs/design.md section 2 timing.
 
     Returns an :class:`paper_oracle.OracleRun` (and the list of histories if asked).
     """

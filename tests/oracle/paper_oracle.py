@@ -2,7 +2,7 @@
 
 Nothing here imports :mod:`hpdob_fmu`; the tests compare the core against these functions.
 
-Model (paper eq. 1-4, with the DESIGN errata)
+Model (paper eq. 1-4, with the errata of docs/design.md section 1.2)
 ---------------------------------------------
 ``A_C = [[0, 1], [0, -bn/Jn]]`` (sign erratum), ``B_C = D_C = [0, 1/Jn]^T``;
 ``A_D = e^{A_C Ts}``, ``B_D = D_D = int_0^Ts e^{A_C s} B_C ds`` from ``expm`` of an augmented
@@ -17,7 +17,7 @@ Observer (eq. 5-8, 10-12, 15-19, gains eq. 21) in matrix form
 + Delta_hat(k-1)`` (eq. 7, 12, 17), ``tau_hat(k) = z_hat(k) - L^T x(k)`` (eq. 8);
 ``Delta_hat(k) = sum_j w_j tau_hat_p(k-j)`` (eq. 18, corrected eq. 19).
 
-Timing (DESIGN section 2): at sample ``k`` the observer receives ``x(k)`` and ``u(k-1)`` and
+Timing (docs/design.md section 2): at sample ``k`` the observer receives ``x(k)`` and ``u(k-1)`` and
 advances from ``k-1`` with the stored ``x(k-1)``, ``u(k-1)`` and ``Delta_hat(k-1)``. Start:
 ``z(0) = L^T x(0) + tau_hat_start`` (both loops), ``tau_hat_p(-j) = tau_hat_p(0)``.
 
@@ -54,7 +54,7 @@ from scipy.linalg import expm
 DOB_WEIGHTS: tuple = ()
 #: Eq. (18), first-order Taylor model.
 HPDOB1_WEIGHTS = (1.0, -1.0)
-#: Eq. (19) corrected (DESIGN section 1): second-order Taylor model with backward differences.
+#: Eq. (19) corrected (docs/design.md section 1): second-order Taylor model with backward differences.
 HPDOB2_WEIGHTS = (1.5, -2.0, 0.5)
 #: Eq. (19) as printed in the paper: biased (the weights sum to 1, not 0).
 PRINTED_EQ19_WEIGHTS = (1.5, -2.0, 1.5)
@@ -134,7 +134,7 @@ def run_observer(model: NominalModel, g_o: float, g_p: float, weights: Sequence[
     """Run the DOb (``weights = ()``) or an HPDOb on measurements ``x(0..N)`` and ``u(0..N-1)``.
 
     Matrix form of eq. (5)-(8), (10)-(12), (15)-(17) with ``Delta_hat`` from ``weights``
-    (eq. 18 / 19), timing of DESIGN section 2.
+    (eq. 18 / 19), timing of docs/design.md section 2.
     """
     weights = tuple(weights)
     n = len(x) - 1

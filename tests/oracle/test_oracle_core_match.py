@@ -91,6 +91,6 @@ def test_history_and_start(case):
     expected = np.array([[oracle.tau_hat_p[max(k - j, 0)] for j in range(1, order + 1)]
                          for k in range(len(histories))])
     np.testing.assert_allclose(np.array(histories), expected, rtol=0, atol=RTOL * scale)
-    # DESIGN section 2: tau_hat(0) = tau_hat_p(0) = tau_hat_start, Delta_hat(0) = 0
+    # docs/design.md section 2: tau_hat(0) = tau_hat_p(0) = tau_hat_start, Delta_hat(0) = 0
     np.testing.assert_allclose([core.tau_hat[0], core.tau_hat_p[0], core.delta_hat[0]],
                                [TAU_HAT_START, TAU_HAT_START, 0.0], rtol=0, atol=1e-12)

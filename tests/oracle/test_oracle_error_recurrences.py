@@ -3,7 +3,7 @@
 Which ``tau`` is estimated
 --------------------------
 On the exact discrete nominal plant ``x(k+1) = A_D x(k) + B_D u(k) - D_D tau(k)`` (eq. 4),
-``tau(k)`` is the disturbance acting over ``[t_k, t_{k+1}]``. Under the DESIGN section 2 timing,
+``tau(k)`` is the disturbance acting over ``[t_k, t_{k+1}]``. Under the docs/design.md section 2 timing,
 the observer at sample ``k`` advances ``z_hat`` from ``k-1`` with ``x(k-1)``, ``u(k-1)`` and
 ``Delta_hat(k-1)`` and outputs ``tau_hat(k) = z_hat(k) - L^T x(k)``. Eliminating ``z_hat`` with
 ``L^T (A_D x(k-1) + B_D u(k-1) - x(k)) = L^T D_D tau(k-1) = g tau(k-1)`` gives

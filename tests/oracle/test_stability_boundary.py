@@ -4,8 +4,8 @@ For several inertia ratios ``Jn/J`` the boundary gain ``g_b`` of
 :func:`hpdob_fmu.analysis.critical_gain` is computed from the spectral radius of the loop matrix.
 Then the loop is simulated just inside (``0.95 g_b``) and just outside (``1.05 g_b``) by a direct
 loop written here, independent of the matrix: the real plant discretised with ``scipy.linalg.expm``
-(eq. 3), the core observer (:class:`hpdob_fmu.core.observers.Observer`) and the PD law of DESIGN
-section 3, in the Gauss-Seidel and the Jacobi schedule of DESIGN section 4.  The stable side must
+(eq. 3), the core observer (:class:`hpdob_fmu.core.observers.Observer`) and the PD law of docs/design.md
+section 3, in the Gauss-Seidel and the Jacobi schedule of docs/design.md section 4.  The stable side must
 decay, the unstable side must grow at the rate of the spectral radius.
 """
 
@@ -46,7 +46,7 @@ def direct_loop(order, g, ratio, schedule):
     Jn = ratio * J
     observer = None if order is None else Observer(make_observer_params(Jn, BN, TS, g, g, order=order))
 
-    def law(q, qd, tau_hat):  # DESIGN section 3, regulation to 0
+    def law(q, qd, tau_hat):  # docs/design.md section 3, regulation to 0
         return Jn * (KP * (0.0 - q) + KD * (0.0 - qd)) + BN * qd + tau_hat
 
     x = np.array([1e-3, 0.0])

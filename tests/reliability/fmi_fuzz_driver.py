@@ -33,7 +33,7 @@ its C++ layer itself returns ``fmi2Error`` for the functions it does not impleme
 ``fmi2Fatal`` FMI allows only ``fmi2FreeInstance``, so the example ends there.
 
 PythonFMU limitations that the Python slave cannot see are counted in ``limitations`` instead of
-failing (see the README's reliability section): ``fmi2GetRealStatus`` answers in every state (and
+failing (see docs/reliability.md): ``fmi2GetRealStatus`` answers in every state (and
 reports the start of a refused step as the last successful time), and the functions it does not
 implement return ``fmi2Error`` without putting the instance into FMI's error state.
 """

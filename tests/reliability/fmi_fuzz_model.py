@@ -28,7 +28,7 @@ ALLOWED: Dict[str, frozenset] = {
     # FMI 2.0 Co-Simulation, section 4.2.4: the states in which the master may call each function
     # (the table of the standard; the same masks as modelica/Reference-FMUs' fmi2Functions.c).
     # stepFailed is not listed: a refused doStep of these FMUs leaves them in stepComplete at the
-    # end of the last accepted step (the refusal rolls back), see the README's reliability section.
+    # end of the last accepted step (the refusal rolls back), see docs/reliability.md.
     "fmi2SetupExperiment": frozenset({INSTANTIATED}),
     "fmi2EnterInitializationMode": frozenset({INSTANTIATED}),
     "fmi2ExitInitializationMode": frozenset({INIT}),
@@ -57,7 +57,7 @@ SPECIAL_REALS = (NAN, INF, -INF, 1e308, -1e308, 1.7976931348623157e308, 5e-324, 
 SPECIAL_INTEGERS = (0, 1, 2, 3, -1, 7, 2**31 - 1, -(2**31), 1000, 4096)
 WORK_PARAMETERS = {"n_substeps": 64}
 """Integer parameters whose value is work per step: fuzzed only up to this value (2**31 - 1 RK4
-sub-steps per step is valid and would simply run for hours; see the README)."""
+sub-steps per step is valid and would simply run for hours; see docs/reliability.md)."""
 
 
 class PropertyFailure(AssertionError):

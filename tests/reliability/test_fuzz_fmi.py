@@ -279,7 +279,7 @@ def test_limitation_probe_accepts_a_valid_instance(unpacked):
     assert result.returncode == 0 and "REFUSED 0" in result.stdout, result.stderr[-2000:]
 
 
-@pytest.mark.xfail(strict=True, reason="PythonFMU 0.7.0's C++ layer (see LIMITATIONS and the README)")
+@pytest.mark.xfail(strict=True, reason="PythonFMU 0.7.0's C++ layer (see LIMITATIONS and docs/reliability.md)")
 @pytest.mark.parametrize("case", list(LIMITATIONS), ids=list(LIMITATIONS))
 def test_pythonfmu_limitation(unpacked, case):
     """The FMU should refuse each of these and survive; PythonFMU's C++ layer handles them itself."""

@@ -4,7 +4,7 @@ stays finite, and the final state equals the core's (the observers' full interna
 through a serialized FMU state) or the monolithic reference's (the closed loop, every recorded row).
 
 The CI variants run :data:`CI_SAMPLES`; the ``slow`` ones the issue's 10^6
-(``python -m pytest -m slow tests/reliability/test_long_runs.py -s`` prints the numbers the README
+(``python -m pytest -m slow tests/reliability/test_long_runs.py -s`` prints the numbers docs/reliability.md
 reports).
 """
 
@@ -35,7 +35,7 @@ DECIMATION = 100  # record every 0.01 s
 
 
 def core_final_state(name: str, q, qd, u) -> observers.ObserverState:
-    """The core's state after the last sample of ``q(k)``, ``qd(k)``, ``u(k-1)`` (DESIGN section 2)."""
+    """The core's state after the last sample of ``q(k)``, ``qd(k)``, ``u(k-1)`` (docs/design.md section 2)."""
     values = {v.name: v.start for v in fmu_variables.FMUS[name].variables if v.causality == "parameter"}
     order = fmu_variables.OBSERVER_ORDERS[name]
     p = observers.make_observer_params(values["Jn"], values["bn"], values["Ts"],

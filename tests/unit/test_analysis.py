@@ -116,7 +116,7 @@ def test_constant_disturbance_gives_zero_error_and_ramp_error(order, g_o, g_p):
     e = error_tf(p)
     assert abs(e(1.0)) < 1e-12
     assert estimate_tf(p)(1.0) == pytest.approx(1.0, abs=1e-12)
-    # ramp error: lim_{z->1} E(z)/(z - 1) = 1/g for the DOb (DESIGN: Ts*rate/g), 0 for the HPDOb
+    # ramp error: lim_{z->1} E(z)/(z - 1) = 1/g for the DOb (docs/design.md section 1.5: Ts*rate/g), 0 for the HPDOb
     quotient, remainder = np.polydiv(e.num, [1.0, -1.0])
     assert np.max(np.abs(remainder)) < 1e-12
     velocity_error = np.polyval(quotient, 1.0) / np.polyval(e.den, 1.0)

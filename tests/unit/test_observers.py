@@ -109,7 +109,7 @@ def test_constant_inputs_at_rest_keep_the_estimate(order):
 
 
 def test_conventional_dob_is_hpdob_with_zero_change():
-    """DESIGN section 2: the DOb is the HPDOb with Delta_hat = 0.
+    """docs/design.md section 2: the DOb is the HPDOb with Delta_hat = 0.
 
     Both share the observer-loop coefficients for the same gain, and the HPDOb's z update differs
     from the DOb's formula by exactly the stored Delta_hat(k-1).

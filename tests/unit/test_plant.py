@@ -328,7 +328,7 @@ def test_rng_state_round_trip_reproduces_the_noise():
     "Jn, bn", [(J, B), (0.1, 0.0), (0.25, 0.1)], ids=["exact-model", "light-frictionless", "heavy"]
 )
 def test_nominal_disturbance_reproduces_the_true_acceleration(Jn, bn):
-    """DESIGN eq. (2) corrected: Jn qdd + bn qd = u - tau_dn with the true qdd."""
+    """Eq. (2) corrected (docs/design.md section 1.2): Jn qdd + bn qd = u - tau_dn with the true qdd."""
     qd, u, tau_d = 1.7, 0.9, -0.35
     qdd = (u - B * qd - tau_d) / J
     tau_dn = nominal_disturbance(J, B, Jn, bn, qd, u, tau_d)

@@ -1,4 +1,4 @@
-"""The monolithic reference obeys the schedule semantics of DESIGN section 4, row by row."""
+"""The monolithic reference obeys the schedule semantics of docs/design.md section 4, row by row."""
 
 import numpy as np
 import pytest
