@@ -66,7 +66,7 @@ CONSTANTS: Tuple[Constant, ...] = (
     Constant("hpdob_fmu.logs:TIME_TOLERANCE",
              "`estimate`: a log's times may lie this many `Ts` from `t_0 + k Ts`"),
     Constant("hpdob_fmu.verify:REPLAY_BOUND",
-             "Bound of the open-loop replay check, relative to the core's `tau_hat` (section 5, item 2)"),
+             "Bound of the open-loop replay check, relative to the peak of the compared torques (section 5, item 2)"),
     Constant("hpdob_fmu.verify:ORACLE_BOUND",
              "Bound of the analytic-oracle check, steady error relative to the disturbance (section 5, item 6)"),
     Constant("hpdob_fmu.paper.scenario:LOAD_STEP_EXCLUSION",
