@@ -45,7 +45,8 @@ CONSTANTS: Tuple[Constant, ...] = (
              "`Jn/J` of the paper's scenario (the paper does not give it; chosen from the analysis)"),
     Constant("hpdob_fmu.cosim.configurations:STOP_TIME", "Length of each co-simulated run of the paper's scenario [s]"),
     Constant("hpdob_fmu.verify:JACOBI_JN",
-             "`Jn` of the Jacobi runs of `hpdob-fmu verify` [kg.m2] (`Jn/J = 2`: stable under Jacobi delays)"),
+             "`Jn` of the Jacobi runs of `hpdob-fmu verify` [kg.m2], small enough for every loop to be stable under "
+             "Jacobi delays"),
     Constant("hpdob_fmu.core.discretization:_SERIES_BELOW",
              "`bn Ts / Jn` below which `phi2` is summed from its Taylor series (section 1.3)"),
     Constant("hpdob_fmu.core.observers:MAX_ORDER", "Highest order `N` of the change model in the library and the CLI"),
