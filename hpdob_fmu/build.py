@@ -276,17 +276,23 @@ def model_description(xml: bytes, declaration: fmu_variables.FmuDeclaration, bun
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode").encode() + b"\n"
 
 
-def runtime_constant(name: str) -> float:
-    """A numeric constant of the FMU runtime in ``fmu_src/`` (``STEP_RTOL``...), read from its source.
+def runtime_constant(name: str):
+    """The literal assigned to module-level ``name`` in the FMU runtime's sources (``fmu_src/``).
 
-    The runtime imports its bundle relatively, so it cannot be imported here; the documentation
-    quotes the value the FMUs use, not a copy of it.
+    The runtime is bundled into each FMU and imports its bundle relatively, so it is not importable
+    as it stands in the tree: the value is read from its source (exactly one assignment must exist),
+    and the documentation quotes the value the FMUs use, not a copy of it.
     """
-    for path in sorted(FMU_SRC.glob("*.py")):
+    found = []
+    for path in sorted(FMU_SRC.rglob("*.py")):
         for node in ast.parse(path.read_text()).body:
-            if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == name for t in node.targets):
-                return ast.literal_eval(node.value)
-    raise UsageError(f"no constant {name} in {FMU_SRC}")
+            if isinstance(node, (ast.Assign, ast.AnnAssign)):
+                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                if any(isinstance(t, ast.Name) and t.id == name for t in targets):
+                    found.append(node.value)
+    if len(found) != 1:
+        raise LookupError(f"{name} is assigned {len(found)} times under fmu_src/, expected once")
+    return ast.literal_eval(found[0])
 
 
 def _timing(fixed_step: bool) -> str:

@@ -5,7 +5,7 @@
 slaves in ``fmu_src/`` build their parameters with it, and so do the monolithic reference
 (:func:`hpdob_fmu.cosim.configurations.loop_config`), ``hpdob-fmu verify`` and the tests.
 :func:`run_core` runs the core for one FMU over a sequence of inputs, with the FMU's timing
-(DESIGN section 2), which the verification and the FMU tests use to drive the core beside an FMU.
+(docs/design.md section 2), which the verification and the FMU tests use to drive the core beside an FMU.
 
 Standard library only (bundled into the FMUs with the rest of the core).
 
@@ -116,7 +116,7 @@ def run_core(fmu: str, parameters: Optional[Mapping[str, Any]], inputs: Mapping[
     Row ``k`` of ``inputs`` (input name -> sequence; a missing input stays at its start value) is
     set before the ``doStep`` from ``t_k = start_time + k h``; row 0 also before initialisation.
     ``h`` is ``step_size``, which only the plant needs (a sampled FMU's step is its ``Ts``).  So an
-    observer's output ``k + 1`` is its sample ``k`` (DESIGN section 2), and its output 0 the
+    observer's output ``k + 1`` is its sample ``k`` (docs/design.md section 2), and its output 0 the
     preview of sample 0 that the FMU shows after initialisation.  ``record = False`` keeps only
     the final state (long runs).
     """

@@ -127,7 +127,7 @@ def recorded_sequence(n: int = 300, seed: int = 3) -> Dict[str, np.ndarray]:
 
 
 def core_observer(name: str, seq: Dict[str, np.ndarray], **parameters) -> Dict[str, np.ndarray]:
-    """The core's outputs per sample k (DESIGN section 2) for FMU ``name`` with ``parameters``."""
+    """The core's outputs per sample k (docs/design.md section 2) for FMU ``name`` with ``parameters``."""
     outputs = run_core(name, parameters, seq).outputs
     return {o: np.array(values[1:]) for o, values in outputs.items()}  # [0] is the preview after init
 

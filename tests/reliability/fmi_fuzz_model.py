@@ -28,7 +28,7 @@ ALLOWED: Dict[str, frozenset] = {
     # FMI 2.0 Co-Simulation, section 4.2.4: the states in which the master may call each function
     # (the table of the standard; the same masks as modelica/Reference-FMUs' fmi2Functions.c).
     # stepFailed is not listed: a refused doStep of these FMUs leaves them in stepComplete at the
-    # end of the last accepted step (the refusal rolls back), see the README's reliability section.
+    # end of the last accepted step (the refusal rolls back), see docs/reliability.md.
     "fmi2SetupExperiment": frozenset({INSTANTIATED}),
     "fmi2EnterInitializationMode": frozenset({INSTANTIATED}),
     "fmi2ExitInitializationMode": frozenset({INIT}),
