@@ -16,7 +16,6 @@ the file that :data:`BLOCKS` names; everything outside the markers is hand-writt
 from __future__ import annotations
 
 import argparse
-import ast
 import importlib
 import sys
 from pathlib import Path
@@ -26,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from another directory
     sys.path.insert(0, str(ROOT))
 
+from hpdob_fmu.build import runtime_constant  # noqa: E402
 from hpdob_fmu.core import fmu_variables  # noqa: E402
 
 
@@ -53,6 +53,8 @@ CONSTANTS: Tuple[Constant, ...] = (
     Constant("hpdob_fmu.core.fmu_variables:DEFAULT_SAMPLES",
              "Samples in a fixed-step FMU's `DefaultExperiment` (`stopTime = DEFAULT_SAMPLES * Ts`)"),
     Constant("hpdob_fmu.core.plant:DEFAULT_N_SUBSTEPS", "RK4 sub-steps per `ServoPlant` step, by default"),
+    Constant("hpdob_fmu.core.parameters:N_SUBSTEPS_MAX",
+             "Largest `n_substeps`: bounds the time of one `ServoPlant` step (~13 ms at this value)"),
     Constant("hpdob_fmu.core.plant:STEP_TIME_TOLERANCE",
              "A time within this times `max(1, |step_time|)` of the step load's `step_time` reaches it [s]"),
     Constant("fmu_src:STEP_RTOL",
@@ -100,28 +102,10 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|")  # a bare | would end the table cell
 
 
-def fmu_source_constant(name: str):
-    """The literal assigned to module-level ``name`` in the FMU runtime's sources (``fmu_src/``).
-
-    The runtime is bundled into each FMU and is not importable as it stands in the tree, so the value
-    is read from its source; exactly one assignment must exist.
-    """
-    found = []
-    for path in sorted((ROOT / "fmu_src").rglob("*.py")):
-        for node in ast.parse(path.read_text()).body:
-            if isinstance(node, (ast.Assign, ast.AnnAssign)):
-                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-                if any(isinstance(t, ast.Name) and t.id == name for t in targets):
-                    found.append((path, node.value))
-    if len(found) != 1:
-        raise LookupError(f"{name} is assigned {len(found)} times under fmu_src/, expected once")
-    return ast.literal_eval(found[0][1])
-
-
 def constant_value(source: str):
     where, name = source.split(":")
     if where == "fmu_src":
-        return fmu_source_constant(name)
+        return runtime_constant(name)
     return getattr(importlib.import_module(where), name)
 
 
