@@ -1,8 +1,8 @@
 """Build the native model library into a shared object and bind it with ctypes (test helper).
 
-The ``ctypes`` structures below repeat the layouts of ``fmu_src/native/model/*.h``; the
-``layout`` check of ``tests/native/model/model_entry.c`` (sizes and offsets measured by the C compiler)
-makes a drift fail loudly instead of reading garbage.
+The ``ctypes`` structures below repeat the layouts of ``fmu_src/native/model/*.h``; the struct
+sizes the C compiler reports (``hpdob_test_sizeof`` in ``tests/native/model/model_entry.c``) make a
+drift fail loudly, and a field out of order fails the bit-for-bit comparisons.
 """
 
 from __future__ import annotations
