@@ -6,7 +6,8 @@ For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
    the version (``fmu_src/native/fmi``), the glue ``fmu_src/native/models/<Name>.c``, and the
    generated ``hpdob_timing.h`` and ``hpdob_variables.h`` (:mod:`.codegen`) are staged in one flat
    folder; they are also the FMU's ``sources/``.
-2. **Binary.** :func:`.toolchain.compile_binary` for this machine's target, against fmpy's headers.
+2. **Binaries.** :func:`.toolchain.compile_binary` for each target triple (default: this machine's;
+   zig cross-compiles the others), against fmpy's headers, into ``binaries/<platform>/``.
 3. **Description.** ``modelDescription.xml`` (:mod:`.model_description`), FMI 3.0 also
    ``sources/buildDescription.xml``; ``documentation/index.html`` from the PythonFMU flavour's
    generator with the native flavour's facts.
