@@ -168,3 +168,27 @@ def test_debug_logging_categories(open_native, version):
     logged = len(fmu.logs)
     assert fmu.initialize(g_o=5.0) == FMI_ERROR
     assert len(fmu.logs) == logged  # errors switched off: nothing logged
+
+
+FORBIDDEN = {  # (FMI version, calls that bring the instance into a state, the call that state forbids)
+    "enter init twice": (2, [("setupExperiment",), ("enterInitializationMode",)], ("enterInitializationMode",)),
+    "setup after init": (2, [("enterInitializationMode",)], ("setupExperiment",)),
+    "terminate before init": (2, [], ("terminate",)),
+    "step after terminate": (2, [("enterInitializationMode",), ("exitInitializationMode",), ("terminate",)],
+                             ("doStep", 0.0, TS)),
+    "cancel step": (2, [("enterInitializationMode",), ("exitInitializationMode",)], ("cancelStep",)),
+    "fmi3 enter init twice": (3, [("enterInitializationMode",)], ("enterInitializationMode",)),
+    "fmi3 exit before enter": (3, [], ("exitInitializationMode",)),
+    "fmi3 event mode": (3, [("enterInitializationMode",), ("exitInitializationMode",)], ("enterEventMode",)),
+}
+
+
+@pytest.mark.parametrize("case", FORBIDDEN, ids=list(FORBIDDEN))
+def test_state_machine_forbids_calls_outside_their_states(open_native, case):
+    version, prelude, call = FORBIDDEN[case]
+    fmu = open_native(version, "HPDOb1")
+    for step in prelude:
+        assert fmu.call(*step) == FMI_OK, (step, fmu.messages())
+    assert fmu.call(*call) == FMI_ERROR
+    assert "not allowed in state" in fmu.messages() or "not provided" in fmu.messages()
+    assert fmu.call("reset") == FMI_OK and fmu.initialize() == FMI_OK  # Reset recovers from the error
