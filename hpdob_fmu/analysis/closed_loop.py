@@ -4,11 +4,11 @@ The real plant has inertia ``J`` and friction ``b`` (exact ZOH, eq. 3); observer
 the nominal ``Jn``, ``bn``.  The loop regulates to zero with no external disturbance, so every
 signal is linear in the initial state and the per-sample map is a matrix ``M``.  It is built by
 probing that map with unit vectors, where the map itself runs the core observer
-(:func:`hpdob_fmu.core.observers.step`, eq. 7-8, 12, 17-19), the controller law of DESIGN section 3
+(:func:`hpdob_fmu.core.observers.step`, eq. 7-8, 12, 17-19), the controller law of docs/design.md section 3
 
     u(k) = Jn (Kp (0 - q(k)) + Kd (0 - qd(k))) + bn qd(k) + tau_hat          (tau_hat = 0 for PD)
 
-and the exact plant ``x(k+1) = A_D x(k) + B_D u_applied(k)``.  Two schedules (DESIGN section 4):
+and the exact plant ``x(k+1) = A_D x(k) + B_D u_applied(k)``.  Two schedules (docs/design.md section 4):
 
 ``"gauss-seidel"``
     at ``t_k`` the observer gets ``x(k)``, ``u(k-1)`` and gives ``tau_hat(k)``; the controller gives
@@ -32,6 +32,8 @@ import numpy as np
 from ..core.discretization import DiscreteServo, zoh_servo
 from ..core.errors import ParameterError, require_nonnegative, require_positive
 from ..core.observers import ObserverParams, ObserverState, make_observer_params, step
+from ..core.parameters import DEFAULTS
+from ..cosim.configurations import CONFIGURATIONS
 
 SCHEDULES = ("gauss-seidel", "jacobi")
 
@@ -50,16 +52,14 @@ class LoopSpec(NamedTuple):
     Kd: float
 
 
-def paper_configurations(Kp: float = 100.0, Kd: float = 10.0) -> tuple[LoopSpec, ...]:
-    """The seven controllers of the paper's section IV (Fig. 1-4)."""
-    return (
-        LoopSpec("PD", None, 0.0, Kp, Kd),
-        LoopSpec("PD x10", None, 0.0, 10.0 * Kp, 10.0 * Kd),
-        LoopSpec("DOb g=0.15", 0, 0.15, Kp, Kd),
-        LoopSpec("DOb g=0.25", 0, 0.25, Kp, Kd),
-        LoopSpec("DOb g=0.35", 0, 0.35, Kp, Kd),
-        LoopSpec("HPDOb1 g=0.15", 1, 0.15, Kp, Kd),
-        LoopSpec("HPDOb2 g=0.15", 2, 0.15, Kp, Kd),
+def paper_configurations(Kp: float = DEFAULTS["Kp"], Kd: float = DEFAULTS["Kd"]) -> tuple[LoopSpec, ...]:
+    """The seven controllers of the paper's section IV (Fig. 1-4), from
+    :data:`~hpdob_fmu.cosim.configurations.CONFIGURATIONS`, with PD gains scaled to ``Kp``, ``Kd``
+    (the "PD x10" loop keeps ten times them)."""
+    return tuple(
+        LoopSpec(c.label, c.observer_order, c.observer_gain or 0.0, Kp * (c.Kp / DEFAULTS["Kp"]),
+                 Kd * (c.Kd / DEFAULTS["Kd"]))
+        for c in CONFIGURATIONS
     )
 
 
@@ -146,9 +146,9 @@ def closed_loop_matrix(
     g : float
         Observer gain of eq. (21), ``0 < g < 2`` (ignored for the PD controller).
     Kp, Kd : float
-        PD gains of the controller law (DESIGN section 3).
+        PD gains of the controller law (docs/design.md section 3).
     schedule : {"gauss-seidel", "jacobi"}
-        Co-simulation schedule, DESIGN section 4.
+        Co-simulation schedule, docs/design.md section 4.
 
     Returns
     -------

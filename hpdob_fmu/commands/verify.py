@@ -1,4 +1,4 @@
-"""``hpdob-fmu verify``: run the verification matrix of DESIGN section 5 and print its table."""
+"""``hpdob-fmu verify``: run the verification matrix of docs/design.md section 5 and print its table."""
 
 from __future__ import annotations
 
@@ -19,8 +19,9 @@ def register(subparsers) -> None:
         "verify",
         help="run the verification matrix (validate, replay, closed loops, isolation, oracles)",
         description="Build the FMUs of every flavour (PythonFMU FMI 2.0, native FMI 2.0 and 3.0; unless "
-        "--fmu-dir is given) and run the tool-independent verification matrix of DESIGN section 5 on each "
-        "through fmpy, libcosim and ecos; print one row per check and flavour and exit non-zero if any check fails.",
+        "--fmu-dir is given) and run the tool-independent verification matrix of docs/design.md section 5 on "
+        "each through fmpy, libcosim and ecos; print one row per check and flavour and exit non-zero if any check "
+        "fails.",
     )
     parser.add_argument("--fmu-dir", type=Path, action="append", default=[],
                         help="verify the FMUs in this folder; repeat it for several flavours (the flavour of each "

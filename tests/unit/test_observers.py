@@ -63,9 +63,9 @@ def test_gain_rule_places_the_error_pole(g):
         (dict(bn=-0.1), "bn = -0.1 must be >= 0"),
         (dict(Ts=0.0), "Ts = 0.0 must be > 0"),
         (dict(Ts=math.inf), "Ts = inf must be finite"),
-        (dict(g_o=0.0), "g_o = 0.0 must satisfy 0.0 < g_o < 2.0"),
+        (dict(g_o=0.0), "g_o = 0.0 must satisfy 0 < g_o < 2"),
         (dict(g_o=2.0), "g_o = 2.0 must satisfy"),
-        (dict(g_p=-0.5), "g_p = -0.5 must satisfy 0.0 < g_p < 2.0"),
+        (dict(g_p=-0.5), "g_p = -0.5 must satisfy 0 < g_p < 2"),
         (dict(g_p=math.nan), "g_p = nan must be finite"),
         (dict(g_p=None), "g_p = None"),
         (dict(order=-1), "order = -1 must be an integer"),
@@ -109,7 +109,7 @@ def test_constant_inputs_at_rest_keep_the_estimate(order):
 
 
 def test_conventional_dob_is_hpdob_with_zero_change():
-    """DESIGN section 2: the DOb is the HPDOb with Delta_hat = 0.
+    """docs/design.md section 2: the DOb is the HPDOb with Delta_hat = 0.
 
     Both share the observer-loop coefficients for the same gain, and the HPDOb's z update differs
     from the DOb's formula by exactly the stored Delta_hat(k-1).
