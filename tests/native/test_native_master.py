@@ -22,7 +22,8 @@ from hpdob_fmu.cosim.configurations import CONFIGURATIONS
 from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.cosim.system import read_ssd
 from hpdob_fmu.reference import simulate
-from hpdob_fmu.verify import COLUMNS, JACOBI_JN, loop_config
+from hpdob_fmu.cosim.configurations import BY_KEY, loop_config
+from hpdob_fmu.verify import COLUMNS, JACOBI_JN
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 KEYS = [c.key for c in CONFIGURATIONS]
@@ -67,7 +68,7 @@ def test_the_folders_hold_the_flavours_they_were_built_as(native_dirs):
 def test_gauss_seidel_equals_the_reference_bit_for_bit(native_dirs, flavour, key):
     system = read_ssd(MODELS / f"{key}.ssd", fmu_dir=native_dirs[flavour])
     result = Master(system, "gauss-seidel").run(stop_time=0.5)
-    _compare(result, simulate(loop_config(key), 5_000, "gauss-seidel"))
+    _compare(result, simulate(loop_config(BY_KEY[key]), 5_000, "gauss-seidel"))
 
 
 @pytest.mark.parametrize("flavour", NATIVE)
@@ -76,7 +77,7 @@ def test_jacobi_equals_the_reference_bit_for_bit(native_dirs, flavour, key):
     system = read_ssd(MODELS / f"{key}.ssd", fmu_dir=native_dirs[flavour])
     overrides = {f"{c.name}.Jn": JACOBI_JN for c in system.components if c.name != "plant"}
     result = Master(system, "jacobi", start_values=overrides).run(stop_time=0.5)
-    _compare(result, simulate(loop_config(key, JACOBI_JN), 5_000, "jacobi"))
+    _compare(result, simulate(loop_config(BY_KEY[key], JACOBI_JN), 5_000, "jacobi"))
 
 
 def _simulate_csv(ssd: Path, fmu_dir: Path, out: Path):
