@@ -225,8 +225,12 @@ class Fuzzer:
 
     def call_step(self, data) -> None:
         t, h = self._next()
+        # a time so large that the step is below its resolution must be refused; near that, anything goes
+        representable = math.isfinite(t) and math.isfinite(h) and math.isfinite(t + h)
+        frozen = representable and not t + h > t
+        unclear = not representable or (not frozen and math.ulp(t) > 1e-3 * h)
         kind = data.draw(st.sampled_from(STEP_KINDS), label="step")
-        good = kind == "next"
+        good = kind == "next" and not frozen
         t, h = {"next": (t, h), "skip": (t + 2 * h, h), "repeat": (t - h, h), "off_grid": (t + 0.3 * h, h),
                 "wrong_h": (t, 2 * h), "zero_h": (t, 0.0), "negative_h": (t, -h), "nan_t": (math.nan, h),
                 "inf_h": (t, math.inf)}[kind]
@@ -242,6 +246,12 @@ class Fuzzer:
                          if v.causality == "input")
         status = self._call("fmi3DoStep", t, h, True, *self._flags())
         allowed = self.state in ALLOWED["fmi3DoStep"]
+        if allowed and unclear and not frozen and status in (OK, ERROR):
+            self.stats["unclear_steps"] += 1
+            if status == ERROR:
+                return self._expect("fmi3DoStep", status, True, "a step near the resolution of t")
+            self.k, self.time = self.k + 1, t + h
+            return
         if allowed and good and not past_stop and not bad_inputs and status == ERROR and "finite" in self.new_message:
             self.stats["refused_overflow_steps"] += 1  # extreme parameters: a finite step may overflow
             self._expect("fmi3DoStep", status, True, "overflow")
