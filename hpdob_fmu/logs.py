@@ -1,9 +1,13 @@
-"""Recorded servo logs: read and check them in bounded chunks, run an observer, write the estimates.
+"""Recorded servo logs: read and check them in bounded chunks, run observers, write the estimates.
 
-A log is a CSV file: one header line naming the columns (quoted or not; FMPy writes
-``"time","q",...``), then one row per sample ``k`` with the time ``t_k``, the measured ``q(k)``,
-``qd(k)`` and a torque column.  Columns are found by their exact header name (surrounding blanks
-ignored); other columns are ignored and never parsed.
+A log is a CSV, MATLAB ``.mat`` or Parquet file (:mod:`hpdob_fmu.log_formats`) with one row per
+sample ``k``: the time ``t_k``, the measured ``q(k)``, ``qd(k)`` and a torque column, picked by name
+or index (:class:`LogColumns`), each multiplied by a unit scale factor (:class:`LogScales`: encoder
+counts to rad, current to torque through the torque constant).  Without a velocity column
+(``qd_from_q``), ``qd(k) = (q(k) - q(k-1)) / Ts``, the backward difference (causal, half a sample
+of delay; ``qd(0)`` repeats the first difference): white noise of standard deviation ``s`` on
+``q`` becomes noise of ``sqrt(2) s / Ts`` on ``qd``, correlated from sample to sample and rising
+with frequency up to Nyquist, where the observers' noise gain is largest.
 
 Two meanings of the torque column, both mapped to the observer input ``u(k-1)`` of docs/design.md
 section 2 (the torque applied over ``[t_{k-1}, t_k]``):
@@ -15,50 +19,68 @@ section 2 (the torque applied over ``[t_{k-1}, t_k]``):
   co-simulation result (every row of such a result holds the outputs after the step that ended
   at its time); used without a shift, ``u`` of the first row is not used.
 
-A log is refused with :class:`LogFormatError` naming the first bad row (1-based data row and file
-line) or column: missing column, empty file or fewer than two rows, an empty or unparsable row, a
-non-finite value, or a time column that is not ``t_0 + k Ts`` within ``time_tolerance * Ts``.
+A log is refused with :class:`LogFormatError` naming the file and the first bad row (1-based data
+row, and file line for CSV) or column: missing column or variable, empty file or fewer than two
+rows, an empty or unparsable row, a non-finite value, or a time column that is not ``t_0 + k Ts``
+within ``time_tolerance * Ts``.  Values in messages are after the scale factors.
 """
 
 from __future__ import annotations
 
-import csv
-import itertools
 import os
-import warnings
 from contextlib import closing
 from pathlib import Path
-from typing import Iterator, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Callable, Iterator, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .core.errors import HpdobError, ParameterError, require_positive
-from .core.observers import make_observer_params
+from .core.errors import ParameterError, require_positive
+from .core.observers import ObserverParams, make_observer_params
+from .log_formats import LogFormatError, TableWriter, is_parquet, open_source
 from .offline import estimate
 
 # Rows per chunk: the working set is about 600 bytes a row of a chunk, whatever the log's length.
-# Measured (10^6 rows, HPDOb2, peak RSS incl. 107 MB for Python + numpy + scipy): 2^14 rows 117 MB,
-# 2^16 151 MB, 2^18 263 MB, 2^20 631 MB, all at the same speed within the noise (5.7-6.7 s).
 DEFAULT_CHUNK_ROWS = 1 << 16
 # |t_k - (t_0 + k Ts)| <= TIME_TOLERANCE * Ts (plus the round-off of t_k itself).
 TIME_TOLERANCE = 1e-6
 PARTIAL_SUFFIX = ".partial"
 _EPS = np.finfo(float).eps
+KEYS = ("time", "q", "qd", "u")
 
 PathLike = Union[str, os.PathLike]
 
-
-class LogFormatError(HpdobError, ValueError):
-    """A recorded log cannot be used: missing column, bad row, non-uniform time, ..."""
+__all__ = ["LogFormatError", "LogColumns", "LogScales", "ObserverSpec", "read_log", "estimate_log"]
 
 
 class LogColumns(NamedTuple):
-    """Header names of the columns an observer needs."""
+    """Columns an observer needs: header names, indices or ``VARIABLE:INDEX`` (see :mod:`~hpdob_fmu.log_formats`)."""
 
     time: str = "time"
     q: str = "q"
     qd: str = "qd"
     u: str = "u"
+
+
+class LogScales(NamedTuple):
+    """Factors applied to the columns as read (SI units after them: s, rad, rad/s, N.m)."""
+
+    time: float = 1.0
+    q: float = 1.0
+    qd: float = 1.0
+    u: float = 1.0
+
+
+class ObserverSpec(NamedTuple):
+    """One observer to run: ``order`` 0 (DOb, gain ``g_o``) or N (HPDOb, gains ``g_p``, ``g_o``)."""
+
+    label: str
+    order: int
+    g_o: float
+    g_p: float
+
+    def params(self, Jn: float, bn: float, Ts: float) -> ObserverParams:
+        """:func:`~hpdob_fmu.core.observers.make_observer_params` for this observer."""
+        return make_observer_params(Jn, bn, Ts, self.g_o, self.g_p, self.order)
 
 
 class LogChunk(NamedTuple):
@@ -70,7 +92,7 @@ class LogChunk(NamedTuple):
     qd: np.ndarray
     u: np.ndarray
     Ts: float  # the log's sample time, the same in every chunk
-    n_chars: int  # text consumed for these rows (for progress)
+    position: int  # bytes of the file consumed so far (for progress)
 
 
 class LogEstimate(NamedTuple):
@@ -82,17 +104,35 @@ class LogEstimate(NamedTuple):
     columns: Tuple[str, ...]
 
 
+def _mapping(items: Sequence[str], what: str, value: str, default: NamedTuple, convert) -> dict:
+    values = default._asdict()
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or key not in values or not text:
+            raise ParameterError(f"{what} {item!r} must be KEY={value} with KEY one of "
+                                 f"{', '.join(KEYS)}")
+        values[key] = convert(key, text)
+    return values
+
+
 def parse_column_mapping(items: Sequence[str]) -> LogColumns:
     """``["q=plant.q", "u=plant.u_applied"]`` -> ``LogColumns(q="plant.q", u="plant.u_applied")``."""
-    names = LogColumns()._asdict()
-    for item in items:
-        key, sep, name = item.partition("=")
-        if not sep or key not in names or not name:
-            raise ParameterError(
-                f"column mapping {item!r} must be KEY=NAME with KEY one of {', '.join(LogColumns._fields)}"
-            )
-        names[key] = name
-    return LogColumns(**names)
+    return LogColumns(**_mapping(items, "column mapping", "NAME", LogColumns(), lambda key, text: text))
+
+
+def _factor(key: str, text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ParameterError(f"scale {key} = {text!r} must be a number") from None
+    if not (np.isfinite(value) and value != 0.0):
+        raise ParameterError(f"scale {key} = {value!r} must be finite and non-zero")
+    return value
+
+
+def parse_scales(items: Sequence[str]) -> LogScales:
+    """``["q=7.67e-4", "u=0.12"]`` -> ``LogScales(q=7.67e-4, u=0.12)``."""
+    return LogScales(**_mapping(items, "scale factor", "FACTOR", LogScales(), _factor))
 
 
 def infer_sample_time(time: np.ndarray) -> float:
@@ -111,88 +151,21 @@ def infer_sample_time(time: np.ndarray) -> float:
     return float(estimate_)
 
 
-def _where(first: int, i: int) -> str:
-    """Data row (1-based) and file line of the row ``i`` of a chunk whose first sample is ``first``."""
-    row = first + i + 1
-    return f"row {row} (line {row + 1})"
-
-
-def _read_header(path: Path, line: str, columns: LogColumns) -> Tuple[int, ...]:
-    """Indices of ``columns`` in the header ``line``."""
-    try:
-        names = [name.strip() for name in next(csv.reader([line], skipinitialspace=True), [])]
-    except csv.Error as error:
-        raise LogFormatError(f"{path}: cannot read the header (line 1): {error}") from None
-    indices = []
-    for key, wanted in zip(columns._fields, columns):
-        found = [i for i, name in enumerate(names) if name == wanted]
-        if not found:
-            raise LogFormatError(
-                f"{path}: column {wanted!r} ({key}) is missing; columns found (line 1): {', '.join(names) or 'none'}"
-            )
-        if len(found) > 1:
-            raise LogFormatError(f"{path}: column {wanted!r} appears {len(found)} times in the header (line 1)")
-        indices.append(found[0])
-    return tuple(indices)
-
-
-def _locate_bad_line(lines, usecols, columns: LogColumns, first: int, path: Path) -> Tuple[int, str]:
-    """Index and description of the first line of ``lines`` that numpy cannot read."""
-    for i, line in enumerate(lines):
-        if not line.strip():
-            return i, f"{path}: {_where(first, i)} is empty"
-        try:
-            fields = next(csv.reader([line], skipinitialspace=True))
-        except csv.Error as error:
-            return i, f"{path}: {_where(first, i)}: {error}"
-        for name, j in zip(columns, usecols):
-            if j >= len(fields):
-                return i, (f"{path}: {_where(first, i)} has {len(fields)} fields: "
-                           f"column {name!r} (field {j + 1}) is missing")
-            try:
-                float(fields[j])
-            except ValueError:
-                return i, f"{path}: {_where(first, i)}, column {name!r}: cannot read {fields[j]!r} as a number"
-    return len(lines), ""
-
-
-def _parse(lines, usecols, columns: LogColumns, first: int, path: Path) -> Tuple[np.ndarray, Optional[str]]:
-    """``(values, None)`` for readable ``lines``, else the readable rows before the first bad line and its error."""
-    try:
-        # C parser; measured 1.05e6 rows/s for 4 columns, against 0.16e6 rows/s for the csv module
-        # with float() (np.loadtxt reading the open file with max_rows: 1.15e6 rows/s, but then the
-        # bad line's text is gone).
-        with warnings.catch_warnings():  # "input contained no data" for a chunk of blank lines
-            warnings.simplefilter("ignore", UserWarning)
-            values = np.loadtxt(lines, delimiter=",", usecols=usecols, comments=None, quotechar='"',
-                                ndmin=2, dtype=float)
-        if values.shape[0] == len(lines):  # loadtxt skips blank lines, which would shift the rows
-            return values, None
-    except ValueError as error:
-        fallback = f"{path}: rows {first + 1}-{first + len(lines)}: {error}"
-    else:
-        fallback = f"{path}: rows {first + 1}-{first + len(lines)}: a blank line"
-    i, message = _locate_bad_line(lines, usecols, columns, first, path)
-    if not message or not i:  # not located (numpy stricter than float()), or the first line
-        return np.empty((0, len(usecols))), message or fallback
-    good, earlier = _parse(lines[:i], usecols, columns, first, path)
-    return good, earlier or message
-
-
 class _TimeGrid(NamedTuple):
     t0: float
     Ts: float
 
 
-def _grid_for(values: np.ndarray, Ts: Optional[float], tolerance: float, path: Path) -> Optional[_TimeGrid]:
+def _grid_for(values: np.ndarray, Ts: Optional[float], tolerance: float, source) -> Optional[_TimeGrid]:
     """Check the first chunk's spacing row to row and fix ``t_0``, ``Ts`` (None if under two rows)."""
     time = values[:, 0]
     if time.size < 2:
         return None
+    path = source.path
     step = float(time[1] - time[0])
     if not step > 0:
         raise LogFormatError(
-            f"{path}: {_where(0, 1)}: time = {float(time[1])!r} does not increase from {float(time[0])!r}"
+            f"{path}: {source.where(1)}: time = {float(time[1])!r} does not increase from {float(time[0])!r}"
         )
     spacing = np.diff(time)
     slack = tolerance * step + 8 * _EPS * np.max(np.abs(time))
@@ -200,7 +173,7 @@ def _grid_for(values: np.ndarray, Ts: Optional[float], tolerance: float, path: P
     if bad.size:
         i = int(bad[0]) + 1
         raise LogFormatError(
-            f"{path}: {_where(0, i)}: time = {float(time[i])!r} is {float(spacing[i - 1])!r} s after the "
+            f"{path}: {source.where(i)}: time = {float(time[i])!r} is {float(spacing[i - 1])!r} s after the "
             f"previous row; the time column must be uniform, with the sample time {step!r} s of rows 1-2"
         )
     if Ts is None:
@@ -213,14 +186,14 @@ def _grid_for(values: np.ndarray, Ts: Optional[float], tolerance: float, path: P
 
 
 def _check(values: np.ndarray, first: int, grid: Optional[_TimeGrid], Ts: Optional[float], tolerance: float,
-           columns: LogColumns, path: Path) -> Optional[_TimeGrid]:
+           source) -> Optional[_TimeGrid]:
     """Raise for the first non-finite value or off-grid time; return the (possibly new) time grid."""
     finite = np.isfinite(values)
     bad_rows = np.flatnonzero(~finite.all(axis=1))
     n_good = int(bad_rows[0]) if bad_rows.size else values.shape[0]
     good = values[:n_good]
     if grid is None and first == 0:
-        grid = _grid_for(good, Ts, tolerance, path)
+        grid = _grid_for(good, Ts, tolerance, source)
     if grid is not None and n_good:
         time = good[:, 0]
         expected = grid.t0 + np.arange(first, first + n_good) * grid.Ts  # never accumulated
@@ -229,24 +202,42 @@ def _check(values: np.ndarray, first: int, grid: Optional[_TimeGrid], Ts: Option
         if off.size:
             i = int(off[0])
             raise LogFormatError(
-                f"{path}: {_where(first, i)}: time = {float(time[i])!r} but a uniform time column has "
-                f"t_0 + k Ts = {float(expected[i])!r} there (t_0 = {grid.t0!r}, Ts = {grid.Ts!r} s, "
+                f"{source.path}: {source.where(first + i)}: time = {float(time[i])!r} but a uniform time column "
+                f"has t_0 + k Ts = {float(expected[i])!r} there (t_0 = {grid.t0!r}, Ts = {grid.Ts!r} s, "
                 f"tolerance {tolerance:g} Ts)"
             )
     if bad_rows.size:
         j = int(np.flatnonzero(~finite[n_good])[0])
         raise LogFormatError(
-            f"{path}: {_where(first, n_good)}, column {columns[j]!r}: {float(values[n_good, j])!r} is not finite"
+            f"{source.path}: {source.where(first + n_good)}, column {source.labels[j]!r}: "
+            f"{float(values[n_good, j])!r} is not finite"
         )
     return grid
 
 
-def _text(path: Path, read, where: str):
-    """``read()``, with a decoding error reported as a :class:`LogFormatError`."""
+def _rechunk(blocks: Iterator[np.ndarray], rows: int) -> Iterator[np.ndarray]:
+    """The rows of ``blocks`` again, ``rows`` at a time (the last chunk shorter).
+
+    The rows before a fault of the source are handed on before its error, so that they are checked
+    first: the error reported is the first in the file.
+    """
+    pending, held = [], 0
     try:
-        return read()
-    except UnicodeDecodeError as error:
-        raise LogFormatError(f"{path}: not UTF-8 text (found reading {where}): {error}") from None
+        for block in blocks:
+            while block.shape[0]:
+                take = min(rows - held, block.shape[0])
+                pending.append(block[:take])
+                held += take
+                block = block[take:]
+                if held == rows:
+                    yield pending[0] if len(pending) == 1 else np.concatenate(pending)
+                    pending, held = [], 0
+    except LogFormatError:
+        if held:
+            yield np.concatenate(pending)
+        raise
+    if held:
+        yield np.concatenate(pending)
 
 
 def read_log(
@@ -255,21 +246,28 @@ def read_log(
     Ts: Optional[float] = None,
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     time_tolerance: float = TIME_TOLERANCE,
+    scales: LogScales = LogScales(),
+    qd_from_q: bool = False,
 ) -> Iterator[LogChunk]:
     """Yield the checked rows of the log at ``path``, at most ``chunk_rows`` at a time.
 
     Parameters
     ----------
     path : path-like
-        CSV file (see the module docstring).
+        CSV, ``.mat`` or Parquet file (see the module docstring).
     columns : LogColumns
-        Header names of time, q, qd and u.
+        Names or indices of time, q, qd and u (``qd`` unused with ``qd_from_q``).
     Ts : float, optional
-        Expected sample time; default: inferred from the first chunk (:func:`infer_sample_time`).
+        Expected sample time (after the time scale); default: inferred from the first chunk
+        (:func:`infer_sample_time`).
     chunk_rows : int
         Rows per chunk (``>= 2``); bounds the memory.
     time_tolerance : float
         Allowed deviation of each time from ``t_0 + k Ts``, relative to ``Ts``.
+    scales : LogScales
+        Factors applied to the columns as read.
+    qd_from_q : bool
+        Differentiate ``q`` (backward difference) instead of reading a velocity column.
 
     Raises
     ------
@@ -283,48 +281,47 @@ def read_log(
         raise ParameterError(f"chunk_rows = {chunk_rows!r} must be an integer >= 2")
     time_tolerance = require_positive("time_tolerance", time_tolerance)
     Ts = None if Ts is None else require_positive("Ts", Ts)
-    with open(path, newline="", encoding="utf-8-sig") as f:
-        header = _text(path, f.readline, "the header")
-        if not header.strip():
-            raise LogFormatError(f"{path}: the file is empty; expected a header line naming {', '.join(columns)}")
-        usecols = _read_header(path, header, columns)
-        grid: Optional[_TimeGrid] = None
-        first = 0
-        n_chars = len(header)
-        while True:
-            lines = _text(path, lambda: list(itertools.islice(f, chunk_rows)), f"the rows after row {first}")
-            if not lines:
-                break
-            values, error = _parse(lines, usecols, columns, first, path)
-            grid = _check(values, first, grid, Ts, time_tolerance, columns, path)
-            if error:
-                raise LogFormatError(error)
-            if grid is None:  # first chunk of a single row
-                break
-            n_chars += sum(map(len, lines))
-            yield LogChunk(first, *values.T.copy(), Ts=grid.Ts, n_chars=n_chars)
-            first += len(lines)
-            n_chars = 0
-        if first == 0:
-            rows = "no data rows" if grid is None and not lines else "a single data row"
-            raise LogFormatError(f"{path}: the log has {rows}; at least 2 are needed (their spacing is Ts)")
+    keys = tuple(k for k in KEYS if not (qd_from_q and k == "qd"))
+    source = open_source(path, keys, [getattr(columns, k) for k in keys])
+    factors = np.array([getattr(scales, k) for k in keys])
+    unscaled = bool(np.all(factors == 1.0))
+    grid: Optional[_TimeGrid] = None
+    first, seen, q_last = 0, 0, None
+    for values in _rechunk(source.blocks(), chunk_rows):
+        seen += values.shape[0]
+        if not unscaled:
+            values = values * factors
+        grid = _check(values, first, grid, Ts, time_tolerance, source)
+        if grid is None:  # first chunk of a single row
+            break
+        if qd_from_q:
+            time, q, u = values.T
+            q_prev = np.concatenate(([q[0] - (q[1] - q[0]) if q_last is None else q_last], q[:-1]))
+            qd = (q - q_prev) / grid.Ts  # backward difference, causal
+            q_last = float(q[-1])
+        else:
+            time, q, qd, u = values.T
+        yield LogChunk(first, time.copy(), q.copy(), qd.copy(), u.copy(), Ts=grid.Ts, position=source.position)
+        first += values.shape[0]
+    if first == 0:
+        rows = "a single data row" if seen else "no data rows"
+        raise LogFormatError(f"{path}: the log has {rows}; at least 2 are needed (their spacing is Ts)")
 
 
-def _format_rows(columns: Sequence[np.ndarray]) -> str:
-    """CSV text of the rows of ``columns``, each value as Python's shortest round-trip repr.
+def output_names(observers: Sequence[ObserverSpec]) -> Tuple[str, ...]:
+    """Output columns: one observer ``time, tau_hat[, tau_hat_p, delta_hat]``; several ``time, tau_hat_<label>...``."""
+    if len(observers) == 1:
+        return ("time", "tau_hat") + (("tau_hat_p", "delta_hat") if observers[0].order else ())
+    return ("time",) + tuple(f"tau_hat_{spec.label}" for spec in observers)
 
-    Measured for 10^6 rows of 4 columns: 0.25-0.35e6 rows/s, the same as ``np.savetxt`` with
-    ``fmt='%.17g'`` (0.26-0.30e6 rows/s) but 10 % smaller files and the log's times unchanged
-    (``0.0001``, not ``0.00010000000000000000479``); ``astype('S25')`` byte tricks: 0.18e6 rows/s.
-    """
-    fmt = ",".join(["%r"] * len(columns)) + "\n"
-    return "".join([fmt % row for row in zip(*[c.tolist() for c in columns])])
+
+ChunkSink = Callable[[LogChunk, Sequence[np.ndarray]], None]
 
 
 def estimate_log(
     log: PathLike,
     output: PathLike,
-    order: int,
+    order: Optional[int] = None,
     Jn: float = 0.125,
     bn: float = 0.045,
     g_o: float = 0.15,
@@ -336,13 +333,21 @@ def estimate_log(
     chunk_rows: int = DEFAULT_CHUNK_ROWS,
     time_tolerance: float = TIME_TOLERANCE,
     progress: bool = False,
+    observers: Optional[Sequence[ObserverSpec]] = None,
+    scales: LogScales = LogScales(),
+    qd_from_q: bool = False,
+    sink: Optional[ChunkSink] = None,
 ) -> LogEstimate:
-    """Run a DOb (``order = 0``) or HPDOb over the log and write ``time, tau_hat[, tau_hat_p, delta_hat]``.
+    """Run DObs/HPDObs over the log in one pass and write ``time`` and their estimates.
 
-    The observer is :func:`hpdob_fmu.offline.estimate` (eq. 7-8, 12, 17-19 in docs/design.md section 2
-    timing), continued chunk by chunk from its state; ``g_p`` is ignored by the DOb.  The CSV
-    (FMPy's layout: quoted header, ``time`` first) is written to ``output + '.partial'`` and
-    renamed to ``output`` when complete; on any failure the partial file is deleted.
+    Each observer is :func:`hpdob_fmu.offline.estimate` (eq. 7-8, 12, 17-19 in docs/design.md
+    section 2 timing), continued chunk by chunk from its state.  ``observers`` lists them; without
+    it, the one observer ``order`` with the gains ``g_o`` (DOb: ``g``), ``g_p`` (ignored by the
+    DOb).  One observer writes ``time, tau_hat[, tau_hat_p, delta_hat]``, several ``time`` and a
+    column ``tau_hat_<label>`` each (:func:`output_names`).  The table (CSV in FMPy's layout:
+    quoted header, ``time`` first; Parquet for a ``.parquet``/``.pq`` output) is written to
+    ``output + '.partial'`` and renamed to ``output`` when complete; on any failure the partial
+    file is deleted.  ``sink(chunk, tau_hats)``, if given, sees every chunk and its estimates.
 
     Raises
     ------
@@ -354,17 +359,24 @@ def estimate_log(
     log, output = Path(log), Path(output)
     if output.exists() and log.exists() and os.path.samefile(log, output):
         raise ParameterError(f"output file {output} is the log itself")
-    names = ("time", "tau_hat") + (("tau_hat_p", "delta_hat") if order else ())
-    params = None if Ts is None else make_observer_params(Jn, bn, Ts, g_o, g_p, order)  # fail early
+    if observers is None:
+        if order is None:
+            raise ParameterError("estimate_log needs an observer: order or observers")
+        observers = [ObserverSpec("dob" if order == 0 else f"hpdob{order}", order, g_o, g_p)]
+    if not observers:
+        raise ParameterError("observers is empty: give at least one observer")
+    names = output_names(observers)
+    params = None if Ts is None else [spec.params(Jn, bn, Ts) for spec in observers]  # fail early
     partial = output.with_name(output.name + PARTIAL_SUFFIX)
-    state, u_carry, rows, bar = None, 0.0, 0, None
+    states = [None] * len(observers)
+    u_carry, rows, bar, writer = 0.0, 0, None, None
     try:
-        chunks = read_log(log, columns, Ts, chunk_rows, time_tolerance)
-        with open(partial, "w", newline="") as out, closing(chunks):
-            out.write(",".join(f'"{name}"' for name in names) + "\n")
+        chunks = read_log(log, columns, Ts, chunk_rows, time_tolerance, scales, qd_from_q)
+        writer = TableWriter(partial, names, is_parquet(output))
+        with closing(chunks):
             for chunk in chunks:
                 if params is None:
-                    params = make_observer_params(Jn, bn, chunk.Ts, g_o, g_p, order)
+                    params = [spec.params(Jn, bn, chunk.Ts) for spec in observers]
                 if bar is None and progress:
                     from tqdm import tqdm
 
@@ -375,16 +387,29 @@ def estimate_log(
                 else:  # u commanded at t_k and held: the input at sample k is u(k-1)
                     u_prev = np.concatenate(([u_carry], chunk.u[:-1]))
                     u_carry = float(chunk.u[-1])
-                est, state = estimate(params, chunk.q, chunk.qd, u_prev, state, tau_hat_start)
-                out.write(_format_rows((chunk.time,) + tuple(est[: len(names) - 1])))
+                outputs = []
+                for i, p in enumerate(params):
+                    est, states[i] = estimate(p, chunk.q, chunk.qd, u_prev, states[i], tau_hat_start)
+                    outputs.append(est)
+                if len(outputs) == 1:
+                    written = outputs[0][: len(names) - 1]
+                else:
+                    written = [est.tau_hat for est in outputs]
+                writer.write((chunk.time, *written))
+                if sink is not None:
+                    sink(chunk, [est.tau_hat for est in outputs])
                 rows += chunk.time.size
                 if bar is not None:
-                    bar.update(chunk.n_chars)
+                    bar.update(chunk.position - bar.n)
+        writer.close()
+        writer = None
         os.replace(partial, output)
     except BaseException:
+        if writer is not None:
+            writer.close()
         partial.unlink(missing_ok=True)
         raise
     finally:
         if bar is not None:
             bar.close()
-    return LogEstimate(output, rows, params.Ts, names)
+    return LogEstimate(output, rows, params[0].Ts, names)
