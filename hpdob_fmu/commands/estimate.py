@@ -1,13 +1,15 @@
-"""``hpdob-fmu estimate LOG.csv --observer dob|hpdob1|hpdob2``: run an observer over a recorded log.
+"""``hpdob-fmu estimate LOG --observer dob,hpdob1,hpdob2``: run observers over a recorded log.
 
-Reads the columns ``time, q, qd, u`` (see :mod:`hpdob_fmu.logs`), runs the vectorised observer
-(:mod:`hpdob_fmu.offline`) chunk by chunk in bounded memory and writes ``time, tau_hat`` (and
-``tau_hat_p, delta_hat`` for an HPDOb) to the output CSV.
+Reads the columns time, q, qd and u of a CSV, ``.mat`` or Parquet log (see :mod:`hpdob_fmu.logs`),
+runs the vectorised observers (:mod:`hpdob_fmu.offline`) chunk by chunk in bounded memory and writes
+their estimates to one CSV or Parquet table; ``--report DIR`` adds the accuracy-against-noise report
+of :mod:`hpdob_fmu.noise_report`.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 from pathlib import Path
 
@@ -17,6 +19,14 @@ OBSERVERS = {"dob": 0, "hpdob1": 1, "hpdob2": 2}
 DEFAULTS = dict(Jn=0.125, bn=0.045, g=0.15)
 
 EPILOG = """\
+Columns are header names, 0-based indices, or for a .mat file VARIABLE:INDEX (the 0-based column
+of a matrix; data:2 is MATLAB's data(:,3)).  A lab servo's MATLAB matrix, encoder counts and
+motor current, three observers compared, with a report:
+
+  hpdob-fmu estimate servo.mat --time data:0 --q data:2 --u data:5 --qd-from-q \\
+      --scale q=1.5339807878856412e-3 u=0.12 --observer dob,hpdob1,hpdob2 \\
+      --output-file est.parquet --report servo_report
+
 The torque column u is, by default, the torque commanded at each sample and held until the next
 one, so the observer's input at sample k is u of row k-1 (docs/design.md section 2).  With --u-is-applied
 the column already is the torque applied over the interval ending at its row, used unshifted:
@@ -28,7 +38,24 @@ that is plant.u_applied in a co-simulation result (hpdob-fmu simulate), e.g.
 (controller.u in such a result is shifted too under Gauss-Seidel but not under Jacobi: prefer
 plant.u_applied).  The time column must be uniform (t_0 + k Ts within --time-tolerance Ts);
 Ts defaults to its spacing.  Row k of the output holds tau_hat(k), the estimate after sample k.
+--qd-from-q uses the backward difference (q(k) - q(k-1))/Ts: causal, half a sample of delay, and
+white noise s on q becomes sqrt(2) s/Ts on qd, largest near the Nyquist frequency.
 """
+
+
+def _names(text: str) -> list:
+    names = [name.strip() for name in text.split(",")]
+    for name in names:
+        if name not in OBSERVERS:
+            raise argparse.ArgumentTypeError(f"observer {name!r} must be one of {', '.join(OBSERVERS)}")
+    return list(dict.fromkeys(names))
+
+
+def _floats(text: str) -> list:
+    try:
+        return [float(value) for value in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a number or a comma-separated list of numbers") from None
 
 
 def register(subparsers) -> None:
@@ -37,15 +64,15 @@ def register(subparsers) -> None:
 
     parser = subparsers.add_parser(
         "estimate",
-        help="run a DOb/HPDOb over a recorded servo log (CSV: time, q, qd, u)",
-        description="Run the conventional DOb or an HPDOb over a recorded servo log and write its "
-        "disturbance estimate to a CSV file.",
+        help="run DObs/HPDObs over a recorded servo log (CSV, .mat, Parquet)",
+        description="Run the conventional DOb and/or HPDObs over a recorded servo log and write their "
+        "disturbance estimates to one CSV or Parquet table, optionally with an accuracy-against-noise report.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("log", type=Path, metavar="LOG.csv", help="recorded log with a header line")
-    parser.add_argument("--observer", choices=tuple(OBSERVERS),
-                        help="dob (conventional), hpdob1 (eq. 18), hpdob2 (eq. 19, corrected)")
+    parser.add_argument("log", type=Path, metavar="LOG", help="recorded log: .csv (header line), .mat or .parquet")
+    parser.add_argument("--observer", type=_names, metavar="dob,hpdob1,hpdob2",
+                        help="observers, comma-separated: dob (conventional), hpdob1 (eq. 18), hpdob2 (eq. 19, corrected)")
     parser.add_argument("--order", type=int,
                         help="order N of the disturbance-change model, instead of --observer (0 = DOb)")
     parser.add_argument("--Jn", type=float, default=DEFAULTS["Jn"],
@@ -53,58 +80,104 @@ def register(subparsers) -> None:
     parser.add_argument("--bn", type=float, default=DEFAULTS["bn"],
                         help="nominal viscous friction [N.m.s/rad] (default: %(default)s)")
     parser.add_argument("--Ts", type=float, help="sampling period [s] (default: the log's sample time)")
-    parser.add_argument("--g", type=float, help=f"DOb gain, 0 < g < 2 (default: {DEFAULTS['g']})")
-    parser.add_argument("--g-p", type=float, help=f"HPDOb predictor gain (default: {DEFAULTS['g']})")
-    parser.add_argument("--g-o", type=float, help=f"HPDOb observer gain (default: {DEFAULTS['g']})")
+    parser.add_argument("--g", type=_floats, help=f"DOb gains, 0 < g < 2, comma-separated (default: {DEFAULTS['g']})")
+    parser.add_argument("--g-p", type=_floats, help=f"HPDOb predictor gains (default: {DEFAULTS['g']})")
+    parser.add_argument("--g-o", type=_floats, help=f"HPDOb observer gains (default: {DEFAULTS['g']}); "
+                        "every g_p with every g_o")
     parser.add_argument("--tau-hat-start", type=float, default=0.0, help="tau_hat(0) [N.m] (default: 0)")
+    for key, meaning in (("time", "time [s]"), ("q", "position [rad]"), ("qd", "velocity [rad/s]"),
+                         ("u", "torque [N.m]")):
+        parser.add_argument(f"--{key}", dest=f"column_{key}", metavar="COLUMN",
+                            help=f"column of the {meaning}: name, 0-based index or VARIABLE:INDEX (default: {key})")
     parser.add_argument("--columns", nargs="+", default=[], metavar="KEY=NAME",
-                        help="header names of the columns, KEY one of time, q, qd, u (default: the keys)")
+                        help="the columns as a list, KEY one of time, q, qd, u (--time etc. take precedence)")
+    parser.add_argument("--scale", nargs="+", default=[], metavar="KEY=FACTOR",
+                        help="unit factors applied as read, e.g. q=<rad per count> u=<torque constant> (default: 1)")
+    parser.add_argument("--qd-from-q", action="store_true",
+                        help="no velocity column: qd(k) = (q(k) - q(k-1))/Ts (backward difference)")
     parser.add_argument("--u-is-applied", action="store_true",
                         help="the u column is the torque applied over the step ending at its row (no shift)")
     parser.add_argument("--time-tolerance", type=float, default=TIME_TOLERANCE,
                         help="allowed time deviation from t_0 + k Ts, relative to Ts (default: %(default)g)")
-    parser.add_argument("--output-file", type=Path, help="result CSV (default: <log>_<observer>.csv)")
+    parser.add_argument("--output-file", type=Path,
+                        help="result table, .csv or .parquet (default: <log>_<observers>.csv)")
+    parser.add_argument("--report", type=Path, metavar="DIR",
+                        help="write report.md, report.json and figures there: means and noise over steady "
+                        "windows, the noise the analysis predicts, the lag at steps")
+    parser.add_argument("--steady", nargs="+", metavar="START:STOP",
+                        help="steady windows of the report, in seconds (default: found automatically)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="show a progress bar on stderr (default: when stderr is a terminal)")
     parser.add_argument("--chunk-rows", type=int, default=DEFAULT_CHUNK_ROWS, help=argparse.SUPPRESS)
     parser.set_defaults(run=run)
 
 
-def observer_order(observer, order) -> int:
-    """The change-model order from ``--observer`` and/or ``--order`` (they must agree)."""
-    if observer is None and order is None:
+def observer_orders(observers, order) -> list:
+    """The change-model orders from ``--observer`` and/or ``--order`` (they must agree)."""
+    if observers is None and order is None:
         raise ParameterError("no observer: give --observer dob|hpdob1|hpdob2 (or --order N)")
-    if observer is not None and order is not None and OBSERVERS[observer] != order:
-        raise ParameterError(f"--observer {observer} is order {OBSERVERS[observer]} but --order = {order}")
-    return OBSERVERS[observer] if order is None else order
+    if order is None:
+        return [OBSERVERS[name] for name in observers]
+    if observers is not None and [OBSERVERS[name] for name in observers] != [order]:
+        raise ParameterError(f"--observer {','.join(observers)} is order "
+                             f"{','.join(str(OBSERVERS[n]) for n in observers)} but --order = {order}")
+    return [order]
 
 
-def gains(order: int, g, g_p, g_o) -> tuple:
-    """``(g_o, g_p)``: the DOb takes ``--g``, an HPDOb ``--g-p`` and ``--g-o``."""
-    if order == 0:
-        if g_p is not None or g_o is not None:
-            raise ParameterError("--g-p/--g-o are the HPDOb's gains; the DOb takes --g")
-        g = DEFAULTS["g"] if g is None else g
-        return g, g
-    if g is not None:
+def observer_specs(orders, g, g_p, g_o) -> list:
+    """One :class:`~hpdob_fmu.logs.ObserverSpec` per observer and gain: the DOb takes ``--g``, an HPDOb ``--g-p``, ``--g-o``."""
+    from ..logs import ObserverSpec
+
+    if all(order == 0 for order in orders) and (g_p is not None or g_o is not None):
+        raise ParameterError("--g-p/--g-o are the HPDOb's gains; the DOb takes --g")
+    if all(order > 0 for order in orders) and g is not None:
         raise ParameterError("--g is the DOb's gain; an HPDOb takes --g-p and --g-o")
-    return (DEFAULTS["g"] if g_o is None else g_o), (DEFAULTS["g"] if g_p is None else g_p)
+    g, g_p, g_o = ([DEFAULTS["g"]] if values is None else values for values in (g, g_p, g_o))
+    several = max(len(g), len(g_p), len(g_o)) > 1
+    specs = []
+    for order in orders:
+        name = "dob" if order == 0 else f"hpdob{order}"
+        if order == 0:
+            specs += [ObserverSpec(f"{name}_g{v:g}" if several else name, 0, v, v) for v in g]
+        else:
+            specs += [ObserverSpec(f"{name}_gp{p:g}_go{o:g}" if several else name, order, o, p)
+                      for p, o in itertools.product(g_p, g_o)]
+    return specs
 
 
 def run(args: argparse.Namespace) -> int:
-    """Estimate and print one summary line."""
-    from ..logs import estimate_log, parse_column_mapping
+    """Estimate, write the report if asked, and print one summary line."""
+    from ..logs import LogColumns, estimate_log, parse_column_mapping, parse_scales
 
-    order = observer_order(args.observer, args.order)
-    g_o, g_p = gains(order, args.g, args.g_p, args.g_o)
-    label = args.observer or ("dob" if order == 0 else f"hpdob{order}")
-    output = args.output_file or Path(f"{args.log.stem}_{label}.csv")
+    specs = observer_specs(observer_orders(args.observer, args.order), args.g, args.g_p, args.g_o)
+    columns = parse_column_mapping(args.columns)._asdict()
+    columns.update({key: getattr(args, f"column_{key}") for key in LogColumns._fields
+                    if getattr(args, f"column_{key}") is not None})
+    labels = "_".join(dict.fromkeys(spec.label.partition("_")[0] for spec in specs))
+    output = args.output_file or Path(f"{args.log.stem}_{labels}.csv")
     progress = sys.stderr.isatty() if args.progress is None else args.progress
+    collector = None
+    if args.report is not None:
+        from ..noise_report import Collector
+
+        collector = Collector()
+    if args.steady and args.report is None:
+        raise ParameterError("--steady sets the report's windows: give --report DIR too")
     result = estimate_log(
-        args.log, output, order=order, Jn=args.Jn, bn=args.bn, g_o=g_o, g_p=g_p, Ts=args.Ts,
-        tau_hat_start=args.tau_hat_start, columns=parse_column_mapping(args.columns),
-        u_is_applied=args.u_is_applied, chunk_rows=args.chunk_rows, time_tolerance=args.time_tolerance,
-        progress=progress,
+        args.log, output, Jn=args.Jn, bn=args.bn, Ts=args.Ts, observers=specs,
+        tau_hat_start=args.tau_hat_start, columns=LogColumns(**columns), scales=parse_scales(args.scale),
+        qd_from_q=args.qd_from_q, u_is_applied=args.u_is_applied, chunk_rows=args.chunk_rows,
+        time_tolerance=args.time_tolerance, progress=progress, sink=collector,
     )
-    print(f"{result.rows} rows, Ts = {result.Ts!r} s, {label} -> {result.output}")
+    names = ",".join(spec.label for spec in specs)
+    print(f"{result.rows} rows, Ts = {result.Ts!r} s, {names} -> {result.output}")
+    if collector is not None:
+        from ..noise_report import parse_windows, write_report
+
+        arrays = collector.arrays()
+        windows = None if args.steady is None else parse_windows(args.steady, arrays[0])
+        params = [spec.params(args.Jn, args.bn, result.Ts) for spec in specs]
+        report = write_report(args.report, arrays, [spec.label for spec in specs], params,
+                              qd_from_q=args.qd_from_q, windows=windows, log_name=args.log.name)
+        print(f"report -> {report}")
     return 0
