@@ -219,7 +219,7 @@ class MatSource(_Source):
         try:
             found = [name for name, *_ in scipy.io.whosmat(path)]
             contents = scipy.io.loadmat(path, variable_names=names)
-        except (ValueError, TypeError, OSError, NotImplementedError) as error:
+        except (ValueError, TypeError, OSError, NotImplementedError, scipy.io.matlab.MatReadError) as error:
             raise LogFormatError(f"{path}: cannot read it as a MATLAB file: {error}") from None
         self._columns = []
         for key, spec, (name, sep, index_text) in zip(keys, specs, parsed):

@@ -292,8 +292,8 @@ def read_log(
         if not unscaled:
             values = values * factors
         grid = _check(values, first, grid, Ts, time_tolerance, source)
-        if grid is None:  # first chunk of a single row
-            break
+        if grid is None:  # a single row before the end or a fault of the source
+            continue
         if qd_from_q:
             time, q, u = values.T
             q_prev = np.concatenate(([q[0] - (q[1] - q[0]) if q_last is None else q_last], q[:-1]))
