@@ -107,19 +107,26 @@ def steady_windows(estimates: Sequence[np.ndarray], block: Optional[int] = None)
     return windows
 
 
+def parse_window_times(items: Sequence[str]) -> List[tuple]:
+    """``["0.5:1.0", ...]`` -> ``[(0.5, 1.0), ...]`` (seconds of the log's time)."""
+    times = []
+    for item in items:
+        first, sep, last = item.partition(":")
+        try:
+            times.append((float(first), float(last)))
+        except ValueError:
+            raise ParameterError(f"steady window {item!r} must be START:STOP in seconds") from None
+    return times
+
+
 def parse_windows(items: Sequence[str], time: np.ndarray) -> List[Window]:
     """``["0.5:1.0", ...]`` (seconds of the log's time) -> sample windows."""
     t0, Ts, n = float(time[0]), float(time[1] - time[0]), time.size
     windows = []
-    for item in items:
-        first, sep, last = item.partition(":")
-        try:
-            t_a, t_b = float(first), float(last)
-        except ValueError:
-            raise ParameterError(f"steady window {item!r} must be START:STOP in seconds") from None
+    for item, (t_a, t_b) in zip(items, parse_window_times(items)):
         start = max(0, math.ceil((t_a - t0) / Ts - 1e-9))
         stop = min(n, math.floor((t_b - t0) / Ts + 1e-9) + 1)
-        if not sep or stop - start < 2:
+        if stop - start < 2:
             raise ParameterError(
                 f"steady window {item!r} must be START:STOP with at least 2 samples of the log, which spans "
                 f"{t0!r} to {float(time[-1])!r} s"

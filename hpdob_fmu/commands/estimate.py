@@ -157,12 +157,13 @@ def run(args: argparse.Namespace) -> int:
     output = args.output_file or Path(f"{args.log.stem}_{labels}.csv")
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     collector = None
-    if args.report is not None:
-        from ..noise_report import Collector
-
-        collector = Collector()
     if args.steady and args.report is None:
         raise ParameterError("--steady sets the report's windows: give --report DIR too")
+    if args.report is not None:
+        from ..noise_report import Collector, parse_window_times
+
+        parse_window_times(args.steady or [])  # refuse bad syntax before the pass over the log
+        collector = Collector()
     result = estimate_log(
         args.log, output, Jn=args.Jn, bn=args.bn, Ts=args.Ts, observers=specs,
         tau_hat_start=args.tau_hat_start, columns=LogColumns(**columns), scales=parse_scales(args.scale),
