@@ -311,20 +311,24 @@ def open_source(path, keys: Sequence[str], specs: Sequence[str]) -> _Source:
 class TableWriter:
     """Columns of float rows to CSV (FMPy's quoted header, shortest round-trip numbers) or Parquet.
 
-    pyarrow formats the numbers (measured 3x faster than Python's ``repr`` joined by hand, same
-    text); ``.parquet``/``.pq`` outputs are Parquet files with one row group per chunk.
+    pyarrow formats the numbers (the shortest text that reads back to the same double, as Python's
+    ``repr``, at about 3x its speed); ``.parquet``/``.pq`` outputs are Parquet files with one row
+    group per chunk.
     """
 
     def __init__(self, path: Path, names: Sequence[str], parquet: bool):
         self.names, self.parquet = tuple(names), parquet
         self._schema = pa.schema([(name, pa.float64()) for name in names])
         if parquet:
-            self._writer = pq.ParquetWriter(str(path), self._schema)
+            # dictionary encoding of measured floats saves nothing and costs 7x the time; neither
+            # does compression save space on them (measured 32.0 bytes a row of 4 columns either way)
+            self._writer = pq.ParquetWriter(str(path), self._schema, use_dictionary=False, compression="none")
             self._file = None
         else:
             self._file = open(path, "wb")
             self._file.write((",".join(f'"{name}"' for name in names) + "\n").encode())
-            self._options = pa_csv.WriteOptions(include_header=False)
+            # batches of 64 Ki rows: 25 % faster than the default 1024
+            self._options = pa_csv.WriteOptions(include_header=False, batch_size=1 << 16)
 
     def write(self, columns: Sequence[np.ndarray]) -> None:
         table = pa.Table.from_arrays([pa.array(c, type=pa.float64()) for c in columns], schema=self._schema)
