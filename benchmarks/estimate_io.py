@@ -72,7 +72,8 @@ def run_estimate(log: Path, output: Path, observers: str) -> dict:
     out, err = process.communicate()
     if status:
         raise RuntimeError(f"{' '.join(command)} failed: {err.decode()}")
-    return {"seconds": seconds, "peak_rss_mb": usage.ru_maxrss / 1024, "stdout": out.decode().strip()}
+    return {"seconds": seconds, "cpu_seconds": usage.ru_utime + usage.ru_stime, "peak_rss_mb": usage.ru_maxrss / 1024,
+            "stdout": out.decode().strip()}
 
 
 def measure(folder: Path, sizes) -> list:
@@ -83,11 +84,11 @@ def measure(folder: Path, sizes) -> list:
             output = folder / f"out.{output_format}"
             r = run_estimate(logs[log_format], output, observers)
             r.update(rows=rows, log=log_format, output=output_format, observers=observers,
-                     rows_per_s=rows / r["seconds"], log_mb=logs[log_format].stat().st_size / 2**20,
+                     rows_per_s=rows / r["seconds"], rows_per_cpu_s=rows / r["cpu_seconds"], log_mb=logs[log_format].stat().st_size / 2**20,
                      output_mb=output.stat().st_size / 2**20)
             output.unlink()
             print(f"{rows:>9} {log_format:>7} -> {output_format:<7} {observers:<18} {r['seconds']:7.2f} s "
-                  f"{r['rows_per_s']:.3g} rows/s  {r['peak_rss_mb']:.0f} MB", flush=True)
+                  f"{r['rows_per_s']:.3g} rows/s  {r['rows_per_cpu_s']:.3g} rows/CPU-s  {r['peak_rss_mb']:.0f} MB", flush=True)
             results.append(r)
         for path in logs.values():
             path.unlink()
@@ -124,12 +125,13 @@ def markdown(results: list, info: dict, command: str) -> str:
     lines = [START, "## `estimate` end to end (log file to result file)", "",
              f"Measured {info['date']} with `{command}`. {info['machine']}; pyarrow {info['pyarrow']}. "
              "One run each in a fresh subprocess (wall time including Python start-up and imports); "
-             "peak RSS of that subprocess. Logs: time, q, qd, u, full-precision values, Ts = 0.1 ms.", "",
-             "| rows | log | output | observers | time [s] | rows/s | peak RSS [MB] | log [MB] | output [MB] |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "CPU: user + system time of that subprocess (all its threads), less sensitive than the wall time to "
+             "other jobs on a shared machine; peak RSS of that subprocess. Logs: time, q, qd, u, full-precision values, Ts = 0.1 ms.", "",
+             "| rows | log | output | observers | time [s] | rows/s | CPU [s] | rows/CPU-s | peak RSS [MB] | log [MB] | output [MB] |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in results:
         lines.append(f"| {r['rows']} | {r['log']} | {r['output']} | {r['observers']} | {r['seconds']:.2f} | "
-                     f"{r['rows_per_s']:.3g} | {r['peak_rss_mb']:.0f} | {r['log_mb']:.0f} | {r['output_mb']:.0f} |")
+                     f"{r['rows_per_s']:.3g} | {r['cpu_seconds']:.2f} | {r['rows_per_cpu_s']:.3g} | {r['peak_rss_mb']:.0f} | {r['log_mb']:.0f} | {r['output_mb']:.0f} |")
     lines += ["", f"Stages alone ({info['stage_rows']} rows, in one process):", "",
               "| stage | rows/s |", "|---|---|"]
     lines += [f"| {r['stage']} | {r['rows_per_s']:.3g} |" for r in info["stages"]]

@@ -237,3 +237,29 @@ class _no_exit:
 
     def __exit__(self, *exc):
         return False
+
+
+@pytest.mark.parametrize("block_bytes", [256, 4096, 1 << 22], ids=["block256", "block4k", "default"])
+def test_csv_fault_in_a_later_block_is_named_by_its_row(tmp_path, capsys, monkeypatch, block_bytes):
+    """pyarrow reads blocks of text; the exact reader takes over at the refused block's first row."""
+    monkeypatch.setattr("hpdob_fmu.log_formats.CSV_BLOCK_BYTES", block_bytes)
+    log = _log()
+    lines = [",".join(repr(float(log[k][i])) for k in log) for i in range(N_ROWS)]
+    lines[336] = lines[336].replace(lines[336].split(",")[2], "1.0e", 1)
+    path = tmp_path / "log.csv"
+    path.write_text('"time","q","qd","u"\n' + "\n".join(lines) + "\n")
+    assert main(["estimate", str(path), "--observer", "dob", "--output-file", str(tmp_path / "out.csv")]) == 1
+    assert "row 337 (line 338), column 'qd': cannot read '1.0e' as a number" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv"]
+
+
+def test_numbers_pyarrow_refuses_are_read_by_the_exact_reader(tmp_path, monkeypatch):
+    """pyarrow refuses ``1_0`` where float() reads 10: from that block on the file is read the slow way, the same."""
+    monkeypatch.setattr("hpdob_fmu.log_formats.CSV_BLOCK_BYTES", 1024)
+    log = dict(_log(), u=np.round(_simulated(seed=21)["u"] * 1e4))  # whole numbers, to be written as 1_234
+    plain = _estimate(tmp_path, _write(tmp_path / "plain.csv", log), "--observer", "hpdob1", name="a.csv")
+    lines = _write(tmp_path / "x.csv", log).read_text().splitlines()[1:]
+    lines = [line if i < 100 else line.rpartition(",")[0] + "," + f"{int(log['u'][i]):_d}" for i, line in enumerate(lines)]
+    assert sum("_" in line for line in lines) > 100  # the exact reader is needed
+    spaced = _estimate(tmp_path, _write(tmp_path / "underscores.csv", log, lines), "--observer", "hpdob1", name="b.csv")
+    assert spaced.read_text() == plain.read_text()
