@@ -20,7 +20,8 @@ CSV is read by :mod:`pyarrow.csv` (multi-threaded C++, block by block); a row it
 located and described by a slow exact reader (:mod:`csv` and :func:`float`) from the start of the
 block; that reader also reads the rest of the file where pyarrow is stricter than :func:`float` (``1_000``).  ``.mat`` files of MATLAB v4 to v7 are read whole by :func:`scipy.io.loadmat`
 (they are limited to 2 GB per variable); v7.3 files (HDF5) are refused with the way to convert
-them.  Parquet is read by :mod:`pyarrow.parquet` row group by row group.
+them.  Parquet is read by :mod:`pyarrow.parquet` row group by row group (the memory is bounded by the
+size of the file's row groups).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ import pyarrow.parquet as pq
 from .core.errors import HpdobError
 
 # Bytes of CSV text pyarrow parses at a time (one block per thread); rows of a Parquet batch.
-CSV_BLOCK_BYTES = 1 << 22
+CSV_BLOCK_BYTES = 1 << 20
 PARQUET_BATCH_ROWS = 1 << 16
 # Threads formatting CSV output (pyarrow releases the GIL while it formats).
 FORMAT_THREADS = 2
@@ -291,13 +292,16 @@ class ParquetSource(_Source):
         total = max(self._file.metadata.num_rows, 1)
         size = self.path.stat().st_size
         rows = 0
-        for batch in self._file.iter_batches(batch_size=PARQUET_BATCH_ROWS, columns=unique):
-            columns = {name: batch.column(name).cast(pa.float64()).to_numpy(zero_copy_only=False)
-                       for name in unique}
-            rows += batch.num_rows
-            self.position = size * rows // total
-            if batch.num_rows:
-                yield np.column_stack([columns[name] for name in self._names])
+        # one row group at a time: over a whole file, iter_batches keeps what it has read (measured:
+        # 294 MB held at the end of a 293 MB file), so the memory would grow with the log
+        for group in range(self._file.metadata.num_row_groups):
+            for batch in self._file.iter_batches(batch_size=PARQUET_BATCH_ROWS, columns=unique, row_groups=[group]):
+                columns = {name: batch.column(name).cast(pa.float64()).to_numpy(zero_copy_only=False)
+                           for name in unique}
+                rows += batch.num_rows
+                self.position = size * rows // total
+                if batch.num_rows:
+                    yield np.column_stack([columns[name] for name in self._names])
 
 
 def open_source(path, keys: Sequence[str], specs: Sequence[str]) -> _Source:
