@@ -20,10 +20,11 @@ DEFAULTS = dict(Jn=0.125, bn=0.045, g=0.15)
 
 EPILOG = """\
 Columns are header names, 0-based indices, or for a .mat file VARIABLE:INDEX (the 0-based column
-of a matrix; data:2 is MATLAB's data(:,3)).  A lab servo's MATLAB matrix, encoder counts and
-motor current, three observers compared, with a report:
+of a matrix; data:2 is MATLAB's data(:,3)).  A lab servo's MATLAB matrix (time, reference,
+position in encoder counts, velocity, input torque, measured torque, motor current), the position
+differentiated, the current times the torque constant, three observers compared, with a report:
 
-  hpdob-fmu estimate servo.mat --time data:0 --q data:2 --u data:5 --qd-from-q \\
+  hpdob-fmu estimate servo.mat --time data:0 --q data:2 --u data:6 --qd-from-q \\
       --scale q=1.5339807878856412e-3 u=0.12 --observer dob,hpdob1,hpdob2 \\
       --output-file est.parquet --report servo_report
 

@@ -2,6 +2,8 @@
 several observers in one pass: each equals the per-sample core on the same samples, and bad files are
 refused with one line naming file, row and column, leaving no output."""
 
+import contextlib
+
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -223,20 +225,12 @@ BAD_OPTIONS = {
 def test_bad_options_are_refused(tmp_path, capsys, case):
     arguments, message = BAD_OPTIONS[case]
     path = _write(tmp_path / "log.csv", _log())
-    with pytest.raises(SystemExit) if case in ("unknown_observer", "gain_list") else _no_exit():
+    with pytest.raises(SystemExit) if case in ("unknown_observer", "gain_list") else contextlib.nullcontext():
         code = main(["estimate", str(path), *arguments, "--output-file", str(tmp_path / "out.csv")])
         assert code == 1
     err = capsys.readouterr().err
     assert message in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv"]
-
-
-class _no_exit:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 @pytest.mark.parametrize("block_bytes", [256, 4096, 1 << 22], ids=["block256", "block4k", "default"])
