@@ -18,9 +18,10 @@ Columns are given as text:
 The format is chosen by the file's extension: ``.mat``, ``.parquet``/``.pq``, anything else CSV.
 CSV is read by :mod:`pyarrow.csv` (multi-threaded C++, block by block); a row it cannot read is then
 located and described by a slow exact reader (:mod:`csv` and :func:`float`) from the start of the
-block; that reader also reads the rest of the file where pyarrow is stricter than :func:`float` (``1_000``).  ``.mat`` files of MATLAB v4 to v7 are read whole by :func:`scipy.io.loadmat`
-(they are limited to 2 GB per variable); v7.3 files (HDF5) are refused with the way to convert
-them.  Parquet is read by :mod:`pyarrow.parquet` row group by row group (the memory is bounded by the
+block, which also reads the rest of the file where pyarrow is stricter than :func:`float`
+(``1_000``).  ``.mat`` files of MATLAB v4 to v7 are read whole by :func:`scipy.io.loadmat` (they
+are limited to 2 GB per variable); v7.3 files (HDF5) are refused with the way to convert them.
+Parquet is read by :mod:`pyarrow.parquet` one row group at a time (the memory is bounded by the
 size of the file's row groups).
 """
 
@@ -214,9 +215,9 @@ class MatSource(_Source):
             head = f.read(128)
         if head.startswith(b"MATLAB 7.3"):
             raise LogFormatError(
-                f"{path}: a MATLAB v7.3 (HDF5) file, which is not read here; in MATLAB save it as v7 "
-                f"(save('{path.stem}_v7.mat', '-struct', 'S', '-v7') or save(file, vars..., '-v7'); v7 "
-                f"holds up to 2 GB per variable), or write the columns to Parquet or CSV"
+                f"{path}: a MATLAB v7.3 (HDF5) file, which is not read here; convert it in MATLAB with "
+                f"load('{path.name}'); save('{path.stem}_v7.mat', '-v7') (v7 holds up to 2 GB per "
+                f"variable), or write the columns to Parquet or CSV"
             )
         parsed = [spec.rpartition(":") if ":" in spec else (spec, "", "") for spec in specs]
         names = sorted({name for name, _, _ in parsed})
@@ -244,11 +245,12 @@ class MatSource(_Source):
             if index is None:
                 raise LogFormatError(f"{self.path}: column {spec!r} ({key}): the index {index_text!r} "
                                      f"must be a 0-based integer")
-            if array.ndim != 2 or not index < array.shape[1]:
+            if array.ndim != 2:
                 raise LogFormatError(f"{self.path}: column {spec!r} ({key}): the variable has shape "
-                                     f"{array.shape}, so the index {index} is not a column (0-{array.shape[1] - 1})"
-                                     if array.ndim == 2 else
-                                     f"{self.path}: column {spec!r} ({key}): the variable has shape {array.shape}, not a matrix")
+                                     f"{array.shape}, not a matrix")
+            if not index < array.shape[1]:
+                raise LogFormatError(f"{self.path}: column {spec!r} ({key}): the variable has shape "
+                                     f"{array.shape}, so the index {index} is not a column (0-{array.shape[1] - 1})")
             return array[:, index].astype(float)
         if array.size != max(array.shape, default=0):
             raise LogFormatError(f"{self.path}: variable {spec!r} ({key}) has shape {array.shape}: give a "
