@@ -27,15 +27,14 @@ size of the file's row groups).
 
 from __future__ import annotations
 
-import collections
 import csv
 import itertools
 import os
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
+import polars as pl
 import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
@@ -45,8 +44,6 @@ from .core.errors import HpdobError
 # Bytes of CSV text pyarrow parses at a time (one block per thread); rows of a Parquet batch.
 CSV_BLOCK_BYTES = 1 << 20
 PARQUET_BATCH_ROWS = 1 << 16
-# Threads formatting CSV output (pyarrow releases the GIL while it formats).
-FORMAT_THREADS = 2
 # Rows the exact fallback reader gathers before handing them on.
 FALLBACK_ROWS = 1 << 14
 PARQUET_SUFFIXES = (".parquet", ".pq")
@@ -320,59 +317,36 @@ def open_source(path, keys: Sequence[str], specs: Sequence[str]) -> _Source:
 class TableWriter:
     """Columns of float rows to CSV (FMPy's quoted header, shortest round-trip numbers) or Parquet.
 
-    pyarrow formats the numbers (the shortest text that reads back to the same double, as Python's
-    ``repr``, at about 3x its speed) without holding the GIL, so chunks are formatted by
-    ``FORMAT_THREADS`` threads while the next ones are read and estimated, and written in order;
-    at most that many formatted chunks wait in memory.  ``.parquet``/``.pq`` outputs are Parquet
-    files with one row group per chunk.
+    CSV numbers are formatted by polars (Rust, the shortest text that reads back to the same
+    double, as Python's ``repr`` but ``0.00001`` for ``1e-05``): measured 4.0e6 rows/s of 4 columns,
+    against 0.8e6 for pyarrow's CSV writer and 0.3e6 for ``repr`` joined by hand.
+    ``.parquet``/``.pq`` outputs are Parquet files written by pyarrow, one row group per chunk.
     """
 
     def __init__(self, path: Path, names: Sequence[str], parquet: bool):
         self.names, self.parquet = tuple(names), parquet
-        self._schema = pa.schema([(name, pa.float64()) for name in names])
-        self._pending: collections.deque = collections.deque()
-        self._pool = None
         if parquet:
             # dictionary encoding of measured floats saves nothing and costs 7x the time; neither
             # does compression save space on them (measured 32.0 bytes a row of 4 columns either way)
-            self._writer = pq.ParquetWriter(str(path), self._schema, use_dictionary=False, compression="none")
-            self._file = None
+            schema = pa.schema([(name, pa.float64()) for name in names])
+            self._writer = pq.ParquetWriter(str(path), schema, use_dictionary=False, compression="none")
         else:
             self._file = open(path, "wb")
             self._file.write((",".join(f'"{name}"' for name in names) + "\n").encode())
-            # batches of 64 Ki rows: 25 % faster than the default 1024
-            self._options = pa_csv.WriteOptions(include_header=False, batch_size=1 << 16)
-            self._pool = ThreadPoolExecutor(FORMAT_THREADS, thread_name_prefix="csv-format")
-
-    def _csv_text(self, table: pa.Table) -> pa.Buffer:
-        sink = pa.BufferOutputStream()
-        pa_csv.write_csv(table, sink, self._options)
-        return sink.getvalue()
 
     def write(self, columns: Sequence[np.ndarray]) -> None:
-        table = pa.Table.from_arrays([pa.array(c, type=pa.float64()) for c in columns], schema=self._schema)
         if self.parquet:
-            self._writer.write_table(table)
-            return
-        self._pending.append(self._pool.submit(self._csv_text, table))
-        while len(self._pending) > FORMAT_THREADS:
-            self._file.write(self._pending.popleft().result())
+            self._writer.write_table(pa.Table.from_arrays([pa.array(c, type=pa.float64()) for c in columns],
+                                                          names=list(self.names)))
+        else:
+            frame = pl.DataFrame({name: np.asarray(c, dtype=float) for name, c in zip(self.names, columns)})
+            frame.write_csv(self._file, include_header=False)
 
-    def close(self, complete: bool = True) -> None:
-        """Finish the file (``complete``) or just release it (after a failure)."""
-        try:
-            if self.parquet:
-                self._writer.close()
-                return
-            while self._pending:
-                text = self._pending.popleft().result()
-                if complete:
-                    self._file.write(text)
-        finally:
-            if self._pool is not None:
-                self._pool.shutdown(wait=True)
-            if self._file is not None:
-                self._file.close()
+    def close(self) -> None:
+        if self.parquet:
+            self._writer.close()
+        else:
+            self._file.close()
 
 
 def is_parquet(path: os.PathLike) -> bool:

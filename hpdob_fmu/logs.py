@@ -406,7 +406,7 @@ def estimate_log(
         os.replace(partial, output)
     except BaseException:
         if writer is not None:
-            writer.close(complete=False)
+            writer.close()
         partial.unlink(missing_ok=True)
         raise
     finally:
