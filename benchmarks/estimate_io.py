@@ -96,7 +96,7 @@ def measure(folder: Path, sizes) -> list:
 
 
 def stages(folder: Path, rows: int) -> list:
-    """In one process: reading the checked columns, and writing a 4-column result, per format."""
+    """In one process: reading the checked columns, and writing a 4-column table, per format."""
     from hpdob_fmu.log_formats import TableWriter
     from hpdob_fmu.logs import read_log
 
@@ -123,7 +123,7 @@ def stages(folder: Path, rows: int) -> list:
 
 def markdown(results: list, info: dict, command: str) -> str:
     lines = [START, "## `estimate` end to end (log file to result file)", "",
-             f"Measured {info['date']} with `{command}`. {info['machine']}; pyarrow {info['pyarrow']}. "
+             f"Measured {info['date']} with `{command}`. {info['machine']}; pyarrow {info['pyarrow']}, polars {info['polars']}. "
              "One run each in a fresh subprocess (wall time including Python start-up and imports); "
              "CPU: user + system time of that subprocess (all its threads), less sensitive than the wall time to "
              "other jobs on a shared machine; peak RSS of that subprocess. Logs: time, q, qd, u, full-precision values, Ts = 0.1 ms.", "",
@@ -165,12 +165,13 @@ def main(argv=None) -> int:
         stage_rows = sizes[-1]
         stage_results = stages(Path(folder), stage_rows)
     import numpy
+    import polars
     import scipy
 
     info = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores; Python "
                        f"{platform.python_version()}, numpy {numpy.__version__}, scipy {scipy.__version__}",
-            "pyarrow": pa.__version__, "stages": stage_results, "stage_rows": stage_rows,
+            "pyarrow": pa.__version__, "polars": polars.__version__, "stages": stage_results, "stage_rows": stage_rows,
             "load": ", ".join(f"{v:.1f}" for v in os.getloadavg())}
     command = "python benchmarks/estimate_io.py" + ("" if args.rows == 10**7 else f" --rows {args.rows}")
     section = markdown(results, info, command)
