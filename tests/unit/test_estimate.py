@@ -249,6 +249,11 @@ BAD_PARAMETERS = {  # case: (arguments, what the error must contain)
     "bad_ts": (["--observer", "dob", "--Ts", "0"], "Ts = 0.0 must be > 0"),
     "column_mapping": (["--observer", "dob", "--columns", "x=plant.x"], "column mapping 'x=plant.x' must be KEY=NAME"),
     "time_tolerance": (["--observer", "dob", "--time-tolerance", "-1"], "time_tolerance = -1.0 must be > 0"),
+    "gain_of_a_list_out_of_range": (["--observer", "dob,hpdob1", "--g", "0.1,2.5"], "g = 2.5 must satisfy"),
+    "gains_of_an_absent_observer": (["--observer", "hpdob1,hpdob2", "--g", "0.1"], "the DOb's gain"),
+    "scale_zero": (["--observer", "dob", "--scale", "q=0"], "scale q = 0.0 must be finite and non-zero"),
+    "scale_key": (["--observer", "dob", "--scale", "w=2"], "scale factor 'w=2' must be KEY=FACTOR"),
+    "steady_without_report": (["--observer", "dob", "--steady", "0:1"], "give --report DIR too"),
 }
 
 

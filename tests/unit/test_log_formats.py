@@ -2,8 +2,6 @@
 several observers in one pass: each equals the per-sample core on the same samples, and bad files are
 refused with one line naming file, row and column, leaving no output."""
 
-import contextlib
-
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -211,25 +209,15 @@ def test_bad_file_is_refused(tmp_path, capsys, case):
     assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]
 
 
-BAD_OPTIONS = {
-    "unknown_observer": (["--observer", "dob,hpdob9"], "observer 'hpdob9' must be one of dob, hpdob1, hpdob2"),
-    "gain_list": (["--observer", "dob", "--g", "0.1,x"], "'0.1,x' must be a number or a comma-separated list"),
-    "gain_of_a_list_out_of_range": (["--observer", "dob,hpdob1", "--g", "0.1,2.5"], "g = 2.5 must satisfy"),
-    "scale_zero": (["--observer", "dob", "--scale", "q=0"], "scale q = 0.0 must be finite and non-zero"),
-    "scale_key": (["--observer", "dob", "--scale", "w=2"], "scale factor 'w=2' must be KEY=FACTOR"),
-    "steady_without_report": (["--observer", "dob", "--steady", "0:1"], "give --report DIR too"),
-}
-
-
-@pytest.mark.parametrize("case", list(BAD_OPTIONS), ids=list(BAD_OPTIONS))
-def test_bad_options_are_refused(tmp_path, capsys, case):
-    arguments, message = BAD_OPTIONS[case]
+@pytest.mark.parametrize("arguments, message", [
+    (["--observer", "dob,hpdob9"], "observer 'hpdob9' must be one of dob, hpdob1, hpdob2"),
+    (["--observer", "dob", "--g", "0.1,x"], "'0.1,x' must be a number or a comma-separated list of numbers"),
+], ids=["unknown_observer", "gain_list"])
+def test_bad_lists_are_usage_errors(tmp_path, capsys, arguments, message):
     path = _write(tmp_path / "log.csv", _log())
-    with pytest.raises(SystemExit) if case in ("unknown_observer", "gain_list") else contextlib.nullcontext():
-        code = main(["estimate", str(path), *arguments, "--output-file", str(tmp_path / "out.csv")])
-        assert code == 1
-    err = capsys.readouterr().err
-    assert message in err, err
+    with pytest.raises(SystemExit) as exit_:
+        main(["estimate", str(path), *arguments, "--output-file", str(tmp_path / "out.csv")])
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["log.csv"]
 
 
