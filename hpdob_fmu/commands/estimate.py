@@ -14,9 +14,9 @@ import sys
 from pathlib import Path
 
 from ..core.errors import ParameterError
+from ..core.parameters import DEFAULTS
 
 OBSERVERS = {"dob": 0, "hpdob1": 1, "hpdob2": 2}
-DEFAULTS = dict(Jn=0.125, bn=0.045, g=0.15)
 
 EPILOG = """\
 Columns are header names, 0-based indices, or for a .mat file VARIABLE:INDEX (the 0-based column
@@ -82,10 +82,11 @@ def register(subparsers) -> None:
                         help="nominal viscous friction [N.m.s/rad] (default: %(default)s)")
     parser.add_argument("--Ts", type=float, help="sampling period [s] (default: the log's sample time)")
     parser.add_argument("--g", type=_floats, help=f"DOb gains, 0 < g < 2, comma-separated (default: {DEFAULTS['g']})")
-    parser.add_argument("--g-p", type=_floats, help=f"HPDOb predictor gains (default: {DEFAULTS['g']})")
-    parser.add_argument("--g-o", type=_floats, help=f"HPDOb observer gains (default: {DEFAULTS['g']}); "
+    parser.add_argument("--g-p", type=_floats, help=f"HPDOb predictor gains (default: {DEFAULTS['g_p']})")
+    parser.add_argument("--g-o", type=_floats, help=f"HPDOb observer gains (default: {DEFAULTS['g_o']}); "
                         "every g_p with every g_o")
-    parser.add_argument("--tau-hat-start", type=float, default=0.0, help="tau_hat(0) [N.m] (default: 0)")
+    parser.add_argument("--tau-hat-start", type=float, default=DEFAULTS["tau_hat_start"],
+                        help="tau_hat(0) [N.m] (default: %(default)s)")
     for key, meaning in (("time", "time [s]"), ("q", "position [rad]"), ("qd", "velocity [rad/s]"),
                          ("u", "torque [N.m]")):
         parser.add_argument(f"--{key}", dest=f"column_{key}", metavar="COLUMN",
@@ -133,7 +134,8 @@ def observer_specs(orders, g, g_p, g_o) -> list:
         raise ParameterError("--g-p/--g-o are the HPDOb's gains; the DOb takes --g")
     if all(order > 0 for order in orders) and g is not None:
         raise ParameterError("--g is the DOb's gain; an HPDOb takes --g-p and --g-o")
-    g, g_p, g_o = ([DEFAULTS["g"]] if values is None else values for values in (g, g_p, g_o))
+    g, g_p, g_o = ([DEFAULTS[key]] if values is None else values
+                   for key, values in (("g", g), ("g_p", g_p), ("g_o", g_o)))
     several = max(len(g), len(g_p), len(g_o)) > 1
     specs = []
     for order in orders:
