@@ -69,11 +69,10 @@ def run_estimate(log: Path, output: Path, observers: str) -> dict:
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     _, status, usage = os.wait4(process.pid, 0)
     seconds = time.perf_counter() - started
-    out, err = process.communicate()
+    _, err = process.communicate()
     if status:
         raise RuntimeError(f"{' '.join(command)} failed: {err.decode()}")
-    return {"seconds": seconds, "cpu_seconds": usage.ru_utime + usage.ru_stime, "peak_rss_mb": usage.ru_maxrss / 1024,
-            "stdout": out.decode().strip()}
+    return {"seconds": seconds, "cpu_seconds": usage.ru_utime + usage.ru_stime, "peak_rss_mb": usage.ru_maxrss / 1024}
 
 
 def measure(folder: Path, sizes) -> list:
