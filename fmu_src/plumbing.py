@@ -23,92 +23,36 @@ becomes ``fmi2Fatal``.  No path yields ``fmi2Error``.  A refused step is logged 
 debug logging (``fmpy simulate --debug-logging``).  Parameter errors at
 ``fmi2ExitInitializationMode`` raise, so that call returns ``fmi2Fatal`` with the message.
 
-The FMI 2.0 Co-Simulation state machine (section 4.2.4), which PythonFMU does not track, is kept in
-``fmi_state`` (instantiated -> initializationMode -> stepComplete -> terminated; ``fmi2Reset``
-makes PythonFMU create a fresh slave).  A call the state machine forbids raises (``fmi2Fatal``,
-the only error a Python slave can return) with a message naming the call and the state; a
-``fmi2DoStep`` outside stepComplete is refused like any bad step (``fmi2Discard``).  A refused
-step leaves the slave in stepComplete at the end of the last accepted step, so the importer may
-retry it (FMI's stepFailed state, which forbids that, is not entered).  A stop time given to
+The pieces this base is made of, each importable (and tested) on its own outside an FMU:
+:mod:`.timing` (which communication steps a fixed-step or continuous FMU accepts, and the
+tolerances), :mod:`.fmi_states` (the FMI 2.0 Co-Simulation state machine as one table; a call it
+forbids raises, ``fmi2Fatal``, with a message naming the call and the state, and a ``fmi2DoStep``
+outside stepComplete is refused like any bad step, ``fmi2Discard``) and :mod:`.pythonfmu_fixes`
+(the PythonFMU 0.7.0 reference-count and printf workarounds).  A stop time given to
 ``fmi2SetupExperiment`` is enforced: a step past it is refused.
-
-PythonFMU 0.7.0 reference-count bugs, worked around here (each crashes the importing process):
-
-* every ``fmi2Instantiate`` releases the slave module's ``__dict__`` once too often (a borrowed
-  reference from ``PyModule_GetDict`` is decremented); a slave module without functions is freed
-  at its first instantiation.  The wrapper executes the slave file once more per instantiation,
-  so :meth:`HpdobSlave.__init_subclass__` adds one reference each time the class is defined;
-* after an exception its error handler and its destructor both release the class, the instance
-  and its log queue; :func:`_keep_alive_after_raise` adds the missing references first.
-In both cases a PythonFMU without the bug would leak a few references, nothing worse.
 """
 
 from __future__ import annotations
 
-import ctypes
 import functools
 import json
 import logging
 import math
-import sys
 from typing import Any, Callable, Dict, Optional, Tuple
 
+from . import fmi_states, timing
 from .core import fmu_variables, observers
 from .core.errors import HpdobError, NonFiniteError, ParameterError, StepError, UsageError
+from .fmi_states import INITIALIZATION_MODE, INSTANTIATED, STEP_COMPLETE, TERMINATED
 from .pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Integer, Real
 from .pythonfmu.enums import Fmi2Status
-
-STEP_RTOL = 1e-6
-"""Relative tolerance on a fixed-step FMU's step size.  fmpy's steps differ from Ts by ~1e-12,
-libcosim's by up to ~2e-16 t/Ts (it forms h as a difference of integer-ns times); a wrong step is off
-by far more."""
-
-GRID_TOLERANCE = 1e-3
-"""How far, in samples, a fixed-step FMU's communication point may lie from its sample grid
-``t_start + k Ts``.  ecos adds up its time: at Ts = 1e-4 it drifts by 1e-9 Ts after 10^4 steps and
-1e-7 Ts after 10^5 (measured; the drift grows like k^2), so a tolerance of 1e-9 Ts refused its step
-10 570.  A skipped or repeated sample is a whole sample off, which the integer sample count catches."""
-
-TIME_RTOL = 1e-12
-"""Relative round-off of a communication time (a few thousand ulps).  A continuous FMU's ``t`` may
-lie ``STEP_RTOL h + TIME_RTOL |t|`` from the end of its last step; the former ``STEP_RTOL |t|`` let
-a master skip a whole 1e-4 s step unnoticed at t = 100 s."""
+from .pythonfmu_fixes import fatal_on_error, hold_module_globals, printf_safe_text
 
 STATE_FORMAT = 1
-INSTANTIATED, INITIALIZATION_MODE, STEP_COMPLETE, TERMINATED = (
-    "instantiated", "initializationMode", "stepComplete", "terminated")
-GETTABLE = (INITIALIZATION_MODE, STEP_COMPLETE, TERMINATED)
-SETTABLE = (INSTANTIATED, INITIALIZATION_MODE, STEP_COMPLETE)
 BUNDLE = __name__.rpartition(".")[0]
 LOGGER = logging.getLogger("hpdob_fmu.fmu")
 
 _PYTHONFMU_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
-
-
-def _incref(obj: object) -> None:
-    try:
-        incref = ctypes.pythonapi.Py_IncRef
-    except (AttributeError, OSError):  # not CPython: nothing to compensate
-        return
-    incref(ctypes.py_object(obj))
-
-
-def _keep_alive_after_raise(slave: Fmi2Slave) -> None:
-    """Add the references PythonFMU 0.7.0 drops after an exception (module docstring).
-
-    Its handler decrements the class, the instance and the log queue, and ``fmi2FreeInstance``
-    decrements them again; one extra reference each keeps the count right (at worst, with a fixed
-    PythonFMU, three objects leak).
-    """
-    for obj in (type(slave), slave, slave.log_queue):
-        _incref(obj)
-
-
-def _printf_safe(error: BaseException) -> None:
-    """Double every ``%`` in ``error``'s arguments: PythonFMU passes ``repr(error)`` to the FMI
-    logger as its printf format, so a ``%n`` (say, from a crafted FMU state) crashed the host."""
-    error.args = tuple(a.replace("%", "%%") if isinstance(a, str)
-                       else repr(a).replace("%", "%%") if "%" in repr(a) else a for a in error.args)
 
 
 def _non_finite_fields(record: Any, path: str = "") -> list:
@@ -125,37 +69,17 @@ def _non_finite_fields(record: Any, path: str = "") -> list:
     return found
 
 
-def _fatal_on_error(method: Callable) -> Callable:
-    """Let an exception become ``fmi2Fatal`` without the PythonFMU reference-count crash."""
-
-    @functools.wraps(method)
-    def guarded(self, *args, **kwargs):
-        try:
-            return method(self, *args, **kwargs)
-        except BaseException as error:  # also a KeyboardInterrupt of the host landing in here
-            _printf_safe(error)
-            _keep_alive_after_raise(self)
-            raise
-
-    return guarded
-
-
-def _allowed_in(function: str, *states: str) -> Callable:
-    """Refuse ``function`` outside ``states`` of the FMI 2.0 state machine (raise -> ``fmi2Fatal``)."""
+def _allowed_in(function: str) -> Callable:
+    """Refuse ``function`` in the states :data:`.fmi_states.ALLOWED` forbids (raise -> ``fmi2Fatal``)."""
 
     def decorate(method: Callable) -> Callable:
         @functools.wraps(method)
-        def guarded(self, *args, **kwargs):
-            try:
-                if self.fmi_state not in states:
-                    self._refuse_call(function, states)
-                return method(self, *args, **kwargs)
-            except BaseException as error:
-                _printf_safe(error)
-                _keep_alive_after_raise(self)
-                raise
+        def checked(self, *args, **kwargs):
+            if not fmi_states.is_allowed(function, self.fmi_state):
+                self._refuse_call(function)
+            return method(self, *args, **kwargs)
 
-        return guarded
+        return fatal_on_error(checked)
 
     return decorate
 
@@ -170,9 +94,7 @@ class HpdobSlave(Fmi2Slave):
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Hold the slave module's globals once per class definition (module docstring)."""
         super().__init_subclass__(**kwargs)
-        module = sys.modules.get(cls.__module__)
-        if module is not None and cls.__module__ != __name__:
-            _incref(vars(module))
+        hold_module_globals(cls, __name__)
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)  # cheap, no I/O: PythonFMU instantiates the slave at build time
@@ -248,14 +170,13 @@ class HpdobSlave(Fmi2Slave):
         finally:
             self.fmi_state = saved
 
-    def _refuse_call(self, function: str, allowed: Tuple[str, ...]) -> None:
+    def _refuse_call(self, function: str) -> None:
         """Raise the :class:`UsageError` of ``function`` called in a state that forbids it."""
-        message = (f"{self.modelName} {self.instance_name!r}: {function} is not allowed in state {self.fmi_state} "
-                   f"(FMI 2.0 Co-Simulation state machine: only in {' or '.join(allowed)})")
+        message = f"{self.modelName} {self.instance_name!r}: {fmi_states.refusal(function, self.fmi_state)}"
         LOGGER.error(message)
         raise UsageError(message)
 
-    @_allowed_in("fmi2SetupExperiment", INSTANTIATED)
+    @_allowed_in("fmi2SetupExperiment")
     def setup_experiment(self, start_time: float, stop_time: Optional[float], tolerance: Optional[float]):
         if not math.isfinite(start_time) or (stop_time is not None and not start_time <= stop_time < math.inf):
             message = (f"{self.modelName} {self.instance_name!r}: fmi2SetupExperiment(startTime = {start_time!r} s, "
@@ -266,15 +187,15 @@ class HpdobSlave(Fmi2Slave):
         self.start_time = float(start_time)
         self.stop_time = None if stop_time is None else float(stop_time)
 
-    @_allowed_in("fmi2EnterInitializationMode", INSTANTIATED)
+    @_allowed_in("fmi2EnterInitializationMode")
     def enter_initialization_mode(self) -> None:
         self.fmi_state = INITIALIZATION_MODE
 
-    @_allowed_in("fmi2Terminate", STEP_COMPLETE)
+    @_allowed_in("fmi2Terminate")
     def terminate(self) -> None:
         self.fmi_state = TERMINATED
 
-    @_allowed_in("fmi2ExitInitializationMode", INITIALIZATION_MODE)
+    @_allowed_in("fmi2ExitInitializationMode")
     def exit_initialization_mode(self) -> None:
         try:
             self.params = self._build_params()
@@ -295,9 +216,8 @@ class HpdobSlave(Fmi2Slave):
         # only what advance() mutates in place (volatile_state: the plant's noise generator).
         saved = self.volatile_state()
         try:
-            if self.fmi_state != STEP_COMPLETE:
-                raise UsageError(f"doStep in state {self.fmi_state}: only in stepComplete (between "
-                                 f"fmi2ExitInitializationMode and fmi2Terminate)")
+            if not fmi_states.is_allowed("fmi2DoStep", self.fmi_state):
+                raise UsageError(fmi_states.refusal("fmi2DoStep", self.fmi_state))
             self.check_communication(current_time, step_size)
             state, outputs = self.advance(current_time, step_size, self._checked_inputs())
             self._check_outputs(outputs)
@@ -307,7 +227,7 @@ class HpdobSlave(Fmi2Slave):
                     if isinstance(error, KeyboardInterrupt) else f"internal error {type(error).__name__}: ")
             message = (f"{self.modelName} {self.instance_name!r}: doStep(t = {current_time!r} s, "
                        f"h = {step_size!r} s) refused, state unchanged: {kind}{error}")
-            self.log(message.replace("%", "%%"), Fmi2Status.error)  # PythonFMU passes it as a printf format
+            self.log(printf_safe_text(message), Fmi2Status.error)  # PythonFMU passes it as a printf format
             LOGGER.error(message)
             return False
         self.state = state
@@ -372,11 +292,11 @@ class HpdobSlave(Fmi2Slave):
             self.params = self._build_params()
             self.import_state(saved["internal"])
 
-    @_fatal_on_error
+    @fatal_on_error
     def _get_fmu_state(self) -> Dict[str, Any]:
         return self._capture()
 
-    @_fatal_on_error
+    @fatal_on_error
     def _set_fmu_state(self, state: Dict[str, Any]) -> None:
         expected = (STATE_FORMAT, self.modelName, BUNDLE)
         if not isinstance(state, dict) or "invalid" in state:
@@ -399,22 +319,22 @@ class HpdobSlave(Fmi2Slave):
 
     # -- getters and setters ---------------------------------------------------------------------------
 
-    @_fatal_on_error
+    @fatal_on_error
     def get_real(self, vrs):
         """PythonFMU's ``get_real`` over a precomputed reference -> name map (the per-step hot path)."""
-        if self.fmi_state == INSTANTIATED:
-            self._refuse_call("fmi2GetReal", GETTABLE)
+        if not fmi_states.is_allowed("fmi2GetReal", self.fmi_state):
+            self._refuse_call("fmi2GetReal")
         values, names = self.values, self._real_names
         try:
             return [float(values[names[vr]]) for vr in vrs]
         except KeyError:  # not a Real: PythonFMU's own method raises its TypeError
             return Fmi2Slave.get_real(self, vrs)
 
-    @_fatal_on_error
+    @fatal_on_error
     def set_real(self, vrs, values):
         """PythonFMU's ``set_real``; inputs (settable until fmi2Terminate) through a precomputed map."""
-        if self.fmi_state == TERMINATED:
-            self._refuse_call("fmi2SetReal", SETTABLE)
+        if not fmi_states.is_allowed("fmi2SetReal", self.fmi_state):
+            self._refuse_call("fmi2SetReal")
         names = self._real_inputs
         if all(vr in names for vr in vrs):
             store = self.values
@@ -424,12 +344,12 @@ class HpdobSlave(Fmi2Slave):
         return Fmi2Slave.set_real(self, vrs, values)  # parameters and errors: the checking setters
 
     # an exception in any of these (unknown reference, wrong type, wrong state) must not crash the host
-    get_integer = _allowed_in("fmi2GetInteger", *GETTABLE)(Fmi2Slave.get_integer)
-    get_boolean = _allowed_in("fmi2GetBoolean", *GETTABLE)(Fmi2Slave.get_boolean)
-    get_string = _allowed_in("fmi2GetString", *GETTABLE)(Fmi2Slave.get_string)
-    set_integer = _allowed_in("fmi2SetInteger", *SETTABLE)(Fmi2Slave.set_integer)
-    set_boolean = _allowed_in("fmi2SetBoolean", *SETTABLE)(Fmi2Slave.set_boolean)
-    set_string = _allowed_in("fmi2SetString", *SETTABLE)(Fmi2Slave.set_string)
+    get_integer = _allowed_in("fmi2GetInteger")(Fmi2Slave.get_integer)
+    get_boolean = _allowed_in("fmi2GetBoolean")(Fmi2Slave.get_boolean)
+    get_string = _allowed_in("fmi2GetString")(Fmi2Slave.get_string)
+    set_integer = _allowed_in("fmi2SetInteger")(Fmi2Slave.set_integer)
+    set_boolean = _allowed_in("fmi2SetBoolean")(Fmi2Slave.set_boolean)
+    set_string = _allowed_in("fmi2SetString")(Fmi2Slave.set_string)
 
 
 class FixedStepSlave(HpdobSlave):
@@ -457,28 +377,10 @@ class FixedStepSlave(HpdobSlave):
         return self.sample(self.next_sample, self.state, inputs)
 
     def check_communication(self, t: float, h: float) -> None:
-        Ts = self.values["Ts"]
-        if not abs(h - Ts) <= STEP_RTOL * Ts:
-            raise StepError(
-                f"step size {h!r} s is not the sampling period Ts = {Ts!r} s; {self.modelName} is "
-                f"fixed-step (one doStep = one sample): use communication step Ts (fmpy: --output-interval {Ts!r})"
-            )
-        k = self.next_sample
-        elapsed = t - self.start_time
-        samples = elapsed / Ts
-        n = round(samples) if math.isfinite(samples) else None
-        if n != k or abs(elapsed - n * Ts) > GRID_TOLERANCE * Ts:
-            expected = self.start_time + k * Ts
-            raise StepError(
-                f"communication point t = {t!r} s is not the next sample: expected sample {k} at "
-                f"t = {expected!r} s (t_start = {self.start_time!r} s, Ts = {Ts!r} s); samples must not "
-                f"be skipped or repeated (to repeat, restore an FMU state; fmpy: --output-interval {Ts!r})"
-            )
-        if not t + h > t:
-            raise StepError(f"the step h = {h!r} s is below the resolution of t = {t!r} s: time would not advance")
-        if self.stop_time is not None and k + 1 > (self.stop_time - self.start_time) / Ts + GRID_TOLERANCE:
-            raise StepError(f"the step to t = {self.start_time + (k + 1) * Ts!r} s (sample {k + 1}) would pass the "
-                            f"stop time {self.stop_time!r} s given to fmi2SetupExperiment")
+        problem = timing.fixed_step_problem(self.modelName, t, h, self.values["Ts"], self.start_time,
+                                            self.next_sample, self.stop_time)
+        if problem is not None:
+            raise StepError(problem)
 
     def _capture(self):
         saved = super()._capture()
@@ -512,18 +414,9 @@ class ContinuousSlave(HpdobSlave):
         raise NotImplementedError
 
     def check_communication(self, t: float, h: float) -> None:
-        if not (math.isfinite(h) and h > 0.0):
-            raise StepError(f"step size h = {h!r} s must be finite and > 0")
-        if not abs(t - self.time) <= STEP_RTOL * h + TIME_RTOL * abs(self.time):
-            raise StepError(
-                f"communication point t = {t!r} s does not continue the last step, which ended at "
-                f"t = {self.time!r} s (to go back, restore an FMU state)"
-            )
-        if not t + h > t:
-            raise StepError(f"the step h = {h!r} s is below the resolution of t = {t!r} s: time would not advance")
-        if self.stop_time is not None and t + h > self.stop_time + GRID_TOLERANCE * h + TIME_RTOL * abs(self.stop_time):
-            raise StepError(f"the step to t = {t + h!r} s would pass the stop time {self.stop_time!r} s given to "
-                            f"fmi2SetupExperiment")
+        problem = timing.continuous_problem(t, h, self.time, self.stop_time)
+        if problem is not None:
+            raise StepError(problem)
 
     def _capture(self):
         saved = super()._capture()

@@ -3,7 +3,8 @@
 ``build_all(dest)`` builds every FMU of :data:`FMU_NAMES` into ``dest`` (``hpdob-fmu build --dest
 DIR`` and ``build_scripts/build_fmus.py`` call it).  For each FMU:
 
-1. **Bundle.** ``hpdob_fmu/core``, ``fmu_src/plumbing.py`` and PythonFMU's runtime go into a private
+1. **Bundle.** ``hpdob_fmu/core``, the FMU runtime (every ``fmu_src/*.py`` but the slaves:
+   ``plumbing``, ``timing``, ``fmi_states``, ``pythonfmu_fixes``) and PythonFMU's runtime go into a private
    package ``_hpdob_fmu_<version>_<contenthash>_<Name>`` (content hash of everything bundled), and
    the slave ``fmu_src/<Name>.py`` becomes the module ``<package>_slave``, its placeholder imports
    ``_hpdob_bundle`` rewritten to the private name.  All PythonFMU FMUs of a process share one
@@ -53,8 +54,21 @@ FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE_DIR = ROOT / "hpdob_fmu" / "core"
-FMU_SRC = ROOT / "fmu_src"
+CORE_DIR = Path(__file__).resolve().parent / "core"
+
+
+def _fmu_src_dir() -> Path:
+    """The folder of the FMU sources: the package ``hpdob_fmu.fmu_src`` (``fmu_src/`` mapped into the
+    package by ``setup.py``: the checkout's folder in an editable install, a copy in a wheel), or
+    the checkout's ``fmu_src/`` when this package runs uninstalled from a source tree."""
+    try:
+        from . import fmu_src
+    except ImportError:
+        return ROOT / "fmu_src"
+    return Path(fmu_src.__file__).resolve().parent
+
+
+FMU_SRC = _fmu_src_dir()
 DEFAULT_DEST = Path("fmus")
 PLACEHOLDER = "_hpdob_bundle"
 _PLACEHOLDER_IMPORT = re.compile(rf"^(\s*(?:from|import)\s+){PLACEHOLDER}\b", re.MULTILINE)
@@ -66,13 +80,18 @@ def _pythonfmu_dir() -> Path:
     return Path(pythonfmu.__file__).parent
 
 
+def runtime_sources() -> List[Path]:
+    """The FMU runtime bundled into every FMU: ``fmu_src/*.py`` but the slaves and ``__init__.py``."""
+    return [p for p in sorted(FMU_SRC.glob("*.py")) if p.stem not in FMU_NAMES and p.name != "__init__.py"]
+
+
 def _bundle_sources() -> List[Tuple[str, Path]]:
     """``(path inside the bundle, source file)`` of everything bundled, slaves excluded."""
     if not (CORE_DIR.is_dir() and (FMU_SRC / "plumbing.py").is_file()):
-        raise UsageError(f"FMU sources not found under {ROOT} (expected hpdob_fmu/core and fmu_src/); "
-                         "build from a source checkout")
+        raise UsageError(f"FMU sources not found (expected the core in {CORE_DIR} and the FMU runtime "
+                         f"fmu_src/plumbing.py in {FMU_SRC})")
     files = [(f"core/{p.name}", p) for p in sorted(CORE_DIR.glob("*.py"))]
-    files.append(("plumbing.py", FMU_SRC / "plumbing.py"))
+    files += [(p.name, p) for p in runtime_sources()]
     files += [(f"pythonfmu/{p.name}", p) for p in sorted(_pythonfmu_dir().glob("*.py"))]
     return files
 

@@ -19,7 +19,10 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_one_list_of_names():
     assert FMU_NAMES == fmu_variables.FMU_NAMES == ("ConventionalDOb", "HPDOb1", "HPDOb2", "ServoPlant",
                                                     "PDController")
-    assert sorted(p.stem for p in (ROOT / "fmu_src").glob("*.py") if p.stem != "plumbing") == sorted(FMU_NAMES)
+    slaves = [p.stem for p in (ROOT / "fmu_src").glob("*.py") if p.stem[0].isupper()]
+    assert sorted(slaves) == sorted(FMU_NAMES)  # a capitalised module is a slave, each declared once
+    assert [p.name for p in build.runtime_sources()] == ["fmi_states.py", "plumbing.py", "pythonfmu_fixes.py",
+                                                         "timing.py"]
 
 
 def test_build_a_subset_in_the_given_order(tmp_path):
@@ -62,7 +65,10 @@ def test_bundle_carries_the_core_unchanged(name, fmu_paths):
     with zipfile.ZipFile(fmu_paths[name]) as z:
         for source in (ROOT / "hpdob_fmu" / "core").glob("*.py"):
             assert z.read(f"resources/{bundle}/core/{source.name}") == source.read_bytes()
-        assert z.read(f"resources/{bundle}/plumbing.py") == (ROOT / "fmu_src" / "plumbing.py").read_bytes()
+        for source in build.runtime_sources():
+            assert z.read(f"resources/{bundle}/{source.name}") == source.read_bytes()
+        assert f"resources/{bundle}/__init__.py" in z.namelist()
+        assert z.read(f"resources/{bundle}/__init__.py") != (ROOT / "fmu_src" / "__init__.py").read_bytes()
         slave = z.read(f"resources/{bundle}_slave.py").decode()
     assert slave == build.slave_source(name, bundle) and build.PLACEHOLDER not in slave.split('"""')[-1]
 
