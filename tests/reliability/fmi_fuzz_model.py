@@ -17,6 +17,7 @@ from fmpy.logging import addLoggerProxy
 from hypothesis import strategies as st
 
 from hpdob_fmu.core import fmu_variables
+from hpdob_fmu.fmu_src.timing import GRID_TOLERANCE, STEP_RTOL, TIME_RTOL  # noqa: F401  (the FMUs' tolerances)
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 INSTANTIATED, INIT, STEP, TERMINATED = "instantiated", "initializationMode", "stepComplete", "terminated"
@@ -48,7 +49,6 @@ UNSUPPORTED = ("fmi2GetStatus", "fmi2GetIntegerStatus", "fmi2GetBooleanStatus", 
 """Functions PythonFMU 0.7.0 answers without the slave (capability flags false, no asynchronous
 steps): a status above ``fmi2Warning``, except ``fmi2GetBooleanStatus(fmi2Terminated)``."""
 
-STEP_RTOL, GRID_TOLERANCE, TIME_RTOL = 1e-6, 1e-3, 1e-12  # the FMUs' (fmu_src/plumbing.py)
 LAST_SUCCESSFUL_TIME, TERMINATED_KIND = 2, 3  # fmi2StatusKind fmi2LastSuccessfulTime, fmi2Terminated
 
 NAN, INF = math.nan, math.inf
