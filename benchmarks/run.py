@@ -1,4 +1,4 @@
-"""Benchmarks of hpdob-fmu (issue 6): co-simulation throughput, offline estimation, scaling.
+"""Benchmarks of hpdob-fmu: co-simulation throughput, offline estimation, scaling.
 
 Run from the repository root::
 

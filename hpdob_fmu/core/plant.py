@@ -18,7 +18,7 @@ of sub-step ``i`` is ``t0 + i * h / n_substeps`` (never accumulated).  The step 
 discontinuity in time, so a step whose interval contains ``step_time`` is split there and the load
 is exactly on from ``step_time`` on.
 
-Measured error (``cd /work/main && python -m tests.unit.test_plant``): J = 0.125, b = 0.045,
+Measured error (``python -m tests.unit.test_plant`` from the repository root): J = 0.125, b = 0.045,
 h = Ts = 1e-4 s, 20 000 steps (2 s), maximum absolute error over the run, IEEE doubles.  "all terms"
 is coulomb 0.1 (coulomb_velocity 0.01), gravity 0.3, periodic 0.2 N.m at 2 Hz, step 0.1 N.m at
 0.5 s, u = 0.05 sin(3t), against the same integrator with 64 sub-steps.

@@ -1,4 +1,4 @@
-"""The core's observers equal the independent matrix-form oracle (issue 2, item 1).
+"""The core's observers equal the independent matrix-form oracle.
 
 On the exact discrete nominal plant ``x(k+1) = A_D x(k) + B_D u(k) - D_D tau(k)`` (eq. 4) driven
 by seeded random and by structured ``u``, ``tau``, the core (``start``/``step``) and

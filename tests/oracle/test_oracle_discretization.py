@@ -1,4 +1,4 @@
-"""``zoh_servo`` = exact ZOH from scipy (issue 2, item 6; DESIGN section 1, eq. 3-4).
+"""``zoh_servo`` = exact ZOH from scipy (DESIGN section 1, eq. 3-4).
 
 References: ``scipy.signal.cont2discrete(..., method="zoh")`` and ``scipy.linalg.expm`` of the
 augmented matrix ``[[A_C, B_C], [0, 0]] Ts`` with ``A_C = [[0, 1], [0, -b/J]]`` (sign erratum),

@@ -1,4 +1,4 @@
-"""The error recurrences eq. (9) and (20) hold to round-off (issue 2, item 2).
+"""The error recurrences eq. (9) and (20) hold to round-off.
 
 Which ``tau`` is estimated
 --------------------------

@@ -1,4 +1,4 @@
-"""Sinusoidal disturbances: simulated steady error = analytic error transfer function (item 5).
+"""Sinusoidal disturbances: simulated steady error = analytic error transfer function.
 
 Transfer functions (input: the sequence ``tau(k)``, z-transform ``T``), from the recurrences
 ``e(k+1) = (1 - g) e(k) + Delta_tau(k) - Delta_hat(k)``:

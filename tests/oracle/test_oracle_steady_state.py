@@ -1,4 +1,4 @@
-"""Steady errors for polynomial disturbances, and the printed eq. (19) erratum (issue 2, items 3-4).
+"""Steady errors for polynomial disturbances, and the printed eq. (19) erratum.
 
 All from the recurrences (see ``test_oracle_error_recurrences``), ``e = tau - tau_hat``,
 ``e(k+1) = (1 - g) e(k) + Delta_tau(k) - Delta_hat(k)``, ``Delta_hat = sum_j w_j tau_hat_p(k-j)``,

@@ -1,4 +1,4 @@
-"""Issue 7.5, concurrency: co-simulations in separate processes, co-simulations in threads of one
+"""Concurrency: co-simulations in separate processes, co-simulations in threads of one
 process, and several instances of every FMU in one process, interleaved step by step, give
 bit for bit what the same runs give one after the other."""
 

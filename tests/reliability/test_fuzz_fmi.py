@@ -1,4 +1,4 @@
-"""Issue 7.1, API misuse: random FMI 2.0 call sequences on every FMU, and the findings pinned.
+"""API misuse: random FMI 2.0 call sequences on every FMU, and the findings pinned.
 
 The fuzzing runs :mod:`fmi_fuzz_driver` (Hypothesis, fixed seeds, bounded in wall-clock time) in one
 subprocess per FMU, at most one per core, because a crash of the FMU would kill pytest; each

@@ -1,9 +1,9 @@
-"""Issue 7.3, long runs: samples through each observer FMU and a closed loop of macro steps with
+"""Long runs: samples through each observer FMU and a closed loop of macro steps with
 decimated recording.  Memory stays flat (resident set size sampled during the run), every output
 stays finite, and the final state equals the core's (the observers' full internal state, read back
 through a serialized FMU state) or the monolithic reference's (the closed loop, every recorded row).
 
-The CI variants run :data:`CI_SAMPLES`; the ``slow`` ones the issue's 10^6
+The CI variants run :data:`CI_SAMPLES`; the ``slow`` ones the full 10^6
 (``python -m pytest -m slow tests/reliability/test_long_runs.py -s`` prints the numbers the README
 reports).
 """

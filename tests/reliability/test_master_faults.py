@@ -1,4 +1,4 @@
-"""Issue 7.4, master faults: an FMU that fails mid-run (refused step, Fatal, bad parameter), a disk
+"""Master faults: an FMU that fails mid-run (refused step, Fatal, bad parameter), a disk
 that cannot take the output file, Ctrl-C.  Each gives a clear error, frees every instance, keeps
 the rows recorded up to the fault, and never leaves an output file half-written without saying so.
 

@@ -1,4 +1,4 @@
-"""Issue 7.2, numerical guards: a step that would produce a non-finite value is refused with a message
+"""Numerical guards: a step that would produce a non-finite value is refused with a message
 naming the variable and the time, the FMU keeps its last good state, and a master can roll back
 with get/set FMU state and continue exactly like a clean run (and, for the observers, like the core).
 """
