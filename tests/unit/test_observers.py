@@ -111,21 +111,23 @@ def test_constant_inputs_at_rest_keep_the_estimate(order):
 def test_conventional_dob_is_hpdob_with_zero_change():
     """DESIGN section 2: the DOb is the HPDOb with Delta_hat = 0.
 
-    Both share the observer-loop coefficients for the same gain, and the HPDOb's z update differs
-    from the DOb's formula by exactly the stored Delta_hat(k-1).
+    Both share the observer-loop coefficients for the same gain, and from the same observer state
+    the HPDOb's z update is the DOb's own step plus exactly the stored Delta_hat(k-1) (one rounding,
+    so equal to the bit), at every sample of a random run.
     """
     rng = np.random.default_rng(3)
     dob = make_observer_params(**PAPER, g_o=0.2, order=0)
     hp = make_observer_params(**PAPER, g_o=0.2, g_p=0.4, order=1)
     assert dob.observer == hp.observer
-    o = hp.observer
     s = start(hp, 0.0, 0.0)
+    changes = []
     for q, qd, u in rng.standard_normal((30, 3)):
-        z_dob_formula = o.a * s.z + o.c1 * s.q + o.c2 * s.qd + o.lb * u
+        as_dob = s._replace(z_p=0.0, tau_hat_p=0.0, delta_hat=0.0, history=())
         nxt = step(hp, s, q, qd, u)
-        assert math.isclose(nxt.z - s.delta_hat, z_dob_formula, rel_tol=1e-12, abs_tol=1e-12)
+        assert nxt.z == step(dob, as_dob, q, qd, u).z + s.delta_hat
+        changes.append(s.delta_hat)
         s = nxt
-    assert s.k == 30
+    assert s.k == 30 and min(map(abs, changes[1:])) > 0.0  # the change term was at work throughout
 
 
 def test_step_delta_uses_the_previous_samples():
@@ -147,11 +149,14 @@ def test_step_delta_uses_the_previous_samples():
 def test_non_finite_input_is_refused_and_state_kept(which, bad):
     p = make_observer_params(**PAPER, g_o=0.15, g_p=0.15, order=2)
     s = step(p, start(p, 0.0, 0.0), 0.01, 0.1, 0.2)
+    twin = step(p, start(p, 0.0, 0.0), 0.01, 0.1, 0.2)  # the same state, never offered the bad input
+    hash(s)  # raises if any field is mutable: then a refused step could have changed it in place
     inputs = dict(q=0.02, qd=0.1, u_prev=0.2)
     inputs[which] = bad
     with pytest.raises(NonFiniteError, match=f"{which.replace('_prev', '')} = "):
         step(p, s, **inputs)
-    assert s.k == 1  # the record is immutable: nothing was lost
+    assert s == twin
+    assert step(p, s, 0.02, 0.1, 0.2) == step(p, twin, 0.02, 0.1, 0.2)  # the caller goes on as if never refused
 
 
 def test_overflowing_estimate_is_refused():
