@@ -2,6 +2,7 @@
 documentation, and the layout of the private bundle."""
 
 import ast
+import re
 import sys
 import zipfile
 from pathlib import Path
@@ -122,3 +123,34 @@ def test_readme_table_is_generated_from_the_declarations():
         "README.md lost its generated variables block: run python build_scripts/update_readme.py")
     block = text.split(fmu_variables.README_BEGIN, 1)[1].split(fmu_variables.README_END, 1)[0]
     assert block.strip() == fmu_variables.markdown_tables().strip()
+
+
+def _readme_tables():
+    """``{fmu: {variable: row cells}}`` read from the README's generated block (markdown, not code)."""
+    block = README.read_text().split(fmu_variables.README_BEGIN, 1)[1].split(fmu_variables.README_END, 1)[0]
+    tables = {}
+    for section in block.split("\n### ")[1:]:
+        name, _, body = section.partition("\n")
+        rows = [re.split(r"(?<!\\)\|", line.strip())[1:-1] for line in body.splitlines() if line.startswith("| `")]
+        tables[name.strip()] = {cells[0].strip().strip("`"): [c.strip() for c in cells[1:]] for cells in rows}
+    return tables
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_readme_tables_describe_the_built_fmus(name, fmu_paths):
+    """What the README's tables say, parsed as text, is what fmpy reads from each built FMU: the
+    same variables in order, causality, type, start, unit and the numbers of the bounds."""
+    table = _readme_tables()[name]
+    md = read_model_description(str(fmu_paths[name]))
+    assert list(table) == [v.name for v in md.modelVariables]
+    for v in md.modelVariables:
+        causality, kind, start, unit, bounds, _ = table[v.name]
+        assert (causality, kind, unit) == (v.causality, v.type, v.unit or ""), v.name
+        if v.causality == "output":
+            assert start == "", v.name
+        elif v.type == "Boolean":
+            assert start.lower() == str(v.start).lower(), v.name
+        else:
+            assert float(start) == float(v.start), v.name
+        numbers = [float(x) for x in re.findall(r"-?\d+(?:\.\d*)?(?:e-?\d+)?", bounds.replace(v.name, ""))]
+        assert numbers == [float(b) for b in (v.min, v.max) if b is not None], v.name
