@@ -123,11 +123,12 @@ def _floor_run(system, schedule: str, n_steps: int, start_values) -> float:
 
 def cosim_throughput(fmu_dir: Path, sizes: dict) -> dict:
     from hpdob_fmu.cosim.system import read_ssd
+    from hpdob_fmu.reference import SCHEDULES
 
     system = read_ssd(SYSTEM, fmu_dir=fmu_dir)
     n = sizes["cosim_steps"]
     results = {}
-    for schedule in ("gauss-seidel", "jacobi"):
+    for schedule in SCHEDULES:
         start_values = JACOBI_STABLE if schedule == "jacobi" else None
         master, floor = [], []
         for _ in range(sizes["repeats"]):  # interleaved A/B

@@ -33,6 +33,15 @@ from .core.plant import PlantParams, SensorParams, make_rng
 from .core.sampled_plant import plant_start, plant_step
 
 SCHEDULES = ("gauss-seidel", "jacobi")
+"""The two co-simulation schedules (module docstring); the master, the CLI and the analysis use these names."""
+
+MASTER_COLUMNS = {
+    "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",
+    "plant.q_true": "q_true", "plant.qd_true": "qd_true",
+    "controller.u": "u", "controller.q_ref": "q_ref", "controller.qd_ref": "qd_ref",
+    "observer.tau_hat": "tau_hat", "observer.tau_hat_p": "tau_hat_p", "observer.delta_hat": "delta_hat",
+}
+"""Master column ``<component>.<variable>`` of the paper's systems -> field of :data:`FIELDS`."""
 
 FIELDS = (
     "time", "q", "qd", "u_applied", "tau_d", "tau_hat", "tau_hat_p", "delta_hat",

@@ -49,7 +49,7 @@ from .core.errors import CosimError, SystemDefinitionError
 from .core.plant import DisturbanceParams, make_plant_params
 from .cosim import configurations as cfg
 from .isolation import ISOLATED_MAIN, as_array, drive_fmu, isolated_python, run_fmu
-from .reference import LoopConfig, simulate
+from .reference import MASTER_COLUMNS, LoopConfig, simulate
 
 PASS, FAIL, SKIPPED = "pass", "FAIL", "skipped"
 GROUPS = ("validate", "replay", "gauss-seidel", "jacobi", "isolated", "oracle")
@@ -61,11 +61,6 @@ ORACLE_BOUND = 1e-12  # steady error relative to the disturbance's size
 JACOBI_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi delays (analysis)
 DYADIC_STEP = 2.0 ** -9  # 1953125 ns: libcosim's t and h are then exact doubles
 ABSENT = ("scipy", "hpdob_fmu", "pythonfmu")
-COLUMNS = {  # master column -> reference field
-    "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",
-    "controller.u": "u", "controller.q_ref": "q_ref", "controller.qd_ref": "qd_ref",
-    "observer.tau_hat": "tau_hat", "observer.tau_hat_p": "tau_hat_p", "observer.delta_hat": "delta_hat",
-}
 REPLAY_PARAMETERS = {  # non-default gains and start: the replay must not pass by accident
     "ConventionalDOb": {"g": 0.3, "tau_hat_start": 0.05},
     "HPDOb1": {"g_p": 0.4, "g_o": 0.2, "tau_hat_start": 0.05},
@@ -243,7 +238,7 @@ def _models(fmu_dir: Path, tmp: Path) -> Path:
 
 
 def _versus_reference(result: np.ndarray, reference: np.ndarray, units: Mapping[str, str]) -> Tuple[float, str]:
-    pairs = [("time", "time")] + [(c, f) for c, f in COLUMNS.items() if c in result.dtype.names]
+    pairs = [("time", "time")] + [(c, f) for c, f in MASTER_COLUMNS.items() if c in result.dtype.names]
     if len(result) != len(reference):
         return math.inf, f"{len(result)} rows, reference {len(reference)}"
     return max_deviation(result, reference, pairs, units, result["time"])

@@ -32,8 +32,7 @@ import numpy as np
 from ..core.discretization import DiscreteServo, zoh_servo
 from ..core.errors import ParameterError, require_nonnegative, require_positive
 from ..core.observers import ObserverParams, ObserverState, make_observer_params, step
-
-SCHEDULES = ("gauss-seidel", "jacobi")
+from ..reference import SCHEDULES
 
 
 class LoopSpec(NamedTuple):

@@ -48,12 +48,10 @@ import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
 from .ssd_writer import PARAMETER_SET
-from .system import Value, model_description
+from .system import NAMESPACES, Value, model_description
 
 TOOLS = ("libcosim", "ecos")
-SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+SSD_NS, SSV_NS, OSP_NS = NAMESPACES["ssd"], NAMESPACES["ssv"], NAMESPACES["osp"]
 
 
 def unavailable(tool: str) -> Optional[str]:

@@ -35,10 +35,10 @@ from typing import Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
+from ..reference import SCHEDULES
 from .plan import ComponentPlan, Plan, make_plan
 from .system import System, Value
 
-SCHEDULES = ("gauss-seidel", "jacobi")
 STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 LOG_LINES = 8
 

@@ -17,6 +17,7 @@ from xml.sax.saxutils import quoteattr
 
 from ..core.fmu_variables import FMUS
 from .configurations import CONFIGURATIONS, STOP_TIME, TS, Configuration
+from .system import NAMESPACES
 
 PARAMETER_SET = "parameters"
 
@@ -39,10 +40,8 @@ def ssd_text(configuration: Configuration, fmu_dir: str) -> str:
     params = configuration.parameters()
     lines: List[str] = [
         '<?xml version="1.0" encoding="UTF-8"?>',
-        '<ssd:SystemStructureDescription xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"',
-        '    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"',
-        '    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"',
-        '    xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"',
+        "<ssd:SystemStructureDescription "
+        + "\n    ".join(f'xmlns:{prefix}="{uri}"' for prefix, uri in NAMESPACES.items()),
         f'    name={quoteattr(configuration.key)} version="1.0" generationTool="hpdob-fmu">',
         f'  <ssd:System name={quoteattr(configuration.key)} description={quoteattr(configuration.description)}>',
         "    <ssd:Elements>",

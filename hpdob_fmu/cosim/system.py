@@ -25,7 +25,13 @@ from ..core.errors import SystemDefinitionError
 
 Value = Union[float, int, bool, str]
 
-OSP_NAMESPACE = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+NAMESPACES: Dict[str, str] = {
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+"""Prefix -> namespace of the SSP 1.0 (and libcosim OSP annotation) elements this package writes and reads."""
 
 
 @dataclass(frozen=True)
@@ -145,7 +151,7 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
         Connection((c.startElement, c.startConnector), (c.endElement, c.endConnector)) for c in parsed.connections
     )
     experiment = root.find("ssd:DefaultExperiment", namespaces=ns)
-    osp = root.find(f".//{{{OSP_NAMESPACE}}}FixedStepAlgorithm")
+    osp = root.find(f".//{{{NAMESPACES['osp']}}}FixedStepAlgorithm")
     step_size = _float_attribute(osp, "baseStepSize", "osp:FixedStepAlgorithm")
     if step_size is None or not step_size > 0:
         raise SystemDefinitionError(

@@ -29,7 +29,7 @@ from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import UsageError
-from ..reference import simulate
+from ..reference import MASTER_COLUMNS, simulate
 from .scenario import CONFIGURATIONS, SENSOR_ON, TS, Configuration, loop_config, sensor_start_values
 
 BACKENDS = ("fmu", "reference")
@@ -39,12 +39,6 @@ MEASURED = ("plant.q", "plant.qd", "plant.u_applied", "plant.tau_d", "controller
 OBSERVER = ("observer.tau_hat",)
 TRUE_STATE = ("plant.q_true", "plant.qd_true")
 
-REFERENCE_FIELDS = {
-    "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",
-    "controller.q_ref": "q_ref", "observer.tau_hat": "tau_hat",
-    "plant.q_true": "q_true", "plant.qd_true": "qd_true",
-}
-"""Master column -> field of :data:`hpdob_fmu.reference.FIELDS`."""
 
 
 class Variant(NamedTuple):
@@ -104,7 +98,7 @@ def reference_result(variant: Variant, steps: int) -> np.ndarray:
     out = np.zeros(len(rows), dtype=[("time", float)] + [(c, float) for c in names])
     out["time"] = rows["time"]
     for c in names:
-        out[c] = rows[REFERENCE_FIELDS[c]]
+        out[c] = rows[MASTER_COLUMNS[c]]
     return out
 
 

@@ -11,14 +11,9 @@ import pytest
 from conftest import reference_config
 from hpdob_fmu.cosim.configurations import CONFIGURATIONS
 from hpdob_fmu.cosim.master import Master
-from hpdob_fmu.reference import simulate
+from hpdob_fmu.reference import MASTER_COLUMNS, simulate
 
 KEYS = [c.key for c in CONFIGURATIONS]
-COLUMNS = {  # master column -> reference field
-    "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",
-    "controller.u": "u", "controller.q_ref": "q_ref", "controller.qd_ref": "qd_ref",
-    "observer.tau_hat": "tau_hat", "observer.tau_hat_p": "tau_hat_p", "observer.delta_hat": "delta_hat",
-}
 JACOBI_STABLE_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi (analysis)
 
 
@@ -26,7 +21,7 @@ def _compare(result, reference):
     assert len(result) == len(reference)
     np.testing.assert_array_equal(result["time"], reference["time"])
     compared = 0
-    for column, field in COLUMNS.items():
+    for column, field in MASTER_COLUMNS.items():
         if column in result.dtype.names:
             np.testing.assert_array_equal(result[column], reference[field], err_msg=column)
             compared += 1
