@@ -36,10 +36,11 @@ import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
 from ..reference import SCHEDULES
+from . import fmi_logging
+from .fmi_logging import STATUS
 from .plan import ComponentPlan, Plan, make_plan
 from .system import System, Value
 
-STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
 LOG_LINES = 8
 
 
@@ -201,7 +202,7 @@ class Master:
         unzip_dirs: Dict[str, str] = {}
         quiet = _QuietFmuLogger()  # their messages arrive through the FMI logger below
         messages: Dict[str, Deque[str]] = {}
-        callbacks = _callbacks(messages)
+        callbacks, log_key = _callbacks(messages)
         buffer = (ctypes.c_double * max(plan.n_outputs, 1))()
         outputs = np.ctypeslib.as_array(buffer)[: plan.n_outputs]
         interrupt = _Interrupt()
@@ -270,7 +271,7 @@ class Master:
                     inst.fmu.freeInstance()
                 except Exception:  # freeing must not hide the original error
                     pass
-            _ROUTES.pop(id(messages), None)
+            fmi_logging.release(log_key)
             for directory in unzip_dirs.values():
                 shutil.rmtree(directory, ignore_errors=True)
         return result()
@@ -386,54 +387,17 @@ def _jacobi(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
                 inst.fail(status, "fmi2GetReal", t_end)
 
 
-_ROUTES: Dict[int, Dict[str, Deque[str]]] = {}
-"""The message stores of the running masters, by the FMI component environment of each run."""
-_LOGGER: List = []
-"""The one logger callback of all runs, created once and never freed (see :func:`_callbacks`)."""
-
-
-def _route(environment, instance_name, status, category, message) -> None:
-    name = instance_name.decode(errors="replace") if instance_name else "?"
-    text = " ".join((message.decode(errors="replace") if message else "").split())  # one line
-    label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-    messages = _ROUTES.get(environment or 0)
-    if messages is None:  # an instance of other code, whose messages fmpy's proxy now sends here
-        import logging
-
-        logging.getLogger("hpdob_fmu.fmu").info("%s: [%s] %s", name, label, text)
-        return
-    messages.setdefault(name, deque(maxlen=LOG_LINES)).append(f"[{label}] {text}")
-
-
 def _callbacks(messages: Dict[str, Deque[str]]):
-    """FMI callbacks whose logger keeps the last messages of each instance (fmpy formats them).
+    """``(callbacks, key)`` of a run: the last :data:`LOG_LINES` messages of each instance go to
+    ``messages`` (the process's one FMI logger, :mod:`.fmi_logging`, until the run releases ``key``)."""
 
-    fmpy's logger proxy, which formats the variadic messages in C, has a single target per process:
-    the callback registered last.  A callback per run, freed after the run, left it pointing to
-    freed memory, and the next message of any FMU instance in the process crashed it.  So every run
-    registers the same callback, which lives as long as the process, and its messages are told
-    apart by the component environment (``messages`` is registered in :data:`_ROUTES` until the
-    run removes it).
-    """
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                           fmi2CallbackLoggerTYPE)
+    def keep(instance_name, status, category, message) -> None:
+        name = instance_name.decode(errors="replace") if instance_name else "?"
+        text = " ".join((message.decode(errors="replace") if message else "").split())  # one line
+        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
+        messages.setdefault(name, deque(maxlen=LOG_LINES)).append(f"[{label}] {text}")
 
-    if not _LOGGER:
-        _LOGGER.append(fmi2CallbackLoggerTYPE(_route))
-    _ROUTES[id(messages)] = messages
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = _LOGGER[0]
-    callbacks.componentEnvironment = id(messages)
-    callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-    callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    try:
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(ctypes.byref(callbacks))  # formats the variadic message in C
-    except Exception:  # noqa: BLE001 - without the proxy, messages arrive unformatted
-        pass
-    return callbacks
+    return fmi_logging.callbacks(keep)
 
 
 def _progress_bar(progress: Optional[bool], n_steps: int):

@@ -9,15 +9,14 @@ import math
 import random
 import subprocess
 import textwrap
-from ctypes import byref
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
 
 from hpdob_fmu.core import fmu_variables, observers, plant, sampled_plant
+from hpdob_fmu.cosim import fmi_logging
 
 OBSERVERS = tuple(fmu_variables.OBSERVER_ORDERS)
 TS = fmu_variables.variable("ConventionalDOb", "Ts").start
@@ -29,20 +28,17 @@ _CALLBACKS: List[fmi2CallbackFunctions] = []
 _COUNTER = itertools.count()
 
 
-def _route_log(env, instance, status, category, message):
+def _route_log(instance, status, category, message):
     receiver = _ROUTES.get(instance.decode())
     if receiver is not None:
         receiver.logs.append((status, (category or b"").decode(), message.decode()))
 
 
 def _callbacks() -> fmi2CallbackFunctions:
-    """One callbacks structure for all instances: fmpy's logger proxy keeps a single target, so
-    messages are routed by instance name."""
+    """One callbacks structure for all instances (the process's one FMI logger,
+    :mod:`hpdob_fmu.cosim.fmi_logging`), its messages routed by instance name."""
     if not _CALLBACKS:
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(_route_log)
-        addLoggerProxy(byref(callbacks))
-        _CALLBACKS.append(callbacks)
+        _CALLBACKS.append(fmi_logging.callbacks(_route_log)[0])
     return _CALLBACKS[0]
 
 

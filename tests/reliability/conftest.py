@@ -10,9 +10,8 @@ from pathlib import Path
 import pytest
 
 TESTS = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(TESTS / "fmu"))  # fmu_helpers: the fmpy Instance driver of the FMU tests
+sys.path.insert(0, str(TESTS / "fmu"))  # fmu_helpers (the fmpy Instance driver), for the FMU fixtures
 
-import fmu_helpers  # noqa: E402
 from .reliability_helpers import MODELS, load_module  # noqa: E402
 
 _fmu_fixtures = load_module("fmu_conftest", TESTS / "fmu" / "conftest.py")
@@ -34,22 +33,3 @@ def system(fmu_dir):
 
     return lambda key: read_ssd(MODELS / f"{key}.ssd", fmu_dir=fmu_dir)
 
-
-_ROUTE_TO_FMU_HELPERS = []
-
-
-@pytest.fixture(autouse=True)
-def fmu_helpers_receive_their_messages():
-    """fmpy's logger proxy has one target per process, the callback registered last; a master run
-    registers its own.  Give it back to ``fmu_helpers``' router before each test, whose instances'
-    log messages the tests read."""
-    from ctypes import byref
-
-    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-    from fmpy.logging import addLoggerProxy
-
-    if not _ROUTE_TO_FMU_HELPERS:
-        _ROUTE_TO_FMU_HELPERS.append(fmi2CallbackLoggerTYPE(fmu_helpers._route_log))  # lives as long as the process
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = _ROUTE_TO_FMU_HELPERS[0]
-    addLoggerProxy(byref(callbacks))

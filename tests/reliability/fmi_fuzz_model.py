@@ -10,13 +10,12 @@ import struct
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
-from fmpy import calloc, extract, free, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                       fmi2CallbackLoggerTYPE)
-from fmpy.logging import addLoggerProxy
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
 from hypothesis import strategies as st
 
 from hpdob_fmu.core import fmu_variables
+from hpdob_fmu.cosim import fmi_logging
 from hpdob_fmu.fmu_src.timing import GRID_TOLERANCE, STEP_RTOL, TIME_RTOL  # noqa: F401  (the FMUs' tolerances)
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
@@ -86,19 +85,14 @@ class Library:
         self.holder = FMU2Slave(guid=self.md.guid, unzipDirectory=self.directory, modelIdentifier=name)
         self.f = self.holder._functions
         self.logs: Dict[str, List[Tuple[int, str]]] = {}
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        addLoggerProxy(ctypes.byref(callbacks))
-        self.callbacks = callbacks
+        self.callbacks, _ = fmi_logging.callbacks(self._log)  # the process's one FMI logger
         self.variables = list(self.md.modelVariables)
         self.by_type = {kind: [v for v in self.variables if v.type == kind] for kind in ("Real", "Integer", "Boolean")}
         self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
         self.fixed_step = fmu_variables.FMUS[name].fixed_step
         self.counter = 0
 
-    def _log(self, environment, instance_name, status, category, message) -> None:
+    def _log(self, instance_name, status, category, message) -> None:
         key = instance_name.decode(errors="replace") if instance_name else ""
         self.logs.setdefault(key, []).append((status, message.decode(errors="replace") if message else ""))
 
