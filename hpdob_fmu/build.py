@@ -35,7 +35,6 @@ import ast
 import contextlib
 import hashlib
 import html
-import os
 import re
 import shutil
 import sys
@@ -47,6 +46,7 @@ from pathlib import Path
 from typing import Iterable, Iterator, List, Optional, Sequence, Tuple
 
 from . import __version__
+from .atomic import replaced_when_complete
 from .core import fmu_variables
 from .core.errors import UsageError
 
@@ -208,8 +208,8 @@ def _build_one(name: str, work: Path, dest: Path) -> Path:
             canGetAndSetFMUstate=True, canSerializeFMUstate=True,
         )
     target = dest / f"{name}.fmu"
-    partial = dest / f".{name}.fmu.partial"
-    with zipfile.ZipFile(raw) as source, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as out:
+    with replaced_when_complete(target) as partial, zipfile.ZipFile(raw) as source, \
+            zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as out:
         for info in source.infolist():
             if info.filename.startswith("resources/pythonfmu/"):
                 continue  # the public copy; the bundle carries its own
@@ -219,7 +219,6 @@ def _build_one(name: str, work: Path, dest: Path) -> Path:
             elif info.filename.startswith("binaries/linux64/"):
                 data = patch_exit_bug(data)
             out.writestr(info.filename, data)
-    os.replace(partial, target)
     return target
 
 

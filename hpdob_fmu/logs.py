@@ -32,6 +32,7 @@ from typing import Iterator, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from .atomic import replaced_when_complete
 from .core.errors import HpdobError, ParameterError, require_positive
 from .core.observers import make_observer_params
 from .offline import estimate
@@ -42,7 +43,6 @@ from .offline import estimate
 DEFAULT_CHUNK_ROWS = 1 << 16
 # |t_k - (t_0 + k Ts)| <= TIME_TOLERANCE * Ts (plus the round-off of t_k itself).
 TIME_TOLERANCE = 1e-6
-PARTIAL_SUFFIX = ".partial"
 _EPS = np.finfo(float).eps
 
 PathLike = Union[str, os.PathLike]
@@ -356,11 +356,10 @@ def estimate_log(
         raise ParameterError(f"output file {output} is the log itself")
     names = ("time", "tau_hat") + (("tau_hat_p", "delta_hat") if order else ())
     params = None if Ts is None else make_observer_params(Jn, bn, Ts, g_o, g_p, order)  # fail early
-    partial = output.with_name(output.name + PARTIAL_SUFFIX)
     state, u_carry, rows, bar = None, 0.0, 0, None
     try:
         chunks = read_log(log, columns, Ts, chunk_rows, time_tolerance)
-        with open(partial, "w", newline="") as out, closing(chunks):
+        with replaced_when_complete(output) as partial, open(partial, "w", newline="") as out, closing(chunks):
             out.write(",".join(f'"{name}"' for name in names) + "\n")
             for chunk in chunks:
                 if params is None:
@@ -380,10 +379,6 @@ def estimate_log(
                 rows += chunk.time.size
                 if bar is not None:
                     bar.update(chunk.n_chars)
-        os.replace(partial, output)
-    except BaseException:
-        partial.unlink(missing_ok=True)
-        raise
     finally:
         if bar is not None:
             bar.close()

@@ -9,14 +9,12 @@ in place, since renaming over it would replace it by a regular file.  A failed w
 
 from __future__ import annotations
 
-import contextlib
-import os
 from pathlib import Path
 from typing import Union
 
 import numpy as np
 
-PARTIAL_SUFFIX = ".partial"
+from ..atomic import replaced_when_complete
 
 
 def write_csv(path: Union[str, Path], result: np.ndarray) -> Path:
@@ -38,15 +36,10 @@ def write_csv(path: Union[str, Path], result: np.ndarray) -> Path:
             raise OSError(error.errno, f"cannot write {path}: {error.strerror or error}; "
                                        f"what it received is incomplete") from error
         return path
-    partial = path.with_name(path.name + PARTIAL_SUFFIX)
     try:
-        fmpy_write_csv(str(partial), result)
-        os.replace(partial, path)
-    except BaseException as error:
-        with contextlib.suppress(OSError):
-            partial.unlink()
-        if isinstance(error, OSError):
-            raise OSError(error.errno, f"cannot write {path}: {error.strerror or error}; "
-                                       f"{path.name} was left as it was") from error
-        raise
+        with replaced_when_complete(path) as partial:
+            fmpy_write_csv(str(partial), result)
+    except OSError as error:
+        raise OSError(error.errno, f"cannot write {path}: {error.strerror or error}; "
+                                   f"{path.name} was left as it was") from error
     return path
