@@ -90,6 +90,16 @@ def continuous_model(Jn: float, bn: float):
     return A_C, B_C
 
 
+def zoh(A_C: np.ndarray, B_C: np.ndarray, Ts: float):
+    """Exact zero-order hold ``(A_D, B_D)`` of ``x' = A_C x + B_C u``, eq. (3)-(4):
+    ``expm([[A_C, B_C], [0, 0]] Ts) = [[A_D, B_D], [0, 1]]`` (the tests' one matrix-exponential ZOH)."""
+    m = np.zeros((3, 3))
+    m[:2, :2] = A_C
+    m[:2, 2] = B_C
+    e = expm(m * Ts)
+    return e[:2, :2], e[:2, 2].copy()
+
+
 def nominal_model(Jn: float, bn: float, Ts: float) -> NominalModel:
     """Exact zero-order hold, eq. (3)-(4), by ``expm`` of augmented matrices.
 
@@ -98,16 +108,11 @@ def nominal_model(Jn: float, bn: float, Ts: float) -> NominalModel:
     so that ``A_D - I = A_C Gamma`` without the cancellation of ``e^{-bn Ts/Jn} - 1``.
     """
     A_C, B_C = continuous_model(Jn, bn)
-    m = np.zeros((3, 3))
-    m[:2, :2] = A_C
-    m[:2, 2] = B_C
-    e = expm(m * Ts)
+    A_D, B_D = zoh(A_C, B_C, Ts)
     big = np.zeros((4, 4))
     big[:2, :2] = A_C
     big[:2, 2:] = np.eye(2)
     gamma = expm(big * Ts)[:2, 2:]
-    A_D = e[:2, :2]
-    B_D = e[:2, 2].copy()
     return NominalModel(A_C, B_C, A_D, B_D, B_D.copy(), A_C @ gamma)
 
 

@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 import pytest
-import scipy.linalg
 
+import paper_oracle as po
 from hpdob_fmu.analysis import closed_loop_matrix, critical_gain, critical_ratio, spectral_radius
 from hpdob_fmu.core.observers import Observer, make_observer_params
 
@@ -26,23 +26,13 @@ STABLE_SAMPLES = 12_000  # the PD poles (|z| = 0.9995) decay by e^-6
 BLOW_UP = 1e6
 
 
-def exact_plant(J: float, b: float, Ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """ZOH of J q'' + b q' = u by the matrix exponential of the augmented system."""
-    augmented = np.zeros((3, 3))
-    augmented[0, 1] = 1.0
-    augmented[1, 1] = -b / J
-    augmented[1, 2] = 1.0 / J
-    phi = scipy.linalg.expm(augmented * Ts)
-    return phi[:2, :2], phi[:2, 2]
-
-
 def direct_loop(order, g, ratio, schedule):
     """Regulation loop from q(0) = 1e-3; yields, per sample k, the signals at t_k and what is carried on.
 
     Yields ``(signals, carried)``: ``signals = (q(k), qd(k), tau_hat, u)`` as the controller used
     them, ``carried = (x(k+1), observer state after k, u_applied(k+1), controller output of t_k)``.
     """
-    a, b = exact_plant(J, B, TS)
+    a, b = po.zoh(*po.continuous_model(J, B), TS)  # the real plant
     Jn = ratio * J
     observer = None if order is None else Observer(make_observer_params(Jn, BN, TS, g, g, order=order))
 
