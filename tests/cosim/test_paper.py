@@ -19,7 +19,8 @@ from hpdob_fmu.cosim.configurations import CONFIGURATIONS, INERTIA_RATIO, NOMINA
 from hpdob_fmu.paper.metrics import claims
 from hpdob_fmu.paper.report import compute_metrics
 from hpdob_fmu.paper.run import run_all, variants
-from hpdob_fmu.paper.scenario import LOAD_STEP_EXCLUSION, stability_margins
+from hpdob_fmu.paper.scenario import LOAD_STEP_EXCLUSION, SENSOR_ON, loop_config, stability_margins
+from hpdob_fmu.reference import MASTER_COLUMNS, simulate
 
 SHORT = 1.1  # s: regulation with the load step at 1 s and its 20 ms window
 KEYS = [c.key for c in CONFIGURATIONS]
@@ -83,7 +84,24 @@ def test_paper_command_writes_every_file(short_run):
     report = (short_run / "report.md").read_text()
     for name in FIGURES + KEYS:
         assert name in report
-    assert "DOES NOT HOLD" in report or "**holds**" in report
+
+
+def test_report_lists_every_claim_with_its_verdict(short_run):
+    """The claims section has one line per claim, each with the verdict the written metrics give
+    (evaluated again here from metrics.json), in order, and nothing else."""
+    metrics = json.loads((short_run / "metrics.json").read_text())
+    expected = [(c.holds, c.text) for c in claims(metrics, {k: m["stability"] for k, m in metrics.items()})]
+    section = (short_run / "report.md").read_text().split("## Claims, checked on the numbers above\n", 1)[1]
+    lines = section.strip().split("\n## ", 1)[0].strip().splitlines()
+    listed = []
+    for line in lines:
+        verdict, _, text = line.partition(": ")
+        assert verdict in ("- **holds**", "- **DOES NOT HOLD**"), line
+        listed.append((verdict == "- **holds**", text))
+    assert len(expected) == 13  # eleven claims, two more with the sensor model on
+    assert listed == expected
+    scenario = json.loads((short_run / "scenario.json").read_text())
+    assert [(c["holds"], c["text"]) for c in scenario["claims"]] == expected
 
 
 def test_metrics_have_every_configuration_and_field(short_run):
@@ -116,11 +134,24 @@ def test_metrics_agree_with_independent_computation_from_csv(short_run, name):
             np.testing.assert_allclose(written["interval_average"][field], ours[f"average_{field}"], rtol=1e-10)
 
 
-def test_cosimulation_is_bit_identical_to_the_reference(short_run):
+@pytest.mark.parametrize("variant", variants(), ids=lambda v: v.name)
+def test_cosimulation_is_bit_identical_to_the_reference(short_run, variant):
+    """Every column of the CSV the FMU run wrote equals, bit for bit, a monolithic reference run
+    made here (true-state columns the co-simulation did not record, and so took from the
+    reference, excepted); the recorded difference agrees."""
     metrics = json.loads((short_run / "metrics.json").read_text())
-    runs = [m["run"] for m in metrics.values()] + [m["run"]["sensor_on"] for m in metrics.values() if m["sensor_on"]]
-    assert len(runs) == len(variants())
-    assert all(r["backend"] == "fmu" and r["max_difference_to_reference"] == 0.0 for r in runs)
+    run = metrics[variant.configuration.key]["run"]
+    run = run["sensor_on"] if variant.sensor else run
+    data = _csv(short_run / "csv" / f"{variant.name}.csv")
+    reference = simulate(loop_config(variant.configuration, SENSOR_ON if variant.sensor else None), len(data) - 1,
+                         "gauss-seidel")
+    np.testing.assert_array_equal(data["time"], reference["time"])
+    copied = ("plant.q_true", "plant.qd_true") if run["true_state"] == "reference" else ()
+    compared = [c for c in data.dtype.names[1:] if c not in copied]
+    for column in compared:
+        np.testing.assert_array_equal(data[column], reference[MASTER_COLUMNS[column]], err_msg=column)
+    assert len(compared) >= 5 + (variant.configuration.observer_order is not None)
+    assert run["backend"] == "fmu" and run["max_difference_to_reference"] == 0.0
 
 
 def test_interval_average_agrees_with_quadrature(short_run):
