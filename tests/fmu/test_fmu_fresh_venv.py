@@ -1,6 +1,6 @@
-"""Fresh virtual environments.  Self-contained runtime (DESIGN section 5.5): every FMU runs in a
-fresh virtual environment that has fmpy but neither this package, nor scipy, nor pythonfmu, and
-gives the same outputs.  Installed package: a wheel of this checkout (``pip install .``, not
+"""Fresh virtual environments.  Self-contained runtime (docs/design.md section 5, item 5): every FMU
+runs in a fresh virtual environment that has fmpy but neither this package, nor scipy, nor pythonfmu,
+and gives the same outputs.  Installed package: a wheel of this checkout (``pip install .``, not
 editable) carries everything ``hpdob-fmu build`` needs."""
 
 import shutil

@@ -16,7 +16,7 @@ from hpdob_fmu.build import FMU_NAMES, bundle_name
 from hpdob_fmu.core import fmu_variables
 
 FIXED_STEP = [n for n in FMU_NAMES if fmu_variables.FMUS[n].fixed_step]
-README = Path(__file__).resolve().parents[2] / "README.md"
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
@@ -117,17 +117,10 @@ def test_observer_names_are_fmu_names():
     assert set(OBSERVERS) <= set(FMU_NAMES)
 
 
-def test_readme_table_is_generated_from_the_declarations():
-    text = README.read_text()
-    assert fmu_variables.README_BEGIN in text and fmu_variables.README_END in text, (
-        "README.md lost its generated variables block: run python build_scripts/update_readme.py")
-    block = text.split(fmu_variables.README_BEGIN, 1)[1].split(fmu_variables.README_END, 1)[0]
-    assert block.strip() == fmu_variables.markdown_tables().strip()
-
-
-def _readme_tables():
-    """``{fmu: {variable: row cells}}`` read from the README's generated block (markdown, not code)."""
-    block = README.read_text().split(fmu_variables.README_BEGIN, 1)[1].split(fmu_variables.README_END, 1)[0]
+def _documented_tables():
+    """``{fmu: {variable: row cells}}`` read from the generated block of docs/fmus.md (markdown, not code)."""
+    text = (ROOT / "docs" / "fmus.md").read_text()
+    block = text.split("<!-- generated:fmu-variables begin", 1)[1].split("<!-- generated:fmu-variables end", 1)[0]
     tables = {}
     for section in block.split("\n### ")[1:]:
         name, _, body = section.partition("\n")
@@ -137,10 +130,11 @@ def _readme_tables():
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
-def test_readme_tables_describe_the_built_fmus(name, fmu_paths):
-    """What the README's tables say, parsed as text, is what fmpy reads from each built FMU: the
-    same variables in order, causality, type, start, unit and the numbers of the bounds."""
-    table = _readme_tables()[name]
+def test_documented_tables_describe_the_built_fmus(name, fmu_paths):
+    """What the variable tables of docs/fmus.md say, parsed as text, is what fmpy reads from each
+    built FMU: the same variables in order, causality, type, start, unit and the numbers of the
+    bounds (the block's currency test compares it only with its generator's output)."""
+    table = _documented_tables()[name]
     md = read_model_description(str(fmu_paths[name]))
     assert list(table) == [v.name for v in md.modelVariables]
     for v in md.modelVariables:
