@@ -189,15 +189,37 @@ def _build_time_imports(stage: Path, bundle: str) -> Iterator[None]:
         sys.modules.update(hidden)
 
 
-def _build_one(name: str, work: Path, dest: Path) -> Path:
-    from pythonfmu import FmuBuilder
-
-    declaration = fmu_variables.FMUS[name]
+def _stage(name: str, work: Path) -> Tuple[Path, str, Path]:
+    """``(stage, bundle, slave script)``: FMU ``name``'s bundle and slave written below ``work``."""
     bundle = bundle_name(name)
     stage = work / "stage"
     _stage_bundle(stage / bundle, bundle)
     script = stage / f"{bundle}_slave.py"
     script.write_text(slave_source(name, bundle))
+    return stage, bundle, script
+
+
+@contextlib.contextmanager
+def staged_slave(name: str, work: Path) -> Iterator[type]:
+    """The slave class of FMU ``name`` as its FMU runs it (the same private bundle of the core and
+    the FMU runtime), imported in this process without building an FMU, e.g. to test the slave base.
+
+    ``work`` is an empty folder for the staged files; on exit ``sys.path`` and ``sys.modules`` are
+    as found.  While staged, the bundle's PythonFMU is the installed one (see
+    :func:`_build_time_imports`).
+    """
+    import importlib
+
+    stage, bundle, _ = _stage(name, Path(work))
+    with _build_time_imports(stage, bundle):
+        yield getattr(importlib.import_module(f"{bundle}_slave"), name)
+
+
+def _build_one(name: str, work: Path, dest: Path) -> Path:
+    from pythonfmu import FmuBuilder
+
+    declaration = fmu_variables.FMUS[name]
+    stage, bundle, script = _stage(name, work)
     docs = work / "docs"
     docs.mkdir()
     (docs / "index.html").write_text(documentation_html(declaration), encoding="utf-8")
