@@ -143,8 +143,8 @@ def test_cosimulation_is_bit_identical_to_the_reference(short_run, variant):
     run = metrics[variant.configuration.key]["run"]
     run = run["sensor_on"] if variant.sensor else run
     data = _csv(short_run / "csv" / f"{variant.name}.csv")
-    reference = simulate(loop_config(variant.configuration, SENSOR_ON if variant.sensor else None), len(data) - 1,
-                         "gauss-seidel")
+    loop = loop_config(variant.configuration, sensor=SENSOR_ON if variant.sensor else None)
+    reference = simulate(loop, len(data) - 1, "gauss-seidel")
     np.testing.assert_array_equal(data["time"], reference["time"])
     copied = ("plant.q_true", "plant.qd_true") if run["true_state"] == "reference" else ()
     compared = [c for c in data.dtype.names[1:] if c not in copied]
