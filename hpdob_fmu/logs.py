@@ -34,6 +34,7 @@ from typing import Callable, Iterator, NamedTuple, Optional, Sequence, Tuple, Un
 
 import numpy as np
 
+from .atomic import replaced_when_complete
 from .core.errors import ParameterError, require_positive
 from .core.observers import ObserverParams, make_observer_params
 from .core.parameters import DEFAULTS
@@ -44,7 +45,6 @@ from .offline import estimate
 DEFAULT_CHUNK_ROWS = 1 << 16
 # |t_k - (t_0 + k Ts)| <= TIME_TOLERANCE * Ts (plus the round-off of t_k itself).
 TIME_TOLERANCE = 1e-6
-PARTIAL_SUFFIX = ".partial"
 _EPS = np.finfo(float).eps
 KEYS = ("time", "q", "qd", "u")
 
@@ -368,13 +368,12 @@ def estimate_log(
         raise ParameterError("observers is empty: give at least one observer")
     names = output_names(observers)
     params = None if Ts is None else [spec.params(Jn, bn, Ts) for spec in observers]  # fail early
-    partial = output.with_name(output.name + PARTIAL_SUFFIX)
     states = [None] * len(observers)
-    u_carry, rows, bar, writer = 0.0, 0, None, None
+    u_carry, rows, bar = 0.0, 0, None
     try:
         chunks = read_log(log, columns, Ts, chunk_rows, time_tolerance, scales, qd_from_q)
-        writer = TableWriter(partial, names, is_parquet(output))
-        with closing(chunks):
+        with replaced_when_complete(output) as partial, closing(chunks), \
+                closing(TableWriter(partial, names, is_parquet(output))) as writer:
             for chunk in chunks:
                 if params is None:
                     params = [spec.params(Jn, bn, chunk.Ts) for spec in observers]
@@ -402,14 +401,6 @@ def estimate_log(
                 rows += chunk.time.size
                 if bar is not None:
                     bar.update(chunk.position - bar.n)
-        writer.close()
-        writer = None
-        os.replace(partial, output)
-    except BaseException:
-        if writer is not None:
-            writer.close()
-        partial.unlink(missing_ok=True)
-        raise
     finally:
         if bar is not None:
             bar.close()

@@ -34,8 +34,7 @@ from ..core.errors import ParameterError, require_nonnegative, require_positive
 from ..core.observers import ObserverParams, ObserverState, make_observer_params, step
 from ..core.parameters import DEFAULTS
 from ..cosim.configurations import CONFIGURATIONS
-
-SCHEDULES = ("gauss-seidel", "jacobi")
+from ..reference import SCHEDULES
 
 
 class LoopSpec(NamedTuple):

@@ -2,8 +2,10 @@
 documentation, and the layout of the private bundle."""
 
 import ast
+import re
 import sys
 import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
@@ -14,6 +16,7 @@ from hpdob_fmu.build import FMU_NAMES, bundle_name
 from hpdob_fmu.core import fmu_variables
 
 FIXED_STEP = [n for n in FMU_NAMES if fmu_variables.FMUS[n].fixed_step]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
@@ -112,3 +115,36 @@ def test_bundle_is_private_and_imports_only_stdlib(name, fmu_paths):
 
 def test_observer_names_are_fmu_names():
     assert set(OBSERVERS) <= set(FMU_NAMES)
+
+
+def _documented_tables():
+    """``{fmu: {variable: row cells}}`` read from the generated block of docs/fmus.md (markdown, not code)."""
+    text = (ROOT / "docs" / "fmus.md").read_text()
+    block = text.split("<!-- generated:fmu-variables begin", 1)[1].split("<!-- generated:fmu-variables end", 1)[0]
+    tables = {}
+    for section in block.split("\n### ")[1:]:
+        name, _, body = section.partition("\n")
+        rows = [re.split(r"(?<!\\)\|", line.strip())[1:-1] for line in body.splitlines() if line.startswith("| `")]
+        tables[name.strip()] = {cells[0].strip().strip("`"): [c.strip() for c in cells[1:]] for cells in rows}
+    return tables
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_documented_tables_describe_the_built_fmus(name, fmu_paths):
+    """What the variable tables of docs/fmus.md say, parsed as text, is what fmpy reads from each
+    built FMU: the same variables in order, causality, type, start, unit and the numbers of the
+    bounds (the block's currency test compares it only with its generator's output)."""
+    table = _documented_tables()[name]
+    md = read_model_description(str(fmu_paths[name]))
+    assert list(table) == [v.name for v in md.modelVariables]
+    for v in md.modelVariables:
+        causality, kind, start, unit, bounds, _ = table[v.name]
+        assert (causality, kind, unit) == (v.causality, v.type, v.unit or ""), v.name
+        if v.causality == "output":
+            assert start == "", v.name
+        elif v.type == "Boolean":
+            assert start.lower() == str(v.start).lower(), v.name
+        else:
+            assert float(start) == float(v.start), v.name
+        numbers = [float(x) for x in re.findall(r"-?\d+(?:\.\d*)?(?:e-?\d+)?", bounds.replace(v.name, ""))]
+        assert numbers == [float(b) for b in (v.min, v.max) if b is not None], v.name
