@@ -2,6 +2,7 @@
 #ifndef HPDOB_H
 #define HPDOB_H
 
+#include "hpdob_bounds.h"
 #include "hpdob_controller.h"
 #include "hpdob_discretization.h"
 #include "hpdob_errors.h"

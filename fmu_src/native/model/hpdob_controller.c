@@ -15,11 +15,11 @@ HpdobStatus hpdob_check_reference_params(const HpdobReferenceParams *r, HpdobRef
                                          HpdobReason *why)
 {
     HpdobStatus status;
-    if ((status = hpdob_require_finite("q_set", r->q_set, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("t_track", r->t_track, why)) != HPDOB_OK ||
-        (status = hpdob_require_finite("track_amplitude", r->track_amplitude, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("track_frequency", r->track_frequency, why)) != HPDOB_OK ||
-        (status = hpdob_require_positive("blend_time", r->blend_time, why)) != HPDOB_OK) {
+    if ((status = HPDOB_CHECK_REAL(q_set, r->q_set, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(t_track, r->t_track, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(track_amplitude, r->track_amplitude, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(track_frequency, r->track_frequency, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(blend_time, r->blend_time, why)) != HPDOB_OK) {
         return status;
     }
     *out = *r;
@@ -32,12 +32,10 @@ HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double
 {
     HpdobControllerParams c;
     HpdobStatus status;
-    if ((status = hpdob_require_bool("use_dob", use_dob, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("Kp", Kp, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("Kd", Kd, why)) != HPDOB_OK ||
-        (status = hpdob_require_positive("Jn", Jn, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("bn", bn, why)) != HPDOB_OK ||
-        (status = hpdob_require_positive("Ts", Ts, why)) != HPDOB_OK ||
+    if ((status = HPDOB_CHECK_REAL(Kp, Kp, why)) != HPDOB_OK || (status = HPDOB_CHECK_REAL(Kd, Kd, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(Jn, Jn, why)) != HPDOB_OK || (status = HPDOB_CHECK_REAL(bn, bn, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(Ts, Ts, why)) != HPDOB_OK ||
+        (status = hpdob_check_boolean("use_dob", use_dob, why)) != HPDOB_OK ||
         (status = hpdob_check_reference_params(reference, &c.reference, why)) != HPDOB_OK) {
         return status;
     }

@@ -5,14 +5,17 @@
 
 #include <stdint.h>
 
+#include "hpdob_bounds.h"
 #include "hpdob_status.h"
 
 typedef struct {
     double q_set, t_track, track_amplitude, track_frequency, blend_time;
 } HpdobReferenceParams;
 
-/* Initialiser with the Python defaults of ReferenceParams(). */
-#define HPDOB_REFERENCE_DEFAULTS { 1.0, 2.0, 0.5, 0.5, 1.0 }
+/* Initialiser with the Python defaults of ReferenceParams() (hpdob_bounds.h). */
+#define HPDOB_REFERENCE_DEFAULTS                                                                   \
+    { HPDOB_DEFAULT_q_set, HPDOB_DEFAULT_t_track, HPDOB_DEFAULT_track_amplitude,                   \
+      HPDOB_DEFAULT_track_frequency, HPDOB_DEFAULT_blend_time }
 
 typedef struct {
     double Kp, Kd, Jn, bn, Ts;

@@ -1,4 +1,4 @@
-/* Parameter checks and the message format (mirrors hpdob_fmu/core/errors.py). */
+/* Parameter checks and the message format (mirrors hpdob_fmu/core/errors.py and parameters.check). */
 #include "hpdob_errors.h"
 
 #include <inttypes.h>
@@ -112,10 +112,16 @@ char *hpdob_repr(double x, char buf[HPDOB_REPR_SIZE])
     return buf;
 }
 
-/* A bound as the messages print it; today Python's repr (the Python core writes {low!r}). */
-static char *format_bound(double bound, char buf[HPDOB_REPR_SIZE])
+/* errors.format_number: an integral bound without its ".0" (2.0 -> "2"), any other as repr. */
+static char *format_number(double x, char buf[HPDOB_REPR_SIZE])
 {
-    return hpdob_repr(bound, buf);
+    /* from 2^52 up every double is integral; "%.0f" prints all its digits, as str(int(x)) does (a bound
+     * is a table entry, short; a 309-digit one would be cut to the buffer) */
+    if (isfinite(x) && (fabs(x) >= 0x1p52 || x == (double)(int64_t)x)) {
+        snprintf(buf, HPDOB_REPR_SIZE, "%.0f", x == 0.0 ? 0.0 : x); /* str(int(-0.0)) is "0" */
+        return buf;
+    }
+    return hpdob_repr(x, buf);
 }
 
 HpdobStatus hpdob_fail(HpdobReason *why, HpdobStatus status, const char *format, ...)
@@ -158,31 +164,57 @@ HpdobStatus hpdob_require_nonnegative(const char *name, double value, HpdobReaso
     return status;
 }
 
-HpdobStatus hpdob_require_open_interval(const char *name, double value, double low, double high,
-                                        HpdobReason *why)
+/* parameters.violation: "NAME = VALUE must satisfy LOW < NAME < HIGH" or "NAME = VALUE must be > LOW". */
+static HpdobStatus violation(const char *name, const char *value, HpdobBound bound, HpdobReason *why)
 {
-    char v[HPDOB_REPR_SIZE], lo[HPDOB_REPR_SIZE], hi[HPDOB_REPR_SIZE];
+    char lo[HPDOB_REPR_SIZE], hi[HPDOB_REPR_SIZE];
+    const char *low_op = bound.low_open ? "<" : "<=", *high_op = bound.high_open ? "<" : "<=";
+    if (bound.has_low && bound.has_high) {
+        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %s must satisfy %s %s %s %s %s", name, value,
+                          format_number(bound.low, lo), low_op, name, high_op, format_number(bound.high, hi));
+    }
+    if (bound.has_low) {
+        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %s must be %s %s", name, value,
+                          bound.low_open ? ">" : ">=", format_number(bound.low, lo));
+    }
+    return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %s must be %s %s", name, value, high_op,
+                      format_number(bound.high, hi));
+}
+
+/* parameters.check's too_low or too_high (value finite, or an integer exact in a double's compare). */
+static int outside(double value, HpdobBound bound)
+{
+    int too_low = bound.has_low && (bound.low_open ? value <= bound.low : value < bound.low);
+    int too_high = bound.has_high && (bound.high_open ? value >= bound.high : value > bound.high);
+    return too_low || too_high;
+}
+
+HpdobStatus hpdob_check_real(const char *name, double value, HpdobBound bound, HpdobReason *why)
+{
+    char v[HPDOB_REPR_SIZE];
     HpdobStatus status = hpdob_require_finite(name, value, why);
-    if (status == HPDOB_OK && !(low < value && value < high)) {
-        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %s must satisfy %s < %s < %s", name,
-                          hpdob_repr(value, v), format_bound(low, lo), name, format_bound(high, hi));
+    if (status == HPDOB_OK && outside(value, bound)) {
+        return violation(name, hpdob_repr(value, v), bound, why);
     }
     return status;
 }
 
-HpdobStatus hpdob_require_bool(const char *name, int value, HpdobReason *why)
+HpdobStatus hpdob_check_integer(const char *name, int64_t value, HpdobBound bound, HpdobReason *why)
 {
-    if (value != 0 && value != 1) { /* Python accepts True/False and 0/1 */
-        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %d must be a bool", name, value);
+    /* (double)value rounds monotonically and the ends are integers below 2^53, exact as doubles:
+     * the compare of the rounded value gives the verdict of the exact one */
+    if (outside((double)value, bound)) {
+        char v[HPDOB_REPR_SIZE];
+        snprintf(v, sizeof v, "%" PRId64, value);
+        return violation(name, v, bound, why);
     }
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_require_int(const char *name, int64_t value, int64_t low, HpdobReason *why)
+HpdobStatus hpdob_check_boolean(const char *name, int value, HpdobReason *why)
 {
-    if (value < low) {
-        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %" PRId64 " must be an integer >= %" PRId64, name,
-                          value, low);
+    if (value != 0 && value != 1) { /* Python accepts True/False and 0/1 */
+        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %d must be a Boolean", name, value);
     }
     return HPDOB_OK;
 }

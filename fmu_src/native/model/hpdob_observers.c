@@ -91,17 +91,16 @@ HpdobStatus hpdob_make_observer_params(double Jn, double bn, double Ts, double g
     HpdobObserverParams p;
     HpdobStatus status;
     if ((status = check_order(order, why)) != HPDOB_OK ||
-        (status = hpdob_require_positive("Jn", Jn, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("bn", bn, why)) != HPDOB_OK ||
-        (status = hpdob_require_positive("Ts", Ts, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(Jn, Jn, why)) != HPDOB_OK || (status = HPDOB_CHECK_REAL(bn, bn, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(Ts, Ts, why)) != HPDOB_OK ||
         (status = hpdob_zoh_servo(Jn, bn, Ts, &p.model, why)) != HPDOB_OK ||
-        (status = hpdob_require_open_interval(order == 0 ? "g" : "g_o", g_o, 0.0, 2.0, why)) != HPDOB_OK) {
+        (status = order == 0 ? HPDOB_CHECK_REAL(g, g_o, why) : HPDOB_CHECK_REAL(g_o, g_o, why)) != HPDOB_OK) {
         return status;
     }
     if (order == 0) {
         status = hpdob_require_finite("g_p", g_p, why); /* Python's g_p=None is g_p = g_o */
     } else {
-        status = hpdob_require_open_interval("g_p", g_p, 0.0, 2.0, why);
+        status = HPDOB_CHECK_REAL(g_p, g_p, why);
     }
     if (status != HPDOB_OK) {
         return status;
@@ -154,6 +153,13 @@ HpdobStatus hpdob_observer_start(const HpdobObserverParams *p, double q0, double
         for (j = 0; j < p->order; ++j) {
             s.history[j] = tau_hat_start;
         }
+    }
+    if (!(isfinite(s.z) && isfinite(s.z_p))) { /* step() checks what derives from them */
+        char z[HPDOB_REPR_SIZE], z_p[HPDOB_REPR_SIZE], q[HPDOB_REPR_SIZE], qd[HPDOB_REPR_SIZE];
+        return hpdob_fail(why, HPDOB_NONFINITE_ERROR,
+                          "sample 0: the observer state is not finite (z = %s, z_p = %s): L'x(0) overflows for "
+                          "q = %s, qd = %s", hpdob_repr(s.z, z), hpdob_repr(s.z_p, z_p), hpdob_repr(q0, q),
+                          hpdob_repr(qd0, qd));
     }
     *out = s;
     return HPDOB_OK;

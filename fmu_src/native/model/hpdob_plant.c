@@ -8,6 +8,7 @@
  */
 #include "hpdob_plant.h"
 
+#include <float.h>
 #include <math.h>
 
 #include "hpdob_errors.h"
@@ -23,15 +24,20 @@ HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, Hpdo
                                            HpdobReason *why)
 {
     HpdobStatus status;
-    if ((status = hpdob_require_nonnegative("coulomb", d->coulomb, why)) != HPDOB_OK ||
-        (status = hpdob_require_positive("coulomb_velocity", d->coulomb_velocity, why)) != HPDOB_OK ||
-        (status = hpdob_require_finite("gravity", d->gravity, why)) != HPDOB_OK ||
-        (status = hpdob_require_finite("periodic_amplitude", d->periodic_amplitude, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("periodic_frequency", d->periodic_frequency, why)) != HPDOB_OK ||
-        (status = hpdob_require_finite("periodic_phase", d->periodic_phase, why)) != HPDOB_OK ||
-        (status = hpdob_require_finite("step_load", d->step_load, why)) != HPDOB_OK ||
-        (status = hpdob_require_finite("step_time", d->step_time, why)) != HPDOB_OK) {
+    char v[HPDOB_REPR_SIZE], low[HPDOB_REPR_SIZE];
+    if ((status = HPDOB_CHECK_REAL(coulomb, d->coulomb, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(coulomb_velocity, d->coulomb_velocity, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(gravity, d->gravity, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(periodic_amplitude, d->periodic_amplitude, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(periodic_frequency, d->periodic_frequency, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(periodic_phase, d->periodic_phase, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(step_load, d->step_load, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(step_time, d->step_time, why)) != HPDOB_OK) {
         return status;
+    }
+    if (isinf(1.0 / d->coulomb_velocity)) { /* tanh(qd / coulomb_velocity) would be nan at rest */
+        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "coulomb_velocity = %s must be >= %s: its inverse would overflow",
+                          hpdob_repr(d->coulomb_velocity, v), hpdob_repr(1.0 / DBL_MAX, low));
     }
     *out = *d;
     return HPDOB_OK;
@@ -42,10 +48,9 @@ HpdobStatus hpdob_make_plant_params(double J, double b, const HpdobDisturbancePa
 {
     HpdobPlantParams p;
     HpdobStatus status;
-    if ((status = hpdob_require_positive("J", J, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("b", b, why)) != HPDOB_OK ||
+    if ((status = HPDOB_CHECK_REAL(J, J, why)) != HPDOB_OK || (status = HPDOB_CHECK_REAL(b, b, why)) != HPDOB_OK ||
         (status = hpdob_check_disturbance_params(disturbance, &p.disturbance, why)) != HPDOB_OK ||
-        (status = hpdob_require_int("n_substeps", n_substeps, 1, why)) != HPDOB_OK) {
+        (status = HPDOB_CHECK_INTEGER(n_substeps, n_substeps, why)) != HPDOB_OK) {
         return status;
     }
     p.J = J;
@@ -59,9 +64,9 @@ HpdobStatus hpdob_make_sensor_params(int64_t encoder_counts, double velocity_noi
                                      HpdobSensorParams *out, HpdobReason *why)
 {
     HpdobStatus status;
-    if ((status = hpdob_require_int("encoder_counts", encoder_counts, 0, why)) != HPDOB_OK ||
-        (status = hpdob_require_nonnegative("velocity_noise", velocity_noise, why)) != HPDOB_OK ||
-        (status = hpdob_require_int("seed", seed, 0, why)) != HPDOB_OK) {
+    if ((status = HPDOB_CHECK_INTEGER(encoder_counts, encoder_counts, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_REAL(velocity_noise, velocity_noise, why)) != HPDOB_OK ||
+        (status = HPDOB_CHECK_INTEGER(seed, seed, why)) != HPDOB_OK) {
         return status;
     }
     out->encoder_counts = encoder_counts;

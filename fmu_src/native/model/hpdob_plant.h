@@ -5,11 +5,12 @@
 
 #include <stdint.h>
 
+#include "hpdob_bounds.h"
 #include "hpdob_random.h"
 #include "hpdob_status.h"
 
-#define HPDOB_STEP_TIME_TOLERANCE 1e-9 /* STEP_TIME_TOLERANCE */
-#define HPDOB_DEFAULT_N_SUBSTEPS 2     /* DEFAULT_N_SUBSTEPS */
+#define HPDOB_STEP_TIME_TOLERANCE 1e-9                       /* STEP_TIME_TOLERANCE */
+#define HPDOB_DEFAULT_N_SUBSTEPS HPDOB_DEFAULT_n_substeps /* DEFAULT_N_SUBSTEPS (2), at most HPDOB_N_SUBSTEPS_MAX */
 
 /* tau_d = coulomb tanh(qd / coulomb_velocity) + gravity sin(q)
  *       + periodic_amplitude sin(2 pi periodic_frequency t + periodic_phase)
@@ -19,8 +20,11 @@ typedef struct {
         step_load, step_time;
 } HpdobDisturbanceParams;
 
-/* Initialiser with the Python defaults of DisturbanceParams() (every term off). */
-#define HPDOB_DISTURBANCE_DEFAULTS { 0.0, 0.01, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0 }
+/* Initialiser with the Python defaults of DisturbanceParams() (every term off; hpdob_bounds.h). */
+#define HPDOB_DISTURBANCE_DEFAULTS                                                                          \
+    { HPDOB_DEFAULT_coulomb, HPDOB_DEFAULT_coulomb_velocity, HPDOB_DEFAULT_gravity,                         \
+      HPDOB_DEFAULT_periodic_amplitude, HPDOB_DEFAULT_periodic_frequency, HPDOB_DEFAULT_periodic_phase,     \
+      HPDOB_DEFAULT_step_load, HPDOB_DEFAULT_step_time }
 
 typedef struct {
     double J, b;
