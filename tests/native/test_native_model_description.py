@@ -133,7 +133,7 @@ def test_variable_table_has_every_declared_variable_in_order(native_paths):
     assert [float(r[4]) for r in rows] == [float(v.start) for v in declared]
     assert [r[2] for r in rows] == ["HPDOB_" + v.type.upper() for v in declared]
     messages = dict(re.findall(r'^\s+\{"(\w+)", .*, "([^"]*)"\},$', header, re.M))
-    assert (messages["n_substeps"], messages["J"], messages["q0"]) == ("must be >= 1", "must be > 0", "")
+    assert (messages["n_substeps"], messages["J"], messages["q0"]) == ("must satisfy 1 <= n_substeps <= 10000", "must be > 0", "")
 
 
 def test_missing_timing_constant_is_reported(tmp_path):

@@ -71,14 +71,9 @@ static void observer_outputs(double *values, const HpdobObserverState *s) {
 static HpdobStatus observer_sample(double *values, int64_t k, ObserverData *d, HpdobReason *why) {
     HpdobStatus status;
     double q = values[HPDOB_VR_q], qd = values[HPDOB_VR_qd];
-    char a[HPDOB_REPR_SIZE], b[HPDOB_REPR_SIZE], c[HPDOB_REPR_SIZE], e[HPDOB_REPR_SIZE];
     if (k == 0) {
         status = hpdob_observer_start(&d->params, q, qd, values[HPDOB_VR_tau_hat_start], &d->state, why);
-        if (status != HPDOB_OK) return status;
-        if (!(isfinite(d->state.z) && isfinite(d->state.z_p)))
-            return hpdob_fail(why, HPDOB_NONFINITE_ERROR, "sample 0: the observer state is not finite (z = %s, "
-                              "z_p = %s): L'x(0) overflows for q = %s, qd = %s", hpdob_repr(d->state.z, a),
-                              hpdob_repr(d->state.z_p, b), hpdob_repr(q, c), hpdob_repr(qd, e));
+        if (status != HPDOB_OK) return status; /* includes the sample-0 finiteness guard */
     } else {
         status = hpdob_observer_step(&d->params, &d->state, q, qd, values[HPDOB_VR_u], &d->state, why);
         if (status != HPDOB_OK) return status;
