@@ -1,4 +1,4 @@
-"""Benchmarks of hpdob-fmu (issue 6): co-simulation throughput, offline estimation, scaling.
+"""Benchmarks of hpdob-fmu: co-simulation throughput, offline estimation, scaling.
 
 Run from the repository root::
 
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+from collections import defaultdict, deque
 import datetime
 import json
 import os
@@ -78,7 +79,7 @@ def _floor_run(system, schedule: str, n_steps: int, start_values, in_c: bool = F
             key = str(cp.component.fmu)
             unzip.setdefault(key, extract(key))
             api = calls_for(cp.model)  # FMI 2.0 or 3.0: the master's call table
-            fmu = api.open(cp.model, unzip[key], cp.component.name, None, {})
+            fmu = api.open(cp.model, unzip[key], cp.component.name, None, defaultdict(deque))  # messages unread
             fmus.append(fmu)
             functions, c = fmu._functions, fmu.component
 
@@ -152,11 +153,12 @@ def cosim_throughput(fmu_dir: Path, sizes: dict, n: int = None, c_floor: bool = 
     """Master and floor (interleaved A/B) on the HPDOb2 loop, both schedules, ``n`` macro steps
     (default ``cosim_steps``); ``c_floor``: also the floor in C (:func:`_floor_run` ``in_c``)."""
     from hpdob_fmu.cosim.system import read_ssd
+    from hpdob_fmu.reference import SCHEDULES
 
     system = read_ssd(SYSTEM, fmu_dir=fmu_dir)
     n = n or sizes["cosim_steps"]
     results = {}
-    for schedule in ("gauss-seidel", "jacobi"):
+    for schedule in SCHEDULES:
         start_values = JACOBI_STABLE if schedule == "jacobi" else None
         master, floor, in_c = [], [], []
         for _ in range(sizes["repeats"]):  # interleaved A/B

@@ -3,7 +3,8 @@
 ``build_all(dest)`` builds every FMU of :data:`FMU_NAMES` into ``dest`` (``hpdob-fmu build --dest
 DIR`` and ``build_scripts/build_fmus.py`` call it).  For each FMU:
 
-1. **Bundle.** ``hpdob_fmu/core``, ``fmu_src/plumbing.py`` and PythonFMU's runtime go into a private
+1. **Bundle.** ``hpdob_fmu/core``, the FMU runtime (every ``fmu_src/*.py`` but the slaves:
+   ``plumbing``, ``timing``, ``fmi_states``, ``pythonfmu_fixes``) and PythonFMU's runtime go into a private
    package ``_hpdob_fmu_<version>_<contenthash>_<Name>`` (content hash of everything bundled), and
    the slave ``fmu_src/<Name>.py`` becomes the module ``<package>_slave``, its placeholder imports
    ``_hpdob_bundle`` rewritten to the private name.  All PythonFMU FMUs of a process share one
@@ -34,7 +35,6 @@ import ast
 import contextlib
 import hashlib
 import html
-import os
 import re
 import shutil
 import sys
@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import Iterable, Iterator, List, Optional, Sequence, Tuple
 
 from . import __version__
+from .atomic import replaced_when_complete
 from .core import fmu_variables
 from .core.errors import UsageError
 
@@ -53,8 +54,21 @@ FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
 
 ROOT = Path(__file__).resolve().parents[1]
-CORE_DIR = ROOT / "hpdob_fmu" / "core"
-FMU_SRC = ROOT / "fmu_src"
+CORE_DIR = Path(__file__).resolve().parent / "core"
+
+
+def _fmu_src_dir() -> Path:
+    """The folder of the FMU sources: the package ``hpdob_fmu.fmu_src`` (``fmu_src/`` mapped into the
+    package by ``setup.py``: the checkout's folder in an editable install, a copy in a wheel), or
+    the checkout's ``fmu_src/`` when this package runs uninstalled from a source tree."""
+    try:
+        from . import fmu_src
+    except ImportError:
+        return ROOT / "fmu_src"
+    return Path(fmu_src.__file__).resolve().parent
+
+
+FMU_SRC = _fmu_src_dir()
 DEFAULT_DEST = Path("fmus")
 PLACEHOLDER = "_hpdob_bundle"
 _PLACEHOLDER_IMPORT = re.compile(rf"^(\s*(?:from|import)\s+){PLACEHOLDER}\b", re.MULTILINE)
@@ -66,13 +80,18 @@ def _pythonfmu_dir() -> Path:
     return Path(pythonfmu.__file__).parent
 
 
+def runtime_sources() -> List[Path]:
+    """The FMU runtime bundled into every FMU: ``fmu_src/*.py`` but the slaves and ``__init__.py``."""
+    return [p for p in sorted(FMU_SRC.glob("*.py")) if p.stem not in FMU_NAMES and p.name != "__init__.py"]
+
+
 def _bundle_sources() -> List[Tuple[str, Path]]:
     """``(path inside the bundle, source file)`` of everything bundled, slaves excluded."""
     if not (CORE_DIR.is_dir() and (FMU_SRC / "plumbing.py").is_file()):
-        raise UsageError(f"FMU sources not found under {ROOT} (expected hpdob_fmu/core and fmu_src/); "
-                         "build from a source checkout")
+        raise UsageError(f"FMU sources not found (expected the core in {CORE_DIR} and the FMU runtime "
+                         f"fmu_src/plumbing.py in {FMU_SRC})")
     files = [(f"core/{p.name}", p) for p in sorted(CORE_DIR.glob("*.py"))]
-    files.append(("plumbing.py", FMU_SRC / "plumbing.py"))
+    files += [(p.name, p) for p in runtime_sources()]
     files += [(f"pythonfmu/{p.name}", p) for p in sorted(_pythonfmu_dir().glob("*.py"))]
     return files
 
@@ -170,15 +189,37 @@ def _build_time_imports(stage: Path, bundle: str) -> Iterator[None]:
         sys.modules.update(hidden)
 
 
-def _build_one(name: str, work: Path, dest: Path) -> Path:
-    from pythonfmu import FmuBuilder
-
-    declaration = fmu_variables.FMUS[name]
+def _stage(name: str, work: Path) -> Tuple[Path, str, Path]:
+    """``(stage, bundle, slave script)``: FMU ``name``'s bundle and slave written below ``work``."""
     bundle = bundle_name(name)
     stage = work / "stage"
     _stage_bundle(stage / bundle, bundle)
     script = stage / f"{bundle}_slave.py"
     script.write_text(slave_source(name, bundle))
+    return stage, bundle, script
+
+
+@contextlib.contextmanager
+def staged_slave(name: str, work: Path) -> Iterator[type]:
+    """The slave class of FMU ``name`` as its FMU runs it (the same private bundle of the core and
+    the FMU runtime), imported in this process without building an FMU, e.g. to test the slave base.
+
+    ``work`` is an empty folder for the staged files; on exit ``sys.path`` and ``sys.modules`` are
+    as found.  While staged, the bundle's PythonFMU is the installed one (see
+    :func:`_build_time_imports`).
+    """
+    import importlib
+
+    stage, bundle, _ = _stage(name, Path(work))
+    with _build_time_imports(stage, bundle):
+        yield getattr(importlib.import_module(f"{bundle}_slave"), name)
+
+
+def _build_one(name: str, work: Path, dest: Path) -> Path:
+    from pythonfmu import FmuBuilder
+
+    declaration = fmu_variables.FMUS[name]
+    stage, bundle, script = _stage(name, work)
     docs = work / "docs"
     docs.mkdir()
     (docs / "index.html").write_text(documentation_html(declaration), encoding="utf-8")
@@ -189,8 +230,8 @@ def _build_one(name: str, work: Path, dest: Path) -> Path:
             canGetAndSetFMUstate=True, canSerializeFMUstate=True,
         )
     target = dest / f"{name}.fmu"
-    partial = dest / f".{name}.fmu.partial"
-    with zipfile.ZipFile(raw) as source, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as out:
+    with replaced_when_complete(target) as partial, zipfile.ZipFile(raw) as source, \
+            zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as out:
         for info in source.infolist():
             if info.filename.startswith("resources/pythonfmu/"):
                 continue  # the public copy; the bundle carries its own
@@ -200,7 +241,6 @@ def _build_one(name: str, work: Path, dest: Path) -> Path:
             elif info.filename.startswith("binaries/linux64/"):
                 data = patch_exit_bug(data)
             out.writestr(info.filename, data)
-    os.replace(partial, target)
     return target
 
 
@@ -277,11 +317,11 @@ def model_description(xml: bytes, declaration: fmu_variables.FmuDeclaration, bun
 
 
 def runtime_constant(name: str):
-    """The literal assigned to module-level ``name`` in the FMU runtime's sources (``fmu_src/``).
+    """The literal assigned to module-level ``name`` in the FMU runtime's sources (``fmu_src/``;
+    the tolerances are in ``fmu_src/timing.py``).
 
-    The runtime is bundled into each FMU and imports its bundle relatively, so it is not importable
-    as it stands in the tree: the value is read from its source (exactly one assignment must exist),
-    and the documentation quotes the value the FMUs use, not a copy of it.
+    Read from the source (exactly one assignment must exist) rather than imported, so that it works
+    from an uninstalled checkout too; the documentation quotes the value the FMUs use, not a copy.
     """
     found = []
     for path in sorted(FMU_SRC.rglob("*.py")):

@@ -30,11 +30,10 @@ the FMI 2.0 logger.
 from __future__ import annotations
 
 import ctypes
-from collections import deque
 from typing import Callable, Deque, Dict, Mapping, Tuple
 
-STATUS = ("OK", "Warning", "Discard", "Error", "Fatal", "Pending")
-LOG_LINES = 8
+from .fmi_logging import STATUS
+
 
 INTEGER_TYPES = {  # FMI 3.0 integer types -> ctypes
     "Int8": ctypes.c_int8, "UInt8": ctypes.c_uint8, "Int16": ctypes.c_int16, "UInt16": ctypes.c_uint16,
@@ -123,7 +122,7 @@ class Fmi3Calls(Calls):
     def open(self, model, unzip_dir, name, fmi2_callbacks, messages):
         from fmpy.fmi3 import FMU3Slave
 
-        log: Deque[str] = messages.setdefault(name, deque(maxlen=LOG_LINES))
+        log: Deque[str] = messages[name]  # the master's store of this instance's last messages
 
         def log_message(environment, status, category, message) -> None:
             log.append(message_line(status, message))

@@ -9,16 +9,15 @@ import math
 import random
 import subprocess
 import textwrap
-from ctypes import byref
 from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
-from fmpy.logging import addLoggerProxy
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions
 
 from hpdob_fmu.core import fmu_variables, plant
 from hpdob_fmu.core.fmu_records import run_core
+from hpdob_fmu.cosim import fmi_logging
 
 OBSERVERS = tuple(fmu_variables.OBSERVER_ORDERS)
 TS = fmu_variables.variable("ConventionalDOb", "Ts").start
@@ -30,37 +29,17 @@ _CALLBACKS: List[fmi2CallbackFunctions] = []
 _COUNTER = itertools.count()
 
 
-def _route_log(env, instance, status, category, message):
+def _route_log(instance, status, category, message):
     receiver = _ROUTES.get(instance.decode())
     if receiver is not None:
         receiver.logs.append((status, (category or b"").decode(), message.decode()))
 
 
-_PROXY_TARGET: list = []
-
-
-def receive_proxied_messages() -> None:
-    """Point fmpy's logger proxy back at :func:`_route_log`.
-
-    The proxy has one target per process, the callback registered last, and a master run registers
-    its own; a test that runs the master and is followed by tests reading these instances' messages
-    calls this afterwards.  A new structure each time: registering one twice makes the proxy its own
-    target."""
-    if not _PROXY_TARGET:
-        _PROXY_TARGET.append(fmi2CallbackLoggerTYPE(_route_log))  # lives as long as the process
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = _PROXY_TARGET[0]
-    addLoggerProxy(byref(callbacks))
-
-
 def _callbacks() -> fmi2CallbackFunctions:
-    """One callbacks structure for all instances: fmpy's logger proxy keeps a single target, so
-    messages are routed by instance name."""
+    """One callbacks structure for all instances (the process's one FMI logger,
+    :mod:`hpdob_fmu.cosim.fmi_logging`), its messages routed by instance name."""
     if not _CALLBACKS:
-        callbacks = fmi2CallbackFunctions()
-        callbacks.logger = fmi2CallbackLoggerTYPE(_route_log)
-        addLoggerProxy(byref(callbacks))
-        _CALLBACKS.append(callbacks)
+        _CALLBACKS.append(fmi_logging.callbacks(_route_log)[0])
     return _CALLBACKS[0]
 
 
