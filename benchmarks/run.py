@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-from collections import defaultdict, deque
 import datetime
 import json
 import os
@@ -25,6 +24,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import defaultdict, deque
 from pathlib import Path
 
 import numpy as np
