@@ -23,7 +23,8 @@ from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.cosim.system import read_ssd
 from hpdob_fmu.reference import simulate
 from hpdob_fmu.cosim.configurations import BY_KEY, loop_config
-from hpdob_fmu.verify import COLUMNS, JACOBI_JN
+from hpdob_fmu.reference import MASTER_COLUMNS as COLUMNS  # master column -> reference field
+from hpdob_fmu.verify import JACOBI_JN
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 KEYS = [c.key for c in CONFIGURATIONS]
