@@ -1,0 +1,526 @@
+/* fmi_host: runs an unpacked FMI 2.0 or FMI 3.0 Co-Simulation FMU with no Python in the process.
+ *
+ * Simulation:  fmi_host [options] FMU_DIR [NAME=VALUE | VR=VALUE ...]
+ *   --input CSV     a "time,<input>..." table; the row with the largest time <= t_k is set before the
+ *                   doStep at t_k (and the first row in initialization mode)
+ *   --output CSV    "time,<every output>" with %.17g, one row after initialization and one per step
+ *   --start T --stop T --step H   default: the DefaultExperiment
+ *   --binary PATH   the shared library to load instead of binaries/<platform>/<modelIdentifier>
+ *   --quiet         do not print the FMU's log messages
+ *   The time grid and the calls are fmpy's simulate_fmu's (t_k = start + k*H, step t_(k+1) - t_k,
+ *   setupExperiment with the stop time, parameters before and inputs inside initialization mode),
+ *   so that its output can be compared with fmpy's bit for bit.  Exit status 1 on any status other
+ *   than OK (the status name and the FMU's last message are printed), 2 on a usage or file error.
+ *
+ * Call script:  fmi_host --script FILE [--binary PATH] [--quiet] FMU_DIR
+ *   one FMI call per line (see README.md and host_script.c); exit status 1 if a call's status
+ *   differs from the one the line expects. */
+#if !defined(_WIN32) && !defined(_XOPEN_SOURCE)
+#define _XOPEN_SOURCE 700 /* realpath, dlopen */
+#endif
+#include "host.h"
+#include "host_script.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifdef _WIN32
+#include <windows.h>
+#define HOST_LIBRARY_SUFFIX ".dll"
+#else
+#include <dlfcn.h>
+#endif
+
+#if defined(_WIN32)
+#define FMI2_PLATFORM "win64"
+#define FMI3_PLATFORM "x86_64-windows"
+#elif defined(__APPLE__)
+#define HOST_LIBRARY_SUFFIX ".dylib"
+#define FMI2_PLATFORM "darwin64"
+#if defined(__aarch64__)
+#define FMI3_PLATFORM "aarch64-darwin"
+#else
+#define FMI3_PLATFORM "x86_64-darwin"
+#endif
+#else
+#define HOST_LIBRARY_SUFFIX ".so"
+#if defined(__aarch64__)
+#define FMI2_PLATFORM "linux64"
+#define FMI3_PLATFORM "aarch64-linux"
+#else
+#define FMI2_PLATFORM "linux64"
+#define FMI3_PLATFORM "x86_64-linux"
+#endif
+#endif
+
+const char *const HOST_STATUS_NAMES[HOST_N_STATUS] = {"OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING",
+                                                      "NULL", "UNUSABLE"};
+
+void *host_symbol(Host *h, const char *name)
+{
+#ifdef _WIN32
+    FARPROC f = GetProcAddress((HMODULE)h->library, name);
+    void *p;
+    memcpy(&p, &f, sizeof p);
+    return p;
+#else
+    return dlsym(h->library, name);
+#endif
+}
+
+void host_log(Host *h, const char *instance, int status, const char *category, const char *message)
+{
+    const char *name = status >= 0 && status < HOST_N_STATUS ? HOST_STATUS_NAMES[status] : "?";
+    snprintf(h->last_message, sizeof h->last_message, "%s [%s] %s", instance ? instance : "", category ? category : "",
+             message ? message : "");
+    if (!h->quiet_log) {
+        fprintf(stderr, "log: %s %s [%s] %s\n", instance ? instance : "", name, category ? category : "",
+                message ? message : "");
+    }
+}
+
+static char *concat(const char *a, const char *b, const char *c, const char *d)
+{
+    size_t n = strlen(a) + strlen(b) + strlen(c) + strlen(d) + 1;
+    char *s = malloc(n);
+    if (s) {
+        snprintf(s, n, "%s%s%s%s", a, b, c, d);
+    }
+    return s;
+}
+
+static int open_library(Host *h, const char *path)
+{
+#ifdef _WIN32
+    h->library = (void *)LoadLibraryA(path);
+    if (!h->library) {
+        fprintf(stderr, "fmi_host: cannot load %s (error %lu)\n", path, (unsigned long)GetLastError());
+    }
+#else
+    h->library = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!h->library) {
+        fprintf(stderr, "fmi_host: cannot load %s: %s\n", path, dlerror());
+    }
+#endif
+    return h->library != NULL;
+}
+
+static void close_library(Host *h)
+{
+    if (!h->library) {
+        return;
+    }
+#ifdef _WIN32
+    FreeLibrary((HMODULE)h->library);
+#else
+    dlclose(h->library);
+#endif
+    h->library = NULL;
+}
+
+/* -- CSV input and output ------------------------------------------------------------------------ */
+
+typedef struct {
+    size_t n_columns, n_rows;
+    const ModelVariable **columns; /* the input variable of each column after "time" */
+    double *values;                /* row-major, n_rows x (1 + n_columns) */
+} InputTable;
+
+static int read_input(const char *path, const ModelDescription *md, InputTable *table)
+{
+    FILE *f = fopen(path, "r");
+    char line[1 << 16];
+    char *token;
+    size_t capacity = 0;
+    memset(table, 0, sizeof *table);
+    if (!f || !fgets(line, sizeof line, f)) {
+        fprintf(stderr, "fmi_host: cannot read the header of input file %s\n", path);
+        if (f) {
+            fclose(f);
+        }
+        return 0;
+    }
+    line[strcspn(line, "\r\n")] = '\0';
+    token = strtok(line, ",");
+    if (!token || strcmp(token, "time") != 0) {
+        fprintf(stderr, "fmi_host: %s: expected \"time\" as the first column but was \"%s\"\n", path,
+                token ? token : "");
+        fclose(f);
+        return 0;
+    }
+    while ((token = strtok(NULL, ",")) != NULL) {
+        const ModelVariable *v = md_find(md, token);
+        if (!v || strcmp(v->causality, "input") != 0 || v->type == VT_UNSUPPORTED) {
+            fprintf(stderr, "fmi_host: %s: column \"%s\" is not an input of the FMU\n", path, token);
+            fclose(f);
+            free(table->columns);
+            return 0;
+        }
+        table->columns = realloc(table->columns, (table->n_columns + 1) * sizeof *table->columns);
+        table->columns[table->n_columns++] = v;
+    }
+    while (fgets(line, sizeof line, f)) {
+        size_t c, width = table->n_columns + 1;
+        char *p = line, *end;
+        if (strspn(line, " \t\r\n") == strlen(line)) {
+            continue;
+        }
+        if (table->n_rows + 1 > capacity) {
+            capacity = capacity ? 2 * capacity : 256;
+            table->values = realloc(table->values, capacity * width * sizeof *table->values);
+        }
+        for (c = 0; c < width; c++) {
+            table->values[table->n_rows * width + c] = strtod(p, &end);
+            if (end == p || (c + 1 < width && *end != ',')) {
+                fprintf(stderr, "fmi_host: %s: row %lu: expected %lu numbers\n", path,
+                        (unsigned long)table->n_rows + 1, (unsigned long)width);
+                fclose(f);
+                return 0;
+            }
+            p = end + 1;
+        }
+        table->n_rows++;
+    }
+    fclose(f);
+    return 1;
+}
+
+static int isclose(double a, double b) /* Python's math.isclose with its defaults, as fmpy uses it */
+{
+    return a == b || fabs(a - b) <= 1e-9 * fmax(fabs(a), fabs(b));
+}
+
+static int apply_inputs(Host *h, const InputTable *table, double t)
+{
+    size_t row = 0, c, width = table->n_columns + 1;
+    if (table->n_rows == 0) {
+        return HOST_OK;
+    }
+    while (row + 1 < table->n_rows && (table->values[(row + 1) * width] < t || isclose(t, table->values[(row + 1) * width]))) {
+        row++;
+    }
+    for (c = 0; c < table->n_columns; c++) {
+        const ModelVariable *v = table->columns[c];
+        Value value;
+        double x = table->values[row * width + 1 + c];
+        int status;
+        if (v->type == VT_FLOAT64 || v->type == VT_FLOAT32) {
+            value.f = x;
+        } else {
+            value.i = (int64_t)x;
+        }
+        status = h->ops->set_values(h, 0, v->type, 1, &v->vr, &value);
+        if (status != HOST_OK) {
+            return status;
+        }
+    }
+    return HOST_OK;
+}
+
+static int write_outputs(Host *h, FILE *out, double t)
+{
+    size_t i;
+    fprintf(out, "%.17g", t);
+    for (i = 0; i < h->md->n_variables; i++) {
+        const ModelVariable *v = &h->md->variables[i];
+        Value value;
+        int status;
+        if (strcmp(v->causality, "output") != 0) {
+            continue;
+        }
+        status = h->ops->get_values(h, 0, v->type, 1, &v->vr, &value);
+        if (status != HOST_OK) {
+            return status;
+        }
+        if (v->type == VT_FLOAT64 || v->type == VT_FLOAT32) {
+            fprintf(out, ",%.17g", value.f);
+        } else if (v->type == VT_UINT8 || v->type == VT_UINT16 || v->type == VT_UINT32 || v->type == VT_UINT64) {
+            fprintf(out, ",%llu", (unsigned long long)value.u);
+        } else {
+            fprintf(out, ",%lld", (long long)value.i);
+        }
+    }
+    fputc('\n', out);
+    return HOST_OK;
+}
+
+/* -- simulation ------------------------------------------------------------------------------------ */
+
+static int fail(Host *h, const char *call, int status, double t)
+{
+    fprintf(stderr, "fmi_host: %s at t = %.17g returned %s: %s\n", call, t,
+            status >= 0 && status < HOST_N_STATUS ? HOST_STATUS_NAMES[status] : "?",
+            h->last_message[0] ? h->last_message : "(the FMU logged no message)");
+    return 1;
+}
+
+/* Parses "NAME=VALUE" or "VR=VALUE" and sets it on instance 0. */
+static int set_parameter(Host *h, const char *assignment)
+{
+    char name[256];
+    const char *equals = strchr(assignment, '=');
+    const ModelVariable *v = NULL;
+    Value value;
+    char *end;
+    size_t i, n = equals ? (size_t)(equals - assignment) : 0;
+    if (!equals || n == 0 || n >= sizeof name) {
+        fprintf(stderr, "fmi_host: expected NAME=VALUE or VR=VALUE but was \"%s\"\n", assignment);
+        return -1;
+    }
+    memcpy(name, assignment, n);
+    name[n] = '\0';
+    v = md_find(h->md, name);
+    if (!v) {
+        unsigned long vr = strtoul(name, &end, 10);
+        for (i = 0; *end == '\0' && i < h->md->n_variables; i++) {
+            if (h->md->variables[i].vr == vr && h->md->variables[i].type != VT_UNSUPPORTED) {
+                v = &h->md->variables[i];
+                break;
+            }
+        }
+    }
+    if (!v || v->type == VT_UNSUPPORTED) {
+        fprintf(stderr, "fmi_host: \"%s\" is neither a variable name nor a value reference of the FMU\n", name);
+        return -1;
+    }
+    if (v->type == VT_FLOAT64 || v->type == VT_FLOAT32) {
+        value.f = strtod(equals + 1, &end);
+    } else if (v->type == VT_BOOLEAN && (strcmp(equals + 1, "true") == 0 || strcmp(equals + 1, "false") == 0)) {
+        value.i = equals[1] == 't';
+        end = (char *)equals + strlen(equals);
+    } else {
+        value.i = strtoll(equals + 1, &end, 10);
+    }
+    if (*end != '\0' || end == equals + 1) {
+        fprintf(stderr, "fmi_host: %s: \"%s\" is not a %s value\n", name, equals + 1,
+                md_type_name(v->type, h->md->fmi_version));
+        return -1;
+    }
+    return h->ops->set_values(h, 0, v->type, 1, &v->vr, &value);
+}
+
+typedef struct {
+    const char *input, *output, *binary, *script;
+    double start, stop, step;
+    int has_start, has_stop, has_step;
+    char **assignments;
+    int n_assignments;
+} Options;
+
+static int simulate(Host *h, const Options *o)
+{
+    const ModelDescription *md = h->md;
+    double start = o->has_start ? o->start : md->has_start_time ? md->start_time : 0.0;
+    double stop = o->has_stop ? o->stop : md->has_stop_time ? md->stop_time : 1.0;
+    double step = o->has_step ? o->step : md->has_step_size ? md->step_size : (stop - start) / 500.0;
+    double time = start;
+    long n_steps = 0;
+    InputTable table;
+    FILE *out = stdout;
+    int status, i, result = 0;
+    size_t v;
+    memset(&table, 0, sizeof table);
+    if (o->input && !read_input(o->input, md, &table)) {
+        return 2;
+    }
+    if (o->output && !(out = fopen(o->output, "w"))) {
+        fprintf(stderr, "fmi_host: cannot write %s\n", o->output);
+        return 2;
+    }
+    status = h->ops->instantiate(h, 0, md->model_identifier, md->token, 0, 1);
+    if (status != HOST_OK) {
+        result = fail(h, "Instantiate", status, time);
+        goto done;
+    }
+    if (md->fmi_version == 2 && (status = h->ops->setup_experiment(h, 0, 0, 0.0, start, 1, stop)) != HOST_OK) {
+        result = fail(h, "SetupExperiment", status, time);
+        goto done;
+    }
+    for (i = 0; i < o->n_assignments; i++) {
+        status = set_parameter(h, o->assignments[i]);
+        if (status != HOST_OK) {
+            result = status < 0 ? 2 : fail(h, o->assignments[i], status, time);
+            goto done;
+        }
+    }
+    if ((status = h->ops->enter_initialization_mode(h, 0, 0, 0.0, start, 1, stop)) != HOST_OK) {
+        result = fail(h, "EnterInitializationMode", status, time);
+        goto done;
+    }
+    if ((status = apply_inputs(h, &table, time)) != HOST_OK) {
+        result = fail(h, "Set (inputs)", status, time);
+        goto done;
+    }
+    if ((status = h->ops->exit_initialization_mode(h, 0)) != HOST_OK) {
+        result = fail(h, "ExitInitializationMode", status, time);
+        goto done;
+    }
+    fprintf(out, "time");
+    for (v = 0; v < md->n_variables; v++) {
+        if (strcmp(md->variables[v].causality, "output") == 0) {
+            fprintf(out, ",%s", md->variables[v].name);
+        }
+    }
+    fputc('\n', out);
+    if ((status = write_outputs(h, out, time)) != HOST_OK) {
+        result = fail(h, "Get (outputs)", status, time);
+        goto done;
+    }
+    while (!(time > stop || isclose(time, stop))) {
+        double next = start + (double)(n_steps + 1) * step;
+        StepInfo info;
+        if (next > stop && !isclose(next, stop)) {
+            break;
+        }
+        if ((status = apply_inputs(h, &table, time)) != HOST_OK) {
+            result = fail(h, "Set (inputs)", status, time);
+            goto done;
+        }
+        if ((status = h->ops->do_step(h, 0, time, next - time, 1, &info)) != HOST_OK) {
+            result = fail(h, "DoStep", status, time);
+            goto done;
+        }
+        if (info.terminate_simulation || info.early_return) {
+            fprintf(stderr, "fmi_host: DoStep at t = %.17g returned OK but asked to %s\n", time,
+                    info.terminate_simulation ? "terminate the simulation" : "return early");
+            result = 1;
+            goto done;
+        }
+        time = next;
+        n_steps++;
+        if ((status = write_outputs(h, out, time)) != HOST_OK) {
+            result = fail(h, "Get (outputs)", status, time);
+            goto done;
+        }
+    }
+    if ((status = h->ops->terminate(h, 0)) != HOST_OK) {
+        result = fail(h, "Terminate", status, time);
+    }
+done:
+    if (h->instances[0]) {
+        h->ops->free_instance(h, 0);
+    }
+    if (out != stdout) {
+        fclose(out);
+    }
+    free(table.columns);
+    free(table.values);
+    return result;
+}
+
+/* -- main ------------------------------------------------------------------------------------------ */
+
+static int usage(void)
+{
+    fprintf(stderr, "usage: fmi_host [--input CSV] [--output CSV] [--start T] [--stop T] [--step H] "
+                    "[--binary PATH] [--quiet] FMU_DIR [NAME=VALUE|VR=VALUE ...]\n"
+                    "       fmi_host --script FILE [--binary PATH] [--quiet] FMU_DIR\n");
+    return 2;
+}
+
+static int number_option(const char *text, double *out)
+{
+    char *end;
+    *out = strtod(text, &end);
+    return end != text && *end == '\0';
+}
+
+/* A file URI (FMI 2.0) or a directory path with a trailing separator (FMI 3.0) of FMU_DIR/resources. */
+static char *resource_location(const char *fmu_dir, int fmi_version)
+{
+    char *absolute = NULL, *location;
+#ifdef _WIN32
+    char buffer[4096];
+    if (GetFullPathNameA(fmu_dir, sizeof buffer, buffer, NULL)) {
+        absolute = concat(buffer, "", "", "");
+    }
+#else
+    absolute = realpath(fmu_dir, NULL);
+#endif
+    if (!absolute) {
+        return NULL;
+    }
+    location = fmi_version == 2 ? concat("file://", absolute[0] == '/' ? "" : "/", absolute, "/resources")
+                                : concat(absolute, "/resources/", "", "");
+    free(absolute);
+    return location;
+}
+
+int main(int argc, char **argv)
+{
+    Options o;
+    ModelDescription md;
+    Host host;
+    char error[1024], *path, *binary;
+    const char *fmu_dir = NULL;
+    int i, result;
+    memset(&o, 0, sizeof o);
+    memset(&host, 0, sizeof host);
+    o.assignments = calloc((size_t)argc, sizeof *o.assignments);
+    for (i = 1; i < argc; i++) {
+        const char *a = argv[i];
+        int has_value = i + 1 < argc;
+        if (strcmp(a, "--quiet") == 0) {
+            host.quiet_log = 1;
+        } else if (strcmp(a, "--input") == 0 && has_value) {
+            o.input = argv[++i];
+        } else if (strcmp(a, "--output") == 0 && has_value) {
+            o.output = argv[++i];
+        } else if (strcmp(a, "--binary") == 0 && has_value) {
+            o.binary = argv[++i];
+        } else if (strcmp(a, "--script") == 0 && has_value) {
+            o.script = argv[++i];
+        } else if (strcmp(a, "--start") == 0 && has_value) {
+            o.has_start = number_option(argv[++i], &o.start);
+            if (!o.has_start) return usage();
+        } else if (strcmp(a, "--stop") == 0 && has_value) {
+            o.has_stop = number_option(argv[++i], &o.stop);
+            if (!o.has_stop) return usage();
+        } else if (strcmp(a, "--step") == 0 && has_value) {
+            o.has_step = number_option(argv[++i], &o.step);
+            if (!o.has_step || !(o.step > 0.0)) return usage();
+        } else if (a[0] == '-' && a[1] == '-') {
+            return usage();
+        } else if (!fmu_dir) {
+            fmu_dir = a;
+        } else {
+            o.assignments[o.n_assignments++] = argv[i];
+        }
+    }
+    if (!fmu_dir) {
+        return usage();
+    }
+    path = concat(fmu_dir, "/modelDescription.xml", "", "");
+    if (!md_read(path, &md, error, sizeof error)) {
+        fprintf(stderr, "fmi_host: %s\n", error);
+        return 2;
+    }
+    free(path);
+    host.md = &md;
+    binary = o.binary ? concat(o.binary, "", "", "")
+                      : concat(fmu_dir, md.fmi_version == 2 ? "/binaries/" FMI2_PLATFORM "/" : "/binaries/" FMI3_PLATFORM "/",
+                               md.model_identifier, HOST_LIBRARY_SUFFIX);
+    host.resource_location = resource_location(fmu_dir, md.fmi_version);
+    if (!open_library(&host, binary)) {
+        return 2;
+    }
+    if (!(md.fmi_version == 2 ? fmi2_load(&host) : fmi3_load(&host))) {
+        fprintf(stderr, "fmi_host: %s does not export the FMI %d.0 Co-Simulation functions\n", binary,
+                md.fmi_version);
+        return 2;
+    }
+    result = o.script ? run_script(&host, o.script) : simulate(&host, &o);
+    if (md.fmi_version == 2) {
+        fmi2_unload(&host);
+    } else {
+        fmi3_unload(&host);
+    }
+    close_library(&host);
+    free(binary);
+    free(host.resource_location);
+    free(o.assignments);
+    md_free(&md);
+    return result;
+}
