@@ -1,0 +1,123 @@
+"""The C host (``fmi_host``, no Python in its process, no preload) runs every native FMU, FMI 2.0 and
+3.0, and writes the same bits as fmpy's ``simulate_fmu`` of the same FMU; it exits non-zero with
+the FMU's message on any status other than OK; the PythonFMU flavour cannot be loaded by it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import lief
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+
+from host_helpers import clean_env, read_csv, run_host, unpack, write_csv
+from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS
+
+N_STEPS = 200
+CASES = [pytest.param(name, version, id=f"{name}-fmi{version}") for version in (2, 3) for name in FMU_NAMES]
+
+PARAMETERS = {
+    # non-default values, so that the host's name=value and vr=value paths are exercised for every
+    # type (Real, Integer, Boolean); the last one of each FMU is passed by value reference
+    "ConventionalDOb": {"tau_hat_start": 0.01, "g": 0.25},
+    "HPDOb1": {"g_p": 0.3, "bn": 0.05, "g_o": 0.2},
+    "HPDOb2": {"Jn": 0.13, "g_o": 0.1},
+    "ServoPlant": {"velocity_noise": 0.01, "n_substeps": 3, "coulomb": 0.02, "encoder_counts": 4096, "seed": 7},
+    "PDController": {"Kp": 900.0, "t_track": 0.05, "use_dob": False},
+}
+
+
+def _text(value) -> str:
+    return ("true" if value else "false") if isinstance(value, bool) else repr(value)
+
+
+def _inputs(name: str, step: float) -> np.ndarray:
+    """A seeded input table on the grid t_k = k * step, one column per input of the FMU."""
+    rng = np.random.default_rng(sum(map(ord, name)))
+    inputs = [v.name for v in FMUS[name].variables if v.causality == "input"]
+    time = np.arange(N_STEPS + 1) * step
+    table = np.zeros(N_STEPS + 1, dtype=[("time", np.float64)] + [(n, np.float64) for n in inputs])
+    table["time"] = time
+    for column in inputs:
+        table[column] = 0.2 * np.sin(2 * np.pi * rng.uniform(1, 20) * time) + 0.01 * rng.standard_normal(time.size)
+    return table
+
+
+def _bits(column) -> np.ndarray:
+    return np.ascontiguousarray(column, dtype=np.float64).view(np.uint64)
+
+
+@pytest.mark.parametrize("name, fmi_version", CASES)
+def test_host_output_equals_fmpy_bit_for_bit(name, fmi_version, c_host, native_fmus, unpacked_native, tmp_path):
+    fmu = native_fmus(fmi_version)[name]
+    md = read_model_description(str(fmu))
+    step = float(md.defaultExperiment.stepSize)
+    stop = N_STEPS * step
+    inputs = _inputs(name, step)
+    parameters = PARAMETERS[name]
+    *by_name, by_reference = parameters
+    reference = {v.name: v.valueReference for v in md.modelVariables}[by_reference]
+    assignments = [f"{n}={_text(parameters[n])}" for n in by_name]
+    assignments.append(f"{reference}={_text(parameters[by_reference])}")
+    out = tmp_path / "host.csv"
+    result = run_host(c_host, unpacked_native(name, fmi_version),
+                      ["--input", str(write_csv(tmp_path / "in.csv", inputs)), "--output", str(out),
+                       "--stop", repr(stop), "--step", repr(step)], assignments)
+    assert result.returncode == 0, result.stderr
+    host = read_csv(out)
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    expected = simulate_fmu(str(fmu), start_values=parameters, input=inputs, output=outputs, stop_time=stop,
+                            output_interval=step)
+    assert list(host.dtype.names) == ["time", *outputs]
+    assert len(host) == len(expected) == N_STEPS + 1
+    for column in host.dtype.names:
+        differ = np.flatnonzero(_bits(host[column]) != _bits(expected[column]))
+        assert differ.size == 0, (f"{name} FMI {fmi_version}: {column} differs from fmpy at {differ.size} rows, "
+                                  f"first t = {host['time'][differ[0]]}: {host[column][differ[0]]!r} vs "
+                                  f"{expected[column][differ[0]]!r}")
+
+
+@pytest.mark.parametrize("name, fmi_version", CASES)
+def test_native_binary_needs_no_python(name, fmi_version, unpacked_native):
+    """No NEEDED libpython and no undefined Python symbol: nothing but libc/libm comes with the FMU."""
+    folder = unpacked_native(name, fmi_version)
+    (binary,) = (folder / "binaries").glob("*linux*/*.so")
+    elf = lief.parse(str(binary))
+    assert not [lib for lib in elf.libraries if "python" in lib.lower()], elf.libraries
+    python_symbols = [s.name for s in elf.imported_symbols if s.name.startswith(("Py", "_Py"))]
+    assert python_symbols == []
+
+
+def test_host_itself_needs_no_python(c_host):
+    assert [lib for lib in lief.parse(str(c_host)).libraries if "python" in lib.lower()] == []
+
+
+@pytest.mark.parametrize("fmi_version", (2, 3))
+def test_bad_parameter_exits_non_zero_with_the_message(fmi_version, c_host, unpacked_native):
+    result = run_host(c_host, unpacked_native("ConventionalDOb", fmi_version), ["--quiet"], ["Jn=-1"])
+    assert result.returncode == 1
+    assert "ERROR" in result.stderr and "Jn" in result.stderr and "-1" in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize("fmi_version", (2, 3))
+def test_refused_step_exits_non_zero_with_the_message(fmi_version, c_host, unpacked_native):
+    """A doStep of twice the sampling period is refused (Error): the host stops and says so; it does
+    not read the refusal as a normal end of the simulation."""
+    folder = unpacked_native("HPDOb1", fmi_version)
+    step = float(read_model_description(str(folder)).defaultExperiment.stepSize)
+    result = run_host(c_host, folder, ["--quiet", "--step", repr(2 * step), "--stop", repr(10 * step)])
+    assert result.returncode == 1
+    assert "DoStep at t = 0 returned ERROR" in result.stderr, result.stderr
+
+
+def test_pythonfmu_flavour_cannot_be_loaded_known_limitation(c_host, tmp_path):
+    """Known limitation of the PythonFMU flavour, not a failure of ours: its binary leaves the CPython
+    API to be resolved by the host process and has no NEEDED libpython, so a host without Python
+    (this one, Reference-FMUs' fmusim, most FMI tools) cannot load it without an LD_PRELOAD."""
+    from hpdob_fmu.build import build_all
+
+    (fmu,) = build_all(tmp_path / "pythonfmu", names=["ConventionalDOb"])
+    result = run_host(c_host, unpack(fmu, tmp_path / "unpacked"), env=clean_env())
+    assert result.returncode == 2
+    assert "undefined symbol: _Py_NoneStruct" in result.stderr, result.stderr
