@@ -25,6 +25,11 @@ def register(subparsers) -> None:
     parser.add_argument("--cc", default=None, metavar="CC",
                         help="C compiler of the native build: 'system' (cc), 'zig' (python -m ziglang cc) or a "
                         "command (default: system cc if present, else zig)")
+    parser.add_argument("--platforms", metavar="LIST",
+                        help="native: also cross-compile with zig for these comma-separated platforms of "
+                        "linux64, win64, darwin64, darwin-arm64 (default: this machine only; FMI 2.0 has no "
+                        "arm64 macOS folder, see hpdob_fmu.native.platforms)")
+    parser.add_argument("--all-platforms", action="store_true", help="native: --platforms with all four")
     parser.set_defaults(run=run)
 
 
@@ -33,9 +38,13 @@ def run(args: argparse.Namespace) -> int:
     if args.native:
         from ..native.fmu import build_native
 
-        paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc)
-    elif args.fmi_version != 2 or args.cc is not None:
-        raise UsageError("--fmi-version 3 and --cc apply to the native flavour only: add --native")
+        from ..native.platforms import parse_platforms
+
+        paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
+                             targets=parse_platforms(args.platforms, args.all_platforms))
+    elif args.fmi_version != 2 or args.cc is not None or args.platforms or args.all_platforms:
+        raise UsageError("--fmi-version 3, --cc, --platforms and --all-platforms apply to the native flavour "
+                         "only: add --native")
     else:
         from ..build import build_all
 

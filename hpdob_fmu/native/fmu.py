@@ -26,7 +26,7 @@ from .. import __version__
 from ..build import documentation_html
 from ..core import fmu_variables
 from ..core.errors import UsageError
-from . import codegen, model_description, toolchain
+from . import codegen, model_description, platforms, toolchain
 
 NATIVE_SRC = codegen.ROOT / "fmu_src" / "native"
 MODEL_DIR = NATIVE_SRC / "model"
@@ -115,10 +115,12 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
 
 
 def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version: int = 2,
-                 cc: Optional[str] = None) -> List[Path]:
+                 cc: Optional[str] = None, targets: Iterable[str] = ()) -> List[Path]:
     """Build the native FMUs ``names`` (default: all) for FMI ``fmi_version`` into ``dest``.
 
-    ``cc``: see :func:`.toolchain.find_cc`.  Returns the FMU paths in the order of ``names``.
+    ``cc``: see :func:`.toolchain.find_cc`; ``targets``: more target triples, cross-compiled from
+    each FMU's ``sources/`` with zig (:func:`.platforms.add_platforms`; default: this machine only).
+    Returns the FMU paths in the order of ``names``.
     """
     names = fmu_variables.FMU_NAMES if names is None else tuple(names)
     unknown = [n for n in names if n not in fmu_variables.FMUS]
@@ -129,4 +131,7 @@ def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version:
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="hpdob_fmu_native_") as tmp:
-        return [_build_one(name, fmi_version, Path(tmp) / name, dest, cc) for name in names]
+        paths = [_build_one(name, fmi_version, Path(tmp) / name, dest, cc) for name in names]
+    for path in paths:
+        platforms.add_platforms(path, tuple(targets))
+    return paths

@@ -39,8 +39,11 @@ class Target(NamedTuple):
 
 TARGETS: Dict[str, Target] = {
     "x86_64-linux-gnu": Target("linux64", "x86_64-linux", ".so", "x86_64-linux-gnu"),
+    "x86_64-windows-gnu": Target("win64", "x86_64-windows", ".dll", "x86_64-windows-gnu"),
+    "x86_64-macos": Target("darwin64", "x86_64-darwin", ".dylib", "x86_64-macos"),
+    "aarch64-macos": Target(None, "aarch64-darwin", ".dylib", "aarch64-macos"),
 }
-"""Target triples this build knows; the cross-compiled Windows and macOS targets are added here."""
+"""Target triples this build knows; all but this machine's need zig (see :mod:`.platforms`)."""
 
 
 def host_target() -> str:
@@ -114,6 +117,8 @@ def compile_binary(sources: Sequence[Path], target: str, out: Path, cc: Optional
         raise UsageError(f"target {target} needs a cross compiler: use --cc zig")
     if TARGETS[target].suffix == ".so":
         flags.append("-fPIC")
+    if TARGETS[target].suffix == ".dylib":  # else the install name is the (temporary) output path
+        flags.append(f"-Wl,-install_name,@rpath/{Path(out).name}")
     includes = [f"-I{d}" for d in [*include_dirs, fmi_headers()]]
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -20,17 +20,26 @@ def c_host(tmp_path_factory) -> Path:
     return compile_host(tmp_path_factory.mktemp("host") / "fmi_host")
 
 
+def zig_available() -> bool:
+    from hpdob_fmu.native.toolchain import zig_cc
+
+    return zig_cc() is not None
+
+
 @pytest.fixture(scope="session")
 def native_fmus(tmp_path_factory) -> Callable[[int], Dict[str, Path]]:
-    """``native_fmus(fmi_version) -> {name: .fmu}``: the five native FMUs, built once per version."""
+    """``native_fmus(fmi_version) -> {name: .fmu}``: the five native FMUs, built once per version,
+    with the binaries of every platform when zig is installed (else this machine's only)."""
     from hpdob_fmu.native.fmu import build_native
+    from hpdob_fmu.native.platforms import parse_platforms
 
     built: Dict[int, Dict[str, Path]] = {}
 
     def get(fmi_version: int) -> Dict[str, Path]:
         if fmi_version not in built:
             dest = tmp_path_factory.mktemp(f"native{fmi_version}")
-            built[fmi_version] = dict(zip(FMU_NAMES, build_native(dest, fmi_version=fmi_version)))
+            targets = parse_platforms(None, all_platforms=zig_available())
+            built[fmi_version] = dict(zip(FMU_NAMES, build_native(dest, fmi_version=fmi_version, targets=targets)))
         return built[fmi_version]
 
     return get
