@@ -17,6 +17,8 @@ from xml.etree import ElementTree
 
 import numpy as np
 
+from hpdob_fmu.core.fmu_variables import FMUS
+
 HOST_DIR = Path(__file__).parent
 HOST_SOURCES = sorted(HOST_DIR.glob("*.c"))
 STRICT = ("-std=c99", "-Wall", "-Wextra", "-pedantic")
@@ -26,6 +28,37 @@ SANITIZER_ENV = {
     "UBSAN_OPTIONS": "halt_on_error=1:print_stacktrace=1:exitcode=96",
 }
 """Sanitizer findings end the process with these exit codes (distinct from the host's own 0/1/2)."""
+
+
+N_STEPS = 200
+"""Steps of the open-loop runs (one second of the plant, 0.2 s of the observers and the controller)."""
+
+PARAMETERS = {
+    # non-default values, so that the host's name=value and vr=value paths are exercised for every
+    # type (Real, Integer, Boolean); test_c_host passes the last one of each FMU by value reference
+    "ConventionalDOb": {"tau_hat_start": 0.01, "g": 0.25},
+    "HPDOb1": {"g_p": 0.3, "bn": 0.05, "g_o": 0.2},
+    "HPDOb2": {"Jn": 0.13, "g_o": 0.1},
+    "ServoPlant": {"velocity_noise": 0.01, "n_substeps": 3, "coulomb": 0.02, "encoder_counts": 4096, "seed": 7},
+    "PDController": {"Kp": 900.0, "t_track": 0.05, "use_dob": False},
+}
+
+
+def parameter_text(value) -> str:
+    """``value`` as the host's command line takes it (``true``/``false`` for Booleans)."""
+    return ("true" if value else "false") if isinstance(value, bool) else repr(value)
+
+
+def input_table(name: str, step: float) -> np.ndarray:
+    """A seeded input table on the grid t_k = k * step, one column per input of FMU ``name``."""
+    rng = np.random.default_rng(sum(map(ord, name)))
+    inputs = [v.name for v in FMUS[name].variables if v.causality == "input"]
+    time = np.arange(N_STEPS + 1) * step
+    table = np.zeros(N_STEPS + 1, dtype=[("time", np.float64)] + [(n, np.float64) for n in inputs])
+    table["time"] = time
+    for column in inputs:
+        table[column] = 0.2 * np.sin(2 * np.pi * rng.uniform(1, 20) * time) + 0.01 * rng.standard_normal(time.size)
+    return table
 
 
 def fmi_headers() -> Path:

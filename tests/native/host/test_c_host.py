@@ -4,44 +4,16 @@ the FMU's message on any status other than OK; the PythonFMU flavour cannot be l
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import lief
 import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
 
-from host_helpers import clean_env, read_csv, run_host, unpack, write_csv
-from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS
+from host_helpers import (N_STEPS, PARAMETERS, clean_env, input_table, parameter_text, read_csv, run_host, unpack,
+                          write_csv)
+from hpdob_fmu.core.fmu_variables import FMU_NAMES
 
-N_STEPS = 200
 CASES = [pytest.param(name, version, id=f"{name}-fmi{version}") for version in (2, 3) for name in FMU_NAMES]
-
-PARAMETERS = {
-    # non-default values, so that the host's name=value and vr=value paths are exercised for every
-    # type (Real, Integer, Boolean); the last one of each FMU is passed by value reference
-    "ConventionalDOb": {"tau_hat_start": 0.01, "g": 0.25},
-    "HPDOb1": {"g_p": 0.3, "bn": 0.05, "g_o": 0.2},
-    "HPDOb2": {"Jn": 0.13, "g_o": 0.1},
-    "ServoPlant": {"velocity_noise": 0.01, "n_substeps": 3, "coulomb": 0.02, "encoder_counts": 4096, "seed": 7},
-    "PDController": {"Kp": 900.0, "t_track": 0.05, "use_dob": False},
-}
-
-
-def _text(value) -> str:
-    return ("true" if value else "false") if isinstance(value, bool) else repr(value)
-
-
-def _inputs(name: str, step: float) -> np.ndarray:
-    """A seeded input table on the grid t_k = k * step, one column per input of the FMU."""
-    rng = np.random.default_rng(sum(map(ord, name)))
-    inputs = [v.name for v in FMUS[name].variables if v.causality == "input"]
-    time = np.arange(N_STEPS + 1) * step
-    table = np.zeros(N_STEPS + 1, dtype=[("time", np.float64)] + [(n, np.float64) for n in inputs])
-    table["time"] = time
-    for column in inputs:
-        table[column] = 0.2 * np.sin(2 * np.pi * rng.uniform(1, 20) * time) + 0.01 * rng.standard_normal(time.size)
-    return table
 
 
 def _bits(column) -> np.ndarray:
@@ -54,12 +26,12 @@ def test_host_output_equals_fmpy_bit_for_bit(name, fmi_version, c_host, native_f
     md = read_model_description(str(fmu))
     step = float(md.defaultExperiment.stepSize)
     stop = N_STEPS * step
-    inputs = _inputs(name, step)
+    inputs = input_table(name, step)
     parameters = PARAMETERS[name]
     *by_name, by_reference = parameters
     reference = {v.name: v.valueReference for v in md.modelVariables}[by_reference]
-    assignments = [f"{n}={_text(parameters[n])}" for n in by_name]
-    assignments.append(f"{reference}={_text(parameters[by_reference])}")
+    assignments = [f"{n}={parameter_text(parameters[n])}" for n in by_name]
+    assignments.append(f"{reference}={parameter_text(parameters[by_reference])}")
     out = tmp_path / "host.csv"
     result = run_host(c_host, unpacked_native(name, fmi_version),
                       ["--input", str(write_csv(tmp_path / "in.csv", inputs)), "--output", str(out),

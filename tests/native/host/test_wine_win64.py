@@ -1,0 +1,119 @@
+"""The cross-compiled win64 binaries run: Debian's wine64 with fmpy's remoting
+(``fmpy.util.add_remoting(fmu, 'linux64', 'win64')``, FMI 2.0) runs each FMU's Windows DLL from this
+Linux process.  Open-loop replays and a closed loop agree with the Linux binaries to 1e-12 relative;
+whether they are also bit-identical (Windows' C runtime is not glibc) is printed (``-s``) and
+recorded in the README.
+
+Enable: ``apt-get install wine64``, once ``/usr/lib/wine/wine64 wineboot --init``, and
+``HPDOB_WINE_TESTS=1``; the remoting client starts ``wine64`` from PATH, which these tests extend
+with Debian's wine folder.  Opt-in, because fmpy's remoting client sometimes waits forever: when a
+second server is started soon after the first one ended (the next FMU, or the next component of a
+closed loop) and whenever ``simulate_fmu`` is given ``start_values``."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import zipfile
+from pathlib import Path
+from typing import Dict
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.util import add_remoting
+
+from conftest import zig_available
+from host_helpers import input_table
+from hpdob_fmu.core.fmu_variables import FMU_NAMES
+from hpdob_fmu.cosim.master import Master
+from hpdob_fmu.cosim.system import read_ssd
+
+REPO = Path(__file__).resolve().parents[3]
+RTOL = 1e-12
+DEBIAN_WINE = "/usr/lib/wine"  # Debian's wine64 package installs its loader here, off PATH
+
+
+def _wine_skip_reason() -> str:
+    if os.environ.get("HPDOB_WINE_TESTS") != "1":
+        return ("opt-in: set HPDOB_WINE_TESTS=1 (needs apt-get install wine64 and once /usr/lib/wine/wine64 "
+                "wineboot --init); off in CI because fmpy's remoting client can wait forever for a server "
+                "that wine did not start")
+    if not zig_available():
+        return "no win64 binaries without zig: pip install ziglang (part of the test extra)"
+    if not shutil.which("wine64", path=os.pathsep.join([os.environ.get("PATH", ""), DEBIAN_WINE])):
+        return "wine64 not found: apt-get install wine64, then once: /usr/lib/wine/wine64 wineboot --init"
+    prefix = Path(os.environ.get("WINEPREFIX", Path.home() / ".wine"))
+    if not (prefix / "system.reg").is_file():
+        return f"no wine prefix in {prefix}: run once /usr/lib/wine/wine64 wineboot --init"
+    return ""
+
+
+pytestmark = pytest.mark.skipif(bool(_wine_skip_reason()), reason=_wine_skip_reason() or "wine ready")
+
+
+@pytest.fixture(scope="module")
+def wine_env():
+    """PATH with Debian's wine folder (the remoting client runs ``wine64``), wine's debug output off."""
+    saved = {k: os.environ.get(k) for k in ("PATH", "WINEDEBUG")}
+    os.environ["PATH"] = os.pathsep.join([os.environ.get("PATH", ""), DEBIAN_WINE])
+    os.environ["WINEDEBUG"] = "-all"
+    yield
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
+@pytest.fixture(scope="module")
+def remoted(native_fmus, tmp_path_factory, wine_env) -> Dict[str, Path]:
+    """The FMI 2.0 FMUs with their Linux binary replaced by fmpy's remoting client of the win64 DLL."""
+    folder = tmp_path_factory.mktemp("remoted")
+    out = {}
+    for name, fmu in native_fmus(2).items():
+        target = folder / fmu.name
+        with zipfile.ZipFile(fmu) as source, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as copy:
+            for item in source.infolist():
+                if not item.filename.startswith("binaries/linux64/"):
+                    copy.writestr(item, source.read(item))
+        add_remoting(str(target), "linux64", "win64")
+        out[name] = target
+    return out
+
+
+def _compare(what: str, windows: np.ndarray, linux: np.ndarray) -> None:
+    """Equal within RTOL of each column's scale; prints whether the bits are equal too."""
+    assert windows.dtype.names == linux.dtype.names and len(windows) == len(linux)
+    differing = 0
+    for column in linux.dtype.names:
+        a, b = np.asarray(windows[column], dtype=float), np.asarray(linux[column], dtype=float)
+        scale = max(float(np.max(np.abs(b))), np.finfo(float).tiny)
+        np.testing.assert_allclose(a, b, rtol=RTOL, atol=RTOL * scale, err_msg=f"{what}: {column}")
+        differing += int(np.count_nonzero(a.view(np.uint64) != b.view(np.uint64)))
+    total = len(linux) * len(linux.dtype.names)
+    print(f"{what}: win64 under wine vs linux64: {differing} of {total} values differ in their bits "
+          f"({'bit-identical' if differing == 0 else 'within 1e-12 relative'})")
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_open_loop_replay_win64_equals_linux(name, remoted, native_fmus):
+    md = read_model_description(str(native_fmus(2)[name]))
+    step = float(md.defaultExperiment.stepSize)
+    inputs = input_table(name, step)
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    # default parameters: simulate_fmu(start_values=...) never returns on a remoted FMU (fmpy's
+    # remoting client waits for a server that has exited; Reference-FMUs' Dahlquist does the same),
+    # while the same calls through FMU2Slave, as the master makes them, work
+    runs = [simulate_fmu(str(fmu), input=inputs, output=outputs, stop_time=inputs["time"][-1],
+                         output_interval=step)
+            for fmu in (remoted[name], native_fmus(2)[name])]
+    _compare(f"{name} open loop", *runs)
+
+
+def test_closed_loop_win64_equals_linux(remoted, native_fmus):
+    """HPDOb1 in the paper's loop: plant, controller and observer all run as win64 DLLs."""
+    system = REPO / "models" / "hpdob1_g0.15.ssd"
+    runs = [Master(read_ssd(system, fmu_dir=fmus[FMU_NAMES[0]].parent)).run(stop_time=0.2)
+            for fmus in (remoted, native_fmus(2))]
+    _compare("hpdob1_g0.15 closed loop", *runs)
