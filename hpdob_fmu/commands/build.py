@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
         from ..native.platforms import parse_platforms
 
         paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
-                             targets=parse_platforms(args.platforms, args.all_platforms))
+                             targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version))
     elif args.fmi_version != 2 or args.cc is not None or args.platforms or args.all_platforms:
         raise UsageError("--fmi-version 3, --cc, --platforms and --all-platforms apply to the native flavour "
                          "only: add --native")

@@ -1,12 +1,11 @@
-"""More platforms in one FMU: cross-compile a built native FMU's own ``sources/`` with zig.
+"""The platforms of ``hpdob-fmu build --native --platforms LIST`` / ``--all-platforms``.
 
-``hpdob-fmu build --native --platforms linux64,win64,darwin64,darwin-arm64`` (or
-``--all-platforms``) first builds each FMU for this machine, then :func:`add_platforms` compiles
-the FMU's ``sources/`` (the same files a user gets) for every other platform with
-``python -m ziglang cc -target <triple>`` (:func:`.toolchain.compile_binary`) and adds the
-binaries to the archive.  The default is this machine only, zig or not: a first zig build of a
-target also builds that target's C runtime (about 10 s for macOS, one to two minutes for Windows,
-cached afterwards in zig's global cache), which a plain build should not pay.
+``--platforms linux64,win64,darwin64,darwin-arm64`` (or ``--all-platforms``) compiles each FMU for
+this machine and cross-compiles it for the others with ``python -m ziglang cc -target <triple>``
+(:func:`.toolchain.compile_binary`), all binaries in one FMU.  The default is this machine only,
+zig or not: a first zig build of a target also builds that target's C runtime (about 10 s for
+macOS, one to two minutes for Windows on two shared cores, cached afterwards in zig's global
+cache), which a plain build should not pay.
 
 Binary folders:
 
@@ -28,12 +27,7 @@ compile its ``sources/`` there (``fmpy compile``).
 
 from __future__ import annotations
 
-import shutil
-import tempfile
-import zipfile
-from pathlib import Path
-from typing import Dict, List, Optional, Sequence
-from xml.etree import ElementTree
+from typing import Dict, List, Optional
 
 from ..core.errors import UsageError
 from . import toolchain
@@ -47,59 +41,28 @@ PLATFORMS: Dict[str, str] = {
 """``--platforms`` name -> target triple of :data:`.toolchain.TARGETS`."""
 
 
-def parse_platforms(text: Optional[str], all_platforms: bool = False) -> List[str]:
-    """Target triples of a ``--platforms`` list (``"win64,darwin64"``); all of them for
-    ``--all-platforms``; ``[]`` (this machine only) when neither is given."""
-    if all_platforms:
-        return list(PLATFORMS.values())
-    if not text:
-        return []
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    unknown = [n for n in names if n not in PLATFORMS]
-    if unknown:
-        raise UsageError(f"--platforms {text!r}: unknown platform(s) {unknown}; expected some of {list(PLATFORMS)}")
-    return [PLATFORMS[n] for n in names]
-
-
 def binary_folder(target: str, fmi_version: int) -> Optional[str]:
     """``binaries/<folder>`` of ``target`` in an FMU of ``fmi_version``, or None (FMI 2.0 arm64 macOS)."""
     spec = toolchain.TARGETS[target]
     return spec.fmi2_platform if fmi_version == 2 else spec.fmi3_platform
 
 
-def add_platforms(fmu: Path, targets: Sequence[str]) -> List[str]:
-    """Compile ``fmu``'s ``sources/`` for each of ``targets`` other than this machine with zig and add
-    the binaries to the archive; return the ``binaries/...`` entries added.
-
-    Raises :class:`UsageError` if the ziglang package is missing or a compilation fails or warns.
-    """
-    fmu = Path(fmu)
-    with zipfile.ZipFile(fmu) as archive:
-        root = ElementTree.fromstring(archive.read("modelDescription.xml"))
-        fmi_version = 2 if root.get("fmiVersion", "").startswith("2") else 3
-        identifier = root.find("CoSimulation").get("modelIdentifier")
-        present = set(archive.namelist())
-        sources = [n for n in present if n.startswith("sources/")]
-    wanted = [t for t in targets if t != toolchain.host_target() and binary_folder(t, fmi_version) is not None]
-    if not wanted:
-        return []
-    if toolchain.zig_cc() is None:
-        raise UsageError("cross-compiling needs zig: pip install ziglang (python -m ziglang cc)")
-    added = []
-    with tempfile.TemporaryDirectory(prefix="hpdob_fmu_platforms_") as tmp:
-        work = Path(tmp)
-        with zipfile.ZipFile(fmu) as archive:
-            archive.extractall(work, members=sources)
-        c_files = sorted((work / "sources").glob("*.c"))
-        for target in wanted:
-            entry = f"binaries/{binary_folder(target, fmi_version)}/{identifier}{toolchain.TARGETS[target].suffix}"
-            if entry in present:
+def parse_platforms(text: Optional[str], all_platforms: bool = False, fmi_version: int = 2) -> List[str]:
+    """The target triples to build: this machine's, then those of a ``--platforms`` list
+    (``"win64,darwin64"``) or, for ``--all-platforms``, every one that ``fmi_version`` has a folder
+    for (FMI 2.0: not darwin-arm64, which named explicitly is an error)."""
+    names = list(PLATFORMS) if all_platforms else [n.strip() for n in (text or "").split(",") if n.strip()]
+    unknown = [n for n in names if n not in PLATFORMS]
+    if unknown:
+        raise UsageError(f"--platforms {text!r}: unknown platform(s) {unknown}; expected some of {list(PLATFORMS)}")
+    targets = [toolchain.host_target()]
+    for name in names:
+        target = PLATFORMS[name]
+        if binary_folder(target, fmi_version) is None:
+            if all_platforms:
                 continue
-            # in a folder of its own: zig writes .pdb and .lib files next to a .dll
-            out = toolchain.compile_binary(c_files, target, work / "out" / target / Path(entry).name, cc="zig",
-                                           include_dirs=[work / "sources"])
-            with zipfile.ZipFile(fmu, "a", zipfile.ZIP_DEFLATED) as archive:
-                archive.write(out, entry)
-            added.append(entry)
-            shutil.rmtree(out.parent)
-    return added
+            raise UsageError(f"--platforms {name}: FMI {fmi_version}.0 has no binary folder for {target}; "
+                             "use --fmi-version 3 (aarch64-darwin)")
+        if target not in targets:
+            targets.append(target)
+    return targets

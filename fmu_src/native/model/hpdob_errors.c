@@ -112,6 +112,12 @@ char *hpdob_repr(double x, char buf[HPDOB_REPR_SIZE])
     return buf;
 }
 
+/* A bound as the messages print it; today Python's repr (the Python core writes {low!r}). */
+static char *format_bound(double bound, char buf[HPDOB_REPR_SIZE])
+{
+    return hpdob_repr(bound, buf);
+}
+
 HpdobStatus hpdob_fail(HpdobReason *why, HpdobStatus status, const char *format, ...)
 {
     if (why != NULL) {
@@ -159,9 +165,17 @@ HpdobStatus hpdob_require_open_interval(const char *name, double value, double l
     HpdobStatus status = hpdob_require_finite(name, value, why);
     if (status == HPDOB_OK && !(low < value && value < high)) {
         return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %s must satisfy %s < %s < %s", name,
-                          hpdob_repr(value, v), hpdob_repr(low, lo), name, hpdob_repr(high, hi));
+                          hpdob_repr(value, v), format_bound(low, lo), name, format_bound(high, hi));
     }
     return status;
+}
+
+HpdobStatus hpdob_require_bool(const char *name, int value, HpdobReason *why)
+{
+    if (value != 0 && value != 1) { /* Python accepts True/False and 0/1 */
+        return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %d must be a bool", name, value);
+    }
+    return HPDOB_OK;
 }
 
 HpdobStatus hpdob_require_int(const char *name, int64_t value, int64_t low, HpdobReason *why)

@@ -38,7 +38,7 @@ def native_fmus(tmp_path_factory) -> Callable[[int], Dict[str, Path]]:
     def get(fmi_version: int) -> Dict[str, Path]:
         if fmi_version not in built:
             dest = tmp_path_factory.mktemp(f"native{fmi_version}")
-            targets = parse_platforms(None, all_platforms=zig_available())
+            targets = parse_platforms(None, all_platforms=zig_available(), fmi_version=fmi_version)
             built[fmi_version] = dict(zip(FMU_NAMES, build_native(dest, fmi_version=fmi_version, targets=targets)))
         return built[fmi_version]
 
