@@ -13,6 +13,8 @@ from conftest import zig_available
 from host_helpers import standard_functions
 from hpdob_fmu.core.fmu_variables import FMU_NAMES
 
+lief.logging.disable()  # its Mach-O reader reports an optional command it does not find, harmlessly
+
 pytestmark = pytest.mark.skipif(not zig_available(), reason="cross-compiling needs zig: pip install ziglang "
                                                             "(part of the test extra)")
 
