@@ -1,6 +1,6 @@
 """The cross-compiled win64 binaries run: Debian's wine64 with fmpy's remoting
 (``fmpy.util.add_remoting(fmu, 'linux64', 'win64')``, FMI 2.0) runs each FMU's Windows DLL from this
-Linux process.  Open-loop replays agree with the Linux binaries to 1e-12 relative;
+Linux (in a Python process per FMU).  Open-loop replays agree with the Linux binaries to 1e-12 relative;
 whether they are also bit-identical (Windows' C runtime is not glibc) is printed (``-s``) and
 recorded in the README.
 
@@ -26,7 +26,8 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.util import add_remoting
 
 from conftest import zig_available
-from host_helpers import input_table
+from host_helpers import (HOST_SOURCES, N_STEPS, STRICT, clean_env, fmi_headers, input_table, read_csv, run_host,
+                          write_csv)
 from hpdob_fmu.core.fmu_variables import FMU_NAMES
 
 RTOL = 1e-12
@@ -34,10 +35,6 @@ DEBIAN_WINE = "/usr/lib/wine"  # Debian's wine64 package installs its loader her
 
 
 def _wine_skip_reason() -> str:
-    if os.environ.get("HPDOB_WINE_TESTS") != "1":
-        return ("opt-in: set HPDOB_WINE_TESTS=1 (needs apt-get install wine64 and once /usr/lib/wine/wine64 "
-                "wineboot --init); off in CI because fmpy's remoting client can wait forever for a server "
-                "that wine did not start")
     if not zig_available():
         return "no win64 binaries without zig: pip install ziglang (part of the test extra)"
     if not shutil.which("wine64", path=os.pathsep.join([os.environ.get("PATH", ""), DEBIAN_WINE])):
@@ -49,6 +46,10 @@ def _wine_skip_reason() -> str:
 
 
 pytestmark = pytest.mark.skipif(bool(_wine_skip_reason()), reason=_wine_skip_reason() or "wine ready")
+remoting_opt_in = pytest.mark.skipif(
+    os.environ.get("HPDOB_WINE_TESTS") != "1",
+    reason="opt-in: set HPDOB_WINE_TESTS=1; off in CI because fmpy's remoting client can wait forever for a "
+    "server that wine did not start (the C host under wine, below, covers the win64 binaries without it)")
 
 
 @pytest.fixture(scope="module")
@@ -118,6 +119,7 @@ def _simulate_remoted(fmu: Path, inputs: np.ndarray, step: float, folder: Path) 
     return np.load(folder / "out.npy")
 
 
+@remoting_opt_in
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_open_loop_replay_win64_equals_linux(name, remoted, native_fmus, tmp_path):
     md = read_model_description(str(native_fmus(2)[name]))
@@ -128,3 +130,43 @@ def test_open_loop_replay_win64_equals_linux(name, remoted, native_fmus, tmp_pat
     windows = _simulate_remoted(remoted[name], inputs, step, tmp_path)
     linux = simulate_fmu(str(native_fmus(2)[name]), input=inputs, stop_time=inputs["time"][-1], output_interval=step)
     _compare(f"{name} open loop", windows, linux)
+
+
+NONLINEAR = {
+    # parameters that switch on the libm-heavy terms (tanh, sin, the Gaussian noise's log/sqrt/cos)
+    "ServoPlant": ["coulomb=0.02", "gravity=0.5", "periodic_amplitude=0.1", "velocity_noise=0.01", "seed=7"],
+    "PDController": ["t_track=0.05", "track_amplitude=0.3"],
+}
+
+
+@pytest.fixture(scope="module")
+def windows_host(tmp_path_factory) -> Path:
+    """The C host cross-compiled for x86_64 Windows with zig (same sources and flags as on Linux)."""
+    from hpdob_fmu.native.toolchain import zig_cc
+
+    out = tmp_path_factory.mktemp("winhost") / "fmi_host.exe"
+    argv = [*zig_cc(), "-target", "x86_64-windows-gnu", *STRICT, "-O2", "-isystem", str(fmi_headers()),
+            *map(str, HOST_SOURCES), "-o", str(out)]
+    result = subprocess.run(argv, capture_output=True, text=True)
+    assert result.returncode == 0 and not result.stderr.strip(), result.stderr
+    return out
+
+
+@pytest.mark.parametrize("name, fmi_version", [pytest.param(n, v, id=f"{n}-fmi{v}") for v in (2, 3)
+                                               for n in FMU_NAMES])
+def test_c_host_under_wine_equals_linux(name, fmi_version, windows_host, c_host, unpacked_native, wine_env,
+                                        tmp_path):
+    """No Python and no remoting: fmi_host.exe loads the FMU's Windows DLL (FMI 2.0 win64, FMI 3.0
+    x86_64-windows) under wine; its CSV equals the Linux host's on the Linux binary to 1e-12."""
+    folder = unpacked_native(name, fmi_version)
+    step = float(read_model_description(str(folder)).defaultExperiment.stepSize)
+    options = ["--quiet", "--input", str(write_csv(tmp_path / "in.csv", input_table(name, step))),
+               "--stop", repr(N_STEPS * step), "--step", repr(step)]
+    runs = []
+    for prefix, host in (([shutil.which("wine64")], windows_host), ([], c_host)):
+        out = tmp_path / f"{host.stem}{len(runs)}.csv"
+        result = run_host(host, folder, [*options, "--output", str(out)], NONLINEAR.get(name, []),
+                          env=clean_env(WINEDEBUG="-all"), prefix=prefix)
+        assert result.returncode == 0, result.stderr[-3000:]
+        runs.append(read_csv(out))
+    _compare(f"{name} FMI {fmi_version} C host", *runs)
