@@ -20,11 +20,10 @@ import uuid
 from pathlib import Path
 from typing import Dict, Iterable
 
+from ..build import FMU_SRC as PYTHON_FMU_SRC  # the checkout's fmu_src/, or the wheel's copy
 from ..core import fmu_variables
 from ..core.errors import UsageError
 
-ROOT = Path(__file__).resolve().parents[2]
-PYTHON_FMU_SRC = ROOT / "fmu_src"
 TIMING_CONSTANTS = ("STEP_RTOL", "GRID_TOLERANCE", "TIME_RTOL")
 
 _C_TYPES = {"Real": "HPDOB_REAL", "Integer": "HPDOB_INTEGER", "Boolean": "HPDOB_BOOLEAN"}

@@ -29,7 +29,7 @@ from ..core import fmu_variables
 from ..core.errors import UsageError
 from . import codegen, model_description, toolchain
 
-NATIVE_SRC = codegen.ROOT / "fmu_src" / "native"
+NATIVE_SRC = codegen.PYTHON_FMU_SRC / "native"
 MODEL_DIR = NATIVE_SRC / "model"
 FMI_DIR = NATIVE_SRC / "fmi"
 MODELS_DIR = NATIVE_SRC / "models"
@@ -42,7 +42,7 @@ def source_files(name: str, fmi_version: int) -> List[Path]:
         raise UsageError(f"--fmi-version must be one of {FMI_VERSIONS}, not {fmi_version!r}")
     glue = MODELS_DIR / f"{name}.c"
     if not glue.is_file():
-        raise UsageError(f"no native glue {glue.relative_to(codegen.ROOT)} for FMU {name!r}")
+        raise UsageError(f"no native glue {glue.relative_to(codegen.PYTHON_FMU_SRC)} for FMU {name!r}")
     files = sorted(MODEL_DIR.glob("*.[ch]"))
     files += [FMI_DIR / "hpdob_instance.h", FMI_DIR / "hpdob_instance.c", FMI_DIR / f"hpdob_fmi{fmi_version}.c"]
     files += sorted(MODELS_DIR.glob("*.h")) + [glue]

@@ -64,7 +64,8 @@ def _pip(python: Path, *args: str, cwd: Path) -> None:
 def test_wheel_install_builds_the_five_fmus_from_another_folder(tmp_path, fmu_paths):
     """``pip install .`` (a wheel, not editable) into a new venv, then ``hpdob-fmu build --dest DIR``
     run from an unrelated folder writes the five FMUs, which validate and are the FMUs of this
-    checkout (same GUID: the GUID hashes every bundled source).  Files in subfolders of
+    checkout (same GUID: the GUID hashes every bundled source); ``--native`` builds the five native
+    FMUs from the C sources the wheel carries.  Files in subfolders of
     ``fmu_src/`` (a C flavour's sources, say) are carried too, with no packaging change.
 
     To stay fast, the new venv gets the package with ``--no-deps`` and finds its dependencies
@@ -104,3 +105,9 @@ def test_wheel_install_builds_the_five_fmus_from_another_folder(tmp_path, fmu_pa
     for name, path in built.items():
         assert validate_fmu(str(path)) == [], name
         assert read_model_description(str(path)).guid == read_model_description(str(fmu_paths[name])).guid, name
+    native = subprocess.run([str(root / "bin" / "hpdob-fmu"), "build", "--dest", "native", "--native"],
+                            capture_output=True, text=True, cwd=elsewhere, timeout=600)
+    assert native.returncode == 0, native.stderr
+    assert sorted(p.name for p in (elsewhere / "native").iterdir()) == sorted(p.name for p in built.values())
+    for name in FMU_NAMES:
+        assert validate_fmu(str(elsewhere / "native" / f"{name}.fmu")) == [], name
