@@ -8,7 +8,7 @@ import ctypes
 import math
 import struct
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, NamedTuple, Optional, Tuple
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
@@ -59,6 +59,44 @@ WORK_PARAMETERS = {"n_substeps": 64}
 maximum of n_substeps, 10000 sub-steps, is ~13 ms per step: too slow for thousands of fuzzed calls)."""
 
 
+class Profile(NamedTuple):
+    """What a flavour's FMUs must answer where FMI 2.0 leaves the FMU a choice, or where PythonFMU
+    0.7.0's C++ layer answers before the slave's code runs (``python fmi_fuzz_driver.py --flavour``).
+
+    ``pythonfmu`` keeps the documented limits of that layer (README, reliability section);
+    ``native`` is what the C FMUs promise: exactly ``fmi2Error`` for every refusal (never
+    ``fmi2Discard`` or ``fmi2Fatal``), FMI's error state after it (the driver checks a step is then
+    refused, that the values are still the last good ones, and recovers with ``fmi2SetFMUstate``
+    of a state saved before the call), ``fmi2Terminated`` never true before ``fmi2Terminate``,
+    ``fmi2LastSuccessfulTime`` exact, corrupt FMU states refused, messages with logging off too.
+    """
+
+    name: str
+    refusals: frozenset  # the statuses a refusal may have
+    error_state: bool  # a refusal puts the instance into FMI's error state
+    strict_status_queries: bool  # fmi2Get*Status as the standard says (no PythonFMU limitations)
+    corruptions: Tuple[str, ...]  # of serialized FMU states (see the driver's call_deserialize)
+    lazy_state_check: bool  # a corrupt serialized state may be accepted until it is set
+    quiet_category_filter: bool  # with a log-category filter, some refusals are not logged
+
+
+PROFILES: Dict[str, Profile] = {
+    "pythonfmu": Profile("pythonfmu", frozenset({DISCARD, ERROR, FATAL}), False, False,
+                         ("truncate", "garbage", "not-a-dict", "other-fmu", "empty", "printf"), True, True),
+    "native": Profile("native", frozenset({ERROR}), True, True,
+                      ("truncate", "garbage", "other-fmu", "empty", "header", "long"), False, False),
+}
+
+
+def profile_of(fmu_path: str) -> Profile:
+    """The profile of an FMU's flavour: ``native`` for FMUs that carry their C sources."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu_path) as archive:
+        native = any(n.startswith("sources/") for n in archive.namelist())
+    return PROFILES["native" if native else "pythonfmu"]
+
+
 class PropertyFailure(AssertionError):
     """A violated property: the message says which call, in which state, and what was expected."""
 
@@ -91,6 +129,7 @@ class Library:
         self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
         self.fixed_step = fmu_variables.FMUS[name].fixed_step
         self.counter = 0
+        self.script = None  # a fmi_call_script.ScriptWriter that also writes every call, or None
 
     def _log(self, instance_name, status, category, message) -> None:
         key = instance_name.decode(errors="replace") if instance_name else ""
@@ -103,6 +142,8 @@ class Library:
         name = f"{role}%s%n#{self.counter}"
         component = self.f["fmi2Instantiate"](name.encode(), kind, guid or self.md.guid.encode(), self.resources,
                                               ctypes.byref(self.callbacks), 0, 1)
+        if self.script is not None and guid is None and kind == 1:
+            self.script.instantiated(name, 1, bool(component))
         if not component:
             raise PropertyFailure(f"fmi2Instantiate({name!r}) returned NULL for a valid call")
         return Instance(self, name, component)
@@ -116,8 +157,14 @@ class Instance:
         self.alive = True
 
     def call(self, function: str, *args) -> int:
-        """Call ``function(c, *args)`` and return its status."""
-        return self.lib.f[function](self.c, *args)
+        """Call ``function(c, *args)`` and return its status (and write it to the library's script)."""
+        script = self.lib.script
+        if script is None:
+            return self.lib.f[function](self.c, *args)
+        freed = args[0]._obj.value if function == "fmi2FreeFMUstate" else None  # the call clears it
+        status = self.lib.f[function](self.c, *args)
+        script.call(self.name, function, args, status, freed)
+        return status
 
     def messages(self) -> List[Tuple[int, str]]:
         return self.lib.logs.setdefault(self.name, [])
@@ -134,6 +181,8 @@ class Instance:
     def free(self) -> None:
         if self.alive:
             self.lib.f["fmi2FreeInstance"](self.c)
+            if self.lib.script is not None:
+                self.lib.script.freed(self.name)
             self.alive = False
             self.lib.logs.pop(self.name, None)
 
