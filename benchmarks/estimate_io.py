@@ -96,8 +96,8 @@ def measure(folder: Path, sizes) -> list:
 
 def stages(folder: Path, rows: int) -> list:
     """In one process: reading the checked columns, and writing a 4-column table, per format."""
-    from hpdob_fmu.log_formats import TableWriter
-    from hpdob_fmu.logs import read_log
+    from hpdob_fmu.estimation.log_formats import TableWriter
+    from hpdob_fmu.estimation.logs import read_log
 
     logs = write_logs(folder, rows)
     out = []

@@ -39,7 +39,7 @@ FULL = dict(cosim_steps=100_000, repeats=5, offline_samples=1_000_000, per_sampl
 SMOKE = dict(cosim_steps=500, repeats=2, offline_samples=20_000, per_sample_samples=2_000,
              fmu_samples=500, scaling=(100, 1_000), importer_steps=200, c_samples=10_000,
              native_steps=2_000)
-NATIVE = ("native2", "native3")  # the C flavours (hpdob_fmu.flavours), FMI 2.0 and 3.0
+NATIVE = ("native2", "native3")  # the C flavours (hpdob_fmu.fmus.flavours), FMI 2.0 and 3.0
 TARGETS = {"native_speedup": 10.0, "native_master_over_floor": 1.5, "c_observer_ns": 100.0}
 
 
@@ -153,7 +153,7 @@ def cosim_throughput(fmu_dir: Path, sizes: dict, n: int = None, c_floor: bool = 
     """Master and floor (interleaved A/B) on the HPDOb2 loop, both schedules, ``n`` macro steps
     (default ``cosim_steps``); ``c_floor``: also the floor in C (:func:`_floor_run` ``in_c``)."""
     from hpdob_fmu.cosim.system import read_ssd
-    from hpdob_fmu.reference import SCHEDULES
+    from hpdob_fmu.cosim.reference import SCHEDULES
 
     system = read_ssd(SYSTEM, fmu_dir=fmu_dir)
     n = n or sizes["cosim_steps"]
@@ -187,7 +187,7 @@ def cosim_throughput(fmu_dir: Path, sizes: dict, n: int = None, c_floor: bool = 
 
 def build_flavours(work: Path) -> tuple:
     """``({flavour: folder}, {flavour: why not})``: every flavour that builds here."""
-    from hpdob_fmu import flavours
+    from hpdob_fmu.fmus import flavours
     from hpdob_fmu.core.errors import UsageError
 
     dirs, unbuilt = {}, {}
@@ -251,7 +251,7 @@ def c_observer(sizes: dict) -> dict:
     if not source.is_file() or not C_MODEL.is_dir():
         return {"skipped": "no C micro-benchmark (benchmarks/native/observer_step.c) in this checkout"}
     try:
-        from hpdob_fmu.native.toolchain import CFLAGS, find_cc
+        from hpdob_fmu.fmus.native.toolchain import CFLAGS, find_cc
 
         cc = find_cc()
     except Exception as error:  # noqa: BLE001 - no compiler here: reported, not fatal
@@ -324,7 +324,7 @@ def _fmu_replay(fmu_path: Path, q, qd, u) -> float:
 def offline(fmu_dir: Path, sizes: dict) -> dict:
     from hpdob_fmu.core.fmu_records import params_from_values
     from hpdob_fmu.core.observers import start, step
-    from hpdob_fmu.offline import estimate
+    from hpdob_fmu.estimation.offline import estimate
 
     p = params_from_values("HPDOb2", {})  # the paper's defaults
     n = sizes["offline_samples"]

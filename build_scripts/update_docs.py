@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from another directory
     sys.path.insert(0, str(ROOT))
 
-from hpdob_fmu.build import runtime_constant  # noqa: E402
+from hpdob_fmu.fmus.pythonfmu import runtime_constant  # noqa: E402
 from hpdob_fmu.core import fmu_variables  # noqa: E402
 
 
@@ -44,7 +44,7 @@ CONSTANTS: Tuple[Constant, ...] = (
     Constant("hpdob_fmu.cosim.configurations:INERTIA_RATIO",
              "`Jn/J` of the paper's scenario (the paper does not give it; chosen from the analysis)"),
     Constant("hpdob_fmu.cosim.configurations:STOP_TIME", "Length of each co-simulated run of the paper's scenario [s]"),
-    Constant("hpdob_fmu.verify:JACOBI_JN",
+    Constant("hpdob_fmu.verification.matrix:JACOBI_JN",
              "`Jn` of the Jacobi runs of `hpdob-fmu verify` [kg.m2], small enough for every loop to be stable under "
              "Jacobi delays"),
     Constant("hpdob_fmu.core.discretization:_SERIES_BELOW",
@@ -66,11 +66,11 @@ CONSTANTS: Tuple[Constant, ...] = (
              "of the end of its last step"),
     Constant("hpdob_fmu.cosim.plan:STEP_TOLERANCE",
              "Relative tolerance of the master between a discrete FMU's `Ts` and the system step"),
-    Constant("hpdob_fmu.logs:TIME_TOLERANCE",
+    Constant("hpdob_fmu.estimation.logs:TIME_TOLERANCE",
              "`estimate`: a log's times may lie this many `Ts` from `t_0 + k Ts`"),
-    Constant("hpdob_fmu.verify:REPLAY_BOUND",
+    Constant("hpdob_fmu.verification.matrix:REPLAY_BOUND",
              "Bound of the open-loop replay check, relative to the peak of the compared torques (section 5, item 2)"),
-    Constant("hpdob_fmu.verify:ORACLE_BOUND",
+    Constant("hpdob_fmu.verification.matrix:ORACLE_BOUND",
              "Bound of the analytic-oracle check, steady error relative to the disturbance (section 5, item 6)"),
     Constant("hpdob_fmu.paper.scenario:LOAD_STEP_EXCLUSION",
              "Seconds after the load step left out of the paper report's estimation-error window"),

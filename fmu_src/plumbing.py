@@ -2,7 +2,7 @@
 
 Inside an FMU this module is ``<bundle>.plumbing`` of the FMU's private, versioned package
 ``_hpdob_fmu_<version>_<contenthash>_<Name>`` that also holds the core (``<bundle>.core``) and
-PythonFMU's runtime (``<bundle>.pythonfmu``), hence the relative imports; :mod:`hpdob_fmu.build`
+PythonFMU's runtime (``<bundle>.pythonfmu``), hence the relative imports; :mod:`hpdob_fmu.fmus.pythonfmu`
 assembles it.  Every PythonFMU FMU of a process shares one interpreter and one ``sys.modules``, so
 nothing here is imported under a public name.
 

@@ -34,7 +34,7 @@ from ..core.errors import ParameterError, require_nonnegative, require_positive
 from ..core.observers import ObserverParams, ObserverState, make_observer_params, step
 from ..core.parameters import DEFAULTS
 from ..cosim.configurations import CONFIGURATIONS
-from ..reference import SCHEDULES
+from ..cosim.reference import SCHEDULES
 
 
 class LoopSpec(NamedTuple):

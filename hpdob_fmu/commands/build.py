@@ -1,4 +1,4 @@
-"""``hpdob-fmu build --dest DIR``: build the five FMUs (see :mod:`hpdob_fmu.build`)."""
+"""``hpdob-fmu build --dest DIR``: build the five FMUs (see :mod:`hpdob_fmu.fmus.pythonfmu`)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ def register(subparsers) -> None:
     parser.add_argument("--dest", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     parser.add_argument("names", nargs="*", metavar="NAME", help="FMUs to build (default: all)")
     parser.add_argument("--native", action="store_true",
-                        help="build the native flavour (C, no Python needed by the importer; see hpdob_fmu.native)")
+                        help="build the native flavour (C, no Python needed by the importer; see hpdob_fmu.fmus.native)")
     parser.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
                         help="FMI version of the native FMUs (default: 2)")
     parser.add_argument("--cc", default=None, metavar="CC",
@@ -28,7 +28,7 @@ def register(subparsers) -> None:
     parser.add_argument("--platforms", metavar="LIST",
                         help="native: also cross-compile with zig for these comma-separated platforms of "
                         "linux64, win64, darwin64, darwin-arm64 (default: this machine only; FMI 2.0 has no "
-                        "arm64 macOS folder, see hpdob_fmu.native.platforms)")
+                        "arm64 macOS folder, see hpdob_fmu.fmus.native.platforms)")
     parser.add_argument("--all-platforms", action="store_true", help="native: --platforms with all four")
     parser.set_defaults(run=run)
 
@@ -36,9 +36,9 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     """Build and print the path of each FMU."""
     if args.native:
-        from ..native.fmu import build_native
+        from ..fmus.native.fmu import build_native
 
-        from ..native.platforms import parse_platforms
+        from ..fmus.native.platforms import parse_platforms
 
         paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
                              targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version))
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--fmi-version 3, --cc, --platforms and --all-platforms apply to the native flavour "
                          "only: add --native")
     else:
-        from ..build import build_all
+        from ..fmus.pythonfmu import build_all
 
         paths = build_all(args.dest, names=args.names or None)
     for path in paths:

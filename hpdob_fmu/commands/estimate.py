@@ -1,9 +1,9 @@
 """``hpdob-fmu estimate LOG --observer dob,hpdob1,hpdob2``: run observers over a recorded log.
 
-Reads the columns time, q, qd and u of a CSV, ``.mat`` or Parquet log (see :mod:`hpdob_fmu.logs`),
-runs the vectorised observers (:mod:`hpdob_fmu.offline`) chunk by chunk in bounded memory and writes
+Reads the columns time, q, qd and u of a CSV, ``.mat`` or Parquet log (see :mod:`hpdob_fmu.estimation.logs`),
+runs the vectorised observers (:mod:`hpdob_fmu.estimation.offline`) chunk by chunk in bounded memory and writes
 their estimates to one CSV or Parquet table; ``--report DIR`` adds the accuracy-against-noise report
-of :mod:`hpdob_fmu.noise_report`.
+of :mod:`hpdob_fmu.estimation.noise_report`.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def _floats(text: str) -> list:
 
 def register(subparsers) -> None:
     """Add the ``estimate`` command."""
-    from ..logs import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
+    from ..estimation.logs import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
 
     parser = subparsers.add_parser(
         "estimate",
@@ -127,8 +127,8 @@ def observer_orders(observers, order) -> list:
 
 
 def observer_specs(orders, g, g_p, g_o) -> list:
-    """One :class:`~hpdob_fmu.logs.ObserverSpec` per observer and gain: the DOb takes ``--g``, an HPDOb ``--g-p``, ``--g-o``."""
-    from ..logs import ObserverSpec
+    """One :class:`~hpdob_fmu.estimation.logs.ObserverSpec` per observer and gain: the DOb takes ``--g``, an HPDOb ``--g-p``, ``--g-o``."""
+    from ..estimation.logs import ObserverSpec
 
     if all(order == 0 for order in orders) and (g_p is not None or g_o is not None):
         raise ParameterError("--g-p/--g-o are the HPDOb's gains; the DOb takes --g")
@@ -150,7 +150,7 @@ def observer_specs(orders, g, g_p, g_o) -> list:
 
 def run(args: argparse.Namespace) -> int:
     """Estimate, write the report if asked, and print one summary line."""
-    from ..logs import LogColumns, estimate_log, parse_column_mapping, parse_scales
+    from ..estimation.logs import LogColumns, estimate_log, parse_column_mapping, parse_scales
 
     specs = observer_specs(observer_orders(args.observer, args.order), args.g, args.g_p, args.g_o)
     columns = parse_column_mapping(args.columns)._asdict()
@@ -163,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
     if args.steady and args.report is None:
         raise ParameterError("--steady sets the report's windows: give --report DIR too")
     if args.report is not None:
-        from ..noise_report import Collector, parse_window_times
+        from ..estimation.noise_report import Collector, parse_window_times
 
         parse_window_times(args.steady or [])  # refuse bad syntax before the pass over the log
         collector = Collector()
@@ -176,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
     names = ",".join(spec.label for spec in specs)
     print(f"{result.rows} rows, Ts = {result.Ts!r} s, {names} -> {result.output}")
     if collector is not None:
-        from ..noise_report import parse_windows, write_report
+        from ..estimation.noise_report import parse_windows, write_report
 
         arrays = collector.arrays()
         windows = None if args.steady is None else parse_windows(args.steady, arrays[0])

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..core.errors import CosimError, SystemDefinitionError, UsageError
-from ..reference import SCHEDULES
+from ..cosim.reference import SCHEDULES
 
 
 def register(subparsers) -> None:
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
-        from ..plotting import plot_result
+        from ..cosim.plotting import plot_result
 
         plot_result(result, args.plot, title=system.name)
         print(f"plot -> {args.plot}")

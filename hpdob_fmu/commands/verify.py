@@ -13,7 +13,7 @@ EXIT_FAILED = 1
 
 def register(subparsers) -> None:
     """Add the ``verify`` command."""
-    from ..verify import GROUPS
+    from ..verification.matrix import GROUPS
 
     parser = subparsers.add_parser(
         "verify",
@@ -45,9 +45,9 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build or find the FMUs of every flavour, run the matrix, print the table; 1 if a check failed."""
-    from .. import flavours
+    from ..fmus import flavours
     from ..core.errors import UsageError
-    from ..verify import FAIL, SKIPPED, failed, format_table, run_flavours
+    from ..verification.matrix import FAIL, SKIPPED, failed, format_table, run_flavours
 
     started = time.perf_counter()
 

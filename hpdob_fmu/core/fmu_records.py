@@ -23,7 +23,13 @@ from __future__ import annotations
 import math
 from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence
 
-from . import controller, observers, plant, sampled_plant
+from . import controller
+
+from . import observers
+
+from . import plant
+
+from . import sampled_plant
 from .errors import ParameterError
 from .fmu_variables import FMUS, OBSERVER_ORDERS
 

@@ -1,7 +1,7 @@
 """The single declaration of every FMU's interface: variables, units, defaults, bounds, equations.
 
 Everything the outside world sees of the five FMUs (docs/design.md section 3) is declared here, once: the
-slaves in ``fmu_src/`` register their variables from it, the build (:mod:`hpdob_fmu.build`) writes
+slaves in ``fmu_src/`` register their variables from it, the build (:mod:`hpdob_fmu.fmus.pythonfmu`) writes
 units, bounds, dependencies and the documentation from it, and the tables of docs/fmus.md and the tests are
 generated from or checked against it.  Standard library only: this module is bundled into every
 FMU together with the rest of :mod:`hpdob_fmu.core`.

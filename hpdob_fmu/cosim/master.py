@@ -39,8 +39,9 @@ from typing import Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
-from ..reference import SCHEDULES
-from . import fmi_logging, kernel
+from .reference import SCHEDULES
+from . import fmi_logging
+from . import kernel
 from .fmi_calls import calls_for
 from .fmi_logging import STATUS
 from .plan import ComponentPlan, Plan, make_plan

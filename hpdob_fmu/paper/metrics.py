@@ -1,6 +1,6 @@
 """Estimation and tracking errors of the paper runs, computed from the recorded columns alone.
 
-Row alignment (master convention, :mod:`hpdob_fmu.reference`): row ``k`` holds the outputs read at
+Row alignment (master convention, :mod:`hpdob_fmu.cosim.reference`): row ``k`` holds the outputs read at
 the communication point ``t_k``.  For the sample ``k = 0 .. N-1`` of a run of ``N`` steps:
 
 ==========================  ================================================================

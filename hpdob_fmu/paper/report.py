@@ -157,7 +157,7 @@ def make_paper(
     models_dir = None
     if backend == "fmu":
         if fmu_dir is None:
-            from ..build import build_all
+            from ..fmus.pythonfmu import build_all
 
             fmu_dir = dest / "fmus"
             log(f"building the FMUs into {fmu_dir}")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from hpdob_fmu.build import build_all
+from hpdob_fmu.fmus.pythonfmu import build_all
 from hpdob_fmu.cosim.system import read_ssd
 
 MODELS = Path(__file__).resolve().parents[2] / "models"

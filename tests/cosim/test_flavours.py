@@ -1,11 +1,13 @@
-"""``hpdob_fmu.flavours`` and the verification table over several flavours."""
+"""``hpdob_fmu.fmus.flavours`` and the verification table over several flavours."""
 
 import shutil
 import zipfile
 
 import pytest
 
-from hpdob_fmu import cli, flavours
+from hpdob_fmu import cli
+
+from hpdob_fmu.fmus import flavours
 from hpdob_fmu.core.errors import SystemDefinitionError, UsageError
 
 

@@ -22,7 +22,7 @@ from hpdob_fmu.cosim import libcosim
 from hpdob_fmu.cosim.configurations import NOMINAL, TS
 from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.cosim.system import read_ssd
-from hpdob_fmu.verify import REPLAY_PARAMETERS, max_deviation, output_units
+from hpdob_fmu.verification.matrix import REPLAY_PARAMETERS, max_deviation, output_units
 
 KEYS = ["dob_g0.15", "hpdob1_g0.15", "hpdob2_g0.15"]
 TOOLS = [pytest.param(t, marks=pytest.mark.skipif(bool(libcosim.unavailable(t)), reason=str(libcosim.unavailable(t))))

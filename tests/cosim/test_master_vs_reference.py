@@ -10,7 +10,7 @@ import pytest
 
 from hpdob_fmu.cosim.configurations import BY_KEY, CONFIGURATIONS, loop_config
 from hpdob_fmu.cosim.master import Master
-from hpdob_fmu.reference import MASTER_COLUMNS, simulate
+from hpdob_fmu.cosim.reference import MASTER_COLUMNS, simulate
 
 KEYS = [c.key for c in CONFIGURATIONS]
 JACOBI_STABLE_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi (analysis)

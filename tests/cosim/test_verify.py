@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from conftest import MODELS
-from hpdob_fmu import cli, verify
+from hpdob_fmu import cli
+from hpdob_fmu.verification import matrix as verify
 
 ROW = re.compile(r"^(?:[a-z0-9]+\s{2,})?(\d)\s{2}(.+?)\s{2,}.*?\s(pass|FAIL|skipped)(\s|$)")  # flavour first
 

@@ -10,7 +10,7 @@ import pytest
 from fmpy import extract, read_model_description
 
 from fmu_helpers import Instance
-from hpdob_fmu.build import FMU_NAMES, build_all
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES, build_all
 
 
 @pytest.fixture(scope="session")

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 from fmpy import read_model_description
 
-from hpdob_fmu import build
-from hpdob_fmu.build import FMU_NAMES, build_all, bundle_name
+from hpdob_fmu.fmus import pythonfmu as build
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES, build_all, bundle_name
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.core.errors import UsageError
 
@@ -82,7 +82,7 @@ def test_slave_importing_anything_but_the_bundle_is_refused(tmp_path, monkeypatc
 
 @pytest.mark.parametrize("command", [
     pytest.param([sys.executable, str(ROOT / "build_scripts" / "build_fmus.py")], id="build_script"),
-    pytest.param([sys.executable, "-m", "hpdob_fmu.build"], id="module"),
+    pytest.param([sys.executable, "-m", "hpdob_fmu.fmus.pythonfmu"], id="module"),
 ])
 def test_entry_points_build_into_dest(command, tmp_path):
     result = subprocess.run(command + ["--dest", str(tmp_path / "out"), "ConventionalDOb"], capture_output=True,

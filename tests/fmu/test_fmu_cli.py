@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fmu_helpers import OBSERVERS, TS, core_observer, core_plant, recorded_sequence
-from hpdob_fmu.build import FMU_NAMES
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES
 from hpdob_fmu.core import controller, fmu_variables
 
 

@@ -16,7 +16,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from fmu_helpers import simulate_all
-from hpdob_fmu.build import FMU_NAMES
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -94,7 +94,7 @@ def test_wheel_install_builds_the_five_fmus_from_another_folder(tmp_path, fmu_pa
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     where = subprocess.run(
-        [str(python), "-c", "import hpdob_fmu, hpdob_fmu.build as b; print(hpdob_fmu.__file__); print(b.FMU_SRC)"],
+        [str(python), "-c", "import hpdob_fmu, hpdob_fmu.fmus.pythonfmu as b; print(hpdob_fmu.__file__); print(b.FMU_SRC)"],
         capture_output=True, text=True, cwd=elsewhere, check=True).stdout.split()
     assert all(Path(p).is_relative_to(purelib / "hpdob_fmu") for p in where), where
     result = subprocess.run([str(root / "bin" / "hpdob-fmu"), "build", "--dest", "out"], capture_output=True,

@@ -16,7 +16,7 @@ import pytest
 from fmpy import extract, read_model_description
 
 from fmu_helpers import FMI_OK, TS, Instance, core_observer, recorded_sequence, simulate_all
-from hpdob_fmu.build import FMU_NAMES, bundle_name
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES, bundle_name
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -74,7 +74,7 @@ def other_version(tmp_path_factory):
     line = "tau_hat = z - o.l1 * q - o.l2 * qd  # eq. (8)"
     assert line in text
     observers.write_text(text.replace(line, line.replace("# eq. (8)", "+ 1.0")))
-    result = subprocess.run([sys.executable, "-m", "hpdob_fmu.build", "--dest", str(src / "fmus"), "ConventionalDOb"],
+    result = subprocess.run([sys.executable, "-m", "hpdob_fmu.fmus.pythonfmu", "--dest", str(src / "fmus"), "ConventionalDOb"],
                             cwd=src, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0, result.stderr
     path = src / "fmus" / "ConventionalDOb.fmu"

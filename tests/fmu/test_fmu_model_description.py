@@ -12,7 +12,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from fmu_helpers import OBSERVERS
-from hpdob_fmu.build import FMU_NAMES, bundle_name
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES, bundle_name
 from hpdob_fmu.core import fmu_variables
 
 FIXED_STEP = [n for n in FMU_NAMES if fmu_variables.FMUS[n].fixed_step]

@@ -12,7 +12,7 @@ import textwrap
 import pytest
 
 from fmu_helpers import FMI_DISCARD, FMI_FATAL, FMI_OK, TS
-from hpdob_fmu.build import FMU_NAMES
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES
 from hpdob_fmu.core import fmu_variables
 
 FIXED_STEP = [n for n in FMU_NAMES if fmu_variables.FMUS[n].fixed_step]

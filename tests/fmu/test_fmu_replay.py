@@ -11,7 +11,7 @@ from fmpy.util import read_csv, write_csv
 
 from fmu_helpers import OBSERVERS, TS, core_observer, core_plant, recorded_sequence
 from hpdob_fmu.core.fmu_records import run_core
-from hpdob_fmu.verify import REPLAY_PARAMETERS
+from hpdob_fmu.verification.matrix import REPLAY_PARAMETERS
 
 PARAMETERS = REPLAY_PARAMETERS  # non-default gains and start, as in hpdob-fmu verify
 

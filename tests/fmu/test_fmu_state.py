@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fmu_helpers import FMI_FATAL, FMI_OK, OBSERVERS, TS, core_observer, recorded_sequence
-from hpdob_fmu.build import FMU_NAMES
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES
 from hpdob_fmu.core import fmu_variables
 
 # parameters that make every piece of internal state matter (noise -> RNG state, history, counter)

@@ -13,9 +13,9 @@ from fmpy import extract, read_model_description
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from native_helpers import DRIVERS, VERSIONS  # noqa: E402
 
-from hpdob_fmu.build import build_all  # noqa: E402
+from hpdob_fmu.fmus.pythonfmu import build_all  # noqa: E402
 from hpdob_fmu.core.fmu_variables import FMU_NAMES  # noqa: E402
-from hpdob_fmu.native.fmu import build_native  # noqa: E402
+from hpdob_fmu.fmus.native.fmu import build_native  # noqa: E402
 
 
 @pytest.fixture(scope="session")

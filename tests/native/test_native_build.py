@@ -13,8 +13,8 @@ from fmpy.validation import validate_fmu
 from native_helpers import VERSIONS
 from hpdob_fmu.core.errors import UsageError
 from hpdob_fmu.core.fmu_variables import FMU_NAMES
-from hpdob_fmu.native import toolchain
-from hpdob_fmu.native.fmu import build_native
+from hpdob_fmu.fmus.native import toolchain
+from hpdob_fmu.fmus.native.fmu import build_native
 
 CASES = [(v, n) for v in VERSIONS for n in FMU_NAMES]
 IDS = [f"fmi{v}-{n}" for v, n in CASES]

@@ -11,7 +11,7 @@ import pytest
 
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS
-from hpdob_fmu.native import codegen
+from hpdob_fmu.fmus.native import codegen
 
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 

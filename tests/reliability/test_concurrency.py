@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fmu_helpers import FMI_OK, TS
-from hpdob_fmu.build import FMU_NAMES
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.core.errors import CosimError
 from hpdob_fmu.cosim.master import Master

@@ -26,7 +26,7 @@ from pathlib import Path
 import pytest
 
 from fmu_helpers import FMI_DISCARD, FMI_FATAL, FMI_OK, TS
-from hpdob_fmu.build import FMU_NAMES
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES
 from .reliability_helpers import HERE
 
 DRIVER = HERE / "fmi_fuzz_driver.py"

@@ -32,15 +32,15 @@ from pathlib import Path
 
 import pytest
 
-from hpdob_fmu import flavours
-from hpdob_fmu.build import FMU_NAMES
+from hpdob_fmu.fmus import flavours
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES
 from .test_fuzz_fmi import CI_SECONDS, SLOW_SECONDS, WORKERS, _check, _fuzz_all
 
 ROOT = Path(__file__).resolve().parents[2]
 HOST_SOURCES = ROOT / "tests" / "native" / "host"
 
-pytestmark = pytest.mark.skipif(importlib.util.find_spec("hpdob_fmu.native") is None,
-                                reason="the native flavour (hpdob_fmu.native) is not in this checkout")
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("hpdob_fmu.fmus.native") is None,
+                                reason="the native flavour (hpdob_fmu.fmus.native) is not in this checkout")
 
 
 @pytest.fixture(scope="module")

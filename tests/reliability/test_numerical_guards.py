@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from fmu_helpers import FMI_DISCARD, FMI_FATAL, FMI_OK, OBSERVERS, TS, core_observer, recorded_sequence
-from hpdob_fmu.build import FMU_NAMES
+from hpdob_fmu.fmus.pythonfmu import FMU_NAMES
 from hpdob_fmu.core import fmu_variables
 
 POISONS = [  # FMU, parameters, finite inputs whose result overflows, text naming the variable

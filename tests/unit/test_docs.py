@@ -38,7 +38,7 @@ QUOTED = (
      "hpdob_fmu.paper.scenario:LOAD_STEP_EXCLUSION"),
     ("docs/reliability.md", "it\n  is now `1e-6 h + 1e-12 |t|`", 1e-6, "fmu_src:STEP_RTOL"),
     ("docs/reliability.md", "it\n  is now `1e-6 h + 1e-12 |t|`", 1e-12, "fmu_src:TIME_RTOL"),
-    ("docs/verification.md", "At a binary step (2^-9 s)", 2.0 ** -9, "hpdob_fmu.verify:DYADIC_STEP"),
+    ("docs/verification.md", "At a binary step (2^-9 s)", 2.0 ** -9, "hpdob_fmu.verification.matrix:DYADIC_STEP"),
 )
 
 _FENCE = re.compile(r"^```.*?^```", re.S | re.M)

@@ -13,7 +13,7 @@ from hpdob_fmu.cli import main
 from hpdob_fmu.core.discretization import zoh_servo
 from hpdob_fmu.core.observers import make_observer_params, start, step
 from hpdob_fmu.atomic import PARTIAL_SUFFIX
-from hpdob_fmu.logs import DEFAULT_CHUNK_ROWS, estimate_log, infer_sample_time
+from hpdob_fmu.estimation.logs import DEFAULT_CHUNK_ROWS, estimate_log, infer_sample_time
 
 REPO = Path(__file__).resolve().parents[2]
 J, B, TS, N_ROWS = 0.125, 0.045, 1e-3, 400

@@ -1,5 +1,5 @@
 """The slave base (``fmu_src/plumbing.py``) in this process, without building an FMU: the slaves are
-imported from the same private bundle their FMUs run (:func:`hpdob_fmu.build.staged_slave`) and
+imported from the same private bundle their FMUs run (:func:`hpdob_fmu.fmus.pythonfmu.staged_slave`) and
 driven through the methods PythonFMU calls.  Commit or refuse: a refused step changes nothing, and
 the run goes on as if it had never been offered; the FMI state table decides every guarded call."""
 
@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from hpdob_fmu.build import staged_slave
+from hpdob_fmu.fmus.pythonfmu import staged_slave
 from hpdob_fmu.fmu_src import fmi_states
 
 TS = 1e-4

@@ -224,7 +224,7 @@ def test_bad_lists_are_usage_errors(tmp_path, capsys, arguments, message):
 @pytest.mark.parametrize("block_bytes", [256, 4096, 1 << 22], ids=["block256", "block4k", "default"])
 def test_csv_fault_in_a_later_block_is_named_by_its_row(tmp_path, capsys, monkeypatch, block_bytes):
     """pyarrow reads blocks of text; the exact reader takes over at the refused block's first row."""
-    monkeypatch.setattr("hpdob_fmu.log_formats.CSV_BLOCK_BYTES", block_bytes)
+    monkeypatch.setattr("hpdob_fmu.estimation.log_formats.CSV_BLOCK_BYTES", block_bytes)
     log = _log()
     lines = [",".join(repr(float(log[k][i])) for k in log) for i in range(N_ROWS)]
     lines[336] = lines[336].replace(lines[336].split(",")[2], "1.0e", 1)
@@ -237,7 +237,7 @@ def test_csv_fault_in_a_later_block_is_named_by_its_row(tmp_path, capsys, monkey
 
 def test_numbers_pyarrow_refuses_are_read_by_the_exact_reader(tmp_path, monkeypatch):
     """pyarrow refuses ``1_0`` where float() reads 10: from that block on the file is read the slow way, the same."""
-    monkeypatch.setattr("hpdob_fmu.log_formats.CSV_BLOCK_BYTES", 1024)
+    monkeypatch.setattr("hpdob_fmu.estimation.log_formats.CSV_BLOCK_BYTES", 1024)
     log = dict(_log(), u=np.round(_simulated(seed=21)["u"] * 1e4))  # whole numbers, to be written as 1_234
     plain = _estimate(tmp_path, _write(tmp_path / "plain.csv", log), "--observer", "hpdob1", name="a.csv")
     lines = _write(tmp_path / "x.csv", log).read_text().splitlines()[1:]

@@ -5,7 +5,7 @@ import pytest
 
 from hpdob_fmu.core.errors import NonFiniteError, ParameterError
 from hpdob_fmu.core.observers import make_observer_params, start, step
-from hpdob_fmu.offline import estimate
+from hpdob_fmu.estimation.offline import estimate
 
 ORDERS = [0, 1, 2, 3]
 IDS = ["dob", "hpdob1", "hpdob2", "order3"]

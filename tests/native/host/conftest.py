@@ -21,7 +21,7 @@ def c_host(tmp_path_factory) -> Path:
 
 
 def zig_available() -> bool:
-    from hpdob_fmu.native.toolchain import zig_cc
+    from hpdob_fmu.fmus.native.toolchain import zig_cc
 
     return zig_cc() is not None
 
@@ -30,8 +30,8 @@ def zig_available() -> bool:
 def native_fmus(tmp_path_factory) -> Callable[[int], Dict[str, Path]]:
     """``native_fmus(fmi_version) -> {name: .fmu}``: the five native FMUs, built once per version,
     with the binaries of every platform when zig is installed (else this machine's only)."""
-    from hpdob_fmu.native.fmu import build_native
-    from hpdob_fmu.native.platforms import parse_platforms
+    from hpdob_fmu.fmus.native.fmu import build_native
+    from hpdob_fmu.fmus.native.platforms import parse_platforms
 
     built: Dict[int, Dict[str, Path]] = {}
 

@@ -87,7 +87,7 @@ def test_pythonfmu_flavour_cannot_be_loaded_known_limitation(c_host, tmp_path):
     """Known limitation of the PythonFMU flavour, not a failure of ours: its binary leaves the CPython
     API to be resolved by the host process and has no NEEDED libpython, so a host without Python
     (this one, Reference-FMUs' fmusim, most FMI tools) cannot load it without an LD_PRELOAD."""
-    from hpdob_fmu.build import build_all
+    from hpdob_fmu.fmus.pythonfmu import build_all
 
     (fmu,) = build_all(tmp_path / "pythonfmu", names=["ConventionalDOb"])
     result = run_host(c_host, unpack(fmu, tmp_path / "unpacked"), env=clean_env())

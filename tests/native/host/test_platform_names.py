@@ -7,7 +7,7 @@ import re
 import pytest
 
 from hpdob_fmu.core.errors import UsageError
-from hpdob_fmu.native.platforms import parse_platforms
+from hpdob_fmu.fmus.native.platforms import parse_platforms
 
 HOST = "x86_64-linux-gnu"
 

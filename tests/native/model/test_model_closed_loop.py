@@ -1,7 +1,7 @@
 """Every configuration in models/ as a closed loop of C model calls against the Python reference, bit for bit.
 
 ``hpdob_test_closed_loop`` (tests/native/model/model_entry.c) makes the calls of
-``hpdob_fmu.reference.simulate`` with the C library: plant + sensor, observer, PD controller, under
+``hpdob_fmu.cosim.reference.simulate`` with the C library: plant + sensor, observer, PD controller, under
 both schedules.  Every recorded field (measured and true q, qd, u_applied, tau_d, tau_hat,
 tau_hat_p, delta_hat, u, q_ref, qd_ref) must be equal to the last bit.
 """
@@ -14,7 +14,7 @@ import functools
 import numpy as np
 import pytest
 
-from hpdob_fmu import reference
+from hpdob_fmu.cosim import reference
 from hpdob_fmu.core import controller, errors, observers
 from hpdob_fmu.paper import scenario
 

@@ -8,7 +8,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from hpdob_fmu import reference
+from hpdob_fmu.cosim import reference
 from hpdob_fmu.core import controller, observers, plant
 
 from . import model_lib as cm

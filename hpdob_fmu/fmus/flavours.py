@@ -22,8 +22,8 @@ import zipfile
 from pathlib import Path
 from typing import Dict, List, Sequence
 
-from .core import fmu_variables
-from .core.errors import SystemDefinitionError, UsageError
+from ..core import fmu_variables
+from ..core.errors import SystemDefinitionError, UsageError
 
 FLAVOURS = ("pythonfmu", "native2", "native3")
 BUILD_ARGUMENTS: Dict[str, List[str]] = {

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from typing import Dict, List, Optional
 
-from ..core.errors import UsageError
+from ...core.errors import UsageError
 from . import toolchain
 
 PLATFORMS: Dict[str, str] = {

@@ -2,7 +2,7 @@
 
 The choice between the DOb and an HPDOb (paper section IV) is a trade of tracking against noise:
 the HPDOb follows a changing disturbance with less lag, and its estimate is noisier.  For the
-estimates of one pass over a log (:func:`hpdob_fmu.logs.estimate_log` with a :class:`Collector`)
+estimates of one pass over a log (:func:`hpdob_fmu.estimation.logs.estimate_log` with a :class:`Collector`)
 :func:`write_report` writes ``report.md`` (and ``report.json``) with, per observer:
 
 * over each *steady window* (given, or found by :func:`steady_windows`) the mean and standard
@@ -31,9 +31,9 @@ from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from .analysis.transfer import DiscreteTF, noise_tf, rms_gain
-from .core.errors import ParameterError
-from .core.observers import ObserverParams
+from ..analysis.transfer import DiscreteTF, noise_tf, rms_gain
+from ..core.errors import ParameterError
+from ..core.observers import ObserverParams
 
 # Samples per block of the automatic steady-window search, and at least this many blocks.
 BLOCK_SAMPLES = 100
@@ -53,7 +53,7 @@ PLOT_POINTS = 4000
 
 
 class Collector:
-    """An :func:`~hpdob_fmu.logs.estimate_log` sink that keeps time, q, qd and the estimates.
+    """An :func:`~hpdob_fmu.estimation.logs.estimate_log` sink that keeps time, q, qd and the estimates.
 
     Holds ``8 * (3 + n_observers)`` bytes per row: the report needs the whole log.
     """

@@ -1,6 +1,6 @@
 """Recorded servo logs: read and check them in bounded chunks, run observers, write the estimates.
 
-A log is a CSV, MATLAB ``.mat`` or Parquet file (:mod:`hpdob_fmu.log_formats`) with one row per
+A log is a CSV, MATLAB ``.mat`` or Parquet file (:mod:`hpdob_fmu.estimation.log_formats`) with one row per
 sample ``k``: the time ``t_k``, the measured ``q(k)``, ``qd(k)`` and a torque column, picked by name
 or index (:class:`LogColumns`), each multiplied by a unit scale factor (:class:`LogScales`: encoder
 counts to rad, current to torque through the torque constant).  Without a velocity column
@@ -34,10 +34,10 @@ from typing import Callable, Iterator, NamedTuple, Optional, Sequence, Tuple, Un
 
 import numpy as np
 
-from .atomic import replaced_when_complete
-from .core.errors import ParameterError, require_positive
-from .core.observers import ObserverParams, make_observer_params
-from .core.parameters import DEFAULTS
+from ..atomic import replaced_when_complete
+from ..core.errors import ParameterError, require_positive
+from ..core.observers import ObserverParams, make_observer_params
+from ..core.parameters import DEFAULTS
 from .log_formats import LogFormatError, TableWriter, is_parquet, open_source
 from .offline import estimate
 
@@ -54,7 +54,7 @@ __all__ = ["LogFormatError", "LogColumns", "LogScales", "ObserverSpec", "read_lo
 
 
 class LogColumns(NamedTuple):
-    """Columns an observer needs: header names, indices or ``VARIABLE:INDEX`` (see :mod:`~hpdob_fmu.log_formats`)."""
+    """Columns an observer needs: header names, indices or ``VARIABLE:INDEX`` (see :mod:`~hpdob_fmu.estimation.log_formats`)."""
 
     time: str = "time"
     q: str = "q"
@@ -341,7 +341,7 @@ def estimate_log(
 ) -> LogEstimate:
     """Run DObs/HPDObs over the log in one pass and write ``time`` and their estimates.
 
-    Each observer is :func:`hpdob_fmu.offline.estimate` (eq. 7-8, 12, 17-19 in docs/design.md
+    Each observer is :func:`hpdob_fmu.estimation.offline.estimate` (eq. 7-8, 12, 17-19 in docs/design.md
     section 2 timing), continued chunk by chunk from its state.  ``observers`` lists them; without
     it, the one observer ``order`` with the gains ``g_o`` (DOb: ``g``), ``g_p`` (ignored by the
     DOb).  One observer writes ``time, tau_hat[, tau_hat_p, delta_hat]``, several ``time`` and a

@@ -26,11 +26,11 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from .core.controller import ControllerParams, control, reference
-from .core.errors import ParameterError
-from .core.observers import ObserverParams, start, step
-from .core.plant import PlantParams, SensorParams, make_rng
-from .core.sampled_plant import plant_start, plant_step
+from ..core.controller import ControllerParams, control, reference
+from ..core.errors import ParameterError
+from ..core.observers import ObserverParams, start, step
+from ..core.plant import PlantParams, SensorParams, make_rng
+from ..core.sampled_plant import plant_start, plant_step
 
 SCHEDULES = ("gauss-seidel", "jacobi")
 """The two co-simulation schedules (module docstring); the master, the CLI and the analysis use these names."""

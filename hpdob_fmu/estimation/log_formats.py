@@ -4,7 +4,7 @@ A *source* picks the columns an observer needs out of a log file and yields them
 consecutive rows (``values[:, j]`` is the ``j``-th requested column), in blocks of bounded size; it
 knows how to name a row (``row 12 (line 13)`` for text, ``row 12`` for binary files) and a column
 (its header name, or the ``VARIABLE:INDEX`` the user gave).  Checking the rows (uniform time,
-finite values) is :mod:`hpdob_fmu.logs`' job, not this module's.
+finite values) is :mod:`hpdob_fmu.estimation.logs`' job, not this module's.
 
 Columns are given as text:
 
@@ -39,7 +39,7 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
-from .core.errors import HpdobError
+from ..core.errors import HpdobError
 
 # Bytes of CSV text pyarrow parses at a time (one block per thread); rows of a Parquet batch.
 CSV_BLOCK_BYTES = 1 << 20

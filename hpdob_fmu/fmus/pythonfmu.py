@@ -45,16 +45,16 @@ import zipfile
 from pathlib import Path
 from typing import Iterable, Iterator, List, Optional, Sequence, Tuple
 
-from . import __version__
-from .atomic import replaced_when_complete
-from .core import fmu_variables
-from .core.errors import UsageError
+from .. import __version__
+from ..atomic import replaced_when_complete
+from ..core import fmu_variables
+from ..core.errors import UsageError
 
 FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
 
-ROOT = Path(__file__).resolve().parents[1]
-CORE_DIR = Path(__file__).resolve().parent / "core"
+ROOT = Path(__file__).resolve().parents[2]
+CORE_DIR = Path(__file__).resolve().parents[1] / "core"
 
 
 def _fmu_src_dir() -> Path:
@@ -62,7 +62,7 @@ def _fmu_src_dir() -> Path:
     package by ``setup.py``: the checkout's folder in an editable install, a copy in a wheel), or
     the checkout's ``fmu_src/`` when this package runs uninstalled from a source tree."""
     try:
-        from . import fmu_src
+        from .. import fmu_src
     except ImportError:
         return ROOT / "fmu_src"
     return Path(fmu_src.__file__).resolve().parent
@@ -132,7 +132,7 @@ def _stage_bundle(package: Path, bundle: str) -> None:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(path, target)
     (package / "__init__.py").write_text(
-        f'"""Private bundle of hpdob-fmu {__version__} inside an FMU ({bundle}); see hpdob_fmu.build."""\n'
+        f'"""Private bundle of hpdob-fmu {__version__} inside an FMU ({bundle}); see hpdob_fmu.fmus.pythonfmu."""\n'
     )
 
 
@@ -382,10 +382,10 @@ instances in one process are independent.</p>
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """``python -m hpdob_fmu.build [--dest DIR] [NAME ...]``: build and print the FMU paths."""
+    """``python -m hpdob_fmu.fmus.pythonfmu [--dest DIR] [NAME ...]``: build and print the FMU paths."""
     import argparse
 
-    parser = argparse.ArgumentParser(prog="python -m hpdob_fmu.build", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m hpdob_fmu.fmus.pythonfmu", description=__doc__.split("\n")[0])
     parser.add_argument("--dest", type=Path, default=DEFAULT_DEST, help=f"output folder (default: {DEFAULT_DEST}/)")
     parser.add_argument("names", nargs="*", metavar="NAME",
                         help=f"FMUs to build (default: all of {', '.join(FMU_NAMES)})")

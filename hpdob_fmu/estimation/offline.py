@@ -16,8 +16,8 @@ from typing import NamedTuple, Optional
 import numpy as np
 from scipy.signal import lfilter
 
-from .core.errors import NonFiniteError, ParameterError
-from .core.observers import LoopCoefficients, ObserverParams, ObserverState, start
+from ..core.errors import NonFiniteError, ParameterError
+from ..core.observers import LoopCoefficients, ObserverParams, ObserverState, start
 
 
 class Estimates(NamedTuple):

@@ -1,6 +1,6 @@
 """Run one FMU through FMPy, in this interpreter or in a fresh virtual environment without it.
 
-Item 5 of the verification matrix (:mod:`hpdob_fmu.verify`): each FMU must run in a Python that
+Item 5 of the verification matrix (:mod:`hpdob_fmu.verification.matrix`): each FMU must run in a Python that
 has fmpy but neither this package, nor scipy, nor pythonfmu.  :func:`drive_fmu` imports only fmpy
 and the standard library, so the same source runs in both interpreters and the outputs can be
 compared bit for bit.
@@ -16,7 +16,7 @@ from typing import List, Mapping, Sequence
 
 import numpy as np
 
-from .core.errors import CosimError, SystemDefinitionError
+from ..core.errors import CosimError, SystemDefinitionError
 
 
 def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dict:

@@ -1,7 +1,7 @@
 """``modelDescription.xml`` of the native FMUs, FMI 2.0 and FMI 3.0, from the one declaration.
 
 FMI 2.0: a skeleton with the names, value references, causalities, variabilities and the Integer
-and Boolean starts goes through :func:`hpdob_fmu.build.model_description`, the post-processing of
+and Boolean starts goes through :func:`hpdob_fmu.fmus.pythonfmu.model_description`, the post-processing of
 the PythonFMU flavour, which adds the units, bounds, Real starts, ``DefaultExperiment`` and
 ``ModelStructure``; so both flavours describe the variables with the same code.  Then the native
 facts: ``needsExecutionTool="false"``, the token as GUID and ``<SourceFiles>``.
@@ -18,9 +18,9 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from typing import Sequence
 
-from .. import __version__
-from ..build import model_description as python_flavour_model_description
-from ..core import fmu_variables
+from ... import __version__
+from ..pythonfmu import model_description as python_flavour_model_description
+from ...core import fmu_variables
 
 GENERATION_TOOL = f"hpdob-fmu {__version__} (native)"
 

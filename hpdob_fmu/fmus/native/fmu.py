@@ -23,11 +23,13 @@ import zipfile
 from pathlib import Path
 from typing import Iterable, List, Optional, Sequence
 
-from .. import __version__
-from ..build import documentation_html
-from ..core import fmu_variables
-from ..core.errors import UsageError
-from . import codegen, model_description, toolchain
+from ... import __version__
+from ..pythonfmu import documentation_html
+from ...core import fmu_variables
+from ...core.errors import UsageError
+from . import codegen
+from . import model_description
+from . import toolchain
 
 NATIVE_SRC = codegen.PYTHON_FMU_SRC / "native"
 MODEL_DIR = NATIVE_SRC / "model"
@@ -84,7 +86,7 @@ def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int) -
                                  r"|<p>Parameters are checked.*?</p>",
                                  lambda _: _NATIVE_ERRORS.format(v=fmi_version), page, count=1, flags=re.S)
     if not (found_intro and found_errors):
-        raise UsageError("hpdob_fmu.build.documentation_html changed: update hpdob_fmu.native.fmu.documentation")
+        raise UsageError("hpdob_fmu.fmus.pythonfmu.documentation_html changed: update hpdob_fmu.fmus.native.fmu.documentation")
     return page
 
 

@@ -13,7 +13,7 @@ columns.  A bound of 0 means bit-identical.
    the ``doStep`` from ``t_k`` (libcosim: override before ``step()`` #k; ecos: ``set_real`` before
    its (k+1)-th ``step()``), and the outputs read after it are sample ``k`` of the core.
 3. Closed loop, Gauss-Seidel: the fmpy master on ``models/<key>.ssd`` = the monolithic reference
-   (:mod:`hpdob_fmu.reference`), every output at every point, bit for bit.
+   (:mod:`hpdob_fmu.cosim.reference`), every output at every point, bit for bit.
 4. Closed loop, Jacobi (``Jn/J = 2``: the paper's 4.5 is unstable under Jacobi delays): the fmpy
    master = the Jacobi reference bit for bit; libcosim and ecos on the same SSP system = the fmpy
    master bit for bit when the master repeats the tool's own communication points and step sizes
@@ -43,14 +43,14 @@ from typing import Callable, Dict, List, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from .core import fmu_variables
-from .core.errors import CosimError, SystemDefinitionError
-from .core.fmu_records import run_core
-from .core.observers import gain_names
-from .core.parameters import DEFAULTS
-from .cosim import configurations as cfg
+from ..core import fmu_variables
+from ..core.errors import CosimError, SystemDefinitionError
+from ..core.fmu_records import run_core
+from ..core.observers import gain_names
+from ..core.parameters import DEFAULTS
+from ..cosim import configurations as cfg
 from .isolation import ISOLATED_MAIN, as_array, drive_fmu, isolated_python, run_fmu
-from .reference import MASTER_COLUMNS, simulate
+from ..cosim.reference import MASTER_COLUMNS, simulate
 
 PASS, FAIL, SKIPPED = "pass", "FAIL", "skipped"
 GROUPS = ("validate", "replay", "gauss-seidel", "jacobi", "isolated", "oracle")
@@ -79,7 +79,7 @@ class Check(NamedTuple):
     bound: float
     status: str  # PASS, FAIL or SKIPPED
     note: str = ""
-    flavour: str = ""  # pythonfmu, native2, native3 (see hpdob_fmu.flavours); "" when run on one folder
+    flavour: str = ""  # pythonfmu, native2, native3 (see hpdob_fmu.fmus.flavours); "" when run on one folder
 
 
 def verdict(item: int, check: str, tool: str, deviation: float, bound: float, note: str = "") -> Check:
@@ -127,7 +127,7 @@ def max_deviation(actual, expected, pairs: Sequence[Tuple[str, str]], units: Opt
 def output_units(fmus: Mapping[str, Path]) -> Dict[str, str]:
     """``{"<component>.<output>": unit}`` of the outputs of ``{component: FMU file}`` (bare output
     names for the component ``""``)."""
-    from .cosim.system import model_description
+    from ..cosim.system import model_description
 
     return {f"{name}.{v.name}" if name else v.name: v.unit or "" for name, fmu in fmus.items()
             for v in model_description(Path(fmu)).modelVariables if v.causality == "output"}
@@ -135,7 +135,7 @@ def output_units(fmus: Mapping[str, Path]) -> Dict[str, str]:
 
 def _fmpy_tool(fmu: Path) -> str:
     """``fmpy FMU2Slave`` or ``fmpy FMU3Slave``: the fmpy class that drives ``fmu``."""
-    from .cosim.system import model_description
+    from ..cosim.system import model_description
 
     return f"fmpy FMU{str(model_description(Path(fmu)).fmiVersion)[0]}Slave"
 
@@ -179,7 +179,7 @@ def check_validate(fmu_dir: Path) -> List[Check]:
 
 def check_replay(fmu_dir: Path, n_samples: int) -> List[Check]:
     """Item 2: recorded measurements through fmpy, libcosim and ecos give the core's outputs."""
-    from .cosim import libcosim
+    from ..cosim import libcosim
 
     seq = recorded_measurements(n_samples)
     rows = []
@@ -212,8 +212,8 @@ def check_replay(fmu_dir: Path, n_samples: int) -> List[Check]:
 
 def _models(fmu_dir: Path, tmp: Path) -> Path:
     """``models/`` of the source checkout, or the same files written from the declarations."""
-    from .build import ROOT
-    from .cosim.ssd_writer import write_models
+    from ..fmus.pythonfmu import ROOT
+    from ..cosim.ssd_writer import write_models
 
     models = ROOT / "models"
     if all((models / f"{key}.ssd").is_file() for key in ALL_KEYS):
@@ -235,8 +235,8 @@ def _units(system) -> Dict[str, str]:
 
 def check_gauss_seidel(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
     """Item 3: the fmpy master (Gauss-Seidel) = the zero-delay monolithic reference, bit for bit."""
-    from .cosim.master import Master
-    from .cosim.system import read_ssd
+    from ..cosim.master import Master
+    from ..cosim.system import read_ssd
 
     def one(key: str) -> Check:
         system = read_ssd(models / f"{key}.ssd", fmu_dir=fmu_dir)
@@ -250,9 +250,9 @@ def check_gauss_seidel(fmu_dir: Path, models: Path, keys: Sequence[str], stop_ti
 
 def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
     """Item 4: Jacobi fmpy master = Jacobi reference = libcosim = ecos on the same SSP system."""
-    from .cosim import libcosim
-    from .cosim.master import Master
-    from .cosim.system import read_ssd
+    from ..cosim import libcosim
+    from ..cosim.master import Master
+    from ..cosim.system import read_ssd
 
     rows: List[Check] = []
     for key in keys:
@@ -483,7 +483,7 @@ def run_flavours(fmu_dirs: Mapping[str, Path], unbuilt: Mapping[str, Tuple[str, 
     Parameters
     ----------
     fmu_dirs : mapping
-        ``{flavour: folder of its five FMUs}`` (see :mod:`hpdob_fmu.flavours`).
+        ``{flavour: folder of its five FMUs}`` (see :mod:`hpdob_fmu.fmus.flavours`).
     unbuilt : mapping
         ``{flavour: (status, why)}`` of flavours that could not be built: one row each, ``SKIPPED``
         when the flavour was only looked for, ``FAIL`` when it was asked for.
