@@ -30,6 +30,7 @@ the FMI 2.0 logger.
 from __future__ import annotations
 
 import ctypes
+import os
 from typing import Callable, Deque, Dict, Mapping, Tuple
 
 from .fmi_logging import STATUS
@@ -88,6 +89,20 @@ class Calls:
         return ()
 
 
+def load_binary(slave_class, **kwargs):
+    """``slave_class(**kwargs)`` (fmpy's ``FMU2Slave``/``FMU3Slave``), keeping the working directory.
+
+    fmpy changes into the binary's folder to load it and changes back only when the load succeeds:
+    after a binary that fails to load, the process would be left in the FMU's extraction folder,
+    which the master deletes (every later relative path, an output file included, would fail).
+    """
+    cwd = os.getcwd()
+    try:
+        return slave_class(**kwargs)
+    finally:
+        os.chdir(cwd)
+
+
 class Fmi2Calls(Calls):
     version = 2
     set_real, do_step, get_real, terminate = "fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2Terminate"
@@ -96,8 +111,8 @@ class Fmi2Calls(Calls):
     def open(self, model, unzip_dir, name, fmi2_callbacks, messages):
         from fmpy.fmi2 import FMU2Slave
 
-        fmu = FMU2Slave(guid=model.guid, unzipDirectory=unzip_dir,
-                        modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
+        fmu = load_binary(FMU2Slave, guid=model.guid, unzipDirectory=unzip_dir,
+                          modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
         fmu.instantiate(callbacks=fmi2_callbacks, loggingOn=True)
         return fmu
 
@@ -127,8 +142,8 @@ class Fmi3Calls(Calls):
         def log_message(environment, status, category, message) -> None:
             log.append(message_line(status, message))
 
-        fmu = FMU3Slave(guid=model.guid, unzipDirectory=unzip_dir,
-                        modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
+        fmu = load_binary(FMU3Slave, guid=model.guid, unzipDirectory=unzip_dir,
+                          modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
         fmu.instantiate(loggingOn=True, logMessage=log_message)  # fmpy keeps the callback on ``fmu``
         fmu._hpdob_flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
         return fmu

@@ -27,6 +27,7 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     Imports only fmpy and the standard library: it also runs, from its source, in the isolated
     interpreter of item 5.
     """
+    import os
     import shutil
 
     from fmpy import extract, read_model_description
@@ -42,8 +43,12 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
         from fmpy.fmi3 import FMU3Slave as Slave
     else:
         from fmpy.fmi2 import FMU2Slave as Slave
-    slave = Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                  instanceName=md.modelName)
+    cwd = os.getcwd()
+    try:  # fmpy stays in the binary's folder when the load fails (see cosim.fmi_calls.load_binary)
+        slave = Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=md.modelName)
+    finally:
+        os.chdir(cwd)
     t = 0.0
     try:
         if fmi3:

@@ -95,3 +95,22 @@ def test_failing_fmu_mid_run_names_component_and_time_and_keeps_rows(system):
     rows = error.result
     assert 490 <= len(rows) <= 501 and np.all(np.isfinite(rows["plant.q"]))
     np.testing.assert_allclose(rows["time"], np.arange(len(rows)) * 1e-4, rtol=0, atol=1e-12)
+
+
+def test_fmu_whose_binary_does_not_load_leaves_the_working_directory_as_it_was(tmp_path, fmu_dir):
+    """fmpy changes into the binary's folder to load it and stays there when the load fails; the
+    master restores the working directory (else relative paths, an output file included, break)."""
+    import os
+    import zipfile
+
+    broken = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, broken)
+    fmu = broken / "HPDOb1.fmu"
+    with zipfile.ZipFile(fmu_dir / "HPDOb1.fmu") as source, zipfile.ZipFile(fmu, "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            target.writestr(item, b"not a shared library" if item.filename.endswith(".so") else data)
+    cwd = os.getcwd()
+    with pytest.raises(Exception, match="Failed to load shared library"):
+        Master(read_ssd(MODELS / "hpdob1_g0.15.ssd", fmu_dir=broken)).run(stop_time=0.001)
+    assert os.getcwd() == cwd
