@@ -18,6 +18,7 @@ import datetime
 import json
 import os
 import platform
+import re
 import shutil
 import statistics
 import subprocess
@@ -487,6 +488,15 @@ def native_markdown(results: dict) -> list:
     return lines
 
 
+def kept_sections(path: Path) -> str:
+    """The sections other benchmark scripts keep in ``path`` between ``<!-- NAME: start -->`` and
+    ``<!-- NAME: end -->`` markers (``benchmarks/estimate_io.py``), so that this run does not delete them."""
+    if not path.exists():
+        return ""
+    found = re.findall(r"(<!-- ([\w-]+): start -->.*?<!-- \2: end -->)", path.read_text(), re.S)
+    return "".join("\n" + section + "\n" for section, _ in found)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--smoke", action="store_true", help="tiny sizes (CI): checks the script runs")
@@ -512,7 +522,7 @@ def main(argv=None) -> int:
         shutil.rmtree(work, ignore_errors=True)
     command = "python benchmarks/run.py" + (" --smoke" if args.smoke else "")
     output = args.output or (work.with_suffix(".md") if args.smoke else ROOT / "benchmarks" / "RESULTS.md")
-    output.write_text(markdown(results, command))
+    output.write_text(markdown(results, command) + kept_sections(output))
     if not args.smoke or args.output:
         output.with_name("results.json").write_text(json.dumps(results, indent=1))
     print(output.read_text())

@@ -52,11 +52,16 @@ class Instance:
         self.variables = {v.name: v for v in self.description.modelVariables}
         self.logs: List[Tuple[int, str, str]] = []
         self.instance_name = f"{instance_name or name}#{next(_COUNTER)}"
-        _ROUTES[self.instance_name] = self
-        self.fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=directory, modelIdentifier=name,
-                             instanceName=self.instance_name)
-        self.fmu.instantiate(callbacks=_callbacks(), loggingOn=True)
+        self.fmu = self._open(directory)
         self.alive = True
+
+    def _open(self, directory):
+        """Load and instantiate the FMU (FMI 2.0; its messages reach ``self.logs``)."""
+        _ROUTES[self.instance_name] = self
+        fmu = FMU2Slave(guid=self.description.guid, unzipDirectory=directory, modelIdentifier=self.name,
+                        instanceName=self.instance_name)
+        fmu.instantiate(callbacks=_callbacks(), loggingOn=True)
+        return fmu
 
     def messages(self) -> str:
         return "\n".join(message for _, _, message in self.logs)

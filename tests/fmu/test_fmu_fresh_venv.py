@@ -75,9 +75,13 @@ def test_wheel_install_builds_the_five_fmus_from_another_folder(tmp_path, fmu_pa
     ``hpdob_fmu`` and its FMU sources are imported from).  The checkout is copied first, so that
     building the wheel writes nothing into it."""
     source = tmp_path / "source"
-    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(
-        ".git", ".venv", "build", "dist", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis", "fmus",
-        "out", "report"))
+    anywhere = shutil.ignore_patterns("__pycache__", "*.egg-info", ".pytest_cache", ".hypothesis")
+    top_level = {".git", ".venv", "build", "dist", "fmus", "out", "report"}  # outputs of the quick start
+
+    def ignore(folder, names):
+        return set(anywhere(folder, names)) | (top_level & set(names) if Path(folder) == ROOT else set())
+
+    shutil.copytree(ROOT, source, ignore=ignore)
     nested = Path("fmu_src", "native", "include", "probe_for_the_wheel_test.h")
     (source / nested).parent.mkdir(parents=True, exist_ok=True)
     (source / nested).write_text("/* a file in a subfolder of fmu_src */\n")

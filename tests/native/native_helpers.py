@@ -3,10 +3,9 @@ the two drivers behind one name (a uniquely named module, imported by the tests 
 
 from __future__ import annotations
 
-import itertools
 import sys
 from pathlib import Path
-from typing import List, Optional, Tuple
+from typing import Optional
 
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
@@ -15,23 +14,17 @@ import fmu_helpers  # noqa: E402  (the FMI 2.0 driver, recorded sequences and co
 
 FMI_OK, FMI_DISCARD, FMI_ERROR, FMI_FATAL = 0, 2, 3, 4
 VERSIONS = (2, 3)
-_COUNTER = itertools.count()
 
 
 class Instance3(fmu_helpers.Instance):
     """One FMI 3.0 instance driven through fmpy's FMU3Slave, with the interface of ``fmu_helpers.Instance``."""
 
-    def __init__(self, name: str, unpacked, instance_name: Optional[str] = None) -> None:
-        self.name = name
-        self.description, directory = unpacked[name]
-        self.variables = {v.name: v for v in self.description.modelVariables}
-        self.logs: List[Tuple[int, str, str]] = []
-        self.instance_name = f"{instance_name or name}#{next(_COUNTER)}"
-        self.fmu = FMU3Slave(guid=self.description.guid, unzipDirectory=directory, modelIdentifier=name,
-                             instanceName=self.instance_name)
+    def _open(self, directory):
+        fmu = FMU3Slave(guid=self.description.guid, unzipDirectory=directory, modelIdentifier=self.name,
+                        instanceName=self.instance_name)
         self._logger = fmi3LogMessageCallback(self._log)  # kept alive as long as the instance
-        self.fmu.instantiate(loggingOn=True, logMessage=self._logger)
-        self.alive = True
+        fmu.instantiate(loggingOn=True, logMessage=self._logger)
+        return fmu
 
     def _log(self, environment, status, category, message):
         self.logs.append((status, (category or b"").decode(), message.decode()))
