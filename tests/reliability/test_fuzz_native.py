@@ -38,6 +38,8 @@ from .test_fuzz_fmi import CI_SECONDS, SLOW_SECONDS, WORKERS, _check, _fuzz_all
 
 ROOT = Path(__file__).resolve().parents[2]
 HOST_SOURCES = ROOT / "tests" / "native" / "host"
+sys.path.insert(0, str(HOST_SOURCES))
+import host_helpers  # noqa: E402  (the C host's build and run helpers, tests/native/host)
 
 pytestmark = pytest.mark.skipif(importlib.util.find_spec("hpdob_fmu.fmus.native") is None,
                                 reason="the native flavour (hpdob_fmu.fmus.native) is not in this checkout")
@@ -81,17 +83,10 @@ def test_native_fuzzing_holds_the_stricter_properties(native_fuzz, name):
     _check_native(native_fuzz[1][name], min_sequences=100)
 
 
-def _compiled_host(folder: Path) -> Path:
-    sources = sorted(HOST_SOURCES.glob("*.c"))
-    if not sources or shutil.which("cc") is None:
-        pytest.skip("the C host (tests/native/host) or a C compiler is not here: the scripts are not replayed")
-    import fmpy
-
-    host = folder / "fmi_host"
-    headers = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run(["cc", "-std=c99", "-O1", f"-I{headers}", *map(str, sources), "-o", str(host), "-ldl", "-lm"],
-                   check=True, capture_output=True, text=True)
-    return host
+def _compiled_host(folder: Path, flags=("-O1",)) -> Path:
+    if host_helpers.compiler() is None:
+        pytest.skip("no C compiler: the scripts are not replayed in the C host")
+    return host_helpers.compile_host(folder / "fmi_host", flags=flags)
 
 
 def test_the_fuzzed_sequences_replay_in_the_c_host_with_the_same_statuses(native_fuzz, native_fmu_paths, tmp_path):
@@ -122,6 +117,25 @@ def test_the_fuzzed_sequences_replay_under_valgrind_with_no_finding(native_fuzz,
         done = subprocess.run(command, capture_output=True, text=True, timeout=1200)
         assert done.returncode == 0, (name, done.stderr[-3000:])
         assert "status mismatches: 0" in done.stdout, (name, done.stdout[-500:])
+
+
+def test_the_fuzzed_sequences_replay_under_asan_and_ubsan_with_no_finding(native_fuzz, native_fmu_paths, tmp_path):
+    """The same scripts, host and FMU binary (compiled from the FMU's own sources/) both built with
+    AddressSanitizer + UBSan (no recovery): no finding, no status mismatch."""
+    folder, reports = native_fuzz
+    host = _compiled_host(tmp_path, flags=("-O1", *host_helpers.SANITIZE))
+    for name, fmu in native_fmu_paths.items():
+        unpacked = host_helpers.unpack(fmu, tmp_path / name)
+        binary = host_helpers.compile_sanitized_binary(unpacked, tmp_path / f"{name}_asan.so")
+        done = host_helpers.run_host(host, unpacked, ["--quiet", "--script", str(folder / f"{name}.script"),
+                                                      "--binary", str(binary)],
+                                     env=host_helpers.clean_env(**host_helpers.SANITIZER_ENV))
+        output = done.stdout + done.stderr
+        assert "AddressSanitizer" not in output and "runtime error:" not in output, (name, output[-3000:])
+        assert done.returncode == 0 and "status mismatches: 0" in done.stdout, (name, output[-3000:])
+        replayed = int(re.search(r"calls: (\d+)", done.stdout).group(1))
+        assert replayed >= reports[name]["script"]["calls"], (name, done.stdout[-500:], reports[name]["script"])
+        print(f"{name}: {replayed} fuzzed calls under ASan+UBSan, 0 findings")
 
 
 FMI3_DRIVER = Path(__file__).with_name("fmi3_fuzz_driver.py")
