@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     "hpdob_fmu.commands.estimate",
     "hpdob_fmu.commands.paper",
     "hpdob_fmu.commands.simulate",
+    "hpdob_fmu.commands.sweep",
     "hpdob_fmu.commands.verify",
 )
 

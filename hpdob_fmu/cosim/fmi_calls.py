@@ -65,7 +65,7 @@ class Calls:
     """What one FMI version needs from the master: instantiate, initialise, set, step, get."""
 
     version = 0
-    set_real = do_step = get_real = terminate = exit_initialization = ""
+    set_real = do_step = get_real = terminate = exit_initialization = reset = ""
 
     def open(self, model, unzip_dir: str, name: str, fmi2_callbacks, messages: Dict[str, Deque[str]]):
         """The fmpy slave of a new, instantiated instance (with logging on)."""
@@ -106,6 +106,7 @@ def load_binary(slave_class, **kwargs):
 class Fmi2Calls(Calls):
     version = 2
     set_real, do_step, get_real, terminate = "fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2Terminate"
+    reset = "fmi2Reset"
     exit_initialization = "fmi2ExitInitializationMode"
 
     def open(self, model, unzip_dir, name, fmi2_callbacks, messages):
@@ -132,6 +133,7 @@ class Fmi2Calls(Calls):
 class Fmi3Calls(Calls):
     version = 3
     set_real, do_step, get_real, terminate = "fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3Terminate"
+    reset = "fmi3Reset"
     exit_initialization = "fmi3ExitInitializationMode"
 
     def open(self, model, unzip_dir, name, fmi2_callbacks, messages):

@@ -34,7 +34,7 @@ import signal
 import sys
 import threading
 from collections import deque
-from typing import Deque, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -54,18 +54,22 @@ class _Instance:
     """One instantiated FMU with its value-reference arrays and raw C entry points."""
 
     def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]]) -> None:
-        self.plan = plan
         self.name = plan.component.name
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
         self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages)
-        self.initialized = False
-        self.failed = False
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
         self._do_step = functions[self.api.do_step]
         self._set_real = functions[self.api.set_real]
         self._get_real = functions[self.api.get_real]
         self.c = self.fmu.component
+        self.bind(plan)
+
+    def bind(self, plan: ComponentPlan) -> None:
+        """Take the value references, parameters and input sources of ``plan`` (same FMU and name)."""
+        self.plan = plan
+        self.initialized = False
+        self.failed = False
         n_in, n_out = len(plan.input_vrs), len(plan.output_vrs)
         self.n_in, self.n_out = n_in, n_out
         self.in_vrs = (ctypes.c_uint * max(n_in, 1))(*plan.input_vrs)
@@ -118,6 +122,83 @@ class _Instance:
         self.call(self.api.terminate, time)
 
 
+class Instances:
+    """FMU instances for one or many runs: each FMU extracted once, each component instantiated once.
+
+    A run given no ``Instances`` makes its own and closes it at its end (extract, instantiate, run,
+    free: what a single run needs).  A caller that runs the same system many times (a sweep
+    worker) keeps one: a later run resets each instance (``fmi2Reset`` / ``fmi3Reset``, which the
+    FMUs of this package turn into a freshly instantiated FMU, docs/design.md section 3.3) instead
+    of extracting and loading it again.  An instance whose run failed is freed and instantiated
+    anew by the next run.  Instance names are the component names, so a run with another
+    system that has a component of the same name and FMU reuses that instance too.
+    """
+
+    def __init__(self) -> None:
+        self.messages: Dict[str, Deque[str]] = {}
+        self.callbacks, self.log_key = _callbacks(self.messages)
+        self.unzip_dirs: Dict[str, str] = {}
+        self.kept: Dict[Tuple[str, str], _Instance] = {}
+
+    def open(self, plan: Plan, t0: float) -> List[_Instance]:
+        """The instances of ``plan``'s components, each fresh (new or reset) and bound to the plan."""
+        from fmpy import extract
+
+        instances = []
+        for cp in plan.components:
+            fmu = str(cp.component.fmu)
+            inst = self.kept.get((cp.component.name, fmu))
+            if inst is not None:
+                inst.log.clear()
+                try:
+                    inst.call(inst.api.reset, t0)
+                    inst.bind(cp)
+                except CosimError:  # an FMU that cannot reset is loaded anew
+                    self._free(inst)
+                    inst = None
+            if inst is None:
+                if fmu not in self.unzip_dirs:
+                    self.unzip_dirs[fmu] = extract(fmu)
+                inst = _Instance(cp, self.unzip_dirs[fmu], self.callbacks, self.messages)
+                self.kept[(cp.component.name, fmu)] = inst
+            instances.append(inst)
+        return instances
+
+    def finish(self, instances: Sequence[_Instance]) -> None:
+        """After a run: terminate what is still initialised; free the instances that failed."""
+        for inst in instances:
+            try:
+                if inst.initialized and not inst.failed:
+                    getattr(inst.fmu, inst.api.terminate)(inst.c)  # fmpy's fmi2Terminate / fmi3Terminate
+                    inst.initialized = False
+                if inst.failed:
+                    self._free(inst)
+            except Exception:  # freeing must not hide the original error
+                self._free(inst)
+
+    def _free(self, inst: _Instance) -> None:
+        self.kept.pop((inst.name, str(inst.plan.component.fmu)), None)
+        try:
+            inst.fmu.freeInstance()
+        except Exception:  # noqa: BLE001 - as above
+            pass
+
+    def close(self) -> None:
+        """Free every instance and delete the extracted FMUs."""
+        for inst in list(self.kept.values()):
+            self._free(inst)
+        fmi_logging.release(self.log_key)
+        for directory in self.unzip_dirs.values():
+            shutil.rmtree(directory, ignore_errors=True)
+        self.unzip_dirs.clear()
+
+    def __enter__(self) -> "Instances":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 class Master:
     """Co-simulate a :class:`~.system.System` with a fixed step.
 
@@ -145,6 +226,8 @@ class Master:
         record: Optional[Sequence[str]] = None,
         progress: Optional[bool] = None,
         timing: Optional[Tuple[Sequence[float], Sequence[float]]] = None,
+        instances: Optional[Instances] = None,
+        stop_when: Optional[Callable[[np.ndarray, int], bool]] = None,
     ) -> np.ndarray:
         """Run from the system's start time to ``stop_time`` and return the recorded rows.
 
@@ -163,6 +246,13 @@ class Master:
             of ``t0 + k h`` and ``h``: another importer's own time arithmetic (libcosim forms
             ``h`` as a difference of integer-nanosecond times, ecos adds up ``h``), so that a
             verification compares the same doSteps.  ``stop_time`` is then ``t_n``.
+        instances : Instances, optional
+            FMU instances to reuse (reset) instead of extracting and instantiating the FMUs for
+            this run alone; the caller closes them.
+        stop_when : callable, optional
+            ``stop_when(values, rows)`` is called every :data:`~.kernel.CHUNK` macro steps with
+            the recorded values (one row per recorded point, columns as recorded) and the number
+            of rows recorded; when it returns true the run ends there and returns those rows.
 
         Raises
         ------
@@ -201,23 +291,16 @@ class Master:
                 out[c] = values[:rows_done, j]
             return out
 
-        instances: List[_Instance] = []
-        unzip_dirs: Dict[str, str] = {}
-        quiet = _QuietFmuLogger()  # their messages arrive through the FMI logger below
-        messages: Dict[str, Deque[str]] = {}
-        callbacks, log_key = _callbacks(messages)
+        own = instances is None  # a run of its own: extract, instantiate and free here
+        pool = Instances() if own else instances
+        instances = []
+        quiet = _QuietFmuLogger()  # their messages arrive through the FMI logger of the pool
         buffer = (ctypes.c_double * max(plan.n_outputs, 1))()
         outputs = np.ctypeslib.as_array(buffer)[: plan.n_outputs]
         interrupt = _Interrupt()
         requested = interrupt.requested
         try:
-            from fmpy import extract
-
-            for cp in plan.components:
-                key = str(cp.component.fmu)
-                if key not in unzip_dirs:
-                    unzip_dirs[key] = extract(key)
-                instances.append(_Instance(cp, unzip_dirs[key], callbacks, messages))
+            instances = pool.open(plan, t0)
             for inst in instances:
                 inst.api.enter_initialization(inst.call, inst.set_parameters, t0, stop_time)
             for inst in instances:
@@ -248,6 +331,8 @@ class Master:
                             raise KeyboardInterrupt
                         if bar is not None:
                             bar.update(k1 - k)
+                        if stop_when is not None and stop_when(values, rows_done):
+                            break
                 for k in range(n_steps if c_loop is None else 0):
                     if points is None:
                         step_all(kernels, buffer, t0 + k * h, h)
@@ -261,6 +346,8 @@ class Master:
                         raise KeyboardInterrupt
                     if bar is not None and (k + 1) % 1000 == 0:
                         bar.update(1000)
+                    if stop_when is not None and (k + 1) % kernel.CHUNK == 0 and stop_when(values, rows_done):
+                        break
             finally:
                 if bar is not None:
                     bar.close()
@@ -280,16 +367,9 @@ class Master:
         finally:
             interrupt.restore()
             quiet.restore()
-            for inst in instances:
-                try:
-                    if inst.initialized and not inst.failed:
-                        getattr(inst.fmu, inst.api.terminate)(inst.c)  # fmpy's fmi2Terminate / fmi3Terminate
-                    inst.fmu.freeInstance()
-                except Exception:  # freeing must not hide the original error
-                    pass
-            fmi_logging.release(log_key)
-            for directory in unzip_dirs.values():
-                shutil.rmtree(directory, ignore_errors=True)
+            pool.finish(instances)
+            if own:
+                pool.close()
         return result()
 
 
