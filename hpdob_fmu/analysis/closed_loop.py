@@ -128,6 +128,10 @@ def closed_loop_matrix(
     Kp: float,
     Kd: float,
     schedule: str = "gauss-seidel",
+    *,
+    g_p: Optional[float] = None,
+    controller_Jn: Optional[float] = None,
+    controller_bn: Optional[float] = None,
 ) -> np.ndarray:
     """Matrix ``M`` of the closed loop ``x_cl(k+1) = M x_cl(k)`` (module docstring).
 
@@ -143,11 +147,15 @@ def closed_loop_matrix(
     Ts : float
         Sampling period.
     g : float
-        Observer gain of eq. (21), ``0 < g < 2`` (ignored for the PD controller).
+        Observer gain of eq. (21), ``0 < g < 2`` (``g_o`` of the HPDOb; ignored for the PD controller).
     Kp, Kd : float
         PD gains of the controller law (docs/design.md section 3).
     schedule : {"gauss-seidel", "jacobi"}
         Co-simulation schedule, docs/design.md section 4.
+    g_p : float, optional
+        Predictor gain of the HPDOb when it differs from ``g`` (default ``g_p = g``).
+    controller_Jn, controller_bn : float, optional
+        Nominal values of the controller when they differ from the observer's ``Jn``, ``bn``.
 
     Returns
     -------
@@ -162,8 +170,11 @@ def closed_loop_matrix(
     schedule = _check_schedule(schedule)
     plant = zoh_servo(J, b, Ts)
     Jn, bn = require_positive("Jn", Jn), require_nonnegative("bn", bn)
-    p = None if observer_order is None else make_observer_params(Jn, bn, Ts, g, g, order=observer_order)
-    kq, kqd = Jn * float(Kp), Jn * float(Kd) - float(bn)
+    p = None if observer_order is None else make_observer_params(
+        Jn, bn, Ts, g, g if g_p is None else g_p, order=observer_order)
+    cJn = Jn if controller_Jn is None else require_positive("controller Jn", controller_Jn)
+    cbn = bn if controller_bn is None else require_nonnegative("controller bn", controller_bn)
+    kq, kqd = cJn * float(Kp), cJn * float(Kd) - float(cbn)
     n = 2 + _observer_size(p) + (1 if schedule == "gauss-seidel" else 2)
     columns = [_sample_map(plant, p, kq, kqd, schedule, unit) for unit in np.eye(n)]
     return np.column_stack(columns)
