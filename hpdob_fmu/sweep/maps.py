@@ -1,30 +1,329 @@
 """Heat maps of sweep metrics over two axes, the eigenvalue boundary over them, and disagreements.
 
-Skeleton: signatures and docstrings first, so that the runner side can code against them.
+Input is the result table (one row per cell, :mod:`.table`) in any form that maps a column name to
+an array: a dict of numpy arrays, a polars or a pyarrow table.  An axis is a column
+(``"observer.g_o"``, ``"plant.coulomb"``), a ratio of two columns (``"observer.Jn/plant.J"``), or one
+of the aliases :data:`AXIS_ALIASES`: ``"gain"`` (the observer's ``g``, or ``g_o`` of an HPDOb) and
+``"Jn/J"`` (``observer.Jn / plant.J``, or the controller's ``Jn`` without an observer).
+
+A map shows one metric on the grid of the distinct values of the two axes.  Cells that share a point
+of the plane (other axes: seeds, friction, ...) are reduced to their worst case: the largest error,
+the earliest divergence, stable only if every one is.  Cells that diverged or were refused in the
+co-simulation are greyed out and marked with a cross, failed cells are left white.
+
+The eigenvalue boundary drawn over a map is :func:`hpdob_fmu.analysis.stability.stability_boundary`,
+``g_crit(Jn/J)``, when the axes are the gain and ``Jn/J`` and every other parameter it depends on
+is the same in all cells (with ``g_p = g_o`` for an HPDOb); otherwise it is the level ``1`` of the
+cells' own ``eig_spectral_radius`` (a contour between cell centres).
+
+Disagreement: a cell is *unstable in simulation* when its status is ``diverged`` or ``refused`` or it
+has a finite ``t_divergence``, *unstable by the eigenvalues* when ``eig_stable`` is false.
+:func:`disagreement` counts the four combinations (failed cells apart) and lists the cells where
+they differ.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Sequence
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..core.errors import ParameterError
+from .metrics import METRIC_COLUMNS, STOPPED, observer_order
+
 Columns = Dict[str, np.ndarray]
+
+AXIS_ALIASES = {"Jn/J": ("observer.Jn/plant.J", "controller.Jn/plant.J"),
+                "gain": ("observer.g", "observer.g_o")}
+"""Axis names that stand for the first of their columns (or column ratios) present in the table."""
+
+MAP_METRICS = ("rms_tracking_error", "max_tracking_error", "rms_estimation_error_sampled",
+               "rms_estimation_error_mean", "t_divergence", "eig_fast_radius")
+"""Metrics that :func:`write_maps` draws by default."""
+
+UNITS = {"rms_tracking_error": "rad", "max_tracking_error": "rad", "rms_estimation_error_sampled": "N.m",
+         "rms_estimation_error_mean": "N.m", "t_divergence": "s", "eig_spectral_radius": "",
+         "eig_fast_radius": "", "eig_stable": ""}
+
+LOG_SCALE = ("rms_tracking_error", "max_tracking_error", "rms_estimation_error_sampled",
+             "rms_estimation_error_mean")
+"""Metrics drawn on a logarithmic colour scale (they span decades over a plane)."""
+
+LOWER_IS_WORSE = ("t_divergence", "eig_stable")
+"""Metrics whose worst case over cells at one point is the smallest (the others: the largest)."""
+
+BOUNDARY_RATIOS = 80
+"""Ratios ``Jn/J`` at which the analytic boundary curve is evaluated over the plane's range."""
 
 
 def columns_of(table: Any) -> Columns:
     """The table (dict of arrays, polars or pyarrow table) as ``{column: numpy array}``."""
-    raise NotImplementedError
+    if hasattr(table, "column_names") and hasattr(table, "column"):  # pyarrow.Table
+        return {name: np.asarray(table.column(name).to_numpy(zero_copy_only=False)) for name in table.column_names}
+    if hasattr(table, "columns") and hasattr(table, "get_column"):  # polars.DataFrame
+        return {name: table.get_column(name).to_numpy() for name in table.columns}
+    return {str(name): np.asarray(values) for name, values in dict(table).items()}
+
+
+def axis_values(columns: Columns, axis: str) -> Tuple[str, np.ndarray]:
+    """``(resolved name, values as float)`` of an axis (module docstring).
+
+    Raises
+    ------
+    ParameterError
+        If the axis names no column of the table (the message lists the ones it has).
+    """
+    for name in AXIS_ALIASES.get(axis, (axis,)):
+        parts = name.split("/")
+        if all(p in columns for p in parts) and len(parts) in (1, 2):
+            values = np.asarray(columns[parts[0]], dtype=float)
+            if len(parts) == 2:
+                values = values / np.asarray(columns[parts[1]], dtype=float)
+            return name, values
+    parameters = sorted(c for c in columns if "." in c)
+    raise ParameterError(f"axis = {axis!r} is not a column of the table, a ratio 'a/b' of two, nor one of "
+                         f"{sorted(AXIS_ALIASES)} it can resolve; its parameter columns are {parameters}")
+
+
+def simulated_unstable(columns: Columns) -> np.ndarray:
+    """Cells that diverged or were refused in the co-simulation, or crossed a divergence bound."""
+    status = np.asarray(columns["status"]).astype(str)
+    t_div = np.asarray(columns["t_divergence"], dtype=float)
+    return np.isin(status, STOPPED) | np.isfinite(t_div)
+
+
+def failed(columns: Columns) -> np.ndarray:
+    """Cells the runner recorded as failed (no numerical result)."""
+    return np.asarray(columns["status"]).astype(str) == "failed"
+
+
+def eig_stable(columns: Columns) -> np.ndarray:
+    """``eig_stable`` as booleans (CSV tables hold it as text)."""
+    values = np.asarray(columns["eig_stable"])
+    if values.dtype.kind in "USO":
+        return np.isin(values.astype(str), ("True", "true", "1", "1.0"))
+    return values.astype(bool)
+
+
+class Plane(NamedTuple):
+    """One metric on the grid of two axes: ``values[i, j]`` at ``(x[j], y[i])`` (NaN where no cell)."""
+
+    x_axis: str
+    y_axis: str
+    x: np.ndarray
+    y: np.ndarray
+    values: np.ndarray
+    unstable: np.ndarray  # some cell at the point diverged or was refused in the co-simulation
+    empty: np.ndarray  # no cell with a result at the point (none, or all failed)
+
+
+def plane(columns: Columns, x_axis: str, y_axis: str, metric: str) -> Plane:
+    """``metric`` over the two axes, reduced to the worst case per point (module docstring)."""
+    if metric not in columns:
+        raise ParameterError(f"metric = {metric!r} is not a column of the table; metrics: "
+                             f"{[m for m in METRIC_COLUMNS if m in columns]}")
+    x_name, xv = axis_values(columns, x_axis)
+    y_name, yv = axis_values(columns, y_axis)
+    values = eig_stable(columns).astype(float) if metric == "eig_stable" else np.asarray(columns[metric], float)
+    x, xi = np.unique(xv, return_inverse=True)
+    y, yi = np.unique(yv, return_inverse=True)
+    keep = ~failed(columns)
+    index = (yi[keep], xi[keep])
+    out = np.full((y.size, x.size), np.nan)
+    worst = np.fmin if metric in LOWER_IS_WORSE else np.fmax  # both ignore NaN (no divergence, no observer)
+    worst.at(out, index, values[keep])
+    unstable = np.zeros((y.size, x.size), dtype=bool)
+    np.logical_or.at(unstable, index, simulated_unstable(columns)[keep])
+    empty = np.ones((y.size, x.size), dtype=bool)
+    empty[index] = False
+    return Plane(x_name, y_name, x, y, out, unstable, empty)
+
+
+def _constant(columns: Columns, name: str) -> Optional[float]:
+    if name not in columns:
+        return None
+    values = np.unique(np.asarray(columns[name], dtype=float))
+    return float(values[0]) if values.size == 1 else None
+
+
+def eigen_boundary(columns: Columns, pl: Plane, observer_fmu: Optional[str]) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """The analytic boundary ``(ratios, g_crit)`` over the plane when it applies (module docstring), else None.
+
+    The curve is in the plane's coordinates: ``(g_crit, ratio)`` when the gain is the x axis.
+    """
+    from ..analysis.stability import stability_boundary
+
+    order = observer_order(observer_fmu)
+    gains, ratio = AXIS_ALIASES["gain"], AXIS_ALIASES["Jn/J"][0]
+    gain_on_x = pl.x_axis in gains and pl.y_axis == ratio
+    if order is None or not (gain_on_x or (pl.y_axis in gains and pl.x_axis == ratio)):
+        return None
+    if order and not np.array_equal(np.asarray(columns["observer.g_p"], float), np.asarray(columns["observer.g_o"], float)):
+        return None
+    if not np.allclose(np.asarray(columns["controller.Jn"], float), np.asarray(columns["observer.Jn"], float)) or \
+            not np.allclose(np.asarray(columns["controller.bn"], float), np.asarray(columns["observer.bn"], float)):
+        return None
+    fixed = {}
+    for key, name in (("J", "plant.J"), ("b", "plant.b"), ("bn", "observer.bn"), ("Ts", "controller.Ts"),
+                      ("Kp", "controller.Kp"), ("Kd", "controller.Kd")):
+        fixed[key] = _constant(columns, name)
+        if fixed[key] is None:
+            return None
+    schedules = np.unique(np.asarray(columns["schedule"]).astype(str))
+    if schedules.size != 1:
+        return None
+    ratio_values, gain_values = (pl.y, pl.x) if gain_on_x else (pl.x, pl.y)
+    r = np.linspace(ratio_values.min(), ratio_values.max(), BOUNDARY_RATIOS)
+    g = stability_boundary(order, r, schedule=str(schedules[0]), g_min=min(0.01, float(gain_values.min())),
+                           **fixed)
+    return (g, r) if gain_on_x else (r, g)
+
+
+class Disagreement(NamedTuple):
+    """Counts of cells by (simulation, eigenvalues) verdict, and the cells where they differ."""
+
+    both_stable: int
+    both_unstable: int
+    only_simulation_unstable: int  # diverged in co-simulation, eigenvalues say stable
+    only_eigen_unstable: int  # eigenvalues say unstable, the co-simulation stayed bounded
+    failed: int
+    cells: List[int]  # rows of the table where the two disagree
+
+    @property
+    def total(self) -> int:
+        return self.both_stable + self.both_unstable + self.only_simulation_unstable + self.only_eigen_unstable
+
+    @property
+    def agreement(self) -> float:
+        """Share of the cells with a result where both verdicts agree (NaN if there is none)."""
+        return (self.both_stable + self.both_unstable) / self.total if self.total else math.nan
+
+
+def disagreement(columns: Columns) -> Disagreement:
+    """Compare the co-simulation's and the eigenvalues' verdict per cell (module docstring)."""
+    sim, eig, gone = simulated_unstable(columns), ~eig_stable(columns), failed(columns)
+    ok = ~gone
+    differ = ok & (sim != eig)
+    return Disagreement(int(np.sum(ok & ~sim & ~eig)), int(np.sum(ok & sim & eig)), int(np.sum(ok & sim & ~eig)),
+                        int(np.sum(ok & ~sim & eig)), int(np.sum(gone)), [int(k) for k in np.flatnonzero(differ)])
+
+
+def _format(value: Any) -> str:
+    if isinstance(value, (float, np.floating)):
+        return "-" if math.isnan(value) else f"{float(value):.4g}"
+    return str(value)
+
+
+def disagreement_markdown(table: Any, axes: Sequence[str] = (), title: str = "Simulation against eigenvalues",
+                          max_cells: int = 20) -> str:
+    """:func:`disagreement` as markdown: the counts, then up to ``max_cells`` disagreeing cells."""
+    columns = columns_of(table)
+    d = disagreement(columns)
+    lines = [f"## {title}", "",
+             "| | eigenvalues stable | eigenvalues unstable |", "|---|---|---|",
+             f"| co-simulation stable | {d.both_stable} | {d.only_eigen_unstable} |",
+             f"| co-simulation diverged or refused | {d.only_simulation_unstable} | {d.both_unstable} |", "",
+             f"{d.total} cells with a result, {d.failed} failed; the verdicts agree on "
+             f"{d.both_stable + d.both_unstable} ({_format(100 * d.agreement)} %)."]
+    if d.cells:
+        shown = [axis_values(columns, a) for a in axes]
+        header = ["cell_id"] + [name for name, _ in shown] + ["status", "t_divergence", "eig_spectral_radius"]
+        lines += ["", f"Cells where they disagree ({min(len(d.cells), max_cells)} of {len(d.cells)}):", "",
+                  "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for k in d.cells[:max_cells]:
+            row = [columns["cell_id"][k] if "cell_id" in columns else k] + [v[k] for _, v in shown]
+            row += [columns["status"][k], columns["t_divergence"][k], columns["eig_spectral_radius"][k]]
+            lines.append("| " + " | ".join(_format(v) for v in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _label(axis: str) -> str:
+    return {"observer.Jn/plant.J": "Jn/J", "controller.Jn/plant.J": "Jn/J"}.get(axis, axis)
+
+
+def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.ndarray]] = None,
+         eig_radius: Optional[Plane] = None, colorbar: bool = True):
+    """Draw one plane on a matplotlib axis: the heat map, crosses on simulated-unstable points, the boundary."""
+    from matplotlib import colormaps, colors
+
+    shown = np.where(pl.unstable & (metric != "t_divergence"), np.nan, pl.values)
+    finite = shown[np.isfinite(shown)]
+    norm = None
+    if metric in LOG_SCALE and finite.size and finite.min() > 0:
+        norm = colors.LogNorm(vmin=finite.min(), vmax=finite.max())
+    cmap = colormaps["viridis"].copy()
+    cmap.set_bad("0.85")
+    mesh = ax.pcolormesh(_edges(pl.x), _edges(pl.y), np.ma.masked_invalid(shown), cmap=cmap, norm=norm,
+                         shading="flat")
+    ii, jj = np.nonzero(pl.unstable)
+    if ii.size:
+        ax.plot(pl.x[jj], pl.y[ii], "x", color="tab:red", markersize=4, label="diverged (co-simulation)")
+    ii, jj = np.nonzero(pl.empty)
+    if ii.size:
+        ax.plot(pl.x[jj], pl.y[ii], ".", color="k", markersize=2)
+    if boundary is not None:
+        bx, by = boundary
+        keep = np.isfinite(bx) & np.isfinite(by)
+        ax.plot(bx[keep], by[keep], "-", color="white", linewidth=2.2)
+        ax.plot(bx[keep], by[keep], "--", color="tab:red", linewidth=1.2, label="eigenvalue boundary")
+    elif eig_radius is not None and eig_radius.x.size > 1 and eig_radius.y.size > 1:
+        ax.contour(eig_radius.x, eig_radius.y, eig_radius.values, levels=[1.0], colors="tab:red",
+                   linestyles="--", linewidths=1.2)
+    ax.set_xlim(_edges(pl.x)[[0, -1]])
+    ax.set_ylim(_edges(pl.y)[[0, -1]])
+    ax.set_xlabel(_label(pl.x_axis))
+    ax.set_ylabel(_label(pl.y_axis))
+    if colorbar:
+        unit = UNITS.get(metric, "")
+        ax.figure.colorbar(mesh, ax=ax, label=f"{metric} [{unit}]" if unit else metric)
+    return mesh
+
+
+def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around sorted centres (half-way between neighbours; a single centre gets +-5 %)."""
+    c = np.asarray(centres, dtype=float)
+    if c.size == 1:
+        half = 0.05 * abs(c[0]) or 0.5
+        return np.array([c[0] - half, c[0] + half])
+    middle = 0.5 * (c[1:] + c[:-1])
+    return np.concatenate([[c[0] - (middle[0] - c[0])], middle, [c[-1] + (c[-1] - middle[-1])]])
 
 
 def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Sequence[str]] = None,
-               observer_fmu: Optional[str] = None) -> Sequence[Path]:
-    """One heat map per metric over ``axes`` (two names: columns, ``"gain"`` or ``"Jn/J"``) with the
-    eigenvalue boundary drawn over it, plus ``disagreement.md``; returns the written paths."""
-    raise NotImplementedError
+               observer_fmu: Optional[str] = None) -> List[Path]:
+    """One heat map per metric over ``axes`` with the eigenvalue boundary, and ``disagreement.md``.
 
+    ``dest`` receives ``map_<metric>.png`` for each metric (default :data:`MAP_METRICS`, those the
+    table has) and ``disagreement.md``; returns the written paths.  ``observer_fmu`` (or the
+    table's ``observer_fmu`` column) selects the analytic boundary of that observer.
+    """
+    from ..paper.figures import _pyplot
 
-def disagreement_markdown(table: Any) -> str:
-    """Where the co-simulation and the eigenvalues disagree on stability, with counts (markdown)."""
-    raise NotImplementedError
+    if len(axes) != 2:
+        raise ParameterError(f"axes = {list(axes)!r} must name exactly two axes")
+    columns = columns_of(table)
+    if observer_fmu is None and "observer_fmu" in columns:
+        names = np.unique(np.asarray(columns["observer_fmu"]).astype(str))
+        observer_fmu = str(names[0]) if names.size == 1 and names[0] not in ("", "None") else None
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    plt = _pyplot()
+    radius = plane(columns, axes[0], axes[1], "eig_spectral_radius")
+    boundary = eigen_boundary(columns, radius, observer_fmu)
+    written = []
+    for metric in metrics or [m for m in MAP_METRICS if m in columns]:
+        pl = plane(columns, axes[0], axes[1], metric)
+        fig, ax = plt.subplots(figsize=(6.0, 4.5))
+        draw(ax, pl, metric, boundary, radius)
+        ax.set_title(metric + (f" ({observer_fmu})" if observer_fmu else ""))
+        fig.tight_layout()
+        path = dest / f"map_{metric}.png"
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(path)
+    path = dest / "disagreement.md"
+    path.write_text(disagreement_markdown(columns, axes), encoding="utf-8")
+    written.append(path)
+    return written
