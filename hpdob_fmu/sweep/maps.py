@@ -253,8 +253,7 @@ def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.nda
     norm = None
     if metric in LOG_SCALE and finite.size and finite.min() > 0:
         norm = colors.LogNorm(vmin=finite.min(), vmax=finite.max())
-    cmap = colormaps["viridis"].copy()
-    cmap.set_bad("0.85")
+    cmap = colormaps["viridis"].with_extremes(bad="0.85")
     mesh = ax.pcolormesh(_edges(pl.x), _edges(pl.y), np.ma.masked_invalid(shown), cmap=cmap, norm=norm,
                          shading="flat")
     ii, jj = np.nonzero(pl.unstable)
