@@ -1,9 +1,8 @@
-"""Sweeps: many closed-loop co-simulations over a grid (and random samples) of FMU parameters.
+"""Sweeps: many closed-loop co-simulations over a grid of parameters, their metrics and maps.
 
-A sweep file (TOML, :mod:`.spec`) names a system, the stop time and the axes; :mod:`.cells`
-expands it into cells (one full set of parameter values each); :mod:`.run` co-simulates one cell
-through the FMUs, reusing a worker's FMU instances across cells; :mod:`.executors` runs the cells
-serially, on a local process pool or on a Dask cluster; :mod:`.table` writes one row per cell as
-cells finish (CSV, then Parquet) and reads it back; :mod:`.metrics` turns one cell's result into
-the table's metric columns and :mod:`.maps` draws them.  ``hpdob-fmu sweep`` is the command.
+- ``spec``, ``cells``, ``run``, ``executors``, ``table``: the sweep file, its cells, running them
+  (serially, on a process pool or on a Dask cluster) and the result table;
+- :mod:`.metrics`: the metric columns of one cell (errors, divergence, eigenvalue prediction);
+- :mod:`.maps`: heat maps over two axes with the eigenvalue boundary, and where simulation and
+  eigenvalues disagree.
 """
