@@ -9,29 +9,29 @@
 - :mod:`.plots`, :mod:`.report`: figures and the ``hpdob-fmu analyze`` report.
 """
 
-from .closed_loop import (
-    SCHEDULES,
-    LoopSpec,
-    closed_loop_matrix,
-    fast_mode_radius,
-    paper_configurations,
-    spectral_radii,
-    spectral_radius,
-)
-from .report import AnalysisSetup, compute_report, write_report
-from .stability import critical_gain, critical_ratio, stability_boundary, stability_map
-from .transfer import (
-    NOISE_CHANNELS,
-    DiscreteTF,
-    error_tf,
-    estimate_tf,
-    frequency_grid,
-    frequency_response,
-    noise_tf,
-    nyquist_gain,
-    predictor_tf,
-    rms_gain,
-)
+import importlib
+
+# Imported on first use (PEP 562): the report and the transfer functions pull in scipy.signal and
+# matplotlib, which a caller of the closed-loop matrix alone (a sweep worker) should not pay for.
+_MODULES = {
+    "closed_loop": ("SCHEDULES", "LoopSpec", "closed_loop_matrix", "fast_mode_radius", "paper_configurations",
+                    "spectral_radii", "spectral_radius"),
+    "report": ("AnalysisSetup", "compute_report", "write_report"),
+    "stability": ("critical_gain", "critical_ratio", "stability_boundary", "stability_map"),
+    "transfer": ("NOISE_CHANNELS", "DiscreteTF", "error_tf", "estimate_tf", "frequency_grid", "frequency_response",
+                 "noise_tf", "nyquist_gain", "predictor_tf", "rms_gain"),
+}
+_EXPORTS = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str):
+    """Import the submodule that defines ``name`` on first use."""
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "AnalysisSetup",

@@ -9,6 +9,16 @@
   :func:`~.report.make_paper` behind ``hpdob-fmu paper``.
 """
 
-from .report import PaperOutput, make_paper
+import importlib
+
+
+def __getattr__(name: str):
+    """``PaperOutput`` and ``make_paper`` from :mod:`.report`, imported on first use (it pulls in matplotlib)."""
+    if name in ("PaperOutput", "make_paper"):
+        value = getattr(importlib.import_module(".report", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["PaperOutput", "make_paper"]
