@@ -139,12 +139,13 @@ def markdown(results: list, info: dict, command: str) -> str:
     return "\n".join(lines)
 
 
-def update_results(path: Path, section: str) -> None:
-    """Replace this benchmark's section of ``path`` (or append it), leaving the rest as it is."""
+def update_results(path: Path, section: str, start: str = START, end: str = END) -> None:
+    """Replace this benchmark's section of ``path`` (or append it), leaving the rest as it is
+    (``start``, ``end``: the markers of the section, another benchmark script's for its own)."""
     text = path.read_text() if path.exists() else "# Benchmarks\n"
-    if START in text and END in text:
-        before, _, rest = text.partition(START)
-        _, _, after = rest.partition(END)
+    if start in text and end in text:
+        before, _, rest = text.partition(start)
+        _, _, after = rest.partition(end)
         text = before + section + after
     else:
         text = text.rstrip("\n") + "\n\n" + section + "\n"
