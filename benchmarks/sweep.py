@@ -40,7 +40,7 @@ def spec_text(stop_time: float, gains: int, ratios: int) -> str:
         [[axis]]
         name = "gain"
         parameters = ["observer.g_p", "observer.g_o"]
-        linspace = [0.05, 0.2, {gains}]
+        linspace = [0.05, 0.15, {gains}]
         [[axis]]
         name = "Jn/J"
         parameters = ["observer.Jn", "controller.Jn"]

@@ -34,7 +34,7 @@ from typing import Any, Callable, Deque, Dict, List, Optional, Sequence, Union
 
 from ..core.errors import UsageError
 from .cells import Cell, cell_id
-from .run import Context, failed_row, run_cell
+from .run import Context, close_runners, failed_row, run_cell
 
 Row = Dict[str, Any]
 OnRow = Callable[[Row], None]
@@ -51,27 +51,35 @@ def _progress(total: int, progress: Optional[bool], desc: str):
 
 def run_serial(context: Context, cells: Sequence[Cell], on_row: OnRow, progress: Optional[bool] = None) -> None:
     """Run ``cells`` one after the other in this process."""
-    with _progress(len(cells), progress, "sweep (serial)") as bar:
-        for cell in cells:
-            try:
-                row = run_cell(context, cell)
-            except Exception as error:  # noqa: BLE001 - recorded, not raised: the sweep goes on
-                row = failed_row(context, cell, f"{type(error).__name__}: {error}")
-            on_row(row)
-            bar.update(1)
+    try:
+        with _progress(len(cells), progress, "sweep (serial)") as bar:
+            for cell in cells:
+                try:
+                    row = run_cell(context, cell)
+                except Exception as error:  # noqa: BLE001 - recorded, not raised: the sweep goes on
+                    row = failed_row(context, cell, f"{type(error).__name__}: {error}")
+                on_row(row)
+                bar.update(1)
+    finally:
+        close_runners(context)
 
 
 def _worker(context: Context, connection) -> None:
     """A pool worker: receive ``(index, cell)``, send ``(index, row or None, error text)``; None ends."""
-    while True:
-        message = connection.recv()
-        if message is None:
-            return
-        index, cell = message
-        try:
-            connection.send((index, run_cell(context, cell), ""))
-        except Exception as error:  # noqa: BLE001 - reported to the parent, which retries the cell
-            connection.send((index, None, f"{type(error).__name__}: {error}"))
+    try:
+        while True:
+            message = connection.recv()
+            if message is None:
+                return
+            index, cell = message
+            try:
+                connection.send((index, run_cell(context, cell), ""))
+            except Exception as error:  # noqa: BLE001 - reported to the parent, which retries the cell
+                connection.send((index, None, f"{type(error).__name__}: {error}"))
+    except (KeyboardInterrupt, EOFError, BrokenPipeError):  # Ctrl-C reaches the whole group; the parent reports it
+        return
+    finally:
+        close_runners(context)
 
 
 @dataclass

@@ -29,8 +29,10 @@ A cell's numerical fate is a result, never an exception:
 
 from __future__ import annotations
 
+import atexit
 import math
 import os
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple
@@ -82,11 +84,13 @@ class CellRunner:
         master = Master(self.system, schedule=self.context.schedule,
                         start_values={p: cell[p] for p in self.context.swept})
         names = master.plan.output_names
-        tracking = (names.index("controller.q_ref"), names.index("plant.q_true"))
+        watched = all(n in names for n in ("controller.q_ref", "plant.q_true"))
+        tracking = (names.index("controller.q_ref"), names.index("plant.q_true")) if watched else None
         estimate = names.index("observer.tau_hat") if "observer.tau_hat" in names else None
         seen = [0]
 
         def diverged(values: np.ndarray, rows: int) -> bool:
+            """Whether a row recorded since the last call crossed a divergence bound."""
             block = values[seen[0]:rows]
             seen[0] = rows
             error = block[:, tracking[0]] - block[:, tracking[1]]
@@ -94,7 +98,7 @@ class CellRunner:
 
         try:
             result = master.run(stop_time=self.context.stop_time, progress=False, instances=self.instances,
-                                stop_when=diverged)
+                                stop_when=diverged if watched else None)
         except CosimError as error:
             result = error.result
             t_end = float(result["time"][-1]) if result is not None and len(result) else float("nan")
@@ -120,15 +124,25 @@ class CellRunner:
             self.instances.close()
 
 
-_RUNNERS: Dict[Context, CellRunner] = {}
+_RUNNERS: Dict[Tuple[Context, int], CellRunner] = {}
 
 
 def run_cell(context: Context, cell: Cell) -> Dict[str, Any]:
-    """The table row of ``cell``, with this process's runner of ``context`` (created on first use)."""
-    runner = _RUNNERS.get(context)
+    """The table row of ``cell``, with this thread's runner of ``context`` (created on first use;
+    a Dask worker may run cells in several threads, and FMU instances are not shared between them)."""
+    key = (context, threading.get_ident())
+    runner = _RUNNERS.get(key)
     if runner is None:
-        runner = _RUNNERS[context] = CellRunner(context)
+        if not _RUNNERS:
+            atexit.register(close_runners)  # the extracted FMUs are deleted when the process ends
+        runner = _RUNNERS[key] = CellRunner(context)
     return runner.run(cell)
+
+
+def close_runners(context: Optional[Context] = None) -> None:
+    """Free the FMU instances of this process's runners (of ``context``, or all)."""
+    for key in [k for k in _RUNNERS if context is None or k[0] == context]:
+        _RUNNERS.pop(key).close()
 
 
 def failed_row(context: Context, cell: Mapping[str, Any], reason: str) -> Dict[str, Any]:

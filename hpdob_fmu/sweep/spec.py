@@ -276,6 +276,11 @@ def _axis(entry: Mapping[str, Any], index: int, where: str, components: Mapping[
         for p in parameters:
             checked = [check_value(p, v, components, at) for v in values]
         values = checked
+    else:  # factors of the parameter `times`: the products are checked per cell
+        bad = [v for v in values if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)]
+        if bad:
+            raise SweepError(f"{at}: {sources[0]} value {bad[0]!r} is not a finite number")
+        values = [float(v) for v in values]
     return Axis(name, tuple(parameters), tuple(values), times)
 
 

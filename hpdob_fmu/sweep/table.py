@@ -6,8 +6,8 @@ columns (:data:`~hpdob_fmu.sweep.metrics.METRIC_COLUMNS`), in the order of the f
 Each row is written and flushed when its cell finishes, so an interrupted sweep keeps every
 finished cell and a resumed one skips them (:func:`done_ids`).  Floats are written with ``repr``
 (the shortest text that reads back to the same double), so a value read back is bit-identical to
-the one computed.  :func:`write_parquet` writes the same table as Parquet (through polars, whose
-writer is pyarrow-compatible) once the sweep ends; :func:`read` reads either into a polars
+the one computed.  :func:`write_parquet` writes the same table as Parquet (pyarrow) once the sweep
+ends; :func:`read` reads either into a polars
 ``DataFrame`` with typed columns (bool, int, float or str per column).
 """
 
@@ -123,9 +123,11 @@ def read(path: Union[str, Path]):
 
 def write_parquet(csv_path: Union[str, Path], parquet_path: Union[str, Path]) -> Path:
     """Write the CSV table as Parquet (same columns, typed as :func:`read` types them)."""
+    import pyarrow.parquet as pq
+
     from ..atomic import replaced_when_complete
 
     frame = read(csv_path)
     with replaced_when_complete(parquet_path) as partial:
-        frame.write_parquet(partial)
+        pq.write_table(frame.to_arrow(), partial)
     return Path(parquet_path)
