@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shutil
 import textwrap
 
 import numpy as np
@@ -190,3 +191,26 @@ def test_the_command_runs_a_sweep_and_says_where_the_table_is(spec_file, fmu_dir
     assert code == 0, out
     assert "4 cells (0 skipped" in out and "serial, pythonfmu FMUs" in out
     assert (tmp_path / "cli" / table.CSV_NAME).is_file() and (tmp_path / "cli" / table.PARQUET_NAME).is_file()
+
+
+def test_without_fmus_the_native_ones_are_built_else_the_pythonfmu_ones(spec_file, fmu_dir, tmp_path, monkeypatch):
+    from hpdob_fmu.core.errors import UsageError
+    from hpdob_fmu.fmus import flavours
+
+    asked = []
+
+    def build(flavour, dest):  # this machine "cannot" build the native flavour; PythonFMU is copied
+        asked.append(flavour)
+        if flavour != "pythonfmu":
+            raise UsageError(f"cannot build the {flavour} FMUs here (no compiler in this test)")
+        return shutil.copytree(fmu_dir, dest)
+
+    monkeypatch.setattr(flavours, "build", build)
+    lines = []
+    out = run_sweep(spec_file, tmp_path / "out", workers=0, log=lines.append)
+    assert asked == ["native2", "pythonfmu"] and out.flavour == "pythonfmu"
+    assert any("(no compiler in this test); building the PythonFMU FMUs instead" in line for line in lines)
+    assert {r["flavour"] for r in table.read(out.csv).to_dicts()} == {"pythonfmu"}
+    (tmp_path / "out" / table.CSV_NAME).unlink()
+    again = run_sweep(spec_file, tmp_path / "out", workers=0, log=lines.append)  # the folder's FMUs, not rebuilt
+    assert asked == ["native2", "pythonfmu"] and again.flavour == "pythonfmu"
