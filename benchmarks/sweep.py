@@ -6,7 +6,7 @@ every cell of the full stop time, through the native FMI 2.0 FMUs (built into a 
 unless ``--fmu-dir`` is given).  Results go to their own section of ``benchmarks/RESULTS.md``
 (between the markers below) and to ``benchmarks/sweep.json``.
 
-    python benchmarks/sweep.py              # 40 cells of 8 s (about 2 min on 2 cores)
+    python benchmarks/sweep.py              # 80 cells of 8 s (about 2 min on 2 quiet cores)
     python benchmarks/sweep.py --smoke      # 4 cells of 0.1 s, results printed only (CI)
 """
 
@@ -16,6 +16,7 @@ import argparse
 import datetime
 import json
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -29,7 +30,7 @@ from estimate_io import update_results  # noqa: E402
 
 START, END = "<!-- sweep: start -->", "<!-- sweep: end -->"
 TARGETS = {"speedup_2_workers": 1.7, "cell_over_master_run": 1.1}
-FULL = dict(stop_time=8.0, gains=5, ratios=8, repeats=5)
+FULL = dict(stop_time=8.0, gains=8, ratios=10, repeats=3)
 SMOKE = dict(stop_time=0.1, gains=2, ratios=2, repeats=1)
 
 
@@ -53,12 +54,15 @@ def timed_sweep(spec: Path, dest: Path, fmu_dir: Path, **executor) -> dict:
     """Wall time of one whole sweep (workers started, every cell run, table written)."""
     from hpdob_fmu.sweep.driver import run_sweep
 
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     out = run_sweep(spec, dest, fmu_dir=fmu_dir, progress=False, log=lambda line: None, **executor)
     seconds = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)  # the pool's workers, ended with the sweep
     if out.statuses != {"ok": out.cells}:
         raise SystemExit(f"benchmark sweep: expected every cell ok, got {out.statuses}")
-    return {"seconds": seconds, "cells": out.cells, "cells_per_s": out.cells / seconds}
+    cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+    return {"seconds": seconds, "cells": out.cells, "cells_per_s": out.cells / seconds, "worker_cpu_seconds": cpu}
 
 
 def executors(spec: Path, work: Path, fmu_dir: Path, repeats: int) -> dict:
@@ -71,7 +75,9 @@ def executors(spec: Path, work: Path, fmu_dir: Path, repeats: int) -> dict:
             runs["pool_1"].append(timed_sweep(spec, work / f"p1_{i}", fmu_dir, workers=1))
             runs["pool_2"].append(timed_sweep(spec, work / f"p2_{i}", fmu_dir, workers=2))
             runs["dask_2"].append(timed_sweep(spec, work / f"d2_{i}", fmu_dir, scheduler=cluster.scheduler_address))
-    out = {name: {"seconds": statistics.median(r["seconds"] for r in rs), "cells": rs[0]["cells"]}
+    out = {name: {"seconds": statistics.median(r["seconds"] for r in rs), "cells": rs[0]["cells"],
+                  "worker_cpu_seconds": statistics.median(r["worker_cpu_seconds"] for r in rs),
+                  "runs_seconds": [r["seconds"] for r in rs]}
            for name, rs in runs.items()}
     for r in out.values():
         r["cells_per_s"] = r["cells"] / r["seconds"]
@@ -130,10 +136,11 @@ def markdown(results: dict, command: str) -> str:
              f"({c['steps']} steps) of the HPDOb2 loop over a stable part of the (gain x Jn/J) plane, native FMI 2.0 "
              f"FMUs, {os.cpu_count()} cores; medians of {results['repeats']} interleaved runs.  Whole sweeps: workers "
              "started, every cell run, the table written (CSV as cells finish, Parquet at the end).", "",
-             "| executor | time [s] | cells/s |", "|---|---|---|"]
+             "| executor | time [s] | cells/s | worker CPU [s] |", "|---|---|---|---|"]
     for name, label in (("pool_1", "local pool, 1 worker"), ("pool_2", "local pool, 2 workers"),
                         ("dask_2", "Dask LocalCluster, 2 worker processes")):
-        lines.append(f"| {label} | {e[name]['seconds']:.2f} | {e[name]['cells_per_s']:.2f} |")
+        cpu = f"{e[name]['worker_cpu_seconds']:.2f}" if name != "dask_2" else "-"
+        lines.append(f"| {label} | {e[name]['seconds']:.2f} | {e[name]['cells_per_s']:.2f} | {cpu} |")
     lines += ["",
               f"- 1 -> 2 workers: {e['speedup_2_workers']:.2f}x (target >= {TARGETS['speedup_2_workers']}: "
               f"{verdict(e['speedup_2_workers'], TARGETS['speedup_2_workers'], True)}).",
@@ -146,7 +153,10 @@ def markdown(results: dict, command: str) -> str:
               f"and eigenvalues included, {1e3 * c['cell_row']:.0f} ms ({c['row_over_master_run']:.2f}x).",
               f"- Loading the FMUs per cell instead of resetting them: {1e3 * c['cell_reloading']:.0f} ms per cell, "
               f"{c['reuse_speedup']:.2f}x the reused cell.", "",
-              f"Load average at the end (1, 5, 15 min): {results['load']}.  Raw numbers: `benchmarks/sweep.json`.", END]
+              f"Load average (1, 5, 15 min) at the start: {results['load_start']}, at the end: {results['load']} "
+              "(other jobs on the machine take cores from the workers: the speed-up is only meaningful near 0).  "
+              "Worker CPU: user + system time of the pool's worker processes (Dask's are not children of the "
+              "benchmark).  Raw numbers: `benchmarks/sweep.json`.", END]
     return "\n".join(lines)
 
 
@@ -165,7 +175,8 @@ def main(argv=None) -> int:
             fmu_dir = build("native2", work / "fmus")
         spec = work / "bench.toml"
         spec.write_text(spec_text(sizes["stop_time"], sizes["gains"], sizes["ratios"]))
-        results = {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        load_start = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+        results = {"load_start": load_start, "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
                    "stop_time": sizes["stop_time"], "repeats": sizes["repeats"], "targets": TARGETS,
                    "cell": one_cell(spec, work, Path(fmu_dir).resolve(), max(sizes["repeats"], 3)),
                    "executors": executors(spec, work, Path(fmu_dir).resolve(), sizes["repeats"])}
