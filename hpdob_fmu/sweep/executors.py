@@ -196,6 +196,10 @@ def run_dask(context: Context, cells: Sequence[Cell], on_row: OnRow, scheduler: 
                 on_row(row)
                 bar.update(1)
     finally:
+        try:  # free the workers' FMU instances and delete their extracted FMUs (they outlive the sweep)
+            client.run(close_runners, context)
+        except Exception:  # noqa: BLE001 - a worker that is gone has nothing to free
+            pass
         client.close()
 
 

@@ -47,9 +47,9 @@ RUNNER_COLUMNS = ("flavour", "status", "reason", "t_end")
 """Columns the runner adds to a cell's parameters (before the metric columns)."""
 
 CRASH_ENV = "HPDOB_FMU_SWEEP_CRASH"
-"""Test hook: a worker whose cell has this ``cell_id`` (or ``*`` for any) exits abruptly, as a
-worker killed by the system would; ``NAME=ID:N`` crashes only the first N attempts (counted by
-files in the folder ``NAME_DIR``)."""
+"""Test hook: a worker whose cell has one of these comma-separated ``cell_id`` (``*``: any) exits
+abruptly, as a worker killed by the system would; ``ID:N`` crashes only the first N attempts at
+that cell (counted by files in the folder named by ``HPDOB_FMU_SWEEP_CRASH_DIR``)."""
 
 
 @dataclass(frozen=True)
@@ -163,13 +163,15 @@ def _crash_hook(cell: Mapping[str, Any]) -> None:
     wanted = os.environ.get(CRASH_ENV)
     if not wanted:
         return
-    target, _, times = wanted.partition(":")
-    if target not in ("*", cell_id(cell)):
-        return
-    if times:
-        folder = Path(os.environ[CRASH_ENV + "_DIR"])
-        done = len(list(folder.glob(f"{cell_id(cell)}.*")))
-        if done >= int(times):
-            return
-        (folder / f"{cell_id(cell)}.{done}").touch()
-    os._exit(70)
+    identity = cell_id(cell)
+    for entry in wanted.split(","):
+        target, _, times = entry.partition(":")
+        if target not in ("*", identity):
+            continue
+        if times:
+            folder = Path(os.environ[CRASH_ENV + "_DIR"])
+            done = len(list(folder.glob(f"{identity}.*")))
+            if done >= int(times):
+                return
+            (folder / f"{identity}.{done}").touch()
+        os._exit(70)

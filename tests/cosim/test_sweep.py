@@ -170,18 +170,20 @@ def test_a_dying_worker_loses_only_its_cell_which_is_retried_once(spec_file, fmu
     cells = expand(load(spec_file))
     once, always = cell_id(cells[0]), cell_id(cells[1])
     run_sweep(spec_file, tmp_path / "serial", workers=0, fmu_dir=fmu_dir, log=lambda line: None)
-    monkeypatch.setenv(CRASH_ENV, f"{once}:1")  # the first attempt at this cell kills its worker
+    # the first attempt at one cell kills its worker, and every attempt at another
+    monkeypatch.setenv(CRASH_ENV, f"{once}:1,{always}")
     monkeypatch.setenv(CRASH_ENV + "_DIR", str(tmp_path))
     out = run_sweep(spec_file, tmp_path / "crash", workers=2, fmu_dir=fmu_dir, log=lambda line: None)
-    assert "failed" not in out.statuses and sum(out.statuses.values()) == 4, out.statuses
-    _assert_same_table(_sorted_rows(tmp_path / "serial"), _sorted_rows(tmp_path / "crash"))
-    monkeypatch.setenv(CRASH_ENV, always)  # every attempt at this one
-    out = run_sweep(spec_file, tmp_path / "dies", workers=2, fmu_dir=fmu_dir, log=lambda line: None)
+    assert out.statuses.get("failed") == 1 and sum(out.statuses.values()) == 4, out.statuses
+    assert len(list(tmp_path.glob(f"{once}.*"))) == 1  # it crashed once, then ran
     rows = {r["cell_id"]: r for r in table.read(out.csv).to_dicts()}
-    assert len(rows) == 4 and rows[always]["status"] == "failed"
+    assert rows[always]["status"] == "failed" and rows[always]["t_end"] != rows[always]["t_end"]  # NaN
     assert "worker process died (exit code 70) (twice" in rows[always]["reason"]
     assert math.isnan(rows[always]["rms_tracking_error"]) and isinstance(rows[always]["eig_stable"], bool)
-    assert all(r["status"] != "failed" for i, r in rows.items() if i != always)
+    serial = {r["cell_id"]: r for r in table.read(tmp_path / "serial" / table.CSV_NAME).to_dicts()}
+    for identity, row in rows.items():  # the other cells, the retried one included, as run serially
+        if identity != always:
+            assert all(_same(row[k], serial[identity][k]) for k in row), identity
 
 
 def test_the_command_runs_a_sweep_and_says_where_the_table_is(spec_file, fmu_dir, tmp_path, capsys):
