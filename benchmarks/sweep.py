@@ -82,6 +82,8 @@ def executors(spec: Path, work: Path, fmu_dir: Path, repeats: int) -> dict:
     for r in out.values():
         r["cells_per_s"] = r["cells"] / r["seconds"]
     out["speedup_2_workers"] = out["pool_1"]["seconds"] / out["pool_2"]["seconds"]
+    # what the speed-up would be with a core per worker: the work of each run over two cores
+    out["cpu_bound_speedup_2_workers"] = 2 * out["pool_1"]["worker_cpu_seconds"] / out["pool_2"]["worker_cpu_seconds"]
     out["dask_over_pool"] = out["dask_2"]["seconds"] / out["pool_2"]["seconds"]
     out["dask_overhead_per_cell_ms"] = 1e3 * (out["dask_2"]["seconds"] - out["pool_2"]["seconds"]) / out["pool_2"]["cells"]
     return out
@@ -89,7 +91,8 @@ def executors(spec: Path, work: Path, fmu_dir: Path, repeats: int) -> dict:
 
 def one_cell(spec_path: Path, work: Path, fmu_dir: Path, repeats: int) -> dict:
     """One cell in a warm worker (reused instances; simulation alone and the whole row with the
-    metrics), loading per cell, and one plain ``Master.run`` of the same cell: interleaved, medians."""
+    metrics), loading per cell, and one plain ``Master.run`` of the same cell: interleaved, medians
+    of this process's CPU time (the wall times, also kept, move with the other jobs' load)."""
     from hpdob_fmu.cosim.master import Master
     from hpdob_fmu.sweep.cells import expand
     from hpdob_fmu.sweep.driver import context_of
@@ -101,26 +104,27 @@ def one_cell(spec_path: Path, work: Path, fmu_dir: Path, repeats: int) -> dict:
     context = context_of(spec, work, fmu_dir, "native2")
     reused, reloading = CellRunner(context), CellRunner(context, reuse=False)
     start_values = {p: cell[p] for p in context.swept}
-    times = {"master_run": [], "cell_simulate": [], "cell_row": [], "cell_reloading": []}
+    cases = {"master_run": lambda: Master(reused.system, start_values=start_values).run(stop_time=spec.stop_time,
+                                                                                      progress=False),
+             "cell_simulate": lambda: reused.simulate(cell), "cell_row": lambda: reused.run(cell),
+             "cell_reloading": lambda: reloading.simulate(cell)}
+    cpu = {name: [] for name in cases}
+    wall = {name: [] for name in cases}
     try:
         reused.run(cell)  # warm: the worker's first cell loads the FMUs
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            Master(reused.system, start_values=start_values).run(stop_time=spec.stop_time, progress=False)
-            t1 = time.perf_counter()
-            reused.simulate(cell)
-            t2 = time.perf_counter()
-            reused.run(cell)
-            t3 = time.perf_counter()
-            reloading.simulate(cell)
-            t4 = time.perf_counter()
-            for name, seconds in zip(times, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
-                times[name].append(seconds)
+            for name, case in cases.items():
+                c0, t0 = time.process_time(), time.perf_counter()
+                case()
+                cpu[name].append(time.process_time() - c0)
+                wall[name].append(time.perf_counter() - t0)
     finally:
         reused.close()
         reloading.close()
-    out = {name: statistics.median(ts) for name, ts in times.items()}
+    out = {name: statistics.median(ts) for name, ts in cpu.items()}
+    out["wall"] = {name: statistics.median(ts) for name, ts in wall.items()}
     out["steps"] = spec.n_steps
+    out["repeats"] = repeats
     out["cell_over_master_run"] = out["cell_simulate"] / out["master_run"]
     out["row_over_master_run"] = out["cell_row"] / out["master_run"]
     out["reuse_speedup"] = out["cell_reloading"] / out["cell_simulate"]
@@ -143,9 +147,12 @@ def markdown(results: dict, command: str) -> str:
         lines.append(f"| {label} | {e[name]['seconds']:.2f} | {e[name]['cells_per_s']:.2f} | {cpu} |")
     lines += ["",
               f"- 1 -> 2 workers: {e['speedup_2_workers']:.2f}x (target >= {TARGETS['speedup_2_workers']}: "
-              f"{verdict(e['speedup_2_workers'], TARGETS['speedup_2_workers'], True)}).",
+              f"{verdict(e['speedup_2_workers'], TARGETS['speedup_2_workers'], True)}); from the workers' CPU "
+              f"time, with a free core per worker: {e['cpu_bound_speedup_2_workers']:.2f}x (2 x CPU of 1 worker / "
+              "CPU of 2 workers: the second worker's start-up is the only extra work).",
               f"- Dask over the pool (2 workers each): {e['dask_over_pool']:.2f}x, "
               f"{e['dask_overhead_per_cell_ms']:+.0f} ms per cell.",
+              "", "Single cells (CPU time of this process, medians; the wall times move with the load):", "",
               f"- One cell in a warm worker (FMU instances reset, not reloaded): {1e3 * c['cell_simulate']:.0f} ms "
               f"against {1e3 * c['master_run']:.0f} ms for a plain `Master.run` of the same cell (which extracts and "
               f"loads the FMUs): {c['cell_over_master_run']:.2f}x (target <= {TARGETS['cell_over_master_run']}: "
@@ -178,7 +185,7 @@ def main(argv=None) -> int:
         load_start = ", ".join(f"{v:.1f}" for v in os.getloadavg())
         results = {"load_start": load_start, "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
                    "stop_time": sizes["stop_time"], "repeats": sizes["repeats"], "targets": TARGETS,
-                   "cell": one_cell(spec, work, Path(fmu_dir).resolve(), max(sizes["repeats"], 3)),
+                   "cell": one_cell(spec, work, Path(fmu_dir).resolve(), max(sizes["repeats"], 7)),
                    "executors": executors(spec, work, Path(fmu_dir).resolve(), sizes["repeats"])}
     results["load"] = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     command = "python benchmarks/sweep.py" + (" --smoke" if args.smoke else "")
