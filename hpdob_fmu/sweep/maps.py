@@ -39,6 +39,9 @@ AXIS_ALIASES = {"Jn/J": ("observer.Jn/plant.J", "controller.Jn/plant.J"),
                 "gain": ("observer.g", "observer.g_o")}
 """Axis names that stand for the first of their columns (or column ratios) present in the table."""
 
+GAIN_COLUMNS = ("observer.g", "observer.g_o", "observer.g_p")
+"""Columns that are the gain of :func:`~hpdob_fmu.analysis.stability.stability_boundary` (with ``g_p = g_o``)."""
+
 MAP_METRICS = ("rms_tracking_error", "max_tracking_error", "rms_estimation_error_sampled",
                "rms_estimation_error_mean", "t_divergence", "eig_fast_radius")
 """Metrics that :func:`write_maps` draws by default."""
@@ -75,6 +78,8 @@ def axis_values(columns: Columns, axis: str) -> Tuple[str, np.ndarray]:
     ParameterError
         If the axis names no column of the table (the message lists the ones it has).
     """
+    if axis in columns:  # a column, e.g. the one the sweep writes for each named axis
+        return axis, np.asarray(columns[axis], dtype=float)
     for name in AXIS_ALIASES.get(axis, (axis,)):
         parts = name.split("/")
         if all(p in columns for p in parts) and len(parts) in (1, 2):
@@ -148,6 +153,19 @@ def _constant(columns: Columns, name: str) -> Optional[float]:
     return float(values[0]) if values.size == 1 else None
 
 
+def _is_gain(columns: Columns, values: np.ndarray) -> bool:
+    """Whether an axis's values are the observer gain (a column named so, or an axis that sets it)."""
+    return any(c in columns and np.array_equal(values, np.asarray(columns[c], float)) for c in GAIN_COLUMNS)
+
+
+def _is_ratio(columns: Columns, values: np.ndarray) -> bool:
+    """Whether an axis's values are the observer's ``Jn / plant.J`` (to round-off)."""
+    if "observer.Jn" not in columns or "plant.J" not in columns:
+        return False
+    ratio = np.asarray(columns["observer.Jn"], float) / np.asarray(columns["plant.J"], float)
+    return bool(np.allclose(values, ratio, rtol=1e-12, atol=0.0))
+
+
 def eigen_boundary(columns: Columns, pl: Plane, observer_fmu: Optional[str]) -> Optional[Tuple[np.ndarray, np.ndarray]]:
     """The analytic boundary ``(ratios, g_crit)`` over the plane when it applies (module docstring), else None.
 
@@ -156,9 +174,11 @@ def eigen_boundary(columns: Columns, pl: Plane, observer_fmu: Optional[str]) -> 
     from ..analysis.stability import stability_boundary
 
     order = observer_order(observer_fmu)
-    gains, ratio = AXIS_ALIASES["gain"], AXIS_ALIASES["Jn/J"][0]
-    gain_on_x = pl.x_axis in gains and pl.y_axis == ratio
-    if order is None or not (gain_on_x or (pl.y_axis in gains and pl.x_axis == ratio)):
+    if order is None:
+        return None
+    x, y = axis_values(columns, pl.x_axis)[1], axis_values(columns, pl.y_axis)[1]
+    gain_on_x = _is_gain(columns, x) and _is_ratio(columns, y)
+    if not (gain_on_x or (_is_gain(columns, y) and _is_ratio(columns, x))):
         return None
     if order and not np.array_equal(np.asarray(columns["observer.g_p"], float), np.asarray(columns["observer.g_o"], float)):
         return None
@@ -244,14 +264,17 @@ def _label(axis: str) -> str:
 
 
 def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.ndarray]] = None,
-         eig_radius: Optional[Plane] = None, colorbar: bool = True):
-    """Draw one plane on a matplotlib axis: the heat map, crosses on simulated-unstable points, the boundary."""
+         eig_radius: Optional[Plane] = None, colorbar: bool = True, norm=None):
+    """Draw one plane on a matplotlib axis: the heat map, crosses on simulated-unstable points, the boundary.
+
+    ``boundary`` is :func:`eigen_boundary`'s curve; without it the level 1 of ``eig_radius`` is drawn.
+    ``norm`` (a matplotlib norm) fixes the colour scale, e.g. to share it between maps.
+    """
     from matplotlib import colormaps, colors
 
     shown = np.where(pl.unstable & (metric != "t_divergence"), np.nan, pl.values)
     finite = shown[np.isfinite(shown)]
-    norm = None
-    if metric in LOG_SCALE and finite.size and finite.min() > 0:
+    if norm is None and metric in LOG_SCALE and finite.size and finite.min() > 0:
         norm = colors.LogNorm(vmin=finite.min(), vmax=finite.max())
     cmap = colormaps["viridis"].with_extremes(bad="0.85")
     mesh = ax.pcolormesh(_edges(pl.x), _edges(pl.y), np.ma.masked_invalid(shown), cmap=cmap, norm=norm,
