@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "hpdob_fmu.commands.paper",
     "hpdob_fmu.commands.simulate",
     "hpdob_fmu.commands.sweep",
+    "hpdob_fmu.commands.sweep_maps",
     "hpdob_fmu.commands.verify",
 )
 

@@ -349,3 +349,29 @@ def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Se
     path.write_text(disagreement_markdown(columns, axes), encoding="utf-8")
     written.append(path)
     return written
+
+
+def spec_axes(spec) -> List[str]:
+    """The map axes a sweep file suggests: its first two grid axes (else random ones), by name."""
+    axes = [axis.name for axis in tuple(spec.axes) + tuple(spec.random)]
+    return axes[:2]
+
+
+def write_sweep_maps(spec_path: Path, dest: Path, axes: Optional[Sequence[str]] = None,
+                     metrics: Optional[Sequence[str]] = None) -> List[Path]:
+    """The maps of the sweep run from ``spec_path`` into ``dest`` (its table), into ``dest/maps``.
+
+    ``axes`` default to :func:`spec_axes`; the observer's FMU, for the analytic boundary, is the
+    one of the sweep's ``observer`` component.
+    """
+    from . import table
+    from .spec import load
+
+    spec = load(spec_path)
+    axes = list(axes) if axes else spec_axes(spec)
+    if len(axes) != 2:
+        raise ParameterError(f"{spec_path}: axes = {axes!r}: a map needs exactly two axes")
+    unknown = [m for m in metrics or () if m not in METRIC_COLUMNS]
+    if unknown:
+        raise ParameterError(f"metrics = {unknown!r} are not metric columns; they are {list(METRIC_COLUMNS)}")
+    return write_maps(table.read(dest), Path(dest) / "maps", axes, metrics, spec.components.get("observer"))
