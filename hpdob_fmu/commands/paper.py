@@ -33,6 +33,10 @@ def register(subparsers) -> None:
                              "reference: the monolithic reference only (the same numbers, faster)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar of each co-simulation run (default: when stderr is a terminal)")
+    parser.add_argument("--plane", action=argparse.BooleanOptionalAction, default=True,
+                        help="also co-simulate each observer over the (gain, Jn/J) plane on the native FMUs "
+                             "(built if needed; skipped without a C compiler) for the report's plane figure "
+                             "(default: on, with --backend fmu)")
     parser.set_defaults(run=run)
 
 
@@ -46,6 +50,6 @@ def run(args: argparse.Namespace) -> int:
         print(line, flush=True)
 
     out = make_paper(args.dest, stop_time=args.stop_time, fmu_dir=args.fmu_dir, backend=args.backend,
-                     progress=progress, log=log)
+                     progress=progress, log=log, plane=args.plane)
     print(f"report: {out.report} ({len(out.files)} files in {args.dest}, {out.seconds:.0f} s)")
     return 0

@@ -287,8 +287,9 @@ def assumptions_section(s: Mapping, runs: Sequence[Run]) -> List[str]:
 
 
 def report_text(metrics: Mapping[str, Mapping], s: Mapping, found: Sequence[Claim], runs: Sequence[Run],
-                figures: Sequence[Path], dest: Path) -> str:
-    """The Markdown of ``report.md`` (figures linked relative to ``dest``)."""
+                figures: Sequence[Path], dest: Path, plane: Sequence[str] = ()) -> str:
+    """The Markdown of ``report.md`` (figures linked relative to ``dest``; ``plane``: the lines of the
+    reference plane's section, :func:`~.plane.plane_section`)."""
     fmu_runs = [r for r in runs if r.backend == "fmu"]
     if fmu_runs:
         worst = max(r.reference_difference for r in fmu_runs)
@@ -316,6 +317,7 @@ def report_text(metrics: Mapping[str, Mapping], s: Mapping, found: Sequence[Clai
     for path in figures:
         rel = os.path.relpath(path, dest)
         lines += [f"![{path.name}]({rel})", "", CAPTIONS.get(path.name, ""), ""]
+    lines += list(plane)
     lines += assumptions_section(s, runs)
     lines += [
         "## Files",
@@ -330,6 +332,8 @@ def report_text(metrics: Mapping[str, Mapping], s: Mapping, found: Sequence[Clai
         "- `models/*.ssd` and `fmus/*.fmu` (unless `--fmu-dir` was given): the systems and FMUs that ran; "
         "re-run one with `hpdob-fmu simulate models/dob_g0.35.ssd` from this folder.",
         "- `fig*.png`: the figures above.",
+        "- `sweeps/<observer>/sweep.csv` (and `.parquet`), `sweeps/<observer>.toml`: the reference plane's sweeps and "
+        "their tables, when it ran (re-run one with `hpdob-fmu sweep sweeps/dob.toml --dest sweeps/dob`).",
         "",
     ]
     return "\n".join(lines)

@@ -39,13 +39,16 @@ PLANE_METRICS = ("rms_estimation_error_mean", "rms_tracking_error")
 AXES = ("gain", "Jn/J")
 
 
-def sweep_text(name: str, stop_time: Optional[float] = None, gains: Sequence = GAINS,
-               ratios: Sequence = RATIOS) -> str:
-    """The TOML of the reference sweep ``name`` (the committed file for the defaults)."""
+def sweep_text(name: str, stop_time: Optional[float] = None, gains: Optional[Sequence] = None,
+               ratios: Optional[Sequence] = None) -> str:
+    """The TOML of the reference sweep ``name`` (the committed file for the defaults:
+    :data:`GAINS`, :data:`RATIOS`, the scenario's stop time)."""
     from ..cosim.configurations import STOP_TIME
 
     system, label, parameters = SWEEPS[name]
     stop_time = STOP_TIME if stop_time is None else stop_time
+    gains = GAINS if gains is None else gains
+    ratios = RATIOS if ratios is None else ratios
     gain_names = " = ".join(p.split(".")[1] for p in parameters)
     n = int(gains[2]) * int(ratios[2])
     listed = ", ".join(f'"{p}"' for p in parameters)
@@ -121,11 +124,10 @@ def native_fmus(dest: Path, fmu_dir: Optional[Path], log: Callable[[str], None])
 
 
 def run_plane(dest: Path, fmu_dir: Optional[Path], stop_time: Optional[float] = None, workers: Optional[int] = None,
-              log: Callable[[str], None] = print, **sizes) -> PlaneRun:
+              log: Callable[[str], None] = print) -> PlaneRun:
     """Write and run the three reference sweeps into ``dest/<name>/`` (module docstring).
 
-    ``sizes`` (``gains``, ``ratios``) shrink the plane for tests.  Cells already in a table are
-    skipped (the sweep's resume).
+    Cells already in a table are skipped (the sweep's resume).
     """
     from ..sweep import table
     from ..sweep.driver import run_sweep
@@ -137,7 +139,7 @@ def run_plane(dest: Path, fmu_dir: Optional[Path], stop_time: Optional[float] = 
         log(f"reference plane skipped: {why}")
         return PlaneRun({}, 0, 0.0, "", workers, f"no native FMUs ({why})")
     tables, cells = {}, 0
-    for path in write_sweep_files(dest, stop_time=stop_time, **sizes):
+    for path in write_sweep_files(dest, stop_time=stop_time):
         name = path.stem
         log(f"reference plane: {name}")
         outcome = run_sweep(path, dest / name, workers=workers, fmu_dir=folder, progress=False, log=log)
@@ -161,8 +163,10 @@ def plane_figure(plane: PlaneRun, path: Path) -> Path:
     plt = _pyplot()
     names = [n for n in SWEEPS if n in plane.tables]
     columns = {n: maps.columns_of(plane.tables[n]) for n in names}
-    fig, axes = plt.subplots(len(PLANE_METRICS), len(names), figsize=(4.2 * len(names), 3.4 * len(PLANE_METRICS)),
-                             squeeze=False, sharex=True, sharey=True)
+    fig, axes = plt.subplots(len(PLANE_METRICS), len(names), figsize=(4.0 * len(names) + 1.0, 3.3 * len(PLANE_METRICS)),
+                             squeeze=False, sharex=True, sharey=True, layout="constrained")
+    radii = {n: maps.plane(columns[n], *AXES, "eig_spectral_radius") for n in names}
+    boundaries = {n: maps.eigen_boundary(columns[n], radii[n], OBSERVER_FMUS[n]) for n in names}
     for row, metric in enumerate(PLANE_METRICS):
         planes = {n: maps.plane(columns[n], *AXES, metric) for n in names}
         shown = np.concatenate([np.where(p.unstable, np.nan, p.values).ravel() for p in planes.values()])
@@ -171,9 +175,7 @@ def plane_figure(plane: PlaneRun, path: Path) -> Path:
         mesh = None
         for col, n in enumerate(names):
             ax = axes[row, col]
-            radius = maps.plane(columns[n], *AXES, "eig_spectral_radius")
-            boundary = maps.eigen_boundary(columns[n], radius, OBSERVER_FMUS[n])
-            mesh = maps.draw(ax, planes[n], metric, boundary, radius, colorbar=False, norm=norm)
+            mesh = maps.draw(ax, planes[n], metric, boundaries[n], radii[n], colorbar=False, norm=norm)
             ax.set_title(f"{SWEEPS[n][1]}: {metric}", fontsize=9)
             if row < len(PLANE_METRICS) - 1:
                 ax.set_xlabel("")

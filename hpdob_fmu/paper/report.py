@@ -145,8 +145,13 @@ def make_paper(
     backend: str = "fmu",
     progress: bool = False,
     log: Callable[[str], None] = print,
+    plane: bool = True,
 ) -> PaperOutput:
-    """Run the whole pipeline into ``dest`` (module docstring) and return what it wrote."""
+    """Run the whole pipeline into ``dest`` (module docstring) and return what it wrote.
+
+    ``plane``: also co-simulate the reference plane (:mod:`.plane`, native FMUs, ``dest/sweeps``)
+    and add its figure and section (only with the ``fmu`` backend).
+    """
     from ..cosim.results import write_csv
     from ..cosim.ssd_writer import write_models
 
@@ -178,6 +183,14 @@ def make_paper(
     log("writing figures")
     figures = write_figures(dest, aligned, aligned_on, metrics)
     files += figures
+    plane_lines: List[str] = []
+    if plane and backend == "fmu":
+        from .plane import plane_figure, plane_section, run_plane
+
+        reference_plane = run_plane(dest / "sweeps", fmu_dir, stop_time=stop_time, log=log)
+        figure = None if reference_plane.skipped else plane_figure(reference_plane, dest / "fig7_plane.png")
+        files += [figure] if figure is not None else []
+        plane_lines = plane_section(reference_plane, figure, dest)
     metrics_json = dest / "metrics.json"
     metrics_json.write_text(json.dumps(_clean(metrics), indent=2) + "\n")
     scenario = scenario_dict(stop_time)
@@ -188,6 +201,6 @@ def make_paper(
     scenario_json = dest / "scenario.json"
     scenario_json.write_text(json.dumps(_clean(scenario), indent=2) + "\n")
     report = dest / "report.md"
-    report.write_text(report_text(metrics, scenario, found, runs, figures, dest))
+    report.write_text(report_text(metrics, scenario, found, runs, figures, dest, plane_lines))
     files += [metrics_json, scenario_json, report]
     return PaperOutput(report, metrics_json, files, metrics, seconds)

@@ -57,8 +57,10 @@ LOG_SCALE = ("rms_tracking_error", "max_tracking_error", "rms_estimation_error_s
 LOWER_IS_WORSE = ("t_divergence", "eig_stable")
 """Metrics whose worst case over cells at one point is the smallest (the others: the largest)."""
 
-BOUNDARY_RATIOS = 80
+BOUNDARY_RATIOS = 40
 """Ratios ``Jn/J`` at which the analytic boundary curve is evaluated over the plane's range."""
+BOUNDARY_RTOL = 1e-6
+"""Relative tolerance of each boundary gain (the bisection of :func:`~hpdob_fmu.analysis.critical_gain`)."""
 
 
 def columns_of(table: Any) -> Columns:
@@ -197,7 +199,7 @@ def eigen_boundary(columns: Columns, pl: Plane, observer_fmu: Optional[str]) -> 
     ratio_values, gain_values = (pl.y, pl.x) if gain_on_x else (pl.x, pl.y)
     r = np.linspace(ratio_values.min(), ratio_values.max(), BOUNDARY_RATIOS)
     g = stability_boundary(order, r, schedule=str(schedules[0]), g_min=min(0.01, float(gain_values.min())),
-                           **fixed)
+                           rtol=BOUNDARY_RTOL, **fixed)
     return (g, r) if gain_on_x else (r, g)
 
 

@@ -34,7 +34,7 @@ REQUIRED = ("rms_estimation_error", "max_estimation_error", "rms_tracking_error"
 def short_run(tmp_path_factory):
     """``hpdob-fmu paper`` through the FMUs (built by the command) on a 1.1 s horizon."""
     dest = tmp_path_factory.mktemp("paper")
-    assert main(["paper", "--dest", str(dest), "--stop-time", str(SHORT), "--no-progress"]) == 0
+    assert main(["paper", "--dest", str(dest), "--stop-time", str(SHORT), "--no-progress", "--no-plane"]) == 0
     return dest
 
 
