@@ -146,11 +146,13 @@ def make_paper(
     progress: bool = False,
     log: Callable[[str], None] = print,
     plane: bool = True,
+    plane_workers: Optional[int] = None,
 ) -> PaperOutput:
     """Run the whole pipeline into ``dest`` (module docstring) and return what it wrote.
 
     ``plane``: also co-simulate the reference plane (:mod:`.plane`, native FMUs, ``dest/sweeps``)
-    and add its figure and section (only with the ``fmu`` backend).
+    and add its figure and section (only with the ``fmu`` backend); ``plane_workers``: the sweep's
+    ``workers`` (default: a process per core; 0: in this process).
     """
     from ..cosim.results import write_csv
     from ..cosim.ssd_writer import write_models
@@ -187,7 +189,7 @@ def make_paper(
     if plane and backend == "fmu":
         from .plane import plane_figure, plane_section, run_plane
 
-        reference_plane = run_plane(dest / "sweeps", fmu_dir, stop_time=stop_time, log=log)
+        reference_plane = run_plane(dest / "sweeps", fmu_dir, stop_time=stop_time, workers=plane_workers, log=log)
         figure = None if reference_plane.skipped else plane_figure(reference_plane, dest / "fig7_plane.png")
         files += [figure] if figure is not None else []
         plane_lines = plane_section(reference_plane, figure, dest)
