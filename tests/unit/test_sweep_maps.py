@@ -109,3 +109,51 @@ def test_write_maps_writes_one_figure_per_metric_and_the_summary(tmp_path):
     assert "| co-simulation stable | 6 | 0 |" in written[-1].read_text()
     with pytest.raises(ParameterError, match="exactly two"):
         maps.write_maps(t, tmp_path, ["gain"])
+
+
+PLANE = """
+system = "hpdob2_g0.15"
+stop_time = 0.01
+
+[[axis]]
+name = "gain"
+parameters = ["observer.g_p", "observer.g_o"]
+values = [0.15, 0.3]
+
+[[axis]]
+name = "Jn/J"
+parameters = ["observer.Jn", "controller.Jn"]
+times = "plant.J"
+values = [1.0, 4.5]
+"""
+
+
+def test_sweep_maps_command_on_a_written_table(tmp_path, capsys):
+    """HPDOb2 becomes unstable at Jn/J = 5.0 for g = 0.15 and 2.8 for g = 0.3 (docs/paper.md): of this
+    plane only (0.3, 4.5) is; the table says the co-simulation diverged there alone."""
+    from hpdob_fmu.cli import main
+    from hpdob_fmu.sweep import table
+    from hpdob_fmu.sweep.cells import cell_id, expand
+    from hpdob_fmu.sweep.metrics import cell_metrics
+    from hpdob_fmu.sweep.spec import load
+
+    spec_path = tmp_path / "plane.toml"
+    spec_path.write_text(PLANE)
+    dest = tmp_path / "sweep"
+    dest.mkdir()
+    with table.TableWriter(dest / table.CSV_NAME) as writer:
+        for cell in expand(load(spec_path)):
+            diverged = (cell["gain"], cell["Jn/J"]) == (0.3, 4.5)
+            row = {"cell_id": cell_id(cell), **cell, "flavour": "native2", "status": "diverged" if diverged else "ok",
+                   "reason": "", "t_end": 0.004 if diverged else 0.01}
+            row.update(cell_metrics(None, row, "HPDOb2"))
+            row["rms_tracking_error"] = 1e-5 * cell["Jn/J"]
+            writer.append(row)
+    assert main(["sweep-maps", str(spec_path), "--dest", str(dest), "--metrics", "rms_tracking_error"]) == 0
+    written = capsys.readouterr().out.split()
+    assert [p.rsplit("/", 1)[-1] for p in written] == ["map_rms_tracking_error.png", "disagreement.md"]
+    summary = (dest / "maps" / "disagreement.md").read_text()
+    assert "| co-simulation stable | 3 | 0 |" in summary and "| co-simulation diverged or refused | 0 | 1 |" in summary
+    assert main(["sweep-maps", str(spec_path), "--dest", str(dest), "--axes", "gain,nope"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "axis = 'nope'" in err[0]
