@@ -10,8 +10,13 @@ import math
 import numpy as np
 import pytest
 
+from hpdob_fmu.cli import main
 from hpdob_fmu.core.errors import ParameterError
-from hpdob_fmu.sweep import maps
+from hpdob_fmu.paper.plane import sweep_text
+from hpdob_fmu.sweep import maps, table
+from hpdob_fmu.sweep.cells import cell_id, expand
+from hpdob_fmu.sweep.metrics import cell_metrics
+from hpdob_fmu.sweep.spec import load
 
 J = 0.125
 
@@ -111,34 +116,11 @@ def test_write_maps_writes_one_figure_per_metric_and_the_summary(tmp_path):
         maps.write_maps(t, tmp_path, ["gain"])
 
 
-PLANE = """
-system = "hpdob2_g0.15"
-stop_time = 0.01
-
-[[axis]]
-name = "gain"
-parameters = ["observer.g_p", "observer.g_o"]
-values = [0.15, 0.3]
-
-[[axis]]
-name = "Jn/J"
-parameters = ["observer.Jn", "controller.Jn"]
-times = "plant.J"
-values = [1.0, 4.5]
-"""
-
-
 def test_sweep_maps_command_on_a_written_table(tmp_path, capsys):
     """HPDOb2 becomes unstable at Jn/J = 5.0 for g = 0.15 and 2.8 for g = 0.3 (docs/paper.md): of this
     plane only (0.3, 4.5) is; the table says the co-simulation diverged there alone."""
-    from hpdob_fmu.cli import main
-    from hpdob_fmu.sweep import table
-    from hpdob_fmu.sweep.cells import cell_id, expand
-    from hpdob_fmu.sweep.metrics import cell_metrics
-    from hpdob_fmu.sweep.spec import load
-
-    spec_path = tmp_path / "plane.toml"
-    spec_path.write_text(PLANE)
+    spec_path = tmp_path / "plane.toml"  # gains 0.15, 0.3 x ratios 1.0, 4.5
+    spec_path.write_text(sweep_text("hpdob2", stop_time=0.01, gains=(0.15, 0.3, 2), ratios=(1.0, 4.5, 2)))
     dest = tmp_path / "sweep"
     dest.mkdir()
     with table.TableWriter(dest / table.CSV_NAME) as writer:
