@@ -13,7 +13,8 @@ import pytest
 from hpdob_fmu.cli import main
 from hpdob_fmu.core.errors import ParameterError
 from hpdob_fmu.paper.plane import sweep_text
-from hpdob_fmu.sweep import maps, table
+from hpdob_fmu.sweep import maps
+from hpdob_fmu.sweep import table as sweep_table
 from hpdob_fmu.sweep.cells import cell_id, expand
 from hpdob_fmu.sweep.metrics import cell_metrics
 from hpdob_fmu.sweep.spec import load
@@ -123,7 +124,7 @@ def test_sweep_maps_command_on_a_written_table(tmp_path, capsys):
     spec_path.write_text(sweep_text("hpdob2", stop_time=0.01, gains=(0.15, 0.3, 2), ratios=(1.0, 4.5, 2)))
     dest = tmp_path / "sweep"
     dest.mkdir()
-    with table.TableWriter(dest / table.CSV_NAME) as writer:
+    with sweep_table.TableWriter(dest / sweep_table.CSV_NAME) as writer:
         for cell in expand(load(spec_path)):
             diverged = (cell["gain"], cell["Jn/J"]) == (0.3, 4.5)
             row = {"cell_id": cell_id(cell), **cell, "flavour": "native2", "status": "diverged" if diverged else "ok",
