@@ -186,10 +186,13 @@ def make_paper(
     figures = write_figures(dest, aligned, aligned_on, metrics)
     files += figures
     plane_lines: List[str] = []
-    if plane and backend == "fmu":
-        from .plane import plane_figure, plane_section, run_plane
+    if plane:
+        from .plane import PlaneRun, plane_figure, plane_section, run_plane
 
-        reference_plane = run_plane(dest / "sweeps", fmu_dir, stop_time=stop_time, workers=plane_workers, log=log)
+        if backend == "fmu":
+            reference_plane = run_plane(dest / "sweeps", fmu_dir, stop_time=stop_time, workers=plane_workers, log=log)
+        else:
+            reference_plane = PlaneRun({}, 0, 0.0, "", plane_workers, "the reference backend runs no FMUs")
         figure = None if reference_plane.skipped else plane_figure(reference_plane, dest / "fig7_plane.png")
         files += [figure] if figure is not None else []
         plane_lines = plane_section(reference_plane, figure, dest)
