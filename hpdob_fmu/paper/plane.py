@@ -218,5 +218,6 @@ def plane_section(plane: PlaneRun, figure: Optional[Path], dest: Path) -> List[s
     if figure is not None:
         lines += [f"![{figure.name}]({os.path.relpath(figure, dest)})", "",
                   "Interval-mean estimation error (top) and tracking error (bottom) over the plane; grey with "
-                  "a cross: diverged in the co-simulation; dashed: the eigenvalue stability boundary.", ""]
+                  "a cross: diverged in the co-simulation; dashed: the eigenvalue stability boundary; a ring: "
+                  "unstable by the eigenvalues but bounded in the co-simulation (a square: the reverse).", ""]
     return lines

@@ -9,7 +9,9 @@ of the aliases :data:`AXIS_ALIASES`: ``"gain"`` (the observer's ``g``, or ``g_o`
 A map shows one metric on the grid of the distinct values of the two axes.  Cells that share a point
 of the plane (other axes: seeds, friction, ...) are reduced to their worst case: the largest error,
 the earliest divergence, stable only if every one is.  Cells that diverged or were refused in the
-co-simulation are greyed out and marked with a cross, failed cells are left white.
+co-simulation are greyed out and marked with a cross, points without a result get a dot.  Where the
+two verdicts differ a red ring marks a point the eigenvalues call unstable but the co-simulation
+kept bounded, a red square the reverse.
 
 The eigenvalue boundary drawn over a map is :func:`hpdob_fmu.analysis.stability.stability_boundary`,
 ``g_crit(Jn/J)``, when the axes are the gain and ``Jn/J`` and every other parameter it depends on
@@ -287,6 +289,13 @@ def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.nda
     ii, jj = np.nonzero(pl.empty)
     if ii.size:
         ax.plot(pl.x[jj], pl.y[ii], ".", color="k", markersize=2)
+    if eig_radius is not None:  # where the two verdicts differ
+        with np.errstate(invalid="ignore"):
+            eig_unstable = eig_radius.values >= 1.0
+        for where, marker in ((eig_unstable & ~pl.unstable & ~pl.empty, "o"), (~eig_unstable & pl.unstable, "s")):
+            ii, jj = np.nonzero(where)
+            if ii.size:
+                ax.plot(pl.x[jj], pl.y[ii], marker, markerfacecolor="none", markeredgecolor="tab:red", markersize=7)
     if boundary is not None:
         bx, by = boundary
         keep = np.isfinite(bx) & np.isfinite(by)
