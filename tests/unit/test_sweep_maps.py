@@ -140,3 +140,17 @@ def test_sweep_maps_command_on_a_written_table(tmp_path, capsys):
     assert main(["sweep-maps", str(spec_path), "--dest", str(dest), "--axes", "gain,nope"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "axis = 'nope'" in err[0]
+
+
+def test_tables_of_polars_and_pyarrow_give_the_same_counts():
+    import polars as pl
+    import pyarrow as pa
+
+    t = table([{"status": "ok"}, {"status": "diverged", "t_divergence": 0.1, "eig_stable": False},
+               {"status": "refused", "eig_stable": True}])
+    expected = maps.disagreement(t)
+    assert (expected.both_stable, expected.both_unstable, expected.only_simulation_unstable) == (1, 1, 1)
+    for other in (pl.DataFrame({k: list(v) for k, v in t.items()}), pa.table({k: list(v) for k, v in t.items()})):
+        columns = maps.columns_of(other)
+        assert maps.disagreement(columns) == expected
+        np.testing.assert_array_equal(columns["observer.g"], t["observer.g"])
