@@ -10,9 +10,9 @@ draws the interval-mean estimation error and the tracking error over the plane f
 HPDObs side by side, with the eigenvalue boundary of :mod:`hpdob_fmu.analysis.stability`.
 
 The plane is coarse on purpose: 10 x 15 cells per observer, 450 runs of the full 8 s, which the
-native FMUs run in well under a minute on 2 cores (docs/sweeps.md gives the measured time); the
-PythonFMU flavour would need hours, so without a C compiler the plane is skipped and the report
-says so.
+native FMUs run in under a minute on 2 cores (docs/sweeps.md gives the measured time); the
+PythonFMU flavour would need about half an hour, so without a C compiler the plane is skipped and
+the report says so.
 """
 
 from __future__ import annotations
