@@ -9,7 +9,9 @@ of the aliases :data:`AXIS_ALIASES`: ``"gain"`` (the observer's ``g``, or ``g_o`
 A map shows one metric on the grid of the distinct values of the two axes.  Cells that share a point
 of the plane (other axes: seeds, friction, ...) are reduced to their worst case: the largest error,
 the earliest divergence, stable only if every one is.  Cells that diverged or were refused in the
-co-simulation are greyed out and marked with a cross, failed cells are left white.
+co-simulation are greyed out and marked with a cross, points without a result get a dot.  Where the
+two verdicts differ a red ring marks a point the eigenvalues call unstable but the co-simulation
+kept bounded, a red square the reverse.
 
 The eigenvalue boundary drawn over a map is :func:`hpdob_fmu.analysis.stability.stability_boundary`,
 ``g_crit(Jn/J)``, when the axes are the gain and ``Jn/J`` and every other parameter it depends on
@@ -39,6 +41,9 @@ AXIS_ALIASES = {"Jn/J": ("observer.Jn/plant.J", "controller.Jn/plant.J"),
                 "gain": ("observer.g", "observer.g_o")}
 """Axis names that stand for the first of their columns (or column ratios) present in the table."""
 
+GAIN_COLUMNS = ("observer.g", "observer.g_o", "observer.g_p")
+"""Columns that are the gain of :func:`~hpdob_fmu.analysis.stability.stability_boundary` (with ``g_p = g_o``)."""
+
 MAP_METRICS = ("rms_tracking_error", "max_tracking_error", "rms_estimation_error_sampled",
                "rms_estimation_error_mean", "t_divergence", "eig_fast_radius")
 """Metrics that :func:`write_maps` draws by default."""
@@ -54,8 +59,10 @@ LOG_SCALE = ("rms_tracking_error", "max_tracking_error", "rms_estimation_error_s
 LOWER_IS_WORSE = ("t_divergence", "eig_stable")
 """Metrics whose worst case over cells at one point is the smallest (the others: the largest)."""
 
-BOUNDARY_RATIOS = 80
+BOUNDARY_RATIOS = 40
 """Ratios ``Jn/J`` at which the analytic boundary curve is evaluated over the plane's range."""
+BOUNDARY_RTOL = 1e-6
+"""Relative tolerance of each boundary gain (the bisection of :func:`~hpdob_fmu.analysis.critical_gain`)."""
 
 
 def columns_of(table: Any) -> Columns:
@@ -75,6 +82,8 @@ def axis_values(columns: Columns, axis: str) -> Tuple[str, np.ndarray]:
     ParameterError
         If the axis names no column of the table (the message lists the ones it has).
     """
+    if axis in columns:  # a column, e.g. the one the sweep writes for each named axis
+        return axis, np.asarray(columns[axis], dtype=float)
     for name in AXIS_ALIASES.get(axis, (axis,)):
         parts = name.split("/")
         if all(p in columns for p in parts) and len(parts) in (1, 2):
@@ -148,6 +157,19 @@ def _constant(columns: Columns, name: str) -> Optional[float]:
     return float(values[0]) if values.size == 1 else None
 
 
+def _is_gain(columns: Columns, values: np.ndarray) -> bool:
+    """Whether an axis's values are the observer gain (a column named so, or an axis that sets it)."""
+    return any(c in columns and np.array_equal(values, np.asarray(columns[c], float)) for c in GAIN_COLUMNS)
+
+
+def _is_ratio(columns: Columns, values: np.ndarray) -> bool:
+    """Whether an axis's values are the observer's ``Jn / plant.J`` (to round-off)."""
+    if "observer.Jn" not in columns or "plant.J" not in columns:
+        return False
+    ratio = np.asarray(columns["observer.Jn"], float) / np.asarray(columns["plant.J"], float)
+    return bool(np.allclose(values, ratio, rtol=1e-12, atol=0.0))
+
+
 def eigen_boundary(columns: Columns, pl: Plane, observer_fmu: Optional[str]) -> Optional[Tuple[np.ndarray, np.ndarray]]:
     """The analytic boundary ``(ratios, g_crit)`` over the plane when it applies (module docstring), else None.
 
@@ -156,9 +178,11 @@ def eigen_boundary(columns: Columns, pl: Plane, observer_fmu: Optional[str]) -> 
     from ..analysis.stability import stability_boundary
 
     order = observer_order(observer_fmu)
-    gains, ratio = AXIS_ALIASES["gain"], AXIS_ALIASES["Jn/J"][0]
-    gain_on_x = pl.x_axis in gains and pl.y_axis == ratio
-    if order is None or not (gain_on_x or (pl.y_axis in gains and pl.x_axis == ratio)):
+    if order is None:
+        return None
+    x, y = axis_values(columns, pl.x_axis)[1], axis_values(columns, pl.y_axis)[1]
+    gain_on_x = _is_gain(columns, x) and _is_ratio(columns, y)
+    if not (gain_on_x or (_is_gain(columns, y) and _is_ratio(columns, x))):
         return None
     if order and not np.array_equal(np.asarray(columns["observer.g_p"], float), np.asarray(columns["observer.g_o"], float)):
         return None
@@ -177,7 +201,7 @@ def eigen_boundary(columns: Columns, pl: Plane, observer_fmu: Optional[str]) -> 
     ratio_values, gain_values = (pl.y, pl.x) if gain_on_x else (pl.x, pl.y)
     r = np.linspace(ratio_values.min(), ratio_values.max(), BOUNDARY_RATIOS)
     g = stability_boundary(order, r, schedule=str(schedules[0]), g_min=min(0.01, float(gain_values.min())),
-                           **fixed)
+                           rtol=BOUNDARY_RTOL, **fixed)
     return (g, r) if gain_on_x else (r, g)
 
 
@@ -244,14 +268,17 @@ def _label(axis: str) -> str:
 
 
 def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.ndarray]] = None,
-         eig_radius: Optional[Plane] = None, colorbar: bool = True):
-    """Draw one plane on a matplotlib axis: the heat map, crosses on simulated-unstable points, the boundary."""
+         eig_radius: Optional[Plane] = None, colorbar: bool = True, norm=None):
+    """Draw one plane on a matplotlib axis: the heat map, crosses on simulated-unstable points, the boundary.
+
+    ``boundary`` is :func:`eigen_boundary`'s curve; without it the level 1 of ``eig_radius`` is drawn.
+    ``norm`` (a matplotlib norm) fixes the colour scale, e.g. to share it between maps.
+    """
     from matplotlib import colormaps, colors
 
     shown = np.where(pl.unstable & (metric != "t_divergence"), np.nan, pl.values)
     finite = shown[np.isfinite(shown)]
-    norm = None
-    if metric in LOG_SCALE and finite.size and finite.min() > 0:
+    if norm is None and metric in LOG_SCALE and finite.size and finite.min() > 0:
         norm = colors.LogNorm(vmin=finite.min(), vmax=finite.max())
     cmap = colormaps["viridis"].with_extremes(bad="0.85")
     mesh = ax.pcolormesh(_edges(pl.x), _edges(pl.y), np.ma.masked_invalid(shown), cmap=cmap, norm=norm,
@@ -262,6 +289,13 @@ def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.nda
     ii, jj = np.nonzero(pl.empty)
     if ii.size:
         ax.plot(pl.x[jj], pl.y[ii], ".", color="k", markersize=2)
+    if eig_radius is not None:  # where the two verdicts differ
+        with np.errstate(invalid="ignore"):
+            eig_unstable = eig_radius.values >= 1.0
+        for where, marker in ((eig_unstable & ~pl.unstable & ~pl.empty, "o"), (~eig_unstable & pl.unstable, "s")):
+            ii, jj = np.nonzero(where)
+            if ii.size:
+                ax.plot(pl.x[jj], pl.y[ii], marker, markerfacecolor="none", markeredgecolor="tab:red", markersize=7)
     if boundary is not None:
         bx, by = boundary
         keep = np.isfinite(bx) & np.isfinite(by)
@@ -326,3 +360,29 @@ def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Se
     path.write_text(disagreement_markdown(columns, axes), encoding="utf-8")
     written.append(path)
     return written
+
+
+def spec_axes(spec) -> List[str]:
+    """The map axes a sweep file suggests: its first two grid axes (else random ones), by name."""
+    axes = [axis.name for axis in tuple(spec.axes) + tuple(spec.random)]
+    return axes[:2]
+
+
+def write_sweep_maps(spec_path: Path, dest: Path, axes: Optional[Sequence[str]] = None,
+                     metrics: Optional[Sequence[str]] = None) -> List[Path]:
+    """The maps of the sweep run from ``spec_path`` into ``dest`` (its table), into ``dest/maps``.
+
+    ``axes`` default to :func:`spec_axes`; the observer's FMU, for the analytic boundary, is the
+    one of the sweep's ``observer`` component.
+    """
+    from . import table
+    from .spec import load
+
+    spec = load(spec_path)
+    axes = list(axes) if axes else spec_axes(spec)
+    if len(axes) != 2:
+        raise ParameterError(f"{spec_path}: axes = {axes!r}: a map needs exactly two axes")
+    unknown = [m for m in metrics or () if m not in METRIC_COLUMNS]
+    if unknown:
+        raise ParameterError(f"metrics = {unknown!r} are not metric columns; they are {list(METRIC_COLUMNS)}")
+    return write_maps(table.read(dest), Path(dest) / "maps", axes, metrics, spec.components.get("observer"))
