@@ -160,8 +160,11 @@ def markdown(results: dict, command: str) -> str:
               f"and eigenvalues included, {1e3 * c['cell_row']:.0f} ms ({c['row_over_master_run']:.2f}x).",
               f"- Loading the FMUs per cell instead of resetting them: {1e3 * c['cell_reloading']:.0f} ms per cell, "
               f"{c['reuse_speedup']:.2f}x the reused cell.", "",
-              f"Load average (1, 5, 15 min) at the start: {results['load_start']}, at the end: {results['load']} "
-              "(other jobs on the machine take cores from the workers: the speed-up is only meaningful near 0).  "
+              f"Load average (1, 5, 15 min) at the start: {results['load_start']}, at the end: {results['load']}.  "
+              f"Linux autogroup scheduling: {results['autogroup']}; with it on, the CPU is shared between sessions, "
+              "not processes, so while other sessions keep the cores busy this benchmark's session (its parent and "
+              "all its workers, the Dask ones included) gets its share whatever the number of workers, and the "
+              "wall-time speed-up measures the other jobs; the CPU-time figure does not.  "
               "Worker CPU: user + system time of the pool's worker processes (Dask's are not children of the "
               "benchmark).  Raw numbers: `benchmarks/sweep.json`.", END]
     return "\n".join(lines)
@@ -188,6 +191,10 @@ def main(argv=None) -> int:
                    "cell": one_cell(spec, work, Path(fmu_dir).resolve(), max(sizes["repeats"], 7)),
                    "executors": executors(spec, work, Path(fmu_dir).resolve(), sizes["repeats"])}
     results["load"] = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    try:
+        results["autogroup"] = "on" if Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() == "1" else "off"
+    except OSError:
+        results["autogroup"] = "unknown"
     command = "python benchmarks/sweep.py" + (" --smoke" if args.smoke else "")
     section = markdown(results, command)
     if not args.smoke:

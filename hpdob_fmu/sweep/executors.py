@@ -6,10 +6,11 @@ All three call :func:`~.run.run_cell` on every cell and hand each row, as it arr
 ``serial`` (``--workers 0``)
     in this process, in order.
 local pool (``--workers N``, the default with ``N`` = the core count)
-    ``N`` worker processes (started with ``spawn``), one cell at a time each, so the parent
-    always knows which cell a worker holds.  A worker that dies (a crash in an FMU, the OOM
-    killer) loses only that cell: the worker is replaced and the cell run once more; a second
-    death records it as ``failed`` with the reason.  A cell whose run raises is treated the same.
+    ``N`` worker processes (started with ``spawn``), each running the cells it was sent in order
+    (two at a time in its pipe), so the parent always knows which cell a worker runs.  A worker
+    that dies (a crash in an FMU, the OOM killer) loses only that cell: the worker is replaced and
+    the cell run once more; a second death records it as ``failed`` with the reason.  A cell whose
+    run raises is treated the same.
 Dask (``--scheduler ADDRESS``)
     ``dask.distributed.Client(ADDRESS).submit`` per cell (``retries=1``); Dask itself moves the
     cells of a dead worker elsewhere and gives up on a cell after its ``allowed-failures``
@@ -40,6 +41,9 @@ Row = Dict[str, Any]
 OnRow = Callable[[Row], None]
 ATTEMPTS = 2
 """Runs of a cell whose worker dies before it is recorded as failed (one retry)."""
+PREFETCH = 2
+"""Cells sent to a pool worker ahead: the next one waits in its pipe while it runs one, so a worker
+does not wait for the parent to be scheduled between cells."""
 
 
 def _progress(total: int, progress: Optional[bool], desc: str):
@@ -86,7 +90,7 @@ def _worker(context: Context, connection) -> None:
 class _Slot:
     process: Any
     connection: Any
-    index: Optional[int] = None  # the cell it holds
+    held: Deque[int] = field(default_factory=deque)  # cells sent, in order; the first is running
 
 
 @dataclass
@@ -110,10 +114,8 @@ class _Pool:
         child.close()
         return _Slot(process, parent)
 
-    def lost(self, slot: _Slot, reason: str, bar) -> None:
-        """The cell of ``slot`` did not complete: run it again, or record it as failed."""
-        index = slot.index
-        slot.index = None
+    def lost(self, index: int, reason: str, bar) -> None:
+        """Cell ``index`` did not complete: run it again, or record it as failed."""
         self.attempts[index] = self.attempts.get(index, 0) + 1
         self.reasons[index] = reason
         if self.attempts[index] < ATTEMPTS:
@@ -123,33 +125,44 @@ class _Pool:
                                    f"{reason} (twice; cell {cell_id(self.cells[index])})"))
             bar.update(1)
 
+    def died(self, i: int, bar) -> None:
+        """Worker ``i`` died: its running cell is lost, the ones queued behind it go back; a new worker."""
+        slot = self.slots[i]
+        slot.process.join()
+        running = slot.held.popleft()
+        self.queue.extendleft(reversed(slot.held))  # not started: no attempt counted
+        self.lost(running, f"worker process died (exit code {slot.process.exitcode})", bar)
+        slot.connection.close()
+        self.slots[i] = self.start_worker()
+
     def run(self, progress: Optional[bool]) -> None:
         self.queue.extend(range(len(self.cells)))
         with _progress(len(self.cells), progress, f"sweep ({self.workers} workers)") as bar:
             self.slots = [self.start_worker() for _ in range(min(self.workers, len(self.cells)))]
             try:
-                while self.queue or any(s.index is not None for s in self.slots):
-                    for slot in self.slots:
-                        if slot.index is None and self.queue:
-                            slot.index = self.queue.popleft()
-                            slot.connection.send((slot.index, self.cells[slot.index]))
-                    busy = [s for s in self.slots if s.index is not None]
+                while self.queue or any(s.held for s in self.slots):
+                    for slot in self.slots:  # keep PREFETCH cells at each worker: no idle round trip
+                        while len(slot.held) < PREFETCH and self.queue:
+                            index = self.queue.popleft()
+                            slot.held.append(index)
+                            try:
+                                slot.connection.send((index, self.cells[index]))
+                            except OSError:  # it died: its sentinel says so below
+                                break
+                    busy = [s for s in self.slots if s.held]
                     ready = set(wait([s.connection for s in busy] + [s.process.sentinel for s in busy]))
                     for i, slot in enumerate(self.slots):
-                        if slot.index is None or not (slot.connection in ready or slot.process.sentinel in ready):
+                        if not slot.held or not (slot.connection in ready or slot.process.sentinel in ready):
                             continue
                         try:
                             index, row, error = slot.connection.recv()
-                        except (EOFError, OSError):  # the worker died with the cell
-                            slot.process.join()
-                            self.lost(slot, f"worker process died (exit code {slot.process.exitcode})", bar)
-                            slot.connection.close()
-                            self.slots[i] = self.start_worker()
+                        except (EOFError, OSError):  # the worker died with its first cell
+                            self.died(i, bar)
                             continue
+                        slot.held.remove(index)
                         if row is None:
-                            self.lost(slot, error, bar)
+                            self.lost(index, error, bar)
                             continue
-                        slot.index = None
                         self.on_row(row)
                         bar.update(1)
             finally:

@@ -42,10 +42,6 @@ import numpy as np
 from ..core.errors import CosimError, HpdobError
 from .cells import Cell, cell_id
 
-STATUSES = ("ok", "diverged", "refused", "failed")
-RUNNER_COLUMNS = ("flavour", "status", "reason", "t_end")
-"""Columns the runner adds to a cell's parameters (before the metric columns)."""
-
 CRASH_ENV = "HPDOB_FMU_SWEEP_CRASH"
 """Test hook: a worker whose cell has one of these comma-separated ``cell_id`` (``*``: any) exits
 abruptly, as a worker killed by the system would; ``ID:N`` crashes only the first N attempts at
