@@ -9,53 +9,48 @@
 - :mod:`.plots`, :mod:`.report`: figures and the ``hpdob-fmu analyze`` report.
 """
 
-from .closed_loop import (
-    SCHEDULES,
-    LoopSpec,
-    closed_loop_matrix,
-    fast_mode_radius,
-    paper_configurations,
-    spectral_radii,
-    spectral_radius,
-)
-from .report import AnalysisSetup, compute_report, write_report
-from .stability import critical_gain, critical_ratio, stability_boundary, stability_map
-from .transfer import (
-    NOISE_CHANNELS,
-    DiscreteTF,
-    error_tf,
-    estimate_tf,
-    frequency_grid,
-    frequency_response,
-    noise_tf,
-    nyquist_gain,
-    predictor_tf,
-    rms_gain,
-)
+from importlib import import_module
 
-__all__ = [
-    "AnalysisSetup",
-    "DiscreteTF",
-    "LoopSpec",
-    "NOISE_CHANNELS",
-    "SCHEDULES",
-    "closed_loop_matrix",
-    "compute_report",
-    "critical_gain",
-    "critical_ratio",
-    "error_tf",
-    "estimate_tf",
-    "fast_mode_radius",
-    "frequency_grid",
-    "frequency_response",
-    "noise_tf",
-    "nyquist_gain",
-    "paper_configurations",
-    "predictor_tf",
-    "rms_gain",
-    "spectral_radii",
-    "spectral_radius",
-    "stability_boundary",
-    "stability_map",
-    "write_report",
-]
+# Public name -> submodule; imported on first use, so that importing one submodule (or the package,
+# as the command line does) does not load matplotlib and every other submodule's dependencies.
+_EXPORTS = {
+    "AnalysisSetup": "report",
+    "DiscreteTF": "transfer",
+    "LoopSpec": "closed_loop",
+    "NOISE_CHANNELS": "transfer",
+    "SCHEDULES": "closed_loop",
+    "closed_loop_matrix": "closed_loop",
+    "compute_report": "report",
+    "critical_gain": "stability",
+    "critical_ratio": "stability",
+    "error_tf": "transfer",
+    "estimate_tf": "transfer",
+    "fast_mode_radius": "closed_loop",
+    "frequency_grid": "transfer",
+    "frequency_response": "transfer",
+    "noise_tf": "transfer",
+    "nyquist_gain": "transfer",
+    "paper_configurations": "closed_loop",
+    "predictor_tf": "transfer",
+    "rms_gain": "transfer",
+    "spectral_radii": "closed_loop",
+    "spectral_radius": "closed_loop",
+    "stability_boundary": "stability",
+    "stability_map": "stability",
+    "write_report": "report",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    """A public name, imported from its submodule on first use."""
+    if name in _EXPORTS:
+        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -61,7 +61,7 @@ def _floats(text: str) -> list:
 
 def register(subparsers) -> None:
     """Add the ``estimate`` command."""
-    from ..estimation.logs import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
+    from ..estimation.defaults import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
 
     parser = subparsers.add_parser(
         "estimate",

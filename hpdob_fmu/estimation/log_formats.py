@@ -30,7 +30,10 @@ from __future__ import annotations
 import csv
 import itertools
 import os
+import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from queue import Full, Queue
 from typing import Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -303,6 +306,55 @@ class ParquetSource(_Source):
                     yield np.column_stack([columns[name] for name in self._names])
 
 
+def read_ahead(blocks: Iterator[np.ndarray], depth: int = 2) -> Iterator[np.ndarray]:
+    """The items of ``blocks``, produced on a background thread at most ``depth`` ahead of the caller.
+
+    The readers release the GIL while they parse, so the next block is read while the caller works
+    on this one; the memory is bounded by ``depth`` blocks. An exception of ``blocks`` is raised
+    here after the items before it; closing this generator early stops the thread.
+    """
+    queue: Queue = Queue(maxsize=depth)
+    stop = threading.Event()
+    done = object()
+
+    def put(item) -> bool:
+        while not stop.is_set():
+            try:
+                queue.put(item, timeout=0.1)
+                return True
+            except Full:
+                continue
+        return False
+
+    def produce() -> None:
+        try:
+            for block in blocks:
+                if not put((block, None)):
+                    return
+        except BaseException as error:  # handed to the consumer, which raises it
+            put((None, error))
+            return
+        finally:
+            close = getattr(blocks, "close", None)
+            if stop.is_set() and close is not None:
+                close()
+        put((done, None))
+
+    thread = threading.Thread(target=produce, name="hpdob-log-reader", daemon=True)
+    thread.start()
+    try:
+        while True:
+            item, error = queue.get()
+            if error is not None:
+                raise error
+            if item is done:
+                return
+            yield item
+    finally:
+        stop.set()
+        thread.join()
+
+
 def open_source(path, keys: Sequence[str], specs: Sequence[str]) -> _Source:
     """The source for the log at ``path`` (format from its extension) with the columns ``specs``."""
     path = Path(path)
@@ -321,6 +373,12 @@ class TableWriter:
     double, as Python's ``repr`` but ``0.00001`` for ``1e-05``): measured 4.0e6 rows/s of 4 columns,
     against 0.8e6 for pyarrow's CSV writer and 0.3e6 for ``repr`` joined by hand.
     ``.parquet``/``.pq`` outputs are Parquet files written by pyarrow, one row group per chunk.
+
+    Each chunk is formatted and written on one background thread while the caller reads and
+    computes the next (polars and pyarrow release the GIL while they work): at most one chunk is
+    pending, so the memory stays bounded by two chunks. The caller must not change the arrays it
+    hands over. An error of the background write is raised by the next :meth:`write` or by
+    :meth:`close`, which waits for the last chunk.
     """
 
     def __init__(self, path: Path, names: Sequence[str], parquet: bool):
@@ -333,8 +391,10 @@ class TableWriter:
         else:
             self._file = open(path, "wb")
             self._file.write((",".join(f'"{name}"' for name in names) + "\n").encode())
+        self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="hpdob-table-writer")
+        self._pending: Optional[Future] = None
 
-    def write(self, columns: Sequence[np.ndarray]) -> None:
+    def _write_now(self, columns: Sequence[np.ndarray]) -> None:
         if self.parquet:
             self._writer.write_table(pa.Table.from_arrays([pa.array(c, type=pa.float64()) for c in columns],
                                                           names=list(self.names)))
@@ -342,11 +402,26 @@ class TableWriter:
             frame = pl.DataFrame({name: np.asarray(c, dtype=float) for name, c in zip(self.names, columns)})
             frame.write_csv(self._file, include_header=False)
 
+    def _wait(self) -> None:
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
+
+    def write(self, columns: Sequence[np.ndarray]) -> None:
+        """Queue ``columns`` (one array per name, of equal length) behind the chunk being written."""
+        self._wait()
+        self._pending = self._thread.submit(self._write_now, tuple(columns))
+
     def close(self) -> None:
-        if self.parquet:
-            self._writer.close()
-        else:
-            self._file.close()
+        """Finish the pending chunk and close the file (raising the error of a failed write)."""
+        try:
+            self._wait()
+        finally:
+            self._thread.shutdown(wait=True)
+            if self.parquet:
+                self._writer.close()
+            else:
+                self._file.close()
 
 
 def is_parquet(path: os.PathLike) -> bool:

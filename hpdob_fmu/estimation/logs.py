@@ -38,13 +38,10 @@ from ..atomic import replaced_when_complete
 from ..core.errors import ParameterError, require_positive
 from ..core.observers import ObserverParams, make_observer_params
 from ..core.parameters import DEFAULTS
-from .log_formats import LogFormatError, TableWriter, is_parquet, open_source
+from .defaults import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
+from .log_formats import LogFormatError, TableWriter, is_parquet, open_source, read_ahead
 from .offline import estimate
 
-# Rows per chunk: the working set is about 600 bytes a row of a chunk, whatever the log's length.
-DEFAULT_CHUNK_ROWS = 1 << 16
-# |t_k - (t_0 + k Ts)| <= TIME_TOLERANCE * Ts (plus the round-off of t_k itself).
-TIME_TOLERANCE = 1e-6
 _EPS = np.finfo(float).eps
 KEYS = ("time", "q", "qd", "u")
 
@@ -288,7 +285,7 @@ def read_log(
     unscaled = bool(np.all(factors == 1.0))
     grid: Optional[_TimeGrid] = None
     first, seen, q_last = 0, 0, None
-    for values in _rechunk(source.blocks(), chunk_rows):
+    for values in _rechunk(read_ahead(source.blocks()), chunk_rows):
         seen += values.shape[0]
         if not unscaled:
             values = values * factors

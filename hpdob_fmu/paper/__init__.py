@@ -9,6 +9,13 @@
   :func:`~.report.make_paper` behind ``hpdob-fmu paper``.
 """
 
-from .report import PaperOutput, make_paper
-
 __all__ = ["PaperOutput", "make_paper"]
+
+
+def __getattr__(name: str):
+    """The pipeline's names, imported on first use (the command line imports :mod:`.scenario` alone)."""
+    if name in __all__:
+        from . import report
+
+        return getattr(report, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
