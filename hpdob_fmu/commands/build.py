@@ -30,6 +30,10 @@ def register(subparsers) -> None:
                         "linux64, win64, darwin64, darwin-arm64 (default: this machine only; FMI 2.0 has no "
                         "arm64 macOS folder, see hpdob_fmu.fmus.native.platforms)")
     parser.add_argument("--all-platforms", action="store_true", help="native: --platforms with all four")
+    parser.add_argument("--clocked", action="store_true",
+                        help="native FMI 3.0: the observers and the controller with Event Mode and a periodic input "
+                        "clock 'tick' of interval Ts (same names; the ServoPlant stays unclocked; see "
+                        "fmu_src/native/fmi/README.md)")
     parser.set_defaults(run=run)
 
 
@@ -41,10 +45,11 @@ def run(args: argparse.Namespace) -> int:
         from ..fmus.native.platforms import parse_platforms
 
         paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
-                             targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version))
-    elif args.fmi_version != 2 or args.cc is not None or args.platforms or args.all_platforms:
-        raise UsageError("--fmi-version 3, --cc, --platforms and --all-platforms apply to the native flavour "
-                         "only: add --native")
+                             targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version),
+                             clocked=args.clocked)
+    elif args.fmi_version != 2 or args.cc is not None or args.platforms or args.all_platforms or args.clocked:
+        raise UsageError("--fmi-version 3, --cc, --platforms, --all-platforms and --clocked apply to the native "
+                         "flavour only: add --native")
     else:
         from ..fmus.pythonfmu import build_all
 

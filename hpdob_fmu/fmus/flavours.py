@@ -6,7 +6,14 @@ flavour       FMI        built by
 pythonfmu     2.0 CS     ``hpdob-fmu build --dest DIR`` (PythonFMU 0.7.0; needs Python)
 native2       2.0 CS     ``hpdob-fmu build --dest DIR --native`` (C99, a C compiler)
 native3       3.0 CS     ``hpdob-fmu build --dest DIR --native --fmi-version 3``
+native3-      3.0 CS     ``hpdob-fmu build --dest DIR --native --fmi-version 3 --clocked``
+clocked       + clocks   (observers and controller with Event Mode and an input clock; the
+                         ServoPlant is the native3 one)
 ============  =========  ==============================================================
+
+``all`` means the three unclocked flavours, which every master of this package runs; the clocked
+one needs an importer that drives Event Mode and clocks, so it is named explicitly
+(:data:`CLOCKED_FLAVOURS`).
 
 :func:`build` runs the ``build`` command in a subprocess, so a flavour that cannot be built here
 (no C compiler, no zig) is reported with the command's own error instead of stopping the caller;
@@ -24,31 +31,36 @@ from typing import Dict, List, Sequence
 
 from ..core import fmu_variables
 from ..core.errors import SystemDefinitionError, UsageError
+from .native.model_description import CLOCKED_FMUS
 
 FLAVOURS = ("pythonfmu", "native2", "native3")
+CLOCKED_FLAVOURS = ("native3-clocked",)
+KNOWN_FLAVOURS = FLAVOURS + CLOCKED_FLAVOURS
 BUILD_ARGUMENTS: Dict[str, List[str]] = {
     "pythonfmu": [],
     "native2": ["--native"],
     "native3": ["--native", "--fmi-version", "3"],
+    "native3-clocked": ["--native", "--fmi-version", "3", "--clocked"],
 }
-FMI_VERSION = {"pythonfmu": 2, "native2": 2, "native3": 3}
+FMI_VERSION = {"pythonfmu": 2, "native2": 2, "native3": 3, "native3-clocked": 3}
 BUILD_TIMEOUT = 900
 
 
 def parse(text: str) -> List[str]:
-    """``"pythonfmu,native2"`` -> the flavours, checked; ``"all"`` -> every flavour."""
+    """``"pythonfmu,native2"`` -> the flavours, checked; ``"all"`` -> every unclocked flavour."""
     names = list(FLAVOURS) if text.strip() == "all" else [n.strip() for n in text.split(",") if n.strip()]
-    unknown = [n for n in names if n not in FLAVOURS]
+    unknown = [n for n in names if n not in KNOWN_FLAVOURS]
     if unknown or not names:
-        raise SystemDefinitionError(f"flavour(s) {unknown or text!r} must be some of {', '.join(FLAVOURS)} (or all)")
+        raise SystemDefinitionError(f"flavour(s) {unknown or text!r} must be some of {', '.join(KNOWN_FLAVOURS)} "
+                                    "(or all)")
     return names
 
 
 def build(flavour: str, dest: Path) -> Path:
     """Build the five FMUs of ``flavour`` into ``dest``; ``UsageError`` with the command's message if
     it cannot be built here."""
-    if flavour not in FLAVOURS:
-        raise SystemDefinitionError(f"flavour {flavour!r} must be one of {', '.join(FLAVOURS)}")
+    if flavour not in KNOWN_FLAVOURS:
+        raise SystemDefinitionError(f"flavour {flavour!r} must be one of {', '.join(KNOWN_FLAVOURS)}")
     dest = Path(dest)
     command = [sys.executable, "-m", "hpdob_fmu", "build", "--dest", str(dest)] + BUILD_ARGUMENTS[flavour]
     done = subprocess.run(command, capture_output=True, text=True, timeout=BUILD_TIMEOUT)
@@ -71,6 +83,9 @@ def detect(fmu_dir: Path) -> str:
         except (OSError, KeyError, zipfile.BadZipFile, SystemDefinitionError):
             continue
     kinds = sorted(set(found.values()))
+    if kinds == ["native3", "native3-clocked"] and all(  # the clocked set's ServoPlant is unclocked
+            f == "native3-clocked" or name not in CLOCKED_FMUS for name, f in found.items()):
+        kinds = ["native3-clocked"]
     if len(kinds) != 1:
         raise SystemDefinitionError(f"{fmu_dir}: " + (f"mixes flavours: {found}" if kinds else
                                     f"holds none of the FMUs {', '.join(fmu_variables.FMU_NAMES)} that can be read"))
@@ -78,12 +93,13 @@ def detect(fmu_dir: Path) -> str:
 
 
 def flavour_of(fmu: Path) -> str:
-    """``pythonfmu``, ``native2`` or ``native3`` from the files inside one ``.fmu``."""
+    """``pythonfmu``, ``native2``, ``native3`` or ``native3-clocked`` (Event Mode) from the files inside
+    one ``.fmu``."""
     with zipfile.ZipFile(fmu) as archive:
         names = archive.namelist()
         description = archive.read("modelDescription.xml").decode("utf-8", errors="replace")
     if 'fmiVersion="3.' in description:
-        return "native3"
+        return "native3-clocked" if 'hasEventMode="true"' in description else "native3"
     if any(n.startswith("resources/") and n.endswith("slavemodule.txt") for n in names):
         return "pythonfmu"
     if any(n.startswith("sources/") for n in names):

@@ -1,8 +1,13 @@
 /* The FMI 3.0 Co-Simulation layer of every hpdob-fmu native FMU, over the instance core.
  *
- * Co-Simulation only, without Event Mode and clocks (hasEventMode = false): Instantiated ->
+ * Co-Simulation only.  Unclocked (hasEventMode = false): Instantiated ->
  * (fmi3EnterInitializationMode) Initialization Mode -> (fmi3ExitInitializationMode) Step Mode ->
- * (fmi3Terminate) Terminated.  Every function checks the instance, the state machine (the table
+ * (fmi3Terminate) Terminated.  Clocked (model->clocked, hasEventMode = true, one input clock
+ * `tick`): fmi3ExitInitializationMode enters Event Mode; in Event Mode the importer sets the
+ * clocked inputs, fmi3SetClock(tick) activates the sample due at this time, fmi3Get* of an output
+ * takes it (the same model step as an unclocked doStep at that time), fmi3UpdateDiscreteStates
+ * commits it; fmi3EnterStepMode, fmi3DoStep advances time only (up to the next tick),
+ * fmi3EnterEventMode at the next sample, and so on (fmu_src/native/fmi/README.md).  Every function checks the instance, the state machine (the table
  * `allowed`), then its arguments (NULL pointers, unknown value references, wrong types, nValues
  * that differ from nValueReferences); a violation or a refused step is logged and returns
  * fmi3Error, after which the instance is in an error state from which fmi3Reset, fmi3FreeInstance
@@ -16,25 +21,29 @@
 #include <string.h>
 
 #include "fmi3Functions.h"
+#include "hpdob_errors.h"
 #include "hpdob_instance.h"
 
-#define ANY_INSTANCE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE | HPDOB_TERMINATED | HPDOB_ERROR)
-#define NOT_IN_ERROR (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE | HPDOB_TERMINATED)
-#define WRITABLE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE)
+#define NOT_IN_ERROR (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE | \
+                      HPDOB_TERMINATED)
+#define ANY_INSTANCE (NOT_IN_ERROR | HPDOB_ERROR)
+#define WRITABLE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE)
 
 typedef enum {
     F_SetDebugLogging, F_FreeInstance, F_EnterInitializationMode, F_ExitInitializationMode, F_Terminate, F_Reset,
     F_Get, F_Set, F_GetFMUState, F_SetFMUState, F_FreeFMUState, F_SerializedFMUStateSize, F_SerializeFMUState,
-    F_DeserializeFMUState, F_DoStep, F_NotProvided, N_FUNCTIONS
+    F_DeserializeFMUState, F_DoStep, F_NotProvided, F_EnterEventMode, F_EnterStepMode, F_UpdateDiscreteStates,
+    F_EvaluateDiscreteStates, F_SetClock, F_GetInterval, N_FUNCTIONS
 } Function;
 
-/* State x function -> allowed (FMI 3.0, Co-Simulation without Event Mode). */
+/* State x function -> allowed (FMI 3.0 Co-Simulation; Event Mode is reached by clocked FMUs only,
+ * and the Event-Mode functions are not provided by the unclocked ones). */
 static const int allowed[N_FUNCTIONS] = {
     [F_SetDebugLogging] = ANY_INSTANCE,
     [F_FreeInstance] = ANY_INSTANCE,
     [F_EnterInitializationMode] = HPDOB_INSTANTIATED,
     [F_ExitInitializationMode] = HPDOB_INITIALIZATION_MODE,
-    [F_Terminate] = HPDOB_STEP_COMPLETE,
+    [F_Terminate] = HPDOB_STEP_COMPLETE | HPDOB_EVENT_MODE,
     [F_Reset] = ANY_INSTANCE,
     [F_Get] = ANY_INSTANCE,       /* in error: the values of the last good step, for diagnostics */
     [F_Set] = WRITABLE,           /* parameters only before ExitInitializationMode, inputs always: core */
@@ -45,7 +54,13 @@ static const int allowed[N_FUNCTIONS] = {
     [F_SerializeFMUState] = ANY_INSTANCE,
     [F_DeserializeFMUState] = ANY_INSTANCE,
     [F_DoStep] = HPDOB_STEP_COMPLETE,
-    [F_NotProvided] = ANY_INSTANCE, /* Event Mode, clocks, Model Exchange, derivatives: fmi3Error, logged */
+    [F_NotProvided] = ANY_INSTANCE, /* Model Exchange, derivatives, ... (unclocked: clocks too): fmi3Error, logged */
+    [F_EnterEventMode] = HPDOB_STEP_COMPLETE,
+    [F_EnterStepMode] = HPDOB_EVENT_MODE,
+    [F_UpdateDiscreteStates] = HPDOB_EVENT_MODE,
+    [F_EvaluateDiscreteStates] = HPDOB_EVENT_MODE,
+    [F_SetClock] = HPDOB_EVENT_MODE,
+    [F_GetInterval] = HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE,
 };
 
 static const char *state_name(int state) {
@@ -53,6 +68,7 @@ static const char *state_name(int state) {
     case HPDOB_INSTANTIATED: return "Instantiated";
     case HPDOB_INITIALIZATION_MODE: return "Initialization Mode";
     case HPDOB_STEP_COMPLETE: return "Step Mode";
+    case HPDOB_EVENT_MODE: return "Event Mode";
     case HPDOB_TERMINATED: return "Terminated";
     default: return "error (after fmi3Error)";
     }
@@ -127,7 +143,11 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     if (!instanceName || !instanceName[0]) problem = "instanceName must be a non-empty string";
     else if (!instantiationToken || strcmp(instantiationToken, hpdob_model.token) != 0)
         problem = "the instantiationToken does not match this binary";
-    else if (eventModeUsed) problem = "eventModeUsed = true, but this FMU has no Event Mode (hasEventMode = false)";
+    else if (eventModeUsed && !hpdob_model.clocked)
+        problem = "eventModeUsed = true, but this FMU has no Event Mode (hasEventMode = false)";
+    else if (!eventModeUsed && hpdob_model.clocked)
+        problem = "eventModeUsed = false, but this clocked FMU samples only when the importer activates its input "
+                  "clock tick in Event Mode: instantiate it with eventModeUsed = true (or use the unclocked FMU)";
     else if (nRequiredIntermediateVariables > 0) problem = "no intermediate update (providesIntermediateUpdate = false)";
     if (problem) {
         if (logMessage) {
@@ -184,12 +204,23 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     ENTER(ExitInitializationMode, "fmi3ExitInitializationMode");
     if (hpdob_exit_initialization(instance, "fmi3ExitInitializationMode")) return fail(instance);
-    instance->clock.state = HPDOB_STEP_COMPLETE;  /* no Event Mode: straight into Step Mode */
+    /* clocked (eventModeUsed): Event Mode at the start time, where the tick of sample 0 is due */
+    instance->clock.state = instance->model->clocked ? HPDOB_EVENT_MODE : HPDOB_STEP_COMPLETE;
     return fmi3OK;
 }
 
+/* The functions of Event Mode and clocks exist for the clocked FMUs only. */
+#define CLOCKED_ONLY(NAME)                                                               \
+    if (!((HpdobInstance *)c) || !((HpdobInstance *)c)->model->clocked)                  \
+    return not_provided(c, NAME, "hasEventMode = false, no clocks")
+
 fmi3Status fmi3EnterEventMode(fmi3Instance c) {
-    return not_provided(c, "fmi3EnterEventMode", "hasEventMode = false");
+    CLOCKED_ONLY("fmi3EnterEventMode");
+    {
+        ENTER(EnterEventMode, "fmi3EnterEventMode");
+        instance->clock.state = HPDOB_EVENT_MODE;
+        return fmi3OK;
+    }
 }
 
 fmi3Status fmi3Terminate(fmi3Instance c) {
@@ -246,14 +277,28 @@ static fmi3Status no_such_type(fmi3Instance c, Function f, const char *name, con
     return fail(instance);
 }
 
+/* Clocked: a get of an output while the tick is active takes the sample first (once per input set). */
+static int take_active_tick(HpdobInstance *instance, const char *name, const fmi3ValueReference vr[], size_t nvr) {
+    size_t i;
+    if (!instance->clock.tick_active || instance->clock.tick_computed) return 0;
+    for (i = 0; i < nvr; i++) {
+        const HpdobVariable *v = hpdob_variable(instance, vr[i]);
+        if (v && v->causality == HPDOB_OUTPUT) return hpdob_tick_compute(instance, name);
+    }
+    return 0;
+}
+
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
     size_t i;
+    const double *current;
     ENTER(Get, "fmi3GetFloat64");
-    if (check_values(instance, "fmi3GetFloat64", HPDOB_REAL, vr, nvr, values, nValues, 0)) return fail(instance);
+    if (check_values(instance, "fmi3GetFloat64", HPDOB_REAL, vr, nvr, values, nValues, 0) ||
+        take_active_tick(instance, "fmi3GetFloat64", vr, nvr))
+        return fail(instance);
+    current = hpdob_visible_values(instance);
     for (i = 0; i < nvr; i++)
-        values[i] = vr[i] == instance->model->n_variables ? instance->clock.last_successful_time
-                                                          : instance->values[vr[i]];
+        values[i] = vr[i] == instance->model->n_variables ? instance->clock.last_successful_time : current[vr[i]];
     return fmi3OK;
 }
 
@@ -262,7 +307,7 @@ fmi3Status fmi3GetInt32(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
     size_t i;
     ENTER(Get, "fmi3GetInt32");
     if (check_values(instance, "fmi3GetInt32", HPDOB_INTEGER, vr, nvr, values, nValues, 0)) return fail(instance);
-    for (i = 0; i < nvr; i++) values[i] = (fmi3Int32)instance->values[vr[i]];
+    for (i = 0; i < nvr; i++) values[i] = (fmi3Int32)instance->values[vr[i]];  /* parameters: never clocked */
     return fmi3OK;
 }
 
@@ -271,7 +316,7 @@ fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     size_t i;
     ENTER(Get, "fmi3GetBoolean");
     if (check_values(instance, "fmi3GetBoolean", HPDOB_BOOLEAN, vr, nvr, values, nValues, 0)) return fail(instance);
-    for (i = 0; i < nvr; i++) values[i] = instance->values[vr[i]] != 0.0;
+    for (i = 0; i < nvr; i++) values[i] = instance->values[vr[i]] != 0.0;  /* parameters: never clocked */
     return fmi3OK;
 }
 
@@ -281,6 +326,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     ENTER(Set, "fmi3SetFloat64");
     if (check_values(instance, "fmi3SetFloat64", HPDOB_REAL, vr, nvr, values, nValues, 1)) return fail(instance);
     for (i = 0; i < nvr; i++) instance->values[vr[i]] = values[i];
+    if (nvr > 0) instance->clock.tick_computed = 0;  /* an active tick is taken again with these inputs */
     return fmi3OK;
 }
 
@@ -342,12 +388,56 @@ fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t n
     return no_such_type(c, F_Set, "fmi3SetBinary", vr, nvr, values, nValues);
 }
 
+/* Clocked: every reference must be the input clock tick. */
+static int check_clock_references(HpdobInstance *instance, const char *name, const fmi3ValueReference vr[],
+                                  size_t nvr, const void *values) {
+    size_t i;
+    if (nvr > 0 && (!vr || !values)) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", name, !vr ? "valueReferences" : "values");
+        return 1;
+    }
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] != instance->model->clock_vr) {
+            hpdob_log(instance, HPDOB_LOG_ERROR, "%s: value reference %u is not a clock (%s has one clock, tick, value "
+                      "reference %u)", name, vr[i], instance->model->name, instance->model->clock_vr);
+            return 1;
+        }
+    }
+    return 0;
+}
+
 fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
-    return no_such_type(c, F_Get, "fmi3GetClock", vr, nvr, values, nvr);
+    CLOCKED_ONLY("fmi3GetClock");
+    {
+        ENTER(Get, "fmi3GetClock");
+        if (check_clock_references(instance, "fmi3GetClock", vr, nvr, values)) return fail(instance);
+        if (nvr > 0) {
+            hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3GetClock: tick is an input clock; fmi3GetClock is for output "
+                      "clocks (the importer activates tick with fmi3SetClock)");
+            return fail(instance);
+        }
+        return fmi3OK;
+    }
 }
 
 fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
-    return no_such_type(c, F_Set, "fmi3SetClock", vr, nvr, values, nvr);
+    size_t i;
+    CLOCKED_ONLY("fmi3SetClock");
+    {
+        ENTER(SetClock, "fmi3SetClock");
+        if (check_clock_references(instance, "fmi3SetClock", vr, nvr, values)) return fail(instance);
+        for (i = 0; i < nvr; i++) {
+            if (!values[i]) {  /* deactivated before fmi3UpdateDiscreteStates: the sample is not taken */
+                instance->clock.tick_active = 0;
+                instance->clock.tick_computed = 0;
+            } else if (!instance->clock.tick_active) {
+                if (hpdob_tick_check(instance, "fmi3SetClock")) return fail(instance);
+                instance->clock.tick_active = 1;
+                instance->clock.tick_computed = 0;
+            }
+        }
+        return fmi3OK;
+    }
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReference valueReference,
@@ -421,7 +511,21 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
 }
 
 fmi3Status fmi3EnterStepMode(fmi3Instance c) {
-    return not_provided(c, "fmi3EnterStepMode", "no Event Mode: fmi3ExitInitializationMode enters Step Mode");
+    if (!((HpdobInstance *)c) || !((HpdobInstance *)c)->model->clocked)
+        return not_provided(c, "fmi3EnterStepMode", "no Event Mode: fmi3ExitInitializationMode enters Step Mode");
+    {
+        ENTER(EnterStepMode, "fmi3EnterStepMode");
+        if (instance->clock.tick_active) {
+            char t[32];
+            hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': fmi3EnterStepMode with the clock tick of t = %s s (sample "
+                      "%lld) active: call fmi3UpdateDiscreteStates first, which commits it", instance->model->name,
+                      instance->instance_name, hpdob_repr(instance->clock.time, t),
+                      (long long)instance->clock.next_sample);
+            return fail(instance);
+        }
+        instance->clock.state = HPDOB_STEP_COMPLETE;
+        return fmi3OK;
+    }
 }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
@@ -448,7 +552,7 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unk
     return not_provided(c, "fmi3GetAdjointDerivative", "providesAdjointDerivatives = false");
 }
 
-#define NO_CLOCKS "no clocks"
+#define CONSTANT_CLOCK "no tunable clock (clocked FMUs: tick is constant, interval Ts, shift 0)"
 #define NO_ME "Model Exchange is not provided"
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
@@ -459,52 +563,92 @@ fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) {
 }
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 intervals[],
                                   fmi3IntervalQualifier qualifiers[]) {
-    (void)vr, (void)nvr, (void)intervals, (void)qualifiers;
-    return not_provided(c, "fmi3GetIntervalDecimal", NO_CLOCKS);
+    size_t i;
+    CLOCKED_ONLY("fmi3GetIntervalDecimal");
+    {
+        ENTER(GetInterval, "fmi3GetIntervalDecimal");
+        if (check_clock_references(instance, "fmi3GetIntervalDecimal", vr, nvr, intervals) ||
+            check_clock_references(instance, "fmi3GetIntervalDecimal", vr, nvr, qualifiers))
+            return fail(instance);
+        for (i = 0; i < nvr; i++) {  /* a constant clock: the interval of modelDescription.xml, never changed */
+            intervals[i] = instance->model->variables[instance->model->ts_vr].start;
+            qualifiers[i] = fmi3IntervalUnchanged;
+        }
+        return fmi3OK;
+    }
 }
 fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
                                    fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[]) {
     (void)vr, (void)nvr, (void)counters, (void)resolutions, (void)qualifiers;
-    return not_provided(c, "fmi3GetIntervalFraction", NO_CLOCKS);
+    return not_provided(c, "fmi3GetIntervalFraction", "supportsFraction = false: use fmi3GetIntervalDecimal");
 }
 fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[]) {
-    (void)vr, (void)nvr, (void)shifts;
-    return not_provided(c, "fmi3GetShiftDecimal", NO_CLOCKS);
+    size_t i;
+    CLOCKED_ONLY("fmi3GetShiftDecimal");
+    {
+        ENTER(GetInterval, "fmi3GetShiftDecimal");
+        if (check_clock_references(instance, "fmi3GetShiftDecimal", vr, nvr, shifts)) return fail(instance);
+        for (i = 0; i < nvr; i++) shifts[i] = 0.0;  /* the first tick is at the start time */
+        return fmi3OK;
+    }
 }
 fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[],
                                 fmi3UInt64 resolutions[]) {
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
-    return not_provided(c, "fmi3GetShiftFraction", NO_CLOCKS);
+    return not_provided(c, "fmi3GetShiftFraction", "supportsFraction = false: use fmi3GetShiftDecimal");
 }
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                                   const fmi3Float64 intervals[]) {
     (void)vr, (void)nvr, (void)intervals;
-    return not_provided(c, "fmi3SetIntervalDecimal", NO_CLOCKS);
+    return not_provided(c, "fmi3SetIntervalDecimal", CONSTANT_CLOCK);
 }
 fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                                    const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
-    return not_provided(c, "fmi3SetIntervalFraction", NO_CLOCKS);
+    return not_provided(c, "fmi3SetIntervalFraction", CONSTANT_CLOCK);
 }
 fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 shifts[]) {
     (void)vr, (void)nvr, (void)shifts;
-    return not_provided(c, "fmi3SetShiftDecimal", NO_CLOCKS);
+    return not_provided(c, "fmi3SetShiftDecimal", CONSTANT_CLOCK);
 }
 fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr,
                                 const fmi3UInt64 counters[], const fmi3UInt64 resolutions[]) {
     (void)vr, (void)nvr, (void)counters, (void)resolutions;
-    return not_provided(c, "fmi3SetShiftFraction", NO_CLOCKS);
+    return not_provided(c, "fmi3SetShiftFraction", CONSTANT_CLOCK);
 }
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) {
-    return not_provided(c, "fmi3EvaluateDiscreteStates", "hasEventMode = false");
+    CLOCKED_ONLY("fmi3EvaluateDiscreteStates");
+    {
+        ENTER(EvaluateDiscreteStates, "fmi3EvaluateDiscreteStates");  /* takes an active tick, commits nothing */
+        if (instance->clock.tick_active && hpdob_tick_compute(instance, "fmi3EvaluateDiscreteStates"))
+            return fail(instance);
+        return fmi3OK;
+    }
 }
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate,
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    (void)discreteStatesNeedUpdate, (void)terminateSimulation, (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged, (void)nextEventTimeDefined, (void)nextEventTime;
-    return not_provided(c, "fmi3UpdateDiscreteStates", "hasEventMode = false");
+    CLOCKED_ONLY("fmi3UpdateDiscreteStates");
+    {
+        ENTER(UpdateDiscreteStates, "fmi3UpdateDiscreteStates");
+        if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
+            !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime) {
+            hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3UpdateDiscreteStates: no output argument may be NULL");
+            return fail(instance);
+        }
+        if (instance->clock.tick_active) {  /* commit the tick: sample counter, observer/controller state */
+            if (hpdob_tick_compute(instance, "fmi3UpdateDiscreteStates")) return fail(instance);
+            hpdob_tick_commit(instance);
+        }
+        *discreteStatesNeedUpdate = fmi3False;  /* one sample per tick, no event iteration */
+        *terminateSimulation = fmi3False;
+        *nominalsOfContinuousStatesChanged = fmi3False;
+        *valuesOfContinuousStatesChanged = fmi3False;
+        *nextEventTimeDefined = fmi3False;  /* the ticks of the input clock are the importer's to schedule */
+        *nextEventTime = 0.0;
+        return fmi3OK;
+    }
 }
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { return not_provided(c, "fmi3EnterContinuousTimeMode", NO_ME); }
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,

@@ -169,6 +169,12 @@ int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType 
                       v->causality == HPDOB_OUTPUT ? "" : " (a fixed parameter: only before ExitInitializationMode)");
             return 1;
         }
+        if (setting && instance->model->clocked && v->causality == HPDOB_INPUT &&
+            instance->clock.state == HPDOB_STEP_COMPLETE) {
+            hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s (input, clocked by tick) cannot be set in Step Mode: set "
+                      "it in Event Mode before or while the clock tick is active", function, v->name);
+            return 1;
+        }
     }
     return 0;
 }
@@ -249,6 +255,15 @@ int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
     unsigned char *data = instance->next_data;
     why.text[0] = '\0';
     if (check_parameters(instance, function)) return 1;
+    if (model->clocked && instance->values[model->ts_vr] != model->variables[model->ts_vr].start) {
+        char value[32], interval[32];
+        snprintf(text, sizeof text, "Ts = %s must equal %s s, the constant interval of the input clock tick "
+                 "(intervalVariability = constant in modelDescription.xml); this clocked FMU samples only at that "
+                 "interval", hpdob_repr(instance->values[model->ts_vr], value),
+                 hpdob_repr(model->variables[model->ts_vr].start, interval));
+        log_prefixed(instance, function, text);
+        return 1;
+    }
     memcpy(values, instance->values, model->n_variables * sizeof(double));
     memset(data, 0, model->data_size);
     if (model->setup(values, data, &why) != HPDOB_OK ||
@@ -334,29 +349,59 @@ static int check_continuous(const HpdobInstance *instance, double t, double h, c
     return 0;
 }
 
-int hpdob_do_step(HpdobInstance *instance, double t, double h) {
+/* Sample k of [t, t + h] from the current values into next_values/next_data (not committed). */
+static int compute_step(HpdobInstance *instance, int64_t k, double t, double h, HpdobReason *why) {
     const HpdobModel *model = instance->model;
-    HpdobReason why;
+    if (check_inputs(instance, instance->values, why->text, sizeof why->text)) return 1;
+    memcpy(instance->next_values, instance->values, model->n_variables * sizeof(double));
+    memcpy(instance->next_data, instance->data, model->data_size);
+    return model->step(instance->next_values, k, t, h, instance->next_data, why) != HPDOB_OK ||
+           check_outputs(instance, instance->next_values, why->text, sizeof why->text);
+}
+
+static void commit_step(HpdobInstance *instance) {  /* swap the buffers */
     double *values = instance->next_values;
     unsigned char *data = instance->next_data;
-    char tt[32], hh[32];
-    why.text[0] = '\0';
-    if ((model->fixed_step ? check_fixed_step(instance, t, h, why.text, sizeof why.text)
-                           : check_continuous(instance, t, h, why.text, sizeof why.text)) ||
-        check_inputs(instance, instance->values, why.text, sizeof why.text)) {
-        goto refuse;
-    }
-    memcpy(values, instance->values, model->n_variables * sizeof(double));
-    memcpy(data, instance->data, model->data_size);
-    if (model->step(values, instance->clock.next_sample, t, h, data, &why) != HPDOB_OK ||
-        check_outputs(instance, values, why.text, sizeof why.text)) {
-        goto refuse;
-    }
-    instance->next_values = instance->values;  /* commit: swap the buffers */
+    instance->next_values = instance->values;
     instance->next_data = instance->data;
     instance->values = values;
     instance->data = data;
     instance->clock.next_sample += 1;
+}
+
+/* A clocked FMU's doStep: contiguous, and not past the next tick that is due. */
+static int check_clocked_step(const HpdobInstance *instance, double t, double h, char *text, size_t size) {
+    const HpdobClock *c = &instance->clock;
+    double Ts = instance->values[instance->model->ts_vr];
+    double next_tick = c->start_time + (double)c->next_sample * Ts;
+    char a[32], b[32];
+    if (check_continuous(instance, t, h, text, size)) return 1;
+    if (t + h > next_tick + HPDOB_GRID_TOLERANCE * Ts) {
+        snprintf(text, size, "the step to t = %s s would pass the clock tick due at t = %s s (sample %lld) without "
+                 "it: enter Event Mode and activate the clock tick at every sample t_start + k Ts",
+                 hpdob_repr(t + h, a), hpdob_repr(next_tick, b), (long long)c->next_sample);
+        return 1;
+    }
+    return 0;
+}
+
+int hpdob_do_step(HpdobInstance *instance, double t, double h) {
+    const HpdobModel *model = instance->model;
+    HpdobReason why;
+    char tt[32], hh[32];
+    why.text[0] = '\0';
+    if (model->clocked) {  /* time only: the samples are taken at the ticks */
+        if (check_clocked_step(instance, t, h, why.text, sizeof why.text)) goto refuse;
+        instance->clock.time = t + h;
+        instance->clock.last_successful_time = t + h;
+        return 0;
+    }
+    if ((model->fixed_step ? check_fixed_step(instance, t, h, why.text, sizeof why.text)
+                           : check_continuous(instance, t, h, why.text, sizeof why.text)) ||
+        compute_step(instance, instance->clock.next_sample, t, h, &why)) {
+        goto refuse;
+    }
+    commit_step(instance);
     instance->clock.time = t + h;
     instance->clock.last_successful_time = t + h;
     return 0;
@@ -366,10 +411,61 @@ refuse:
     return 1;
 }
 
+/* ---- clock ticks (clocked FMUs, FMI 3.0 Event Mode) ----------------------------------------------- */
+
+int hpdob_tick_check(HpdobInstance *instance, const char *function) {
+    const HpdobClock *c = &instance->clock;
+    double Ts = instance->values[instance->model->ts_vr];
+    double elapsed = c->time - c->start_time, samples = elapsed / Ts, n;
+    int64_t k = c->next_sample;
+    char t[32], expected[32], start[32], period[32], stop[32];
+    const char *problem = NULL;
+    n = isfinite(samples) ? nearbyint(samples) : NAN;
+    if (!(n == (double)k) || fabs(elapsed - n * Ts) > HPDOB_GRID_TOLERANCE * Ts)
+        problem = "a tick off the grid t_start + k Ts, a skipped tick and a second tick at one instant are refused "
+                  "(to repeat a tick, restore an FMU state)";
+    else if (c->has_stop_time && (double)k > (c->stop_time - c->start_time) / Ts + HPDOB_GRID_TOLERANCE)
+        problem = "the tick is past the stop time";
+    if (!problem) return 0;
+    hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s(tick) at t = %s s refused, state unchanged: the next tick is "
+              "sample %lld at t = %s s (t_start = %s s, Ts = %s s%s%s); %s", instance->model->name,
+              instance->instance_name, function, hpdob_repr(c->time, t), (long long)k,
+              hpdob_repr(c->start_time + (double)k * Ts, expected), hpdob_repr(c->start_time, start),
+              hpdob_repr(Ts, period), c->has_stop_time ? ", stop time " : "",
+              c->has_stop_time ? hpdob_repr(c->stop_time, stop) : "", problem);
+    return 1;
+}
+
+int hpdob_tick_compute(HpdobInstance *instance, const char *function) {
+    HpdobReason why;
+    char t[32];
+    if (instance->clock.tick_computed) return 0;
+    why.text[0] = '\0';
+    if (compute_step(instance, instance->clock.next_sample, instance->clock.time,
+                     instance->values[instance->model->ts_vr], &why)) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': the tick at t = %s s (sample %lld) refused in %s, state "
+                  "unchanged: %s", instance->model->name, instance->instance_name, hpdob_repr(instance->clock.time, t),
+                  (long long)instance->clock.next_sample, function, why.text);
+        return 1;
+    }
+    instance->clock.tick_computed = 1;
+    return 0;
+}
+
+void hpdob_tick_commit(HpdobInstance *instance) {
+    commit_step(instance);
+    instance->clock.tick_active = 0;
+    instance->clock.tick_computed = 0;
+}
+
+const double *hpdob_visible_values(const HpdobInstance *instance) {
+    return instance->clock.tick_active && instance->clock.tick_computed ? instance->next_values : instance->values;
+}
+
 /* ---- FMU state ---------------------------------------------------------------------------------- */
 
 #define HPDOB_STATE_MAGIC "hpdob-fmu state"
-#define HPDOB_STATE_FORMAT 1u
+#define HPDOB_STATE_FORMAT 2u  /* 2: the clock holds the tick state */
 
 typedef struct {
     char magic[16];
@@ -441,6 +537,7 @@ void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
     blob += sizeof instance->clock;
     memcpy(instance->values, blob, n);
     memcpy(instance->data, blob + n, instance->model->data_size);
+    instance->clock.tick_computed = 0;  /* an active tick is recomputed from the restored inputs */
 }
 
 /* ---- FMU state objects: the bookkeeping both layers share (a state is a malloc'd blob) ------------ */

@@ -40,7 +40,8 @@ typedef enum {
     HPDOB_INITIALIZATION_MODE = 1 << 1,
     HPDOB_STEP_COMPLETE = 1 << 2,   /* FMI 2.0 stepComplete, FMI 3.0 Step Mode */
     HPDOB_TERMINATED = 1 << 3,
-    HPDOB_ERROR = 1 << 4            /* after an fmi2Error/fmi3Error: fmi?Reset or a stored state recovers */
+    HPDOB_ERROR = 1 << 4,           /* after an fmi2Error/fmi3Error: fmi?Reset or a stored state recovers */
+    HPDOB_EVENT_MODE = 1 << 5       /* FMI 3.0 Event Mode (clocked FMUs only) */
 } HpdobState;
 
 typedef enum { HPDOB_LOG_OK, HPDOB_LOG_WARNING, HPDOB_LOG_DISCARD, HPDOB_LOG_ERROR, HPDOB_LOG_FATAL } HpdobLogLevel;
@@ -55,6 +56,8 @@ typedef struct {
     size_t n_variables;
     int fixed_step;               /* 1: one doStep = one sample of period values[ts_vr] */
     unsigned int ts_vr;
+    int clocked;                  /* 1: FMI 3.0 Event Mode; a sample is taken at each tick of the input clock */
+    unsigned int clock_vr;        /* its value reference (FMI 3.0 only); interval = start value of Ts */
     size_t data_size;             /* bytes of the model's parameter and state structs */
     /* Core parameters from the bound-checked values (the model's hpdob_make_*). */
     HpdobStatus (*setup)(const double *values, void *data, HpdobReason *why);
@@ -78,8 +81,10 @@ typedef struct {
     int has_stop_time;
     double start_time, stop_time;
     int64_t next_sample;          /* fixed-step: index of the sample the next doStep processes */
-    double time;                  /* continuous: end of the last accepted step */
+    double time;                  /* continuous and clocked: end of the last accepted step */
     double last_successful_time;
+    int tick_active;              /* clocked: the input clock ticked at `time`, sample next_sample not committed */
+    int tick_computed;            /* clocked: next_values/next_data hold that sample (cleared by input changes) */
 } HpdobClock;
 
 typedef struct HpdobInstance {
@@ -126,7 +131,18 @@ int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType 
 int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
                            double stop_time);
 int hpdob_exit_initialization(HpdobInstance *instance, const char *function);
-int hpdob_do_step(HpdobInstance *instance, double t, double h);
+int hpdob_do_step(HpdobInstance *instance, double t, double h);   /* clocked: advances time only */
+
+/* Clocked FMUs (model->clocked), FMI 3.0 Event Mode at time clock.time.  A tick is the sample
+ * next_sample, taken by the same model->step as a doStep of the unclocked FMU at that time:
+ * hpdob_tick_check refuses a tick off the grid t_start + k Ts, a skipped or a repeated one;
+ * hpdob_tick_compute takes the sample from the current inputs into next_values/next_data (once
+ * until an input changes); hpdob_tick_commit makes it the current state and the next sample due. */
+int hpdob_tick_check(HpdobInstance *instance, const char *function);
+int hpdob_tick_compute(HpdobInstance *instance, const char *function);
+void hpdob_tick_commit(HpdobInstance *instance);
+/* The values the getters see: the computed tick's while one is active, else the committed ones. */
+const double *hpdob_visible_values(const HpdobInstance *instance);
 
 /* FMU state: one flat, pointer-free blob with a header naming the format, the model and the token. */
 size_t hpdob_state_size(const HpdobInstance *instance);

@@ -44,5 +44,6 @@ static HpdobStatus controller_step(double *values, int64_t k, double t, double h
 
 const HpdobModel hpdob_model = {
     HPDOB_MODEL_IDENTIFIER, HPDOB_TOKEN, hpdob_variables, HPDOB_N_VARIABLES, HPDOB_FIXED_STEP, HPDOB_TS_VR,
+    HPDOB_CLOCKED, HPDOB_CLOCK_VR,
     sizeof(ControllerData), controller_setup, controller_initial, controller_step,
 };

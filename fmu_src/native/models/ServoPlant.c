@@ -66,5 +66,6 @@ static HpdobStatus plant_step(double *values, int64_t k, double t, double h, voi
 
 const HpdobModel hpdob_model = {
     HPDOB_MODEL_IDENTIFIER, HPDOB_TOKEN, hpdob_variables, HPDOB_N_VARIABLES, HPDOB_FIXED_STEP, HPDOB_TS_VR,
+    HPDOB_CLOCKED, HPDOB_CLOCK_VR,
     sizeof(PlantData), plant_setup, plant_initial, plant_step,
 };

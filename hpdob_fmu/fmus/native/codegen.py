@@ -73,16 +73,19 @@ def timing_header() -> str:
     return "\n".join(lines)
 
 
-def instantiation_token(declaration: fmu_variables.FmuDeclaration, sources: Iterable[Path]) -> str:
-    """``{uuid}`` derived from the SHA-256 of the declaration and of ``sources`` (names and contents)."""
-    digest = hashlib.sha256(repr(declaration).encode())
+def instantiation_token(declaration: fmu_variables.FmuDeclaration, sources: Iterable[Path],
+                        clocked: bool = False) -> str:
+    """``{uuid}`` derived from the SHA-256 of the declaration (and whether it is the clocked variant)
+    and of ``sources`` (names and contents)."""
+    digest = hashlib.sha256(repr(declaration).encode() + (b"\0clocked" if clocked else b""))
     for path in sorted(Path(p) for p in sources):
         digest.update(b"\0" + path.name.encode() + b"\0" + path.read_bytes())
     return "{%s}" % uuid.UUID(bytes=digest.digest()[:16], version=5)
 
 
-def variables_header(declaration: fmu_variables.FmuDeclaration, token: str) -> str:
-    """``hpdob_variables.h`` of one FMU (module docstring)."""
+def variables_header(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = False) -> str:
+    """``hpdob_variables.h`` of one FMU (module docstring); ``clocked``: the FMI 3.0 Event-Mode variant,
+    whose input clock has the value reference after ``time`` (``HPDOB_CLOCK_VR``)."""
     rows = []
     for vr, v in enumerate(declaration.variables):
         rows.append(
@@ -104,6 +107,8 @@ def variables_header(declaration: fmu_variables.FmuDeclaration, token: str) -> s
         f"#define HPDOB_N_VARIABLES {len(declaration.variables)}u",
         f"#define HPDOB_FIXED_STEP {int(declaration.fixed_step)}",
         f"#define HPDOB_TS_VR {ts[0] if ts else 0}u",
+        f"#define HPDOB_CLOCKED {int(clocked)}",
+        f"#define HPDOB_CLOCK_VR {len(declaration.variables) + 1}u /* after the FMI 3.0 independent time */",
         *macros,
         "/* name, vr, type, causality, start, has_low, has_high, low_open, high_open, low, high, bound message */",
         "static const HpdobVariable hpdob_variables[HPDOB_N_VARIABLES] = {",

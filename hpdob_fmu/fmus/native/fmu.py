@@ -51,16 +51,18 @@ def source_files(name: str, fmi_version: int) -> List[Path]:
     return files
 
 
-def stage_sources(name: str, fmi_version: int, folder: Path) -> str:
-    """Copy and generate the sources of FMU ``name`` into ``folder``; return its instantiation token."""
+def stage_sources(name: str, fmi_version: int, folder: Path, clocked: bool = False) -> str:
+    """Copy and generate the sources of FMU ``name`` into ``folder``; return its instantiation token.
+    ``clocked``: the FMI 3.0 variant with Event Mode and an input clock (observers and controller)."""
     declaration = fmu_variables.FMUS[name]
     folder.mkdir(parents=True, exist_ok=True)
     files = source_files(name, fmi_version)
     for path in files:
         shutil.copyfile(path, folder / path.name)
     (folder / "hpdob_timing.h").write_text(codegen.timing_header())
-    token = codegen.instantiation_token(declaration, [folder / p.name for p in files] + [folder / "hpdob_timing.h"])
-    (folder / "hpdob_variables.h").write_text(codegen.variables_header(declaration, token))
+    token = codegen.instantiation_token(declaration, [folder / p.name for p in files] + [folder / "hpdob_timing.h"],
+                                        clocked)
+    (folder / "hpdob_variables.h").write_text(codegen.variables_header(declaration, token, clocked))
     return token
 
 
@@ -91,10 +93,10 @@ def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int) -
 
 
 def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional[str],
-               targets: Sequence[str]) -> Path:
+               targets: Sequence[str], clocked: bool = False) -> Path:
     declaration = fmu_variables.FMUS[name]
     sources = work / "sources"
-    token = stage_sources(name, fmi_version, sources)
+    token = stage_sources(name, fmi_version, sources, clocked)
     c_files = sorted(p.name for p in sources.glob("*.c"))
     binaries = []
     for target in targets:
@@ -108,7 +110,7 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
     if fmi_version == 2:
         description = model_description.fmi2(declaration, token, c_files)
     else:
-        description = model_description.fmi3(declaration, token)
+        description = model_description.fmi3(declaration, token, clocked)
         (sources / "buildDescription.xml").write_bytes(model_description.fmi3_build_description(declaration, c_files))
     out = Path(dest) / f"{name}.fmu"
     partial = Path(dest) / f".{name}.fmu.partial"
@@ -124,12 +126,15 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
 
 
 def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version: int = 2,
-                 cc: Optional[str] = None, targets: Optional[Sequence[str]] = None) -> List[Path]:
+                 cc: Optional[str] = None, targets: Optional[Sequence[str]] = None,
+                 clocked: bool = False) -> List[Path]:
     """Build the native FMUs ``names`` (default: all) for FMI ``fmi_version`` into ``dest``.
 
     ``cc``: see :func:`.toolchain.find_cc`; ``targets``: triples of :data:`.toolchain.TARGETS` whose
-    binaries go into each FMU (default: this machine's).  Returns the FMU paths in the order of
-    ``names``.
+    binaries go into each FMU (default: this machine's); ``clocked`` (FMI 3.0 only): the observers
+    and the controller with Event Mode and the input clock ``tick``
+    (:data:`.model_description.CLOCKED_FMUS`), the ServoPlant unclocked as always.  Returns the FMU
+    paths in the order of ``names``.
     """
     names = fmu_variables.FMU_NAMES if names is None else tuple(names)
     unknown = [n for n in names if n not in fmu_variables.FMUS]
@@ -137,8 +142,11 @@ def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version:
         raise UsageError(f"unknown FMU name(s) {unknown}; expected some of {list(fmu_variables.FMU_NAMES)}")
     if fmi_version not in FMI_VERSIONS:
         raise UsageError(f"--fmi-version must be one of {FMI_VERSIONS}, not {fmi_version!r}")
+    if clocked and fmi_version != 3:
+        raise UsageError(f"--clocked needs --fmi-version 3 (FMI {fmi_version}.0 has no clocks)")
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="hpdob_fmu_native_") as tmp:
         targets = tuple(targets or (toolchain.host_target(),))
-        return [_build_one(name, fmi_version, Path(tmp) / name, dest, cc, targets) for name in names]
+        return [_build_one(name, fmi_version, Path(tmp) / name, dest, cc, targets,
+                           clocked and name in model_description.CLOCKED_FMUS) for name in names]

@@ -11,6 +11,16 @@ bounds, starts and documentation, the independent variable ``time`` after the de
 ``<ModelStructure>`` with ``Output`` and ``InitialUnknown`` (value references), Co-Simulation only
 with ``hasEventMode="false"`` and, for the fixed-step FMUs,
 ``canHandleVariableCommunicationStepSize="false"`` and ``fixedInternalStepSize`` = Ts.
+
+FMI 3.0 clocked (``clocked=True``, the observers and the controller of ``build --clocked``):
+``hasEventMode="true"``, ``canHandleVariableCommunicationStepSize="true"`` (a doStep only
+advances time, by any step up to the next tick), one input Clock ``tick`` (value reference after ``time``) with
+``intervalVariability="constant"`` and ``intervalDecimal`` = the default Ts; every input and output
+has ``clocks`` = tick (inputs become ``variability="discrete"``); in ``<ModelStructure>`` each
+output depends on the clock and on the inputs it reads within the tick (:data:`CLOCKED_FEEDTHROUGH`),
+and the clocked outputs are no ``InitialUnknown`` (the standard lists clocked variables there only if
+the FMU wishes, and ``fmpy validate`` expects none).  The protocol is in
+``fmu_src/native/fmi/README.md``.
 """
 
 from __future__ import annotations
@@ -21,6 +31,7 @@ from typing import Sequence
 from ... import __version__
 from ..pythonfmu import model_description as python_flavour_model_description
 from ...core import fmu_variables
+from ...core.errors import UsageError
 
 GENERATION_TOOL = f"hpdob-fmu {__version__} (native)"
 
@@ -34,6 +45,18 @@ LOG_CATEGORIES = (
 """The categories of the C layer (``hpdob_log_categories`` in ``hpdob_instance.c``), same order."""
 
 _FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+
+CLOCK_NAME = "tick"
+CLOCKED_FMUS = ("ConventionalDOb", "HPDOb1", "HPDOb2", "PDController")
+"""The FMUs that have a clocked variant; the ServoPlant stays an unclocked Co-Simulation FMU."""
+
+CLOCKED_FEEDTHROUGH = {
+    "tau_hat": ("q", "qd", "u"), "tau_hat_p": ("q", "qd", "u"), "delta_hat": ("q", "qd", "u"),  # observers
+    "u": ("q", "qd", "tau_hat"), "q_ref": (), "qd_ref": (),  # controller
+}
+"""Output -> the inputs it depends on within one tick (besides the clock itself), by output name.
+An observer's ``u`` is the plant's ``u_applied`` = u(k-1), so plant -> observer -> controller -> plant
+has no algebraic loop at one tick."""
 
 
 def _start_text(v: fmu_variables.Variable) -> str:
@@ -88,8 +111,10 @@ def fmi2(declaration: fmu_variables.FmuDeclaration, token: str, sources: Sequenc
     return _serialise(completed)
 
 
-def fmi3(declaration: fmu_variables.FmuDeclaration, token: str) -> bytes:
-    """FMI 3.0 ``modelDescription.xml`` (module docstring)."""
+def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = False) -> bytes:
+    """FMI 3.0 ``modelDescription.xml`` (module docstring); ``clocked``: the Event-Mode variant."""
+    if clocked and declaration.name not in CLOCKED_FMUS:
+        raise UsageError(f"{declaration.name} has no clocked variant; clocked FMUs: {', '.join(CLOCKED_FMUS)}")
     root = ET.Element("fmiModelDescription", fmiVersion="3.0", modelName=declaration.name,
                       instantiationToken=token, description=declaration.description, version=__version__,
                       author="hpdob-fmu", generationTool=GENERATION_TOOL, variableNamingConvention="structured")
@@ -97,10 +122,10 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str) -> bytes:
                           canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUState="true",
                           canSerializeFMUState="true", providesDirectionalDerivatives="false",
                           providesAdjointDerivatives="false", providesPerElementDependencies="false",
-                          canHandleVariableCommunicationStepSize=str(not declaration.fixed_step).lower(),
-                          hasEventMode="false", providesIntermediateUpdate="false",
+                          canHandleVariableCommunicationStepSize=str(clocked or not declaration.fixed_step).lower(),
+                          hasEventMode=str(clocked).lower(), providesIntermediateUpdate="false",
                           canReturnEarlyAfterIntermediateUpdate="false", maxOutputDerivativeOrder="0")
-    if declaration.fixed_step:
+    if declaration.fixed_step and not clocked:  # clocked: a doStep only advances time, up to the next tick
         cosim.set("fixedInternalStepSize", repr(declaration.step_size))
     units = ET.SubElement(root, "UnitDefinitions")
     for unit in sorted({v.unit for v in declaration.variables if v.unit} | {"s"}):
@@ -110,9 +135,13 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str) -> bytes:
     ET.SubElement(root, "DefaultExperiment", startTime="0", stopTime=repr(declaration.stop_time),
                   stepSize=repr(declaration.step_size))
     variables = ET.SubElement(root, "ModelVariables")
+    tick = str(clock_vr(declaration))
     for vr, v in enumerate(declaration.variables):
         node = ET.SubElement(variables, _FMI3_TYPES[v.type], name=v.name, valueReference=str(vr),
                              description=v.description, causality=v.causality, variability=v.variability)
+        if clocked and v.causality in ("input", "output"):
+            node.set("variability", "discrete")  # clocked variables are discrete (or tunable)
+            node.set("clocks", tick)
         if v.causality == "output":
             node.set("initial", "calculated")
         else:
@@ -124,12 +153,19 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str) -> bytes:
                 node.set(attribute, _bound_text(v, bound))
     ET.SubElement(variables, "Float64", name="time", valueReference=str(time_vr(declaration)),
                   description="Simulation time", causality="independent", variability="continuous", unit="s")
+    if clocked:
+        ET.SubElement(variables, "Clock", name=CLOCK_NAME, valueReference=tick, causality="input",
+                      variability="discrete", intervalVariability="constant",
+                      intervalDecimal=repr(fmu_variables.variable(declaration.name, "Ts").start),
+                      description="Sampling clock: one activation per sample t_k = t_start + k Ts (Ts must stay at "
+                      "this interval)")
     structure = ET.SubElement(root, "ModelStructure")
     vr_of = {v.name: vr for vr, v in enumerate(declaration.variables)}
     outputs = [v for v in declaration.variables if v.causality == "output"]
-    for v in outputs:  # no output depends on an input within a communication point
-        ET.SubElement(structure, "Output", valueReference=str(vr_of[v.name]), dependencies="")
-    for v in outputs:
+    for v in outputs:  # unclocked: no output depends on an input within a communication point
+        knowns = [tick] + [str(vr_of[name]) for name in CLOCKED_FEEDTHROUGH[v.name]] if clocked else []
+        ET.SubElement(structure, "Output", valueReference=str(vr_of[v.name]), dependencies=" ".join(knowns))
+    for v in outputs if not clocked else ():
         knowns = " ".join(str(vr) for vr in sorted(vr_of[name] for name in v.initial_dependencies))
         ET.SubElement(structure, "InitialUnknown", valueReference=str(vr_of[v.name]), dependencies=knowns)
     return _serialise(root)
@@ -138,6 +174,11 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str) -> bytes:
 def time_vr(declaration: fmu_variables.FmuDeclaration) -> int:
     """Value reference of the FMI 3.0 independent variable ``time``: the one after the declared ones."""
     return len(declaration.variables)
+
+
+def clock_vr(declaration: fmu_variables.FmuDeclaration) -> int:
+    """Value reference of the input Clock ``tick`` of a clocked FMU: the one after ``time``."""
+    return time_vr(declaration) + 1
 
 
 def fmi3_build_description(declaration: fmu_variables.FmuDeclaration, sources: Sequence[str]) -> bytes:
