@@ -44,6 +44,34 @@ class Instance3(fmu_helpers.Instance):
         return self.call("exitInitializationMode")
 
 
+class Clocked3(Instance3):
+    """A clocked FMI 3.0 instance (``build --clocked``): instantiated with ``eventModeUsed``, driven tick by
+    tick (fmu_src/native/fmi/README.md); ``tick(k, Ts, **inputs)`` is one whole sample."""
+
+    def _open(self, directory):
+        fmu = FMU3Slave(guid=self.description.guid, unzipDirectory=directory, modelIdentifier=self.name,
+                        instanceName=self.instance_name)
+        self._logger = fmi3LogMessageCallback(self._log)
+        fmu.instantiate(loggingOn=True, eventModeUsed=True, logMessage=self._logger)
+        self.clock = next(v.valueReference for v in self.description.modelVariables if v.type == "Clock")
+        return fmu
+
+    def activate(self, **inputs) -> int:
+        """In Event Mode: set the clocked inputs, then activate the clock; the status."""
+        self.set(**inputs)
+        return self.call("setClock", [self.clock], [True])
+
+    def tick(self, k: int, Ts: float, start_time: float = 0.0, **inputs) -> list:
+        """Sample ``k``: (Event Mode after step k-1) activate, read the outputs, commit, step to t_(k+1)."""
+        if k > 0:
+            assert self.call("enterEventMode") == FMI_OK, self.messages()
+        assert self.activate(**inputs) == FMI_OK, self.messages()
+        outputs = self.outputs()
+        for method, *args in (("updateDiscreteStates",), ("enterStepMode",), ("doStep", start_time + k * Ts, Ts)):
+            assert self.call(method, *args) == FMI_OK, (method, self.messages())
+        return outputs
+
+
 class Instance2(fmu_helpers.Instance):
     """The FMI 2.0 driver of tests/fmu, with a stop time."""
 

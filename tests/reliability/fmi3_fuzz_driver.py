@@ -20,6 +20,17 @@ Co-Simulation without event mode (:data:`ALLOWED`).  Properties, after every cal
    ``fmi3Error``, and ``fmi3Reset`` brings it back to Instantiated, where the life cycle works;
 5. every output read after an accepted step is finite; an FMU state saved before a step and set
    after it gives the same outputs on the same step again, bit for bit.
+
+A clocked FMU (``hasEventMode="true"``, ``build --clocked``) gets :class:`ClockedFuzzer`: the same
+properties over FMI 3.0 Co-Simulation with Event Mode and the input clock ``tick``
+(:data:`CLOCKED_ALLOWED`): fmi3ExitInitializationMode enters Event Mode; fmi3SetClock(tick) is
+accepted only at the next sample due (refused off the grid, after a skipped sample, twice at one
+instant, past the stop time, or for a reference that is not the clock); fmi3GetFloat64 of the
+outputs with an active tick takes the sample (refused for non-finite inputs);
+fmi3UpdateDiscreteStates commits it; fmi3EnterStepMode is refused while a tick is not committed;
+fmi3DoStep advances time by any contiguous step up to the next tick and is refused past it; clocked
+inputs cannot be set in Step Mode; another Ts is refused at fmi3ExitInitializationMode; a tick
+repeated from an FMU state (saved before or after the activation) gives the same outputs bit for bit.
 """
 
 from __future__ import annotations
@@ -45,14 +56,24 @@ from hpdob_fmu.core import fmu_variables
 
 OK, WARNING, DISCARD, ERROR, FATAL = 0, 1, 2, 3, 4
 ERROR_STATE = "error"
+EVENT = "eventMode"
 ALLOWED = {  # FMI 3.0 Co-Simulation (no event mode): states in which each call is allowed
     "fmi3EnterInitializationMode": {INSTANTIATED}, "fmi3ExitInitializationMode": {INIT},
     "fmi3Terminate": {STEP}, "fmi3DoStep": {STEP}, "fmi3GetFloat64": {INIT, STEP, TERMINATED},
 }
 STEP_KINDS = ["next"] * 8 + ["skip", "repeat", "off_grid", "wrong_h", "zero_h", "negative_h", "nan_t", "inf_h"]
+CLOCKED_ALLOWED = {  # FMI 3.0 Co-Simulation with Event Mode (the clocked FMUs)
+    "fmi3EnterInitializationMode": {INSTANTIATED}, "fmi3ExitInitializationMode": {INIT},
+    "fmi3Terminate": {STEP, EVENT}, "fmi3DoStep": {STEP}, "fmi3GetFloat64": {INIT, EVENT, STEP, TERMINATED},
+    "fmi3EnterEventMode": {STEP}, "fmi3EnterStepMode": {EVENT}, "fmi3SetClock": {EVENT},
+    "fmi3UpdateDiscreteStates": {EVENT},
+}
+CLOCKED_STEP_KINDS = ["to_tick"] * 6 + ["half"] * 2 + ["past_tick", "repeat", "zero_h", "negative_h", "nan_t", "inf_h"]
 
 
 class Fuzzer:
+    event_mode_used = False
+
     def __init__(self, name: str, fmu_path: str) -> None:
         self.md = read_model_description(fmu_path)
         self.directory = extract(fmu_path)
@@ -72,7 +93,7 @@ class Fuzzer:
     def run(self, data) -> None:
         self.stats["sequences"] += 1
         self.c = self.f["fmi3InstantiateCoSimulation"](b"fuzzed", self.md.guid.encode(), self.resources, False, True,
-                                                        False, False, None, 0, None, self.logger,
+                                                        self.event_mode_used, False, None, 0, None, self.logger,
                                                         fmi3IntermediateUpdateCallback())
         if not self.c:
             raise PropertyFailure("fmi3InstantiateCoSimulation returned NULL for a valid call")
@@ -80,14 +101,15 @@ class Fuzzer:
         try:
             for _ in range(data.draw(st.integers(1, 40), label="length")):
                 call = data.draw(st.sampled_from(self._likely()) if data.draw(st.integers(0, 9)) < 9 else
-                                 st.sampled_from(["enter", "exit", "terminate", "reset", "set", "get", "step",
-                                                  "state", "serialize"]), label="call")
+                                 st.sampled_from(self.CALLS), label="call")
                 getattr(self, "call_" + call)(data)
                 self.stats["calls"] += 1
         finally:
             for pointer in self.fmu_states:
                 self.f["fmi3FreeFMUState"](self.c, ctypes.byref(ctypes.c_void_p(pointer)))
             self.f["fmi3FreeInstance"](self.c)
+
+    CALLS = ["enter", "exit", "terminate", "reset", "set", "get", "step", "state", "serialize"]
 
     def _fresh(self) -> None:
         self.state = INSTANTIATED
@@ -185,8 +207,7 @@ class Fuzzer:
         else:
             value = data.draw(st.booleans(), label="value")
             ctype = ctypes.c_bool
-        settable = declared is not None and (self.state in (INSTANTIATED, INIT) if declared.causality == "parameter"
-                                             else self.state in (INSTANTIATED, INIT, STEP))
+        settable = declared is not None and self._settable(declared)
         bad_value = declared is not None and (not parameter_valid(declared, value) if declared.causality == "parameter"
                                                else not math.isfinite(value))
         status = self._call(f"fmi3Set{kind}", (ctypes.c_uint * 1)(vr), 1, (ctype * 1)(value), 1)
@@ -196,6 +217,9 @@ class Fuzzer:
         self._expect(f"fmi3Set{kind}", status, problem is not None or not settable, f"{name or vr}={value!r}")
         if status == OK:
             self.values[name] = value
+
+    def _settable(self, declared) -> bool:
+        return self.state in ((INSTANTIATED, INIT) if declared.causality == "parameter" else (INSTANTIATED, INIT, STEP))
 
     def call_get(self, data) -> None:
         outputs = [v.valueReference for v in self.variables if v.causality == "output"]
@@ -319,6 +343,215 @@ class Fuzzer:
         self.fmu_states.append(restored.value)
 
 
+class ClockedFuzzer(Fuzzer):
+    """The clocked FMUs: Event Mode and the input clock ``tick`` (module docstring)."""
+
+    event_mode_used = True
+    CALLS = Fuzzer.CALLS + ["event", "stepmode", "tick", "untick", "bad_clock", "update"]
+
+    def __init__(self, name: str, fmu_path: str) -> None:
+        super().__init__(name, fmu_path)
+        self.tick = next(v.valueReference for v in self.variables if v.type == "Clock")
+        self.variables = [v for v in self.variables if v.type != "Clock"]
+        self.default_ts = self.declared["Ts"].start
+
+    def _fresh(self) -> None:
+        super()._fresh()
+        self.tick_active = False
+
+    def _likely(self):
+        return {INSTANTIATED: ["enter", "set", "set", "state"], INIT: ["exit", "exit", "set", "get"],
+                EVENT: (["get", "update", "update", "update", "set", "state", "stepmode"] if self.tick_active else
+                        ["tick", "tick", "tick", "set", "get", "state", "stepmode", "terminate"] if self._tick_due()
+                        else ["stepmode"] * 4 + ["tick", "set", "get", "update", "untick", "terminate"]),
+                STEP: ["step"] * 4 + ["event"] * 3 + ["set", "get", "serialize"],
+                TERMINATED: ["get", "reset"], ERROR_STATE: ["reset"]}[self.state] + ["reset"]
+
+    def _expect(self, function: str, status: int, refuse: bool, why: str) -> None:
+        super()._expect(function, status, refuse, why)
+        if refuse:
+            self.tick_active = False
+
+    def _bad_inputs(self) -> bool:
+        return any(not math.isfinite(self.values[v.name]) for v in self.declared.values() if v.causality == "input")
+
+    def _next_tick(self) -> float:
+        return self.start + self.k * self.values["Ts"]
+
+    def _tick_due(self) -> bool:
+        """Whether the FMU's time is the next sample's (a grid tolerance of 1e-3 samples) and not past the stop."""
+        Ts = self.values["Ts"]
+        if self.state != EVENT:  # before a successful fmi3ExitInitializationMode, Ts may be anything
+            return False
+        samples = (self.time - self.start) / Ts
+        on_grid = math.isfinite(samples) and round(samples) == self.k and abs(self.time - self._next_tick()) <= 1e-3 * Ts
+        return on_grid and (self.stop is None or self.k <= (self.stop - self.start) / Ts + 1e-3)
+
+    def _sample(self, function: str, status: int, why: str) -> bool:
+        """A call that takes the active tick's sample: refused for non-finite inputs, or (extreme parameters)
+        a non-finite result; True if it was taken."""
+        if status == ERROR and not self._bad_inputs() and "finite" in self.new_message:
+            self.stats["refused_overflow_ticks"] += 1
+            self._expect(function, status, True, "overflow")
+            return False
+        self._expect(function, status, self._bad_inputs(), why)
+        return status == OK
+
+    # -- life cycle ------------------------------------------------------------------------------------
+
+    def call_exit(self, data) -> None:
+        invalid = [v.name for v in self.declared.values()
+                   if v.causality == "parameter" and not parameter_valid(v, self.values[v.name])]
+        other_ts = not invalid and self.values["Ts"] != self.default_ts
+        status = self._call("fmi3ExitInitializationMode")
+        overflow = self.state == INIT and not invalid and not other_ts and status == ERROR
+        self.stats["refused_in_bounds_parameters"] += overflow
+        self.stats["refused_other_ts"] += self.state == INIT and other_ts
+        if other_ts and self.state == INIT and "constant interval of the input clock" not in self.new_message:
+            raise PropertyFailure(f"Ts = {self.values['Ts']!r} refused without naming the clock: {self.new_message!r}")
+        self._expect("fmi3ExitInitializationMode", status, self.state != INIT or bool(invalid) or other_ts or overflow,
+                     f"{invalid} Ts={self.values['Ts']!r}")
+        if status == OK:
+            self.state, self.k, self.time = EVENT, 0, self.start
+
+    def call_terminate(self, data) -> None:
+        status = self._call("fmi3Terminate")
+        self._expect("fmi3Terminate", status, self.state not in CLOCKED_ALLOWED["fmi3Terminate"], "")
+        if status == OK:
+            self.state, self.tick_active = TERMINATED, False
+
+    def call_event(self, data) -> None:
+        status = self._call("fmi3EnterEventMode")
+        self._expect("fmi3EnterEventMode", status, self.state not in CLOCKED_ALLOWED["fmi3EnterEventMode"], "")
+        if status == OK:
+            self.state = EVENT
+
+    def call_stepmode(self, data) -> None:
+        status = self._call("fmi3EnterStepMode")
+        refuse = self.state not in CLOCKED_ALLOWED["fmi3EnterStepMode"] or self.tick_active
+        self._expect("fmi3EnterStepMode", status, refuse, f"tick_active={self.tick_active}")
+        if status == OK:
+            self.state = STEP
+
+    # -- clock -----------------------------------------------------------------------------------------
+
+    def _set_clock(self, active: bool, vr=None) -> int:
+        return self._call("fmi3SetClock", (ctypes.c_uint * 1)(self.tick if vr is None else vr), 1,
+                          (ctypes.c_bool * 1)(active))
+
+    def call_tick(self, data) -> None:
+        status = self._set_clock(True)
+        refuse = self.state not in CLOCKED_ALLOWED["fmi3SetClock"] or not (self.tick_active or self._tick_due())
+        self._expect("fmi3SetClock", status, refuse, f"t={self.time!r} k={self.k} tick_active={self.tick_active}")
+        if status == OK:
+            self.tick_active = True
+            self.stats["ticks"] += 1
+        else:
+            self.stats["refused_ticks"] += self.state == ERROR_STATE
+
+    def call_untick(self, data) -> None:
+        status = self._set_clock(False)
+        self._expect("fmi3SetClock", status, self.state not in CLOCKED_ALLOWED["fmi3SetClock"], "tick = false")
+        if status == OK:
+            self.tick_active = False
+
+    def call_bad_clock(self, data) -> None:
+        """fmi3SetClock of a reference that is no clock, or fmi3GetClock of the input clock: refused."""
+        if data.draw(st.booleans(), label="get"):
+            status = self._call("fmi3GetClock", (ctypes.c_uint * 1)(self.tick), 1, (ctypes.c_bool * 1)())
+            return self._expect("fmi3GetClock", status, True, "an input clock")
+        vr = data.draw(st.sampled_from([v.valueReference for v in self.variables] + [999]), label="vr")
+        self._expect("fmi3SetClock", self._set_clock(True, vr), True, f"vr {vr} is not the clock")
+
+    def call_update(self, data) -> None:
+        flags = [ctypes.c_bool() for _ in range(5)] + [ctypes.c_double()]
+        status = self._call("fmi3UpdateDiscreteStates", *[ctypes.byref(x) for x in flags])
+        if self.state not in CLOCKED_ALLOWED["fmi3UpdateDiscreteStates"]:
+            return self._expect("fmi3UpdateDiscreteStates", status, True, "state")
+        if not self.tick_active:
+            return self._expect("fmi3UpdateDiscreteStates", status, False, "no tick")
+        if self._sample("fmi3UpdateDiscreteStates", status, f"k={self.k}"):
+            if any(x.value for x in flags[:5]):
+                raise PropertyFailure(f"fmi3UpdateDiscreteStates returned flags {[x.value for x in flags]}")
+            self.k, self.tick_active = self.k + 1, False
+            self.stats["committed_ticks"] += 1
+            self._outputs_finite("fmi3UpdateDiscreteStates")
+
+    # -- values ----------------------------------------------------------------------------------------
+
+    def _settable(self, declared) -> bool:  # clocked inputs: in Event Mode, not in Step Mode
+        return self.state in ((INSTANTIATED, INIT) if declared.causality == "parameter" else (INSTANTIATED, INIT, EVENT))
+
+    def call_get(self, data) -> None:
+        outputs = [v.valueReference for v in self.variables if v.causality == "output"]
+        values = (ctypes.c_double * len(outputs))()
+        status = self._call("fmi3GetFloat64", (ctypes.c_uint * len(outputs))(*outputs), len(outputs), values,
+                            len(outputs))
+        if self.state == EVENT and self.tick_active:
+            if self._sample("fmi3GetFloat64", status, f"outputs of the tick k={self.k}"):
+                self.stats["taken_ticks"] += 1
+                if not all(math.isfinite(x) for x in values):
+                    raise PropertyFailure(f"outputs of the tick k={self.k}: {list(values)}")
+        elif self.state in CLOCKED_ALLOWED["fmi3GetFloat64"]:
+            self._expect("fmi3GetFloat64", status, False, "outputs")
+
+    # -- doStep: time only -------------------------------------------------------------------------------
+
+    def call_step(self, data) -> None:
+        kind = data.draw(st.sampled_from(CLOCKED_STEP_KINDS), label="step")
+        t, Ts, gap = self.time, self.values["Ts"], self._next_tick() - self.time
+        t, h = {"to_tick": (t, gap), "half": (t, gap / 2), "past_tick": (t, gap + Ts), "repeat": (t - Ts, Ts),
+                "zero_h": (t, 0.0), "negative_h": (t, -Ts), "nan_t": (math.nan, Ts), "inf_h": (t, math.inf)}[kind]
+        good = kind in ("to_tick", "half") and math.isfinite(h) and h > 0 and t + h > t
+        if good and self.stop is not None:
+            good = not t + h > self.stop + 1e-3 * h + 1e-12 * abs(self.stop)
+        status = self._call("fmi3DoStep", t, h, True, *self._flags())
+        if self.state in CLOCKED_ALLOWED["fmi3DoStep"] and good and status == ERROR and math.ulp(t) > 1e-6 * h:
+            self.stats["unclear_steps"] += 1  # a half step near the resolution of t
+            return self._expect("fmi3DoStep", status, True, "a step near the resolution of t")
+        self._expect("fmi3DoStep", status, not (self.state in CLOCKED_ALLOWED["fmi3DoStep"] and good),
+                     f"{kind} t={t!r} h={h!r} next tick {self._next_tick()!r}")
+        if status == OK:
+            self.stats["accepted_steps"] += 1
+            self.time = t + h
+
+    # -- FMU states ----------------------------------------------------------------------------------------
+
+    def call_state(self, data) -> None:
+        """Save, tick (take and commit the sample), restore, tick again: the same outputs, bit for bit; the
+        state is saved before the activation or with the tick active."""
+        pointer = ctypes.c_void_p()
+        if self.state == EVENT and not self.tick_active and self._tick_due() and not self._bad_inputs() \
+                and data.draw(st.booleans(), label="active_when_saved"):
+            self._expect("fmi3SetClock", self._set_clock(True), False, "a tick due")
+            self.tick_active = True
+        status = self._call("fmi3GetFMUState", ctypes.byref(pointer))
+        self._expect("fmi3GetFMUState", status, self.state == ERROR_STATE, "")
+        if status != OK:
+            return
+        self.fmu_states.append(pointer.value)
+        self.stats["state_calls"] += 1
+        if self.state != EVENT or not (self.tick_active or self._tick_due()) or self._bad_inputs():
+            return
+        active = self.tick_active
+        outputs = []
+        for attempt in range(2):
+            if not active and self._set_clock(True) != OK:
+                raise PropertyFailure(f"a tick due at t={self.time!r} refused: {self.new_message}")
+            status, values = self._outputs()
+            if status != OK:  # extreme parameters: a non-finite result
+                self._expect("fmi3GetFloat64", status, True, "a tick from a saved state (overflow)")
+                return
+            outputs.append([as_bits(x) for x in values])
+            if attempt == 0:
+                self._expect("fmi3SetFMUState", self._call("fmi3SetFMUState", ctypes.c_void_p(pointer.value)), False,
+                             "")
+        if outputs[0] != outputs[1]:
+            raise PropertyFailure(f"a tick repeated from a saved FMU state gave {outputs[1]}, first {outputs[0]}")
+        self.tick_active = True
+        self.stats["state_repeats"] += 1
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("name")
@@ -327,7 +560,8 @@ def main(argv=None) -> int:
     parser.add_argument("--batch", type=int, default=50)
     parser.add_argument("--seconds", type=float, default=10.0)
     args = parser.parse_args(argv)
-    fuzzer = Fuzzer(args.name, args.fmu)
+    clocked = read_model_description(args.fmu).coSimulation.hasEventMode
+    fuzzer = (ClockedFuzzer if clocked else Fuzzer)(args.name, args.fmu)
     began, batches, failure = time.monotonic(), 0, None
     while time.monotonic() - began < args.seconds:
         @seed(args.seed + batches)
@@ -346,7 +580,7 @@ def main(argv=None) -> int:
         finally:
             batches += 1
     shutil.rmtree(fuzzer.directory, ignore_errors=True)
-    print(json.dumps({"fmu": args.name, "fmi": 3, "batches": batches, "failure": failure, **dict(fuzzer.stats),
+    print(json.dumps({"fmu": args.name, "fmi": 3, "clocked": bool(clocked), "batches": batches, "failure": failure, **dict(fuzzer.stats),
                       "statuses": dict(sorted(fuzzer.statuses.items()))}))
     return 0 if failure is None else 1
 
