@@ -1,7 +1,7 @@
 """Fuzz driver of ``test_fuzz_native.py`` for FMI 3.0: random FMI 3.0 Co-Simulation call sequences
 on one native FMU through fmpy's raw entry points (``FMU3Slave._functions``)::
 
-    python fmi3_fuzz_driver.py NAME FMU_PATH [--seed S] [--seconds T] [--batch N]
+    python fmi3_fuzz_driver.py NAME FMU_PATH [--seed S] [--seconds T] [--batch N] [--min-batches B]
 
 prints one JSON report as its last line; exit code 0 when every property held.  Smaller than the
 FMI 2.0 driver (no clean twin): each Hypothesis example instantiates the FMU, then makes up to 40
@@ -361,11 +361,12 @@ class ClockedFuzzer(Fuzzer):
 
     def _likely(self):
         return {INSTANTIATED: ["enter", "set", "set", "state"], INIT: ["exit", "exit", "set", "get"],
-                EVENT: (["get", "update", "update", "update", "set", "state", "stepmode"] if self.tick_active else
+                EVENT: (["get", "update", "update", "update", "set", "state"] if self.tick_active else
                         ["tick", "tick", "tick", "set", "get", "state", "stepmode", "terminate"] if self._tick_due()
                         else ["stepmode"] * 4 + ["tick", "set", "get", "update", "untick", "terminate"]),
-                STEP: ["step"] * 4 + ["event"] * 3 + ["set", "get", "serialize"],
-                TERMINATED: ["get", "reset"], ERROR_STATE: ["reset"]}[self.state] + ["reset"]
+                STEP: (["step"] * 4 + ["event", "set", "get", "serialize"] if self._time_to_tick()
+                       else ["event"] * 4 + ["step", "set", "get"]),
+                TERMINATED: ["get", "reset"], ERROR_STATE: ["reset"]}[self.state]  # reset: also 1 call in 10
 
     def _expect(self, function: str, status: int, refuse: bool, why: str) -> None:
         super()._expect(function, status, refuse, why)
@@ -374,6 +375,10 @@ class ClockedFuzzer(Fuzzer):
 
     def _bad_inputs(self) -> bool:
         return any(not math.isfinite(self.values[v.name]) for v in self.declared.values() if v.causality == "input")
+
+    def _time_to_tick(self) -> bool:
+        """In Step Mode: whether time can still advance before the next tick is due."""
+        return self.state == STEP and self.time < self._next_tick()
 
     def _next_tick(self) -> float:
         return self.start + self.k * self.values["Ts"]
@@ -559,11 +564,12 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--batch", type=int, default=50)
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--min-batches", type=int, default=1, help="batches to run even past --seconds")
     args = parser.parse_args(argv)
     clocked = read_model_description(args.fmu).coSimulation.hasEventMode
     fuzzer = (ClockedFuzzer if clocked else Fuzzer)(args.name, args.fmu)
     began, batches, failure = time.monotonic(), 0, None
-    while time.monotonic() - began < args.seconds:
+    while time.monotonic() - began < args.seconds or batches < args.min_batches:
         @seed(args.seed + batches)
         @settings(max_examples=args.batch, deadline=None, database=None, suppress_health_check=list(HealthCheck),
                   phases=(Phase.generate, Phase.shrink), report_multiple_bugs=False)

@@ -11,6 +11,8 @@ deserialized; none of PythonFMU's limitations remain.
 The FMI 3.0 FMUs get a smaller driver of their own (``fmi3_fuzz_driver.py``, no twin; its
 docstring lists the properties), with the same statuses: exactly ``fmi3Error`` for every refusal,
 the error state after it, ``fmi3Reset`` out of it, and an FMU state that repeats a step bit for bit.
+The clocked FMI 3.0 FMUs (``build --clocked``) go through the same driver's Event-Mode and clock
+state machine (``ClockedFuzzer``), for a quarter of the time each (at least 150 sequences).
 
 Every call the FMI 2.0 driver made is also written as a call script of the C host (``tests/native/host``,
 ``fmi_host --script``; see ``fmi_call_script.py``), with the statuses fmpy saw; when the host's
@@ -141,8 +143,9 @@ def test_the_fuzzed_sequences_replay_under_asan_and_ubsan_with_no_finding(native
 FMI3_DRIVER = Path(__file__).with_name("fmi3_fuzz_driver.py")
 
 
-def _fuzz_fmi3(name: str, path: Path, seconds: float, seed: int) -> dict:
-    command = [sys.executable, str(FMI3_DRIVER), name, str(path), "--seed", str(seed), "--seconds", str(seconds)]
+def _fuzz_fmi3(name: str, path: Path, seconds: float, seed: int, min_batches: int = 1) -> dict:
+    command = [sys.executable, str(FMI3_DRIVER), name, str(path), "--seed", str(seed), "--seconds", str(seconds),
+               "--min-batches", str(min_batches)]
     done = subprocess.run(command, capture_output=True, text=True, timeout=seconds + 600)
     lines = done.stdout.strip().splitlines()
     report = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else {}
@@ -173,6 +176,40 @@ def test_fmi3_fuzzing_holds_the_stricter_properties(fmi3_fuzz, name):
     _check_fmi3(fmi3_fuzz[name], min_sequences=50)
 
 
+CLOCKED_FMUS = ("ConventionalDOb", "HPDOb1", "HPDOb2", "PDController")
+
+
+@pytest.fixture(scope="module")
+def clocked_fuzz(tmp_path_factory):
+    """The CI fuzzing of the four clocked FMI 3.0 FMUs, one process each: a quarter of the others' time,
+    but at least three batches (150 sequences) on a loaded machine."""
+    from hpdob_fmu.fmus.native.fmu import build_native
+
+    dest = tmp_path_factory.mktemp("native3_clocked_fuzz")
+    build_native(dest, names=CLOCKED_FMUS, fmi_version=3, clocked=True)
+    with ThreadPoolExecutor(max_workers=WORKERS) as pool:
+        futures = {n: pool.submit(_fuzz_fmi3, n, dest / f"{n}.fmu", CI_SECONDS / 4, 1, 3) for n in CLOCKED_FMUS}
+        return {n: f.result() for n, f in futures.items()}
+
+
+def _check_clocked(report: dict, min_sequences: int) -> None:
+    assert report["returncode"] == 0 and report.get("failure") is None, (report.get("failure"), report["stderr"])
+    assert report["clocked"] and report["sequences"] >= min_sequences, report
+    for key, least in (("committed_ticks", min_sequences // 15), ("taken_ticks", min_sequences // 5),
+                       ("refused_ticks", min_sequences // 50), ("accepted_steps", min_sequences // 50),
+                       ("refusals", min_sequences * 2 // 3), ("resets", min_sequences * 2 // 3),
+                       ("state_repeats", min_sequences // 50)):
+        assert report.get(key, 0) >= least, (key, report)
+    for function in ("fmi3EnterEventMode", "fmi3SetClock", "fmi3UpdateDiscreteStates", "fmi3EnterStepMode"):
+        assert report["statuses"].get(f"{function}:0", 0) > 0, (function, report["statuses"])
+    assert not [k for k in report["statuses"] if k.endswith((":2", ":4"))], report["statuses"]
+
+
+@pytest.mark.parametrize("name", CLOCKED_FMUS)
+def test_clocked_fmi3_fuzzing_holds_the_event_mode_properties(clocked_fuzz, name):
+    _check_clocked(clocked_fuzz[name], min_sequences=150)
+
+
 @pytest.mark.slow
 def test_native_fuzzing_long(native_fmu_paths, tmp_path):
     reports = _fuzz_all(native_fmu_paths, tmp_path, SLOW_SECONDS, seed=1000, extra=_scripts(tmp_path))
@@ -186,3 +223,8 @@ def test_native_fuzzing_long(native_fmu_paths, tmp_path):
                      indent=1))
     for report in fmi3.values():
         _check_fmi3(report, min_sequences=500)
+    clocked = tmp_path / "native3-clocked"
+    flavours.build("native3-clocked", clocked)
+    reports = {n: _fuzz_fmi3(n, clocked / f"{n}.fmu", SLOW_SECONDS / 3, 1000) for n in CLOCKED_FMUS}
+    for report in reports.values():
+        _check_clocked(report, min_sequences=500)
