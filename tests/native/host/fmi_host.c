@@ -317,6 +317,7 @@ static int simulate(Host *h, const Options *o)
     double step = o->has_step ? o->step : md->has_step_size ? md->step_size : (stop - start) / 500.0;
     double time = start;
     long n_steps = 0;
+    int clocked = md->fmi_version == 3 && md->has_event_mode && md->has_clock; /* a tick at each t_k */
     InputTable table;
     FILE *out = stdout;
     int status, i, result = 0;
@@ -374,8 +375,16 @@ static int simulate(Host *h, const Options *o)
         if (next > stop && !isclose(next, stop)) {
             break;
         }
+        if (clocked && n_steps > 0 && (status = h->ops->enter_event_mode(h, 0)) != HOST_OK) {
+            result = fail(h, "EnterEventMode", status, time);
+            goto done;
+        }
         if ((status = apply_inputs(h, &table, time)) != HOST_OK) {
             result = fail(h, "Set (inputs)", status, time);
+            goto done;
+        }
+        if (clocked && (status = h->ops->clock_tick(h, 0, md->clock_vr)) != HOST_OK) {
+            result = fail(h, "SetClock/UpdateDiscreteStates/EnterStepMode", status, time);
             goto done;
         }
         if ((status = h->ops->do_step(h, 0, time, next - time, 1, &info)) != HOST_OK) {

@@ -46,6 +46,9 @@ typedef struct {
     int has_start_time, has_stop_time, has_step_size;
     ModelVariable *variables;
     size_t n_variables;
+    int has_event_mode;  /* FMI 3.0 CoSimulation hasEventMode="true": instantiated with eventModeUsed */
+    int has_clock;       /* ... and its first <Clock> (an input clock activated at every step's start) */
+    unsigned clock_vr;
 } ModelDescription;
 
 int md_read(const char *path, ModelDescription *md, char *error, size_t error_size);
@@ -83,6 +86,9 @@ typedef struct {
     int (*deserialize)(Host *h, int slot, const unsigned char *buffer, size_t size, void **state);
     int (*set_debug_logging)(Host *h, int slot, int on, size_t n, const char *const *categories);
     int (*get_status)(Host *h, int slot, int boolean, int kind, Value *value); /* FMI 2.0 Get*Status */
+    /* FMI 3.0 with Event Mode: activate input clock `clock`, fmi3UpdateDiscreteStates, fmi3EnterStepMode */
+    int (*clock_tick)(Host *h, int slot, unsigned clock);
+    int (*enter_event_mode)(Host *h, int slot);
 } FmiOps;
 
 struct Host {

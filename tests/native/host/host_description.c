@@ -243,7 +243,16 @@ int md_read(const char *path, ModelDescription *md, char *error, size_t error_si
     md->token = attribute(root, root_end, md->fmi_version == 2 ? "guid" : "instantiationToken");
     cs = next_tag(text, "CoSimulation");
     if (cs) {
+        char *event_mode = attribute(cs, tag_end(cs), "hasEventMode");
+        const char *clock = next_tag(text, "Clock");
+        double vr = 0.0;
         md->model_identifier = attribute(cs, tag_end(cs), "modelIdentifier");
+        md->has_event_mode = event_mode && strcmp(event_mode, "true") == 0;
+        free(event_mode);
+        if (clock && number_attribute(clock, tag_end(clock), "valueReference", &vr)) {
+            md->has_clock = 1;
+            md->clock_vr = (unsigned)vr;
+        }
     }
     experiment = next_tag(text, "DefaultExperiment");
     if (experiment) {

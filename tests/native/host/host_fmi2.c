@@ -224,10 +224,22 @@ static int get_status(Host *h, int slot, int boolean, int kind, Value *value)
     return status;
 }
 
+static int clock_tick(Host *h, int slot, unsigned clock)
+{
+    (void)h, (void)slot, (void)clock;
+    return HOST_UNUSABLE; /* FMI 2.0 has no clocks */
+}
+
+static int enter_event_mode(Host *h, int slot)
+{
+    (void)h, (void)slot;
+    return HOST_UNUSABLE;
+}
+
 static const FmiOps FMI2_OPS = {
     instantiate, free_instance, setup_experiment, enter_initialization_mode, exit_initialization_mode, do_step,
     terminate, reset, set_values, get_values, get_state, set_state, free_state, serialized_size, serialize,
-    deserialize, set_debug_logging, get_status,
+    deserialize, set_debug_logging, get_status, clock_tick, enter_event_mode,
 };
 
 int fmi2_load(Host *h)

@@ -30,6 +30,10 @@ typedef struct {
     fmi3SerializeFMUStateTYPE *SerializeFMUState;
     fmi3DeserializeFMUStateTYPE *DeserializeFMUState;
     fmi3SetDebugLoggingTYPE *SetDebugLogging;
+    fmi3SetClockTYPE *SetClock;
+    fmi3UpdateDiscreteStatesTYPE *UpdateDiscreteStates;
+    fmi3EnterStepModeTYPE *EnterStepMode;
+    fmi3EnterEventModeTYPE *EnterEventMode;
     FMI3_SCALAR_TYPES(ACCESSORS)
 } Fmi3Api;
 
@@ -64,7 +68,8 @@ static int instantiate(Host *h, int slot, const char *name, const char *token, i
     environments[slot].host = h;
     snprintf(environments[slot].name, sizeof environments[slot].name, "%s", name);
     INSTANCE(h, slot) = API(h)->InstantiateCoSimulation(name, token, h->resource_location, visible != 0,
-                                                        logging_on != 0, fmi3False, fmi3False, NULL, 0,
+                                                        logging_on != 0, h->md->has_event_mode != 0, fmi3False,
+                                                        NULL, 0,
                                                         &environments[slot], logger, NULL);
     return INSTANCE(h, slot) ? HOST_OK : HOST_NULL;
 }
@@ -221,10 +226,44 @@ static int get_status(Host *h, int slot, int boolean, int kind, Value *value)
     return HOST_UNUSABLE; /* FMI 3.0 returns these from fmi3DoStep */
 }
 
+/* One tick in Event Mode, the inputs already set: activate the clock, commit, back to Step Mode. */
+static int clock_tick(Host *h, int slot, unsigned clock)
+{
+    const fmi3ValueReference vr[1] = {clock};
+    const fmi3Clock active[1] = {fmi3ClockActive};
+    fmi3Boolean need_update = fmi3False, terminate = fmi3False, nominals = fmi3False, values = fmi3False;
+    fmi3Boolean next_defined = fmi3False;
+    fmi3Float64 next_time = 0.0;
+    int status;
+    NEED(h, slot, SetClock);
+    if (!API(h)->UpdateDiscreteStates || !API(h)->EnterStepMode) {
+        return HOST_UNUSABLE;
+    }
+    if ((status = API(h)->SetClock(INSTANCE(h, slot), vr, 1, active)) != fmi3OK) {
+        return status;
+    }
+    if ((status = API(h)->UpdateDiscreteStates(INSTANCE(h, slot), &need_update, &terminate, &nominals, &values,
+                                               &next_defined, &next_time)) != fmi3OK) {
+        return status;
+    }
+    if (need_update || terminate) {
+        host_log(h, "fmi_host", HOST_ERROR, "host", "fmi3UpdateDiscreteStates asked for another update or to "
+                 "terminate: this host runs one tick per step");
+        return HOST_ERROR;
+    }
+    return API(h)->EnterStepMode(INSTANCE(h, slot));
+}
+
+static int enter_event_mode(Host *h, int slot)
+{
+    NEED(h, slot, EnterEventMode);
+    return API(h)->EnterEventMode(INSTANCE(h, slot));
+}
+
 static const FmiOps FMI3_OPS = {
     instantiate, free_instance, setup_experiment, enter_initialization_mode, exit_initialization_mode, do_step,
     terminate, reset, set_values, get_values, get_state, set_state, free_state, serialized_size, serialize,
-    deserialize, set_debug_logging, get_status,
+    deserialize, set_debug_logging, get_status, clock_tick, enter_event_mode,
 };
 
 #define LOAD_ACCESSORS(vt, T, member) LOAD(h, api, Get##T); LOAD(h, api, Set##T);
@@ -249,6 +288,10 @@ int fmi3_load(Host *h)
     LOAD(h, api, SerializeFMUState);
     LOAD(h, api, DeserializeFMUState);
     LOAD(h, api, SetDebugLogging);
+    LOAD(h, api, SetClock);
+    LOAD(h, api, UpdateDiscreteStates);
+    LOAD(h, api, EnterStepMode);
+    LOAD(h, api, EnterEventMode);
     FMI3_SCALAR_TYPES(LOAD_ACCESSORS)
     h->api = api;
     h->ops = &FMI3_OPS;

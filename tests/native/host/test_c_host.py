@@ -1,6 +1,7 @@
 """The C host (``fmi_host``, no Python in its process, no preload) runs every native FMU, FMI 2.0 and
 3.0, and writes the same bits as fmpy's ``simulate_fmu`` of the same FMU; it exits non-zero with
-the FMU's message on any status other than OK; the PythonFMU flavour cannot be loaded by it."""
+the FMU's message on any status other than OK; the PythonFMU flavour cannot be loaded by it.  It
+also runs a clocked FMI 3.0 FMU tick by tick (Event Mode, no Python) to the bits of the FMI 2.0 FMU."""
 
 from __future__ import annotations
 
@@ -48,6 +49,25 @@ def test_host_output_equals_fmpy_bit_for_bit(name, fmi_version, c_host, native_f
         assert differ.size == 0, (f"{name} FMI {fmi_version}: {column} differs from fmpy at {differ.size} rows, "
                                   f"first t = {host['time'][differ[0]]}: {host[column][differ[0]]!r} vs "
                                   f"{expected[column][differ[0]]!r}")
+
+
+@pytest.mark.parametrize("name", ("HPDOb2", "PDController"))
+def test_host_runs_a_clocked_fmu_tick_by_tick_to_the_bits_of_the_fmi2_fmu(name, c_host, unpacked_native, tmp_path):
+    from hpdob_fmu.fmus.native.fmu import build_native
+
+    clocked, = build_native(tmp_path / "clocked", names=[name], fmi_version=3, clocked=True)
+    step = read_model_description(str(clocked)).defaultExperiment.stepSize
+    options = ["--input", str(write_csv(tmp_path / "in.csv", input_table(name, float(step)))), "--stop",
+               repr(N_STEPS * float(step)), "--step", repr(float(step))]
+    assignments = [f"{n}={parameter_text(v)}" for n, v in PARAMETERS[name].items()]
+    runs = {}
+    for label, folder in (("clocked", unpack(clocked, tmp_path / "unpacked")), ("fmi2", unpacked_native(name, 2))):
+        result = run_host(c_host, folder, [*options, "--output", str(tmp_path / f"{label}.csv")], assignments,
+                          env=clean_env())
+        assert result.returncode == 0, (label, result.stderr)
+        runs[label] = (tmp_path / f"{label}.csv").read_text()
+    assert len(runs["clocked"].splitlines()) == N_STEPS + 2  # header, the preview, one row per tick
+    assert runs["clocked"] == runs["fmi2"]  # %.17g: the same doubles
 
 
 @pytest.mark.parametrize("name, fmi_version", CASES)
