@@ -1,6 +1,7 @@
 """The clocked native FMI 3.0 FMUs (``build --native --fmi-version 3 --clocked``): their model
-descriptions, the Event-Mode protocol of fmu_src/native/fmi/README.md, and every output of tick k
-bit-identical to the native FMI 2.0 FMU's output after its doStep from t_k."""
+descriptions, the Event-Mode protocol of fmu_src/native/fmi/README.md, Scheduled Execution, and
+every output of tick k (or activation k) bit-identical to the native FMI 2.0 FMU's output after
+its doStep from t_k."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import zipfile
 
 import pytest
 from fmpy import extract, read_model_description
-from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+from fmpy.fmi3 import FMU3ScheduledExecution, FMU3Slave, fmi3LogMessageCallback
 from fmpy.validation import validate_fmu
 
 from native_helpers import FMI_ERROR, FMI_OK, Clocked3, Instance2
@@ -265,3 +266,60 @@ def test_fmu_state_and_reset_cover_the_tick(open_clocked, saved_with_active_tick
     assert fmu.call("enterEventMode") == FMI_OK and fmu.activate(**_random_inputs("HPDOb2", rng)) == FMI_OK
     assert _bits(fmu.outputs()) == _bits(first)
     fmu.fmu.freeFMUState(state)
+
+
+class Scheduled:
+    """One Scheduled Execution instance of a clocked FMU (fmpy's FMU3ScheduledExecution)."""
+
+    def __init__(self, name, unpacked):
+        description, directory = unpacked[name]
+        self.messages = []
+        self.fmu = FMU3ScheduledExecution(guid=description.guid, unzipDirectory=directory, modelIdentifier=name,
+                                          instanceName=f"{name}-scheduled")
+        self.fmu.instantiate(logMessage=lambda env, status, category, message: self.messages.append(message.decode()))
+        self.vr = {v.name: v.valueReference for v in description.modelVariables}
+        self.outputs = [v.valueReference for v in description.modelVariables if v.causality == "output"]
+
+    def activate(self, t, **inputs):
+        for name, value in inputs.items():
+            self.fmu.setFloat64([self.vr[name]], [value])
+        self.fmu.activateModelPartition(self.vr["tick"], t)
+        return self.fmu.getFloat64(self.outputs)
+
+
+@pytest.mark.parametrize("name", CLOCKED)
+def test_scheduled_execution_activations_equal_the_fmi2_doStep_bit_for_bit(clocked_unpacked, open_native, name):
+    scheduled, fmi2 = Scheduled(name, clocked_unpacked), open_native(2, name)
+    scheduled.fmu.enterInitializationMode(startTime=0.5)
+    scheduled.fmu.exitInitializationMode()  # Clock Activation Mode
+    assert fmi2.initialize(start_time=0.5) == FMI_OK
+    rng = random.Random(name)
+    for k in range(300):
+        inputs = _random_inputs(name, rng)
+        assert fmi2.step(0.5 + k * TS, TS, **inputs) == FMI_OK
+        assert _bits(scheduled.activate(0.5 + k * TS, **inputs)) == _bits(fmi2.outputs()), k
+    for t, expected in ((0.5 + 300 * TS, "sample 301"), (0.5 + 301.5 * TS, "off the grid")):
+        if expected == "sample 301":
+            scheduled.activate(t)  # sample 300; the same time again is a second activation
+        with pytest.raises(Exception, match="fmi3ActivateModelPartition failed"):
+            scheduled.activate(t)
+        assert "fmi3ActivateModelPartition(tick) at t =" in scheduled.messages[-1]
+        assert expected in scheduled.messages[-1] or "second tick at one instant" in scheduled.messages[-1]
+        scheduled.fmu.reset()
+        scheduled.fmu.enterInitializationMode(startTime=0.5)
+        scheduled.fmu.exitInitializationMode()
+        for k in range(301):
+            scheduled.activate(0.5 + k * TS)
+    with pytest.raises(Exception, match="fmi3SetClock failed"):  # no Event Mode in Scheduled Execution
+        scheduled.fmu.setClock([scheduled.vr["tick"]], [True])
+    assert "not allowed in state Clock Activation Mode" in scheduled.messages[-1]
+    scheduled.fmu.freeInstance()
+
+
+def test_unclocked_fmus_refuse_scheduled_execution(native_unpacked):
+    messages = []
+    description, directory = native_unpacked[3]["HPDOb1"]
+    fmu = FMU3ScheduledExecution(guid=description.guid, unzipDirectory=directory, modelIdentifier="HPDOb1")
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        fmu.instantiate(logMessage=lambda env, status, category, message: messages.append(message.decode()))
+    assert "Scheduled Execution is provided by the clocked FMUs" in messages[-1]

@@ -7,7 +7,8 @@
  * clocked inputs, fmi3SetClock(tick) activates the sample due at this time, fmi3Get* of an output
  * takes it (the same model step as an unclocked doStep at that time), fmi3UpdateDiscreteStates
  * commits it; fmi3EnterStepMode, fmi3DoStep advances time only (up to the next tick),
- * fmi3EnterEventMode at the next sample, and so on (fmu_src/native/fmi/README.md).  Every function checks the instance, the state machine (the table
+ * fmi3EnterEventMode at the next sample, and so on (fmu_src/native/fmi/README.md).  The clocked FMUs
+ * also provide Scheduled Execution: Clock Activation Mode, fmi3ActivateModelPartition(tick, t_k).  Every function checks the instance, the state machine (the table
  * `allowed`), then its arguments (NULL pointers, unknown value references, wrong types, nValues
  * that differ from nValueReferences); a violation or a refused step is logged and returns
  * fmi3Error, after which the instance is in an error state from which fmi3Reset, fmi3FreeInstance
@@ -18,6 +19,7 @@
  * The variables are those of the declaration (Float64, Int32, Boolean) plus the independent
  * variable `time`, value reference n_variables.
  */
+#include <stdio.h>
 #include <string.h>
 
 #include "fmi3Functions.h"
@@ -25,15 +27,16 @@
 #include "hpdob_instance.h"
 
 #define NOT_IN_ERROR (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE | \
-                      HPDOB_TERMINATED)
+                      HPDOB_CLOCK_ACTIVATION_MODE | HPDOB_TERMINATED)
 #define ANY_INSTANCE (NOT_IN_ERROR | HPDOB_ERROR)
-#define WRITABLE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE)
+#define WRITABLE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE | \
+                  HPDOB_CLOCK_ACTIVATION_MODE)
 
 typedef enum {
     F_SetDebugLogging, F_FreeInstance, F_EnterInitializationMode, F_ExitInitializationMode, F_Terminate, F_Reset,
     F_Get, F_Set, F_GetFMUState, F_SetFMUState, F_FreeFMUState, F_SerializedFMUStateSize, F_SerializeFMUState,
     F_DeserializeFMUState, F_DoStep, F_NotProvided, F_EnterEventMode, F_EnterStepMode, F_UpdateDiscreteStates,
-    F_EvaluateDiscreteStates, F_SetClock, F_GetInterval, N_FUNCTIONS
+    F_EvaluateDiscreteStates, F_SetClock, F_GetInterval, F_ActivateModelPartition, N_FUNCTIONS
 } Function;
 
 /* State x function -> allowed (FMI 3.0 Co-Simulation; Event Mode is reached by clocked FMUs only,
@@ -43,7 +46,7 @@ static const int allowed[N_FUNCTIONS] = {
     [F_FreeInstance] = ANY_INSTANCE,
     [F_EnterInitializationMode] = HPDOB_INSTANTIATED,
     [F_ExitInitializationMode] = HPDOB_INITIALIZATION_MODE,
-    [F_Terminate] = HPDOB_STEP_COMPLETE | HPDOB_EVENT_MODE,
+    [F_Terminate] = HPDOB_STEP_COMPLETE | HPDOB_EVENT_MODE | HPDOB_CLOCK_ACTIVATION_MODE,
     [F_Reset] = ANY_INSTANCE,
     [F_Get] = ANY_INSTANCE,       /* in error: the values of the last good step, for diagnostics */
     [F_Set] = WRITABLE,           /* parameters only before ExitInitializationMode, inputs always: core */
@@ -60,7 +63,8 @@ static const int allowed[N_FUNCTIONS] = {
     [F_UpdateDiscreteStates] = HPDOB_EVENT_MODE,
     [F_EvaluateDiscreteStates] = HPDOB_EVENT_MODE,
     [F_SetClock] = HPDOB_EVENT_MODE,
-    [F_GetInterval] = HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE,
+    [F_GetInterval] = HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE | HPDOB_CLOCK_ACTIVATION_MODE,
+    [F_ActivateModelPartition] = HPDOB_CLOCK_ACTIVATION_MODE,
 };
 
 static const char *state_name(int state) {
@@ -69,6 +73,7 @@ static const char *state_name(int state) {
     case HPDOB_INITIALIZATION_MODE: return "Initialization Mode";
     case HPDOB_STEP_COMPLETE: return "Step Mode";
     case HPDOB_EVENT_MODE: return "Event Mode";
+    case HPDOB_CLOCK_ACTIVATION_MODE: return "Clock Activation Mode";
     case HPDOB_TERMINATED: return "Terminated";
     default: return "error (after fmi3Error)";
     }
@@ -128,41 +133,25 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
     return NULL;
 }
 
-fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
-                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
-                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
-                                         const fmi3ValueReference requiredIntermediateVariables[],
-                                         size_t nRequiredIntermediateVariables,
-                                         fmi3InstanceEnvironment instanceEnvironment,
-                                         fmi3LogMessageCallback logMessage,
-                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+/* The instance of both interfaces, or NULL after logging `problem` (if any) or running out of memory. */
+static HpdobInstance *new_instance(const char *function, const char *problem, fmi3String instanceName,
+                                   fmi3String instantiationToken, fmi3Boolean loggingOn,
+                                   fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage) {
     HpdobInstance *instance;
-    const char *problem = NULL;
-    (void)resourcePath, (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
-    (void)intermediateUpdate;
     if (!instanceName || !instanceName[0]) problem = "instanceName must be a non-empty string";
     else if (!instantiationToken || strcmp(instantiationToken, hpdob_model.token) != 0)
         problem = "the instantiationToken does not match this binary";
-    else if (eventModeUsed && !hpdob_model.clocked)
-        problem = "eventModeUsed = true, but this FMU has no Event Mode (hasEventMode = false)";
-    else if (!eventModeUsed && hpdob_model.clocked)
-        problem = "eventModeUsed = false, but this clocked FMU samples only when the importer activates its input "
-                  "clock tick in Event Mode: instantiate it with eventModeUsed = true (or use the unclocked FMU)";
-    else if (nRequiredIntermediateVariables > 0) problem = "no intermediate update (providesIntermediateUpdate = false)";
     if (problem) {
         if (logMessage) {
             char message[512];
-            strcpy(message, hpdob_model.name);
-            strcat(message, ": fmi3InstantiateCoSimulation: ");
-            strncat(message, problem, sizeof message - strlen(message) - 1);
+            snprintf(message, sizeof message, "%s: %s: %s", hpdob_model.name, function, problem);
             logMessage(instanceEnvironment, fmi3Error, "logStatusError", message);
         }
         return NULL;
     }
     instance = hpdob_instance_new(&hpdob_model, instanceName, loggingOn);
     if (!instance) {
-        if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", "fmi3InstantiateCoSimulation: "
-                                   "out of memory");
+        if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", "out of memory");
         return NULL;
     }
     instance->log_message = log_to_importer;
@@ -172,18 +161,44 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     return instance;
 }
 
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                         fmi3Boolean eventModeUsed, fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+    const char *problem = NULL;
+    (void)resourcePath, (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
+    (void)intermediateUpdate;
+    if (eventModeUsed && !hpdob_model.clocked)
+        problem = "eventModeUsed = true, but this FMU has no Event Mode (hasEventMode = false)";
+    else if (!eventModeUsed && hpdob_model.clocked)
+        problem = "eventModeUsed = false, but this clocked FMU samples only when the importer activates its input "
+                  "clock tick in Event Mode: instantiate it with eventModeUsed = true (or use the unclocked FMU)";
+    else if (nRequiredIntermediateVariables > 0) problem = "no intermediate update (providesIntermediateUpdate = false)";
+    return new_instance("fmi3InstantiateCoSimulation", problem, instanceName, instantiationToken, loggingOn,
+                        instanceEnvironment, logMessage);
+}
+
+/* Scheduled Execution (clocked FMUs): fmi3ExitInitializationMode enters Clock Activation Mode, where
+ * fmi3ActivateModelPartition(tick, t_k) takes and commits sample k; no output clocks, so the clock
+ * update and preemption callbacks are never called. */
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
                                                fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                                fmi3InstanceEnvironment instanceEnvironment,
                                                fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
                                                fmi3LockPreemptionCallback lockPreemption,
                                                fmi3UnlockPreemptionCallback unlockPreemption) {
-    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
-    (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
-    if (logMessage)
-        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                   "fmi3InstantiateScheduledExecution: this is a Co-Simulation FMU; Scheduled Execution is not provided");
-    return NULL;
+    HpdobInstance *instance;
+    (void)resourcePath, (void)visible, (void)clockUpdate, (void)lockPreemption, (void)unlockPreemption;
+    instance = new_instance("fmi3InstantiateScheduledExecution",
+                            hpdob_model.clocked ? NULL : "this is a Co-Simulation FMU without clocks; Scheduled "
+                            "Execution is provided by the clocked FMUs (build --clocked)",
+                            instanceName, instantiationToken, loggingOn, instanceEnvironment, logMessage);
+    if (instance) instance->scheduled = 1;
+    return instance;
 }
 
 void fmi3FreeInstance(fmi3Instance c) { hpdob_instance_free(enter(c, F_FreeInstance, "fmi3FreeInstance")); }
@@ -205,7 +220,8 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     ENTER(ExitInitializationMode, "fmi3ExitInitializationMode");
     if (hpdob_exit_initialization(instance, "fmi3ExitInitializationMode")) return fail(instance);
     /* clocked (eventModeUsed): Event Mode at the start time, where the tick of sample 0 is due */
-    instance->clock.state = instance->model->clocked ? HPDOB_EVENT_MODE : HPDOB_STEP_COMPLETE;
+    instance->clock.state = instance->scheduled ? HPDOB_CLOCK_ACTIVATION_MODE
+                            : instance->model->clocked ? HPDOB_EVENT_MODE : HPDOB_STEP_COMPLETE;
     return fmi3OK;
 }
 
@@ -689,6 +705,27 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousSt
     return not_provided(c, "fmi3GetNumberOfContinuousStates", NO_ME);
 }
 fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
-    (void)clockReference, (void)activationTime;
-    return not_provided(c, "fmi3ActivateModelPartition", "no Scheduled Execution");
+    double before;
+    if (!((HpdobInstance *)c) || !((HpdobInstance *)c)->scheduled)
+        return not_provided(c, "fmi3ActivateModelPartition", "not instantiated for Scheduled Execution");
+    {
+        ENTER(ActivateModelPartition, "fmi3ActivateModelPartition");
+        if (check_clock_references(instance, "fmi3ActivateModelPartition", &clockReference, 1, &activationTime))
+            return fail(instance);
+        before = instance->clock.time;  /* the activation time is the time: the tick due there, or refused */
+        instance->clock.time = activationTime;
+        if (hpdob_tick_check(instance, "fmi3ActivateModelPartition")) {
+            instance->clock.time = before;
+            return fail(instance);
+        }
+        instance->clock.tick_active = 1;
+        if (hpdob_tick_compute(instance, "fmi3ActivateModelPartition")) {
+            instance->clock.tick_active = 0;
+            instance->clock.time = before;
+            return fail(instance);
+        }
+        hpdob_tick_commit(instance);
+        instance->clock.last_successful_time = activationTime;
+        return fmi3OK;
+    }
 }

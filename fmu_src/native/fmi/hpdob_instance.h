@@ -41,7 +41,8 @@ typedef enum {
     HPDOB_STEP_COMPLETE = 1 << 2,   /* FMI 2.0 stepComplete, FMI 3.0 Step Mode */
     HPDOB_TERMINATED = 1 << 3,
     HPDOB_ERROR = 1 << 4,           /* after an fmi2Error/fmi3Error: fmi?Reset or a stored state recovers */
-    HPDOB_EVENT_MODE = 1 << 5       /* FMI 3.0 Event Mode (clocked FMUs only) */
+    HPDOB_EVENT_MODE = 1 << 5,      /* FMI 3.0 Event Mode (clocked FMUs only) */
+    HPDOB_CLOCK_ACTIVATION_MODE = 1 << 6  /* FMI 3.0 Scheduled Execution (clocked FMUs only) */
 } HpdobState;
 
 typedef enum { HPDOB_LOG_OK, HPDOB_LOG_WARNING, HPDOB_LOG_DISCARD, HPDOB_LOG_ERROR, HPDOB_LOG_FATAL } HpdobLogLevel;
@@ -95,6 +96,7 @@ typedef struct HpdobInstance {
     void *environment;            /* the importer's componentEnvironment / instanceEnvironment */
     void (*callback)(void);       /* the importer's logger (cast back by the layer), called by log_message */
     int logging_on;
+    int scheduled;                /* FMI 3.0: instantiated for Scheduled Execution */
     int log_category[HPDOB_N_CATEGORIES];
     HpdobClock clock;
     double *values;               /* current values, n_variables */

@@ -19,7 +19,9 @@ advances time, by any step up to the next tick), one input Clock ``tick`` (value
 has ``clocks`` = tick (inputs become ``variability="discrete"``); in ``<ModelStructure>`` each
 output depends on the clock and on the inputs it reads within the tick (:data:`CLOCKED_FEEDTHROUGH`),
 and the clocked outputs are no ``InitialUnknown`` (the standard lists clocked variables there only if
-the FMU wishes, and ``fmpy validate`` expects none).  The protocol is in
+the FMU wishes, and ``fmpy validate`` expects none).  The same FMUs declare ``<ScheduledExecution>``
+(the clock has ``priority="0"``): a scheduler activates the partition with
+``fmi3ActivateModelPartition(tick, t_k)``.  The protocol is in
 ``fmu_src/native/fmi/README.md``.
 """
 
@@ -127,6 +129,11 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
                           canReturnEarlyAfterIntermediateUpdate="false", maxOutputDerivativeOrder="0")
     if declaration.fixed_step and not clocked:  # clocked: a doStep only advances time, up to the next tick
         cosim.set("fixedInternalStepSize", repr(declaration.step_size))
+    if clocked:  # the same binary also runs under a scheduler: fmi3ActivateModelPartition(tick, t_k)
+        ET.SubElement(root, "ScheduledExecution", modelIdentifier=declaration.name, needsExecutionTool="false",
+                      canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUState="true",
+                      canSerializeFMUState="true", providesDirectionalDerivatives="false",
+                      providesAdjointDerivatives="false", providesPerElementDependencies="false")
     units = ET.SubElement(root, "UnitDefinitions")
     for unit in sorted({v.unit for v in declaration.variables if v.unit} | {"s"}):
         ET.SubElement(ET.SubElement(units, "Unit", name=unit), "BaseUnit",
@@ -155,7 +162,7 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
                   description="Simulation time", causality="independent", variability="continuous", unit="s")
     if clocked:
         ET.SubElement(variables, "Clock", name=CLOCK_NAME, valueReference=tick, causality="input",
-                      variability="discrete", intervalVariability="constant",
+                      variability="discrete", intervalVariability="constant", priority="0",
                       intervalDecimal=repr(fmu_variables.variable(declaration.name, "Ts").start),
                       description="Sampling clock: one activation per sample t_k = t_start + k Ts (Ts must stay at "
                       "this interval)")
