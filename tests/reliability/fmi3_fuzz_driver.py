@@ -154,26 +154,37 @@ class Fuzzer:
         stop = data.draw(st.sampled_from([start + 1.0, start + 3e-4, start - 1.0, math.nan]), label="stop")
         valid = math.isfinite(start) and (not stop_defined or (math.isfinite(stop) and stop >= start))
         status = self._call("fmi3EnterInitializationMode", False, 0.0, start, stop_defined, stop)
-        refuse = self.state not in ALLOWED["fmi3EnterInitializationMode"] or not valid
+        refuse = self.state not in self.allowed["fmi3EnterInitializationMode"] or not valid
         self._expect("fmi3EnterInitializationMode", status, refuse, f"start={start!r} stop={stop!r}")
         if not refuse:
             self.state, self.start, self.stop = INIT, start, stop if stop_defined else None
 
+    allowed = ALLOWED  # the state machine
+    after_exit = STEP  # the state fmi3ExitInitializationMode enters
+
+    def _exit_refusal(self):
+        """With every parameter in bounds: a fragment of the message with which fmi3ExitInitializationMode
+        must refuse, or None."""
+        return None
+
     def call_exit(self, data) -> None:
         invalid = [v.name for v in self.declared.values()
                    if v.causality == "parameter" and not parameter_valid(v, self.values[v.name])]
+        expected = None if invalid or self.state != INIT else self._exit_refusal()
         status = self._call("fmi3ExitInitializationMode")
-        overflow = self.state == INIT and not invalid and status == ERROR  # in bounds, but a result overflows
+        if expected is not None and expected not in self.new_message:
+            raise PropertyFailure(f"fmi3ExitInitializationMode refused without {expected!r}: {self.new_message!r}")
+        overflow = self.state == INIT and not invalid and expected is None and status == ERROR  # a result overflows
         self.stats["refused_in_bounds_parameters"] += overflow
-        self._expect("fmi3ExitInitializationMode", status, self.state != INIT or bool(invalid) or overflow,
-                     str(invalid))
+        self._expect("fmi3ExitInitializationMode", status,
+                     self.state != INIT or bool(invalid) or expected is not None or overflow, str(invalid))
         if status == OK:
-            self.state, self.k, self.time = STEP, 0, self.start
+            self.state, self.k, self.time = self.after_exit, 0, self.start
             self._outputs_finite("fmi3ExitInitializationMode")
 
     def call_terminate(self, data) -> None:
         status = self._call("fmi3Terminate")
-        self._expect("fmi3Terminate", status, self.state not in ALLOWED["fmi3Terminate"], "")
+        self._expect("fmi3Terminate", status, self.state not in self.allowed["fmi3Terminate"], "")
         if status == OK:
             self.state = TERMINATED
 
@@ -226,7 +237,7 @@ class Fuzzer:
         values = (ctypes.c_double * len(outputs))()
         status = self._call("fmi3GetFloat64", (ctypes.c_uint * len(outputs))(*outputs), len(outputs), values,
                             len(outputs))
-        if self.state in ALLOWED["fmi3GetFloat64"]:
+        if self.state in self.allowed["fmi3GetFloat64"]:
             self._expect("fmi3GetFloat64", status, False, "outputs")
 
     def _outputs(self):
@@ -269,7 +280,7 @@ class Fuzzer:
         bad_inputs = any(not math.isfinite(self.values[v.name]) for v in self.declared.values()
                          if v.causality == "input")
         status = self._call("fmi3DoStep", t, h, True, *self._flags())
-        allowed = self.state in ALLOWED["fmi3DoStep"]
+        allowed = self.state in self.allowed["fmi3DoStep"]
         if allowed and unclear and not frozen and status in (OK, ERROR):
             self.stats["unclear_steps"] += 1
             if status == ERROR:
@@ -404,36 +415,24 @@ class ClockedFuzzer(Fuzzer):
 
     # -- life cycle ------------------------------------------------------------------------------------
 
-    def call_exit(self, data) -> None:
-        invalid = [v.name for v in self.declared.values()
-                   if v.causality == "parameter" and not parameter_valid(v, self.values[v.name])]
-        other_ts = not invalid and self.values["Ts"] != self.default_ts
-        status = self._call("fmi3ExitInitializationMode")
-        overflow = self.state == INIT and not invalid and not other_ts and status == ERROR
-        self.stats["refused_in_bounds_parameters"] += overflow
-        self.stats["refused_other_ts"] += self.state == INIT and other_ts
-        if other_ts and self.state == INIT and "constant interval of the input clock" not in self.new_message:
-            raise PropertyFailure(f"Ts = {self.values['Ts']!r} refused without naming the clock: {self.new_message!r}")
-        self._expect("fmi3ExitInitializationMode", status, self.state != INIT or bool(invalid) or other_ts or overflow,
-                     f"{invalid} Ts={self.values['Ts']!r}")
-        if status == OK:
-            self.state, self.k, self.time = EVENT, 0, self.start
+    allowed = CLOCKED_ALLOWED
+    after_exit = EVENT
 
-    def call_terminate(self, data) -> None:
-        status = self._call("fmi3Terminate")
-        self._expect("fmi3Terminate", status, self.state not in CLOCKED_ALLOWED["fmi3Terminate"], "")
-        if status == OK:
-            self.state, self.tick_active = TERMINATED, False
+    def _exit_refusal(self):
+        if self.values["Ts"] == self.default_ts:
+            return None
+        self.stats["refused_other_ts"] += 1
+        return "constant interval of the input clock"
 
     def call_event(self, data) -> None:
         status = self._call("fmi3EnterEventMode")
-        self._expect("fmi3EnterEventMode", status, self.state not in CLOCKED_ALLOWED["fmi3EnterEventMode"], "")
+        self._expect("fmi3EnterEventMode", status, self.state not in self.allowed["fmi3EnterEventMode"], "")
         if status == OK:
             self.state = EVENT
 
     def call_stepmode(self, data) -> None:
         status = self._call("fmi3EnterStepMode")
-        refuse = self.state not in CLOCKED_ALLOWED["fmi3EnterStepMode"] or self.tick_active
+        refuse = self.state not in self.allowed["fmi3EnterStepMode"] or self.tick_active
         self._expect("fmi3EnterStepMode", status, refuse, f"tick_active={self.tick_active}")
         if status == OK:
             self.state = STEP
@@ -446,7 +445,7 @@ class ClockedFuzzer(Fuzzer):
 
     def call_tick(self, data) -> None:
         status = self._set_clock(True)
-        refuse = self.state not in CLOCKED_ALLOWED["fmi3SetClock"] or not (self.tick_active or self._tick_due())
+        refuse = self.state not in self.allowed["fmi3SetClock"] or not (self.tick_active or self._tick_due())
         self._expect("fmi3SetClock", status, refuse, f"t={self.time!r} k={self.k} tick_active={self.tick_active}")
         if status == OK:
             self.tick_active = True
@@ -456,7 +455,7 @@ class ClockedFuzzer(Fuzzer):
 
     def call_untick(self, data) -> None:
         status = self._set_clock(False)
-        self._expect("fmi3SetClock", status, self.state not in CLOCKED_ALLOWED["fmi3SetClock"], "tick = false")
+        self._expect("fmi3SetClock", status, self.state not in self.allowed["fmi3SetClock"], "tick = false")
         if status == OK:
             self.tick_active = False
 
@@ -471,7 +470,7 @@ class ClockedFuzzer(Fuzzer):
     def call_update(self, data) -> None:
         flags = [ctypes.c_bool() for _ in range(5)] + [ctypes.c_double()]
         status = self._call("fmi3UpdateDiscreteStates", *[ctypes.byref(x) for x in flags])
-        if self.state not in CLOCKED_ALLOWED["fmi3UpdateDiscreteStates"]:
+        if self.state not in self.allowed["fmi3UpdateDiscreteStates"]:
             return self._expect("fmi3UpdateDiscreteStates", status, True, "state")
         if not self.tick_active:
             return self._expect("fmi3UpdateDiscreteStates", status, False, "no tick")
@@ -497,7 +496,7 @@ class ClockedFuzzer(Fuzzer):
                 self.stats["taken_ticks"] += 1
                 if not all(math.isfinite(x) for x in values):
                     raise PropertyFailure(f"outputs of the tick k={self.k}: {list(values)}")
-        elif self.state in CLOCKED_ALLOWED["fmi3GetFloat64"]:
+        elif self.state in self.allowed["fmi3GetFloat64"]:
             self._expect("fmi3GetFloat64", status, False, "outputs")
 
     # -- doStep: time only -------------------------------------------------------------------------------
@@ -511,10 +510,10 @@ class ClockedFuzzer(Fuzzer):
         if good and self.stop is not None:
             good = not t + h > self.stop + 1e-3 * h + 1e-12 * abs(self.stop)
         status = self._call("fmi3DoStep", t, h, True, *self._flags())
-        if self.state in CLOCKED_ALLOWED["fmi3DoStep"] and good and status == ERROR and math.ulp(t) > 1e-6 * h:
+        if self.state in self.allowed["fmi3DoStep"] and good and status == ERROR and math.ulp(t) > 1e-6 * h:
             self.stats["unclear_steps"] += 1  # a half step near the resolution of t
             return self._expect("fmi3DoStep", status, True, "a step near the resolution of t")
-        self._expect("fmi3DoStep", status, not (self.state in CLOCKED_ALLOWED["fmi3DoStep"] and good),
+        self._expect("fmi3DoStep", status, not (self.state in self.allowed["fmi3DoStep"] and good),
                      f"{kind} t={t!r} h={h!r} next tick {self._next_tick()!r}")
         if status == OK:
             self.stats["accepted_steps"] += 1
