@@ -78,10 +78,21 @@ _NATIVE_ERRORS = (
     "refusal; the FMU never terminates the simulation by itself.</p>")
 
 
-def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int) -> str:
+_CLOCKED_INTRO = (
+    " Clocked: Event Mode and one periodic input clock <code>tick</code> of constant interval Ts (the default; "
+    "another Ts is refused at ExitInitializationMode). At t_k = t_start + k Ts the importer sets the inputs in "
+    "Event Mode, activates tick, gets the outputs of sample k (those of the unclocked FMU after its doStep from "
+    "t_k), calls fmi3UpdateDiscreteStates and fmi3EnterStepMode; fmi3DoStep only advances time, up to the next "
+    "tick. Also Scheduled Execution: fmi3ActivateModelPartition(tick, t_k). The protocol is in the sources' "
+    "repository, fmu_src/native/fmi/README.md.</p>")
+
+
+def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int, clocked: bool = False) -> str:
     """``documentation/index.html``: the PythonFMU flavour's page with the native flavour's facts."""
     page = documentation_html(declaration)
     intro = _NATIVE_INTRO.format(summary=declaration.description, version=__version__, fmi=f"{fmi_version}.0")
+    if clocked:
+        intro = intro[:-len("</p>")] + _CLOCKED_INTRO
     page, found_intro = re.subn(r"<p>[^<]*hpdob-fmu [^<]*PythonFMU.*?</p>", lambda _: intro, page, count=1,
                                 flags=re.S)
     page, found_errors = re.subn(r"<p>Parameters are checked.*?</p>\s*<p>PythonFMU[^<]*.*?</p>"
@@ -120,7 +131,7 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
             fmu.write(binary, binary.relative_to(work).as_posix())
         for path in sorted(sources.iterdir()):
             fmu.write(path, f"sources/{path.name}")
-        fmu.writestr("documentation/index.html", documentation(declaration, fmi_version))
+        fmu.writestr("documentation/index.html", documentation(declaration, fmi_version, clocked))
     os.replace(partial, out)
     return out
 

@@ -149,6 +149,8 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
         if clocked and v.causality in ("input", "output"):
             node.set("variability", "discrete")  # clocked variables are discrete (or tunable)
             node.set("clocks", tick)
+        if clocked and v.name == "Ts":
+            node.set("description", "Sampling period; must equal the constant interval of the input clock tick")
         if v.causality == "output":
             node.set("initial", "calculated")
         else:
