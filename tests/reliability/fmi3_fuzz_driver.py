@@ -182,11 +182,16 @@ class Fuzzer:
             self.state, self.k, self.time = self.after_exit, 0, self.start
             self._outputs_finite("fmi3ExitInitializationMode")
 
-    def call_terminate(self, data) -> None:
-        status = self._call("fmi3Terminate")
-        self._expect("fmi3Terminate", status, self.state not in self.allowed["fmi3Terminate"], "")
+    def _transition(self, function: str, target: str, refuse: bool = False, why: str = "") -> int:
+        """A state change without arguments: refused where the state machine forbids it (or if ``refuse``)."""
+        status = self._call(function)
+        self._expect(function, status, self.state not in self.allowed[function] or refuse, why)
         if status == OK:
-            self.state = TERMINATED
+            self.state = target
+        return status
+
+    def call_terminate(self, data) -> None:
+        self._transition("fmi3Terminate", TERMINATED)
 
     def call_reset(self, data) -> None:
         status = self._call("fmi3Reset")
@@ -229,14 +234,20 @@ class Fuzzer:
         if status == OK:
             self.values[name] = value
 
-    def _settable(self, declared) -> bool:
-        return self.state in ((INSTANTIATED, INIT) if declared.causality == "parameter" else (INSTANTIATED, INIT, STEP))
+    input_states = (INSTANTIATED, INIT, STEP)  # where inputs may be set
 
-    def call_get(self, data) -> None:
+    def _settable(self, declared) -> bool:
+        return self.state in ((INSTANTIATED, INIT) if declared.causality == "parameter" else self.input_states)
+
+    def _get_outputs(self):
         outputs = [v.valueReference for v in self.variables if v.causality == "output"]
         values = (ctypes.c_double * len(outputs))()
         status = self._call("fmi3GetFloat64", (ctypes.c_uint * len(outputs))(*outputs), len(outputs), values,
                             len(outputs))
+        return status, list(values)
+
+    def call_get(self, data) -> None:
+        status, _ = self._get_outputs()
         if self.state in self.allowed["fmi3GetFloat64"]:
             self._expect("fmi3GetFloat64", status, False, "outputs")
 
@@ -302,14 +313,8 @@ class Fuzzer:
 
     def call_state(self, data) -> None:
         """Save, step, restore, step again: the same outputs (and get/set/free in any state)."""
-        pointer = ctypes.c_void_p()
-        status = self._call("fmi3GetFMUState", ctypes.byref(pointer))
-        self._expect("fmi3GetFMUState", status, self.state == ERROR_STATE, "")
-        if status != OK:
-            return
-        self.fmu_states.append(pointer.value)
-        self.stats["state_calls"] += 1
-        if self.state != STEP:
+        pointer = self._save_state()
+        if pointer is None or self.state != STEP:
             return
         t, h = self._next()
         if self.stop is not None and t + h > self.stop - 1e-3 * h:
@@ -328,6 +333,17 @@ class Fuzzer:
             raise PropertyFailure(f"a step repeated from a saved FMU state gave {after_second}, first {after_first}")
         self.k, self.time = self.k + 1, t + h
         self.stats["state_repeats"] += 1
+
+    def _save_state(self):
+        """fmi3GetFMUState (refused only in the error state); the state's pointer, or None."""
+        pointer = ctypes.c_void_p()
+        status = self._call("fmi3GetFMUState", ctypes.byref(pointer))
+        self._expect("fmi3GetFMUState", status, self.state == ERROR_STATE, "")
+        if status != OK:
+            return None
+        self.fmu_states.append(pointer.value)
+        self.stats["state_calls"] += 1
+        return pointer
 
     def _fresh_keep(self) -> None:
         states = self.fmu_states
@@ -425,17 +441,10 @@ class ClockedFuzzer(Fuzzer):
         return "constant interval of the input clock"
 
     def call_event(self, data) -> None:
-        status = self._call("fmi3EnterEventMode")
-        self._expect("fmi3EnterEventMode", status, self.state not in self.allowed["fmi3EnterEventMode"], "")
-        if status == OK:
-            self.state = EVENT
+        self._transition("fmi3EnterEventMode", EVENT)
 
-    def call_stepmode(self, data) -> None:
-        status = self._call("fmi3EnterStepMode")
-        refuse = self.state not in self.allowed["fmi3EnterStepMode"] or self.tick_active
-        self._expect("fmi3EnterStepMode", status, refuse, f"tick_active={self.tick_active}")
-        if status == OK:
-            self.state = STEP
+    def call_stepmode(self, data) -> None:  # refused while a tick is not committed
+        self._transition("fmi3EnterStepMode", STEP, self.tick_active, f"tick_active={self.tick_active}")
 
     # -- clock -----------------------------------------------------------------------------------------
 
@@ -483,19 +492,15 @@ class ClockedFuzzer(Fuzzer):
 
     # -- values ----------------------------------------------------------------------------------------
 
-    def _settable(self, declared) -> bool:  # clocked inputs: in Event Mode, not in Step Mode
-        return self.state in ((INSTANTIATED, INIT) if declared.causality == "parameter" else (INSTANTIATED, INIT, EVENT))
+    input_states = (INSTANTIATED, INIT, EVENT)  # clocked inputs: in Event Mode, not in Step Mode
 
     def call_get(self, data) -> None:
-        outputs = [v.valueReference for v in self.variables if v.causality == "output"]
-        values = (ctypes.c_double * len(outputs))()
-        status = self._call("fmi3GetFloat64", (ctypes.c_uint * len(outputs))(*outputs), len(outputs), values,
-                            len(outputs))
+        status, values = self._get_outputs()
         if self.state == EVENT and self.tick_active:
             if self._sample("fmi3GetFloat64", status, f"outputs of the tick k={self.k}"):
                 self.stats["taken_ticks"] += 1
                 if not all(math.isfinite(x) for x in values):
-                    raise PropertyFailure(f"outputs of the tick k={self.k}: {list(values)}")
+                    raise PropertyFailure(f"outputs of the tick k={self.k}: {values}")
         elif self.state in self.allowed["fmi3GetFloat64"]:
             self._expect("fmi3GetFloat64", status, False, "outputs")
 
@@ -524,18 +529,12 @@ class ClockedFuzzer(Fuzzer):
     def call_state(self, data) -> None:
         """Save, tick (take and commit the sample), restore, tick again: the same outputs, bit for bit; the
         state is saved before the activation or with the tick active."""
-        pointer = ctypes.c_void_p()
         if self.state == EVENT and not self.tick_active and self._tick_due() and not self._bad_inputs() \
                 and data.draw(st.booleans(), label="active_when_saved"):
             self._expect("fmi3SetClock", self._set_clock(True), False, "a tick due")
             self.tick_active = True
-        status = self._call("fmi3GetFMUState", ctypes.byref(pointer))
-        self._expect("fmi3GetFMUState", status, self.state == ERROR_STATE, "")
-        if status != OK:
-            return
-        self.fmu_states.append(pointer.value)
-        self.stats["state_calls"] += 1
-        if self.state != EVENT or not (self.tick_active or self._tick_due()) or self._bad_inputs():
+        pointer = self._save_state()
+        if pointer is None or self.state != EVENT or not (self.tick_active or self._tick_due()) or self._bad_inputs():
             return
         active = self.tick_active
         outputs = []

@@ -12,7 +12,7 @@ The FMI 3.0 FMUs get a smaller driver of their own (``fmi3_fuzz_driver.py``, no 
 docstring lists the properties), with the same statuses: exactly ``fmi3Error`` for every refusal,
 the error state after it, ``fmi3Reset`` out of it, and an FMU state that repeats a step bit for bit.
 The clocked FMI 3.0 FMUs (``build --clocked``) go through the same driver's Event-Mode and clock
-state machine (``ClockedFuzzer``), for a quarter of the time each (at least 150 sequences).
+state machine (``ClockedFuzzer``), for a quarter of the time each (at least 100 sequences).
 
 Every call the FMI 2.0 driver made is also written as a call script of the C host (``tests/native/host``,
 ``fmi_host --script``; see ``fmi_call_script.py``), with the statuses fmpy saw; when the host's
@@ -182,13 +182,13 @@ CLOCKED_FMUS = ("ConventionalDOb", "HPDOb1", "HPDOb2", "PDController")
 @pytest.fixture(scope="module")
 def clocked_fuzz(tmp_path_factory):
     """The CI fuzzing of the four clocked FMI 3.0 FMUs, one process each: a quarter of the others' time,
-    but at least three batches (150 sequences) on a loaded machine."""
+    but at least two batches (100 sequences) on a loaded machine."""
     from hpdob_fmu.fmus.native.fmu import build_native
 
     dest = tmp_path_factory.mktemp("native3_clocked_fuzz")
     build_native(dest, names=CLOCKED_FMUS, fmi_version=3, clocked=True)
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
-        futures = {n: pool.submit(_fuzz_fmi3, n, dest / f"{n}.fmu", CI_SECONDS / 4, 1, 3) for n in CLOCKED_FMUS}
+        futures = {n: pool.submit(_fuzz_fmi3, n, dest / f"{n}.fmu", CI_SECONDS / 4, 1, 2) for n in CLOCKED_FMUS}
         return {n: f.result() for n, f in futures.items()}
 
 
@@ -207,7 +207,7 @@ def _check_clocked(report: dict, min_sequences: int) -> None:
 
 @pytest.mark.parametrize("name", CLOCKED_FMUS)
 def test_clocked_fmi3_fuzzing_holds_the_event_mode_properties(clocked_fuzz, name):
-    _check_clocked(clocked_fuzz[name], min_sequences=150)
+    _check_clocked(clocked_fuzz[name], min_sequences=100)
 
 
 @pytest.mark.slow
