@@ -428,11 +428,11 @@ int hpdob_tick_check(HpdobInstance *instance, const char *function) {
         problem = "the tick is past the stop time";
     if (!problem) return 0;
     hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s(tick) at t = %s s refused, state unchanged: the next tick is "
-              "sample %lld at t = %s s (t_start = %s s, Ts = %s s%s%s); %s", instance->model->name,
+              "sample %lld at t = %s s (t_start = %s s, Ts = %s s%s%s%s); %s", instance->model->name,
               instance->instance_name, function, hpdob_repr(c->time, t), (long long)k,
               hpdob_repr(c->start_time + (double)k * Ts, expected), hpdob_repr(c->start_time, start),
               hpdob_repr(Ts, period), c->has_stop_time ? ", stop time " : "",
-              c->has_stop_time ? hpdob_repr(c->stop_time, stop) : "", problem);
+              c->has_stop_time ? hpdob_repr(c->stop_time, stop) : "", c->has_stop_time ? " s" : "", problem);
     return 1;
 }
 
