@@ -9,16 +9,13 @@
   :func:`~.report.make_paper` behind ``hpdob-fmu paper``.
 """
 
-import importlib
+__all__ = ["PaperOutput", "make_paper"]
 
 
 def __getattr__(name: str):
-    """``PaperOutput`` and ``make_paper`` from :mod:`.report`, imported on first use (it pulls in matplotlib)."""
-    if name in ("PaperOutput", "make_paper"):
-        value = getattr(importlib.import_module(".report", __name__), name)
-        globals()[name] = value
-        return value
+    """The pipeline's names, imported on first use (the command line imports :mod:`.scenario` alone)."""
+    if name in __all__:
+        from . import report
+
+        return getattr(report, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-__all__ = ["PaperOutput", "make_paper"]
