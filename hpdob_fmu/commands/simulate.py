@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..core.errors import CosimError, SystemDefinitionError, UsageError
-from ..cosim.reference import SCHEDULES
+from ..cosim.reference import MASTER_SCHEDULES
 
 
 def register(subparsers) -> None:
@@ -20,8 +20,9 @@ def register(subparsers) -> None:
     parser.add_argument("system", type=Path, help="SystemStructure .ssd file or .ssp package")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: the paths in the file)")
     parser.add_argument("--stop-time", type=float, help="stop time in s (default: the system's DefaultExperiment)")
-    parser.add_argument("--schedule", choices=SCHEDULES, default="gauss-seidel",
-                        help="master algorithm (default: gauss-seidel, the paper's zero-delay controller)")
+    parser.add_argument("--schedule", choices=MASTER_SCHEDULES, default="gauss-seidel",
+                        help="master algorithm (default: gauss-seidel, the paper's zero-delay controller; clocked: "
+                        "FMI 3.0 clocks, for the clocked FMUs, docs/clocks.md)")
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")

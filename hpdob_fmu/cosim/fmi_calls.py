@@ -67,8 +67,10 @@ class Calls:
     version = 0
     set_real = do_step = get_real = terminate = exit_initialization = ""
 
-    def open(self, model, unzip_dir: str, name: str, fmi2_callbacks, messages: Dict[str, Deque[str]]):
-        """The fmpy slave of a new, instantiated instance (with logging on)."""
+    def open(self, model, unzip_dir: str, name: str, fmi2_callbacks, messages: Dict[str, Deque[str]],
+             event_mode: bool = False):
+        """The fmpy slave of a new, instantiated instance (with logging on; FMI 3.0: with Event Mode
+        used when ``event_mode``, for the clocked schedule)."""
         raise NotImplementedError
 
     def enter_initialization(self, call: Callable, set_parameters: Callable[[], None], t0: float,
@@ -108,7 +110,7 @@ class Fmi2Calls(Calls):
     set_real, do_step, get_real, terminate = "fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2Terminate"
     exit_initialization = "fmi2ExitInitializationMode"
 
-    def open(self, model, unzip_dir, name, fmi2_callbacks, messages):
+    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False):
         from fmpy.fmi2 import FMU2Slave
 
         fmu = load_binary(FMU2Slave, guid=model.guid, unzipDirectory=unzip_dir,
@@ -134,7 +136,7 @@ class Fmi3Calls(Calls):
     set_real, do_step, get_real, terminate = "fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3Terminate"
     exit_initialization = "fmi3ExitInitializationMode"
 
-    def open(self, model, unzip_dir, name, fmi2_callbacks, messages):
+    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False):
         from fmpy.fmi3 import FMU3Slave
 
         log: Deque[str] = messages[name]  # the master's store of this instance's last messages
@@ -144,7 +146,7 @@ class Fmi3Calls(Calls):
 
         fmu = load_binary(FMU3Slave, guid=model.guid, unzipDirectory=unzip_dir,
                           modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
-        fmu.instantiate(loggingOn=True, logMessage=log_message)  # fmpy keeps the callback on ``fmu``
+        fmu.instantiate(loggingOn=True, eventModeUsed=event_mode, logMessage=log_message)  # fmpy keeps the callback on ``fmu``
         fmu._hpdob_flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
         return fmu
 

@@ -13,6 +13,15 @@ Schedules
     sees the values its upstream discrete components computed in the same macro step.
 ``jacobi``
     Every component's inputs are set from the outputs at ``t_k``, then all step.
+``clocked``
+    FMI 3.0 clocks (docs/clocks.md): the clocked FMUs, instantiated with Event Mode used, tick
+    at every ``t_k`` in the dependency order of :mod:`.clocks`.  Each in turn enters Event Mode
+    (it is already there at ``t_0``, after initialisation), gets its inputs, has its input clock
+    activated and gives its clocked outputs of the same instant; then each updates its discrete
+    states, returns to Step Mode and steps to ``t_k+1`` (which only advances its time); then
+    the components without a clock step as in ``gauss-seidel``.  The output buffer is then the
+    one of the Gauss-Seidel schedule, and so are the recorded rows: row ``k + 1`` holds the
+    clocked outputs of tick ``k``.
 
 FMI 2.0 forbids ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` between them (FMI 3.0 alike): the loop
 sets a component's inputs, steps it and only then reads its outputs.  Time is ``t0 + k * h``.
@@ -39,7 +48,8 @@ from typing import Deque, Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
-from .reference import SCHEDULES
+from .reference import MASTER_SCHEDULES
+from . import clocks as clock_plan
 from . import fmi_logging
 from . import kernel
 from .fmi_calls import calls_for
@@ -53,12 +63,14 @@ LOG_LINES = 8
 class _Instance:
     """One instantiated FMU with its value-reference arrays and raw C entry points."""
 
-    def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]]) -> None:
+    def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]],
+                 clock: Optional[clock_plan.InputClock] = None) -> None:
         self.plan = plan
         self.name = plan.component.name
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
-        self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages)
+        self.clock = clock
+        self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages, event_mode=clock is not None)
         self.initialized = False
         self.failed = False
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
@@ -101,6 +113,18 @@ class _Instance:
                 pairs, self.out_vrs, self.n_out, self.outputs_in(buffer), self.set_tail, self.step_tail, self.get_tail,
                 self)
 
+    def tick_kernel(self, buffer) -> tuple:
+        """What one tick of this clocked instance needs, bound once (see :func:`_clocked`)."""
+        functions = self.fmu._functions
+        flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(),
+                 ctypes.c_double())  # fmi3UpdateDiscreteStates' six outputs
+        return (self._set_real, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
+                tuple(enumerate(self.plan.input_sources)), self.out_vrs, self.n_out, self.outputs_in(buffer),
+                self.set_tail, self.get_tail, functions["fmi3EnterEventMode"], functions["fmi3SetClock"],
+                (ctypes.c_uint * 1)(self.clock.value_reference), (ctypes.c_bool * 1)(True),
+                functions["fmi3UpdateDiscreteStates"], flags, tuple(ctypes.byref(f) for f in flags),
+                functions["fmi3EnterStepMode"], self._do_step, self.step_tail, self)
+
     def call(self, function: str, time: float, *args) -> None:
         """Call an ``fmi2*``/``fmi3*`` function by name through :meth:`check` (set-up and tear-down only)."""
         self.check(self.fmu._functions[function](self.c, *args), function, time)
@@ -124,19 +148,30 @@ class Master:
     Parameters
     ----------
     system : System
-    schedule : {"gauss-seidel", "jacobi"}
+    schedule : {"gauss-seidel", "jacobi", "clocked"}
     order : sequence of str, optional
-        Gauss-Seidel order; by default derived from the connections (see :mod:`.plan`).
+        Gauss-Seidel order; by default derived from the connections (see :mod:`.plan`).  The
+        ``clocked`` schedule derives its order from the model descriptions (:mod:`.clocks`) and
+        takes none.
     start_values : mapping, optional
         ``{"<component>.<variable>": value}`` overriding the system's parameter values.
     """
 
     def __init__(self, system: System, schedule: str = "gauss-seidel", order: Optional[Sequence[str]] = None,
                  start_values: Optional[Mapping[str, Value]] = None) -> None:
-        if schedule not in SCHEDULES:
-            raise SystemDefinitionError(f"schedule = {schedule!r} must be one of {', '.join(SCHEDULES)}")
+        if schedule not in MASTER_SCHEDULES:
+            raise SystemDefinitionError(f"schedule = {schedule!r} must be one of {', '.join(MASTER_SCHEDULES)}")
         self.schedule = schedule
+        if schedule == "clocked" and order is not None:
+            raise SystemDefinitionError(
+                f"order = {list(order)!r}: the clocked schedule takes its order from the model descriptions' "
+                "dependencies; give no order")
         self.plan: Plan = make_plan(system, order=order, start_values=start_values)
+        self.clocks: Mapping[str, clock_plan.InputClock] = {}
+        if schedule == "clocked":
+            ticks = clock_plan.tick_plan(self.plan)
+            self.clocks = ticks.clocks
+            self.plan = make_plan(system, order=ticks.order, start_values=start_values)
 
     def run(
         self,
@@ -217,13 +252,18 @@ class Master:
                 key = str(cp.component.fmu)
                 if key not in unzip_dirs:
                     unzip_dirs[key] = extract(key)
-                instances.append(_Instance(cp, unzip_dirs[key], callbacks, messages))
+                instances.append(_Instance(cp, unzip_dirs[key], callbacks, messages,
+                                           self.clocks.get(cp.component.name)))
             for inst in instances:
                 inst.api.enter_initialization(inst.call, inst.set_parameters, t0, stop_time)
             for inst in instances:
                 inst.call(inst.api.exit_initialization, t0)
                 inst.initialized = True
-            kernels = [inst.kernel(buffer) for inst in instances]
+            if self.schedule == "clocked":
+                kernels = ([inst.tick_kernel(buffer) for inst in instances if inst.clock],
+                           [inst.kernel(buffer) for inst in instances if not inst.clock], [False])
+            else:
+                kernels = [inst.kernel(buffer) for inst in instances]
             for inst in instances:
                 if inst.n_out:
                     inst.check(inst._get_real(inst.c, inst.out_vrs, inst.n_out, inst.outputs_in(buffer), *inst.get_tail),
@@ -231,9 +271,10 @@ class Master:
             times[0] = t0
             np.take(outputs, record_index, out=values[0])
             rows_done = 1
-            step_all = _gauss_seidel if self.schedule == "gauss-seidel" else _jacobi
+            step_all = {"gauss-seidel": _gauss_seidel, "jacobi": _jacobi, "clocked": _clocked}[self.schedule]
             bar = _progress_bar(progress, n_steps)
-            c_loop = kernel.library() if kernel.eligible(instances) else None
+            eligible = self.schedule != "clocked" and kernel.eligible(instances)  # the C loop has no clocks
+            c_loop = kernel.library() if eligible else None
             try:
                 if c_loop is not None:  # native FMUs: the same calls from C (see kernel.py)
                     loop = kernel.Loop(c_loop, instances, buffer, self.schedule == "jacobi")
@@ -402,6 +443,55 @@ def _jacobi(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
             status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
             if status > 1:
                 inst.fail(status, inst.api.get_real, t_end)
+
+
+def _clocked(kernels: tuple, buffer, t: float, h: float) -> None:
+    """One macro step of the ``clocked`` schedule (module docstring): the tick at ``t``, then the
+    components without a clock as in :func:`_gauss_seidel`.
+
+    ``kernels`` is ``(ticks, others, entered)``: the clocked instances' tick kernels
+    (:meth:`_Instance.tick_kernel`) in dependency order, the others' step kernels, and a flag
+    that is false until the first tick (after initialisation the clocked FMUs are in Event Mode
+    already).  Event iteration (``discreteStatesNeedUpdate``) is refused: the FMUs of this
+    package settle in one ``fmi3UpdateDiscreteStates``.
+    """
+    ticks, others, entered = kernels
+    for (set_real, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr, set_tail, get_tail,
+         enter_event, set_clock, clock_vr, clock_on, *_, inst) in ticks:
+        if entered[0]:
+            status = enter_event(c)
+            if status > 1:
+                inst.fail(status, "fmi3EnterEventMode", t)
+        if n_in:
+            for i, source in pairs:
+                in_values[i] = buffer[source]
+            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
+            if status > 1:
+                inst.fail(status, inst.api.set_real, t)
+        status = set_clock(c, clock_vr, 1, clock_on)
+        if status > 1:
+            inst.fail(status, "fmi3SetClock", t)
+        if n_out:
+            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
+            if status > 1:
+                inst.fail(status, inst.api.get_real, t)
+    entered[0] = True
+    for *_, update, flags, flag_refs, enter_step, do_step, step_tail, inst in ticks:
+        status = update(inst.c, *flag_refs)
+        if status > 1:
+            inst.fail(status, "fmi3UpdateDiscreteStates", t)
+        if flags[0].value or flags[1].value:
+            inst.failed = True
+            asked = "another event iteration (discreteStatesNeedUpdate)" if flags[0].value else "to terminate"
+            raise CosimError(f"component {inst.name!r}: fmi3UpdateDiscreteStates asked for {asked} at t = {t!r}, "
+                             "which the clocked master does not implement", component=inst.name, time=t)
+        status = enter_step(inst.c)
+        if status > 1:
+            inst.fail(status, "fmi3EnterStepMode", t)
+        status = do_step(inst.c, t, h, 1, *step_tail)
+        if status > 1:
+            inst.fail(status, inst.api.do_step, t)
+    _gauss_seidel(others, buffer, t, h)
 
 
 def _callbacks(messages: Dict[str, Deque[str]]):

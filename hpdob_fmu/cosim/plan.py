@@ -199,7 +199,7 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
             params.append((var_name, var.valueReference, var.type, value))
         input_vrs, input_sources = [], []
         for var in models[name].modelVariables:
-            if var.causality != "input":
+            if var.causality != "input" or var.type == "Clock":  # input clocks are the master's (clocks.py)
                 continue
             if (name, var.name) in sources:
                 input_vrs.append(var.valueReference)

@@ -33,7 +33,10 @@ from ..core.plant import PlantParams, SensorParams, make_rng
 from ..core.sampled_plant import plant_start, plant_step
 
 SCHEDULES = ("gauss-seidel", "jacobi")
-"""The two co-simulation schedules (module docstring); the master, the CLI and the analysis use these names."""
+"""The two ways the loop is closed (module docstring); the master, the CLI and the analysis use these names."""
+MASTER_SCHEDULES = SCHEDULES + ("clocked",)
+"""The master's schedules: ``clocked`` (FMI 3.0 clocks, docs/clocks.md) closes the zero-delay loop of
+``gauss-seidel`` without a convention on call order, so the reference runs it as ``gauss-seidel``."""
 
 MASTER_COLUMNS = {
     "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",
@@ -74,7 +77,8 @@ def simulate(config: LoopConfig, n_steps: int, schedule: str = "gauss-seidel", d
     n_steps : int
         Number of macro steps; the rows are the communication points ``k = 0, decimation,
         2 * decimation, ... <= n_steps``.
-    schedule : {"gauss-seidel", "jacobi"}
+    schedule : {"gauss-seidel", "jacobi", "clocked"}
+        ``clocked`` is the zero-delay loop of ``gauss-seidel``.
     decimation : int
         Keep every ``decimation``-th communication point.
 
@@ -83,8 +87,8 @@ def simulate(config: LoopConfig, n_steps: int, schedule: str = "gauss-seidel", d
     numpy.ndarray
         Structured array with the fields of :data:`FIELDS`.
     """
-    if schedule not in SCHEDULES:
-        raise ParameterError(f"schedule = {schedule!r} must be one of {SCHEDULES}")
+    if schedule not in MASTER_SCHEDULES:
+        raise ParameterError(f"schedule = {schedule!r} must be one of {MASTER_SCHEDULES}")
     if not isinstance(n_steps, int) or n_steps < 1:
         raise ParameterError(f"n_steps = {n_steps!r} must be an integer >= 1")
     if not isinstance(decimation, int) or decimation < 1:
@@ -93,7 +97,7 @@ def simulate(config: LoopConfig, n_steps: int, schedule: str = "gauss-seidel", d
     Ts = c.Ts
     if obs is not None and obs.Ts != Ts:
         raise ParameterError(f"observer Ts = {obs.Ts!r} differs from the controller's Ts = {Ts!r}")
-    gauss_seidel = schedule == "gauss-seidel"
+    gauss_seidel = schedule != "jacobi"  # gauss-seidel or clocked: zero delay
     rng = make_rng(sensor)
     y = plant_start(plant, sensor, rng, 0.0, config.q0, config.qd0, config.tau_in)
     s = None
