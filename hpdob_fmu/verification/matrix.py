@@ -13,7 +13,11 @@ columns.  A bound of 0 means bit-identical.
    the ``doStep`` from ``t_k`` (libcosim: override before ``step()`` #k; ecos: ``set_real`` before
    its (k+1)-th ``step()``), and the outputs read after it are sample ``k`` of the core.
 3. Closed loop, Gauss-Seidel: the fmpy master on ``models/<key>.ssd`` = the monolithic reference
-   (:mod:`hpdob_fmu.cosim.reference`), every output at every point, bit for bit.
+   (:mod:`hpdob_fmu.cosim.reference`), every output at every point, bit for bit.  The group
+   ``clocked`` is the same check for the FMI 3.0 clocked FMUs (``native3-clocked``) under the
+   master's ``clocked`` schedule (docs/clocks.md); on a folder of clocked FMUs only ``validate``
+   and ``clocked`` apply (the other groups drive FMUs without Event Mode), on any other folder
+   ``clocked`` is one skipped row.
 4. Closed loop, Jacobi (``Jn/J = 2``: the paper's 4.5 is unstable under Jacobi delays): the fmpy
    master = the Jacobi reference bit for bit; libcosim and ecos on the same SSP system = the fmpy
    master bit for bit when the master repeats the tool's own communication points and step sizes
@@ -53,7 +57,10 @@ from .isolation import ISOLATED_MAIN, as_array, drive_fmu, isolated_python, run_
 from ..cosim.reference import MASTER_COLUMNS, simulate
 
 PASS, FAIL, SKIPPED = "pass", "FAIL", "skipped"
-GROUPS = ("validate", "replay", "gauss-seidel", "jacobi", "isolated", "oracle")
+GROUPS = ("validate", "replay", "gauss-seidel", "jacobi", "clocked", "isolated", "oracle")
+GROUP_ITEMS = {"validate": 1, "replay": 2, "gauss-seidel": 3, "jacobi": 4, "clocked": 3, "isolated": 5, "oracle": 6}
+CLOCKED_GROUPS = ("validate", "clocked")
+"""The groups that apply to a folder of clocked FMUs (module docstring)."""
 QUICK_KEYS = ("dob_g0.15", "hpdob1_g0.15", "hpdob2_g0.15")
 ALL_KEYS = tuple(c.key for c in cfg.CONFIGURATIONS)
 OBSERVER_FMUS = tuple(fmu_variables.OBSERVER_ORDERS)
@@ -248,6 +255,37 @@ def check_gauss_seidel(fmu_dir: Path, models: Path, keys: Sequence[str], stop_ti
     return [_guarded(3, f"gauss-seidel {k}", "fmpy master", 0, lambda k=k: one(k)) for k in keys]
 
 
+def clocked_folder(fmu_dir: Path) -> bool:
+    """True if the controller in ``fmu_dir`` has an FMI 3.0 input clock (a ``native3-clocked`` folder)."""
+    from ..cosim.clocks import input_clocks
+    from ..cosim.system import model_description
+
+    try:
+        return bool(input_clocks(model_description(Path(fmu_dir) / "PDController.fmu")))
+    except SystemDefinitionError:  # no readable controller: the checks report it
+        return False
+
+
+def check_clocked(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
+    """Item 3 with FMI 3.0 clocks: the ``clocked`` master on the clocked FMUs = the zero-delay
+    reference, bit for bit (one skipped row on a folder without clocked FMUs)."""
+    from ..cosim.master import Master
+    from ..cosim.system import read_ssd
+
+    if not clocked_folder(fmu_dir):
+        return [Check(3, "clocked: all configurations", "fmpy master (clocked)", math.nan, 0, SKIPPED,
+                      "no clocked FMUs here (hpdob-fmu build --native --fmi-version 3 --clocked)")]
+
+    def one(key: str) -> Check:
+        system = read_ssd(models / f"{key}.ssd", fmu_dir=fmu_dir)
+        result = Master(system, "clocked").run(stop_time=stop_time)
+        expected = simulate(cfg.loop_config(cfg.BY_KEY[key]), len(result) - 1, "clocked")
+        d, worst = _versus_reference(result, expected, _units(system))
+        return verdict(3, f"clocked {key}, {stop_time:g} s", "fmpy master (clocked)", d, 0, worst)
+
+    return [_guarded(3, f"clocked {k}", "fmpy master (clocked)", 0, lambda k=k: one(k)) for k in keys]
+
+
 def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
     """Item 4: Jacobi fmpy master = Jacobi reference = libcosim = ecos on the same SSP system."""
     from ..cosim import libcosim
@@ -437,11 +475,17 @@ def run_matrix(fmu_dir: Path, stop_time: Optional[float] = None, quick: bool = F
             "replay": lambda: check_replay(fmu_dir, int(round(stop_time / cfg.TS))),
             "gauss-seidel": lambda: check_gauss_seidel(fmu_dir, models, keys, stop_time),
             "jacobi": lambda: check_jacobi(fmu_dir, models, keys, stop_time),
+            "clocked": lambda: check_clocked(fmu_dir, models, keys, stop_time),
             "isolated": lambda: check_isolated(fmu_dir, isolated),
             "oracle": lambda: check_oracles(fmu_dir),
         }
+        clocked = clocked_folder(fmu_dir)
         for group in GROUPS:
             if group in groups:
+                if clocked and group not in CLOCKED_GROUPS:
+                    rows.append(Check(GROUP_ITEMS[group], f"{group}: all checks", "-", math.nan, 0, SKIPPED,
+                                      "clocked FMUs: only the clocked master drives them"))
+                    continue
                 if progress:
                     progress(group)
                 rows += steps[group]()
