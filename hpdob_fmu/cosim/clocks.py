@@ -47,8 +47,7 @@ class InputClock:
     component: str
     name: str
     value_reference: int
-    interval: Optional[float]  # its intervalDecimal, None if the model description gives none
-    variability: Optional[str]  # intervalVariability: constant, fixed, tunable, ...
+    interval: float  # its intervalDecimal (constant)
 
 
 @dataclass(frozen=True)
@@ -115,13 +114,18 @@ def _clock_of(plan: Plan, cp) -> Optional[InputClock]:
             f"component {name!r} ({cp.component.fmu.name}) has the input clock {clock.name!r} but no "
             "hasEventMode=\"true\": it cannot be ticked in Event Mode")
     interval = _interval(cp.component.fmu, clock.valueReference)
+    if clock.intervalVariability != "constant" or interval is None:
+        raise SystemDefinitionError(
+            f"component {name!r} ({cp.component.fmu.name}): its clock {clock.name!r} has intervalVariability = "
+            f"{clock.intervalVariability!r} and intervalDecimal = {interval!r}; the clocked master drives periodic "
+            "clocks of a constant interval only (intervalVariability=\"constant\" with an intervalDecimal)")
     step = plan.system.step_size
-    if interval is not None and not math.isclose(interval, step, rel_tol=STEP_TOLERANCE, abs_tol=0):
+    if not math.isclose(interval, step, rel_tol=STEP_TOLERANCE, abs_tol=0):
         raise SystemDefinitionError(
             f"component {name!r} ({cp.component.fmu.name}): its clock {clock.name!r} has the interval "
             f"{interval!r} s, but the system step is {step!r} s: the clocked master ticks every clock at every "
             f"communication point, so use a step of {interval!r} s")
-    return InputClock(name, clock.name, clock.valueReference, interval, clock.intervalVariability)
+    return InputClock(name, clock.name, clock.valueReference, interval)
 
 
 def _find_cycle(edges: Mapping[str, Sequence[str]]) -> Optional[List[str]]:
@@ -158,7 +162,7 @@ def tick_plan(plan: Plan) -> TickPlan:
     ------
     SystemDefinitionError
         A fixed-step discrete component has no input clock (it would add a sample of delay), a
-        clock does not tick at the system step, the clocked components form an algebraic loop
+        clock is not periodic with a constant interval or does not tick at the system step, the clocked components form an algebraic loop
         at one tick (named), or they feed each other in a way one pass per tick cannot order.
     """
     clocks: Dict[str, InputClock] = {}

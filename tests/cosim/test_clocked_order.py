@@ -26,8 +26,8 @@ CLOCK_VR = 100
 
 
 def write_fmu(path: Path, name: str, inputs: Sequence[str], outputs: Dict[str, Optional[Sequence[str]]],
-              clocked: bool = True, interval: float = STEP, event_mode: bool = True,
-              fixed_step: bool = False) -> Path:
+              clocked: bool = True, interval: Optional[float] = STEP, event_mode: bool = True,
+              fixed_step: bool = False, variability: str = "constant") -> Path:
     """A model-description-only FMI 3.0 FMU: ``outputs`` maps each output to the inputs it depends on
     (``None``: no ``dependencies`` attribute)."""
     clock_ref = f' clocks="{CLOCK_VR}"' if clocked else ""
@@ -44,8 +44,9 @@ def write_fmu(path: Path, name: str, inputs: Sequence[str], outputs: Dict[str, O
         vr += 1
     lines.append('<Float64 name="time" valueReference="99" causality="independent" variability="continuous"/>')
     if clocked:
+        decimal = "" if interval is None else f' intervalDecimal="{interval!r}"'
         lines.append(f'<Clock name="tick" valueReference="{CLOCK_VR}" causality="input" variability="discrete" '
-                     f'intervalVariability="constant" intervalDecimal="{interval!r}"/>')
+                     f'intervalVariability="{variability}"{decimal}/>')
     structure = []
     for out, deps in outputs.items():
         attribute = "" if deps is None else f' dependencies="{" ".join(str(vrs[d]) for d in deps)}"'
@@ -154,6 +155,13 @@ def test_a_clock_of_another_interval_is_refused_naming_both(fmus, tmp_path):
     fmus["Controller"] = write_fmu(tmp_path / "Controller_slow.fmu", "Controller", ["q", "qd", "tau_hat"],
                                    {"u": ["q", "qd", "tau_hat"], "q_ref": []}, interval=2e-3)
     with pytest.raises(SystemDefinitionError, match=r"'ctl'.*interval 0\.002 s, but the system step is 0\.001 s"):
+        Master(make_system(fmus, PAPER, PAPER_WIRES), "clocked")
+
+
+def test_a_clock_of_a_fixed_interval_read_at_run_time_is_refused(fmus, tmp_path):
+    fmus["Controller"] = write_fmu(tmp_path / "Controller_fixed.fmu", "Controller", ["q", "qd", "tau_hat"],
+                                   {"u": ["q", "qd", "tau_hat"], "q_ref": []}, interval=None, variability="fixed")
+    with pytest.raises(SystemDefinitionError, match=r"'ctl'.*intervalVariability = 'fixed' and intervalDecimal = None"):
         Master(make_system(fmus, PAPER, PAPER_WIRES), "clocked")
 
 
