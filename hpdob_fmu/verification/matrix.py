@@ -240,19 +240,25 @@ def _units(system) -> Dict[str, str]:
     return output_units({c.name: c.fmu for c in system.components})
 
 
-def check_gauss_seidel(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
-    """Item 3: the fmpy master (Gauss-Seidel) = the zero-delay monolithic reference, bit for bit."""
+def _zero_delay(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float, schedule: str,
+                tool: str) -> List[Check]:
+    """Item 3 rows: the fmpy master under ``schedule`` = the zero-delay monolithic reference."""
     from ..cosim.master import Master
     from ..cosim.system import read_ssd
 
     def one(key: str) -> Check:
         system = read_ssd(models / f"{key}.ssd", fmu_dir=fmu_dir)
-        result = Master(system, "gauss-seidel").run(stop_time=stop_time)
-        expected = simulate(cfg.loop_config(cfg.BY_KEY[key]), len(result) - 1, "gauss-seidel")
+        result = Master(system, schedule).run(stop_time=stop_time)
+        expected = simulate(cfg.loop_config(cfg.BY_KEY[key]), len(result) - 1, schedule)
         d, worst = _versus_reference(result, expected, _units(system))
-        return verdict(3, f"gauss-seidel {key}, {stop_time:g} s", "fmpy master", d, 0, worst)
+        return verdict(3, f"{schedule} {key}, {stop_time:g} s", tool, d, 0, worst)
 
-    return [_guarded(3, f"gauss-seidel {k}", "fmpy master", 0, lambda k=k: one(k)) for k in keys]
+    return [_guarded(3, f"{schedule} {k}", tool, 0, lambda k=k: one(k)) for k in keys]
+
+
+def check_gauss_seidel(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
+    """Item 3: the fmpy master (Gauss-Seidel) = the zero-delay monolithic reference, bit for bit."""
+    return _zero_delay(fmu_dir, models, keys, stop_time, "gauss-seidel", "fmpy master")
 
 
 def clocked_folder(fmu_dir: Path) -> bool:
@@ -269,21 +275,10 @@ def clocked_folder(fmu_dir: Path) -> bool:
 def check_clocked(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
     """Item 3 with FMI 3.0 clocks: the ``clocked`` master on the clocked FMUs = the zero-delay
     reference, bit for bit (one skipped row on a folder without clocked FMUs)."""
-    from ..cosim.master import Master
-    from ..cosim.system import read_ssd
-
     if not clocked_folder(fmu_dir):
         return [Check(3, "clocked: all configurations", "fmpy master (clocked)", math.nan, 0, SKIPPED,
                       "no clocked FMUs here (hpdob-fmu build --native --fmi-version 3 --clocked)")]
-
-    def one(key: str) -> Check:
-        system = read_ssd(models / f"{key}.ssd", fmu_dir=fmu_dir)
-        result = Master(system, "clocked").run(stop_time=stop_time)
-        expected = simulate(cfg.loop_config(cfg.BY_KEY[key]), len(result) - 1, "clocked")
-        d, worst = _versus_reference(result, expected, _units(system))
-        return verdict(3, f"clocked {key}, {stop_time:g} s", "fmpy master (clocked)", d, 0, worst)
-
-    return [_guarded(3, f"clocked {k}", "fmpy master (clocked)", 0, lambda k=k: one(k)) for k in keys]
+    return _zero_delay(fmu_dir, models, keys, stop_time, "clocked", "fmpy master (clocked)")
 
 
 def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
