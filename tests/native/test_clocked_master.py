@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import itertools
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -144,3 +145,16 @@ def test_the_clock_interval_must_be_the_system_step(clocked_dir):
     system = _system("pd", clocked_dir)
     with pytest.raises(SystemDefinitionError, match=r"'controller'.*interval 0\.0001 s, but the system step is 0\.0002"):
         Master(replace(system, step_size=2e-4), "clocked")
+
+
+def test_the_clocked_fmus_own_dependencies_make_a_controller_to_observer_wire_an_algebraic_loop(clocked_dir):
+    system = _system("dob_g0.15", clocked_dir)
+    wires = tuple(c for c in system.connections if c.target != ("observer", "u"))
+    wires += (type(system.connections[0])(("controller", "u"), ("observer", "u")),)
+    with pytest.raises(SystemDefinitionError, match="algebraic loop at one tick") as error:
+        Master(replace(system, connections=wires), "clocked")
+    loop = re.search(r"tick: (.*?) \(", str(error.value)).group(1).split(" -> ")
+    expected = ["controller.u", "observer.u", "observer.tau_hat", "controller.tau_hat"]  # the wires, in flow order
+    assert loop[0] == loop[-1] and len(loop) == 5
+    start = expected.index(loop[0])
+    assert loop[:-1] == expected[start:] + expected[:start]
