@@ -3,7 +3,9 @@
 The master (:mod:`.master`) has one loop for both versions.  What differs between them is kept
 here, in one small table per version (:class:`Calls`):
 
-- the fmpy class (``FMU2Slave`` / ``FMU3Slave``) and how an instance is created and logs;
+- the fmpy class (``FMU2Slave`` / ``FMU3Slave``) and how an instance is created and logs (FMI 3.0
+  with ``eventModeUsed`` for the clocked FMUs of the ``clocked`` schedule, whose Event-Mode calls
+  the master binds itself);
 - the names of the three hot-path functions (``fmi2SetReal``/``fmi3SetFloat64``,
   ``fmi2DoStep``/``fmi3DoStep``, ``fmi2GetReal``/``fmi3GetFloat64``) and the arguments that FMI 3.0
   adds after those of FMI 2.0: ``nValues`` of the array setters and getters, and the four output
