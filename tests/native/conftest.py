@@ -1,5 +1,5 @@
-"""Fixtures of the native-flavour tests: the five native FMUs of each FMI version and the PythonFMU
-flavour's FMUs, built once per session; extractions; a factory of driven instances."""
+"""Fixtures of the native-flavour tests: the five native FMUs of each FMI version, the clocked FMI 3.0
+set and the PythonFMU flavour's FMUs, built once per session; extractions; a factory of driven instances."""
 
 from __future__ import annotations
 
@@ -26,6 +26,15 @@ def native_dirs(tmp_path_factory) -> Dict[int, Path]:
         dirs[version] = tmp_path_factory.mktemp(f"native_fmi{version}")
         build_native(dirs[version], fmi_version=version)
     return dirs
+
+
+@pytest.fixture(scope="session")
+def clocked_dir(tmp_path_factory) -> Path:
+    """The clocked FMI 3.0 set (``build --native --fmi-version 3 --clocked``): the four clocked FMUs and
+    the unclocked ServoPlant."""
+    dest = tmp_path_factory.mktemp("native3_clocked")
+    build_native(dest, fmi_version=3, clocked=True)
+    return dest
 
 
 @pytest.fixture(scope="session")

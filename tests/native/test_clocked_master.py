@@ -26,20 +26,11 @@ from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.cosim.reference import MASTER_COLUMNS as COLUMNS
 from hpdob_fmu.cosim.reference import simulate
 from hpdob_fmu.cosim.system import NAMESPACES, read_ssd
-from hpdob_fmu.fmus.native.fmu import build_native
 from hpdob_fmu.verification import matrix
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 KEYS = [c.key for c in CONFIGURATIONS]
 STOP = 0.5  # 5000 ticks
-
-
-@pytest.fixture(scope="module")
-def clocked_dir(tmp_path_factory) -> Path:
-    """The clocked observers and controller and the unclocked ServoPlant, built once for the module."""
-    dest = tmp_path_factory.mktemp("native3_clocked")
-    build_native(dest, fmi_version=3, clocked=True)
-    return dest
 
 
 def _system(key: str, fmu_dir: Path):

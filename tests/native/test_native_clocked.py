@@ -21,7 +21,6 @@ from hpdob_fmu import cli
 from hpdob_fmu.core.fmu_variables import FMUS
 from hpdob_fmu.core.parameters import DEFAULTS
 from hpdob_fmu.fmus import flavours
-from hpdob_fmu.fmus.native.fmu import build_native
 
 CLOCKED = ("ConventionalDOb", "HPDOb1", "HPDOb2", "PDController")
 TS = DEFAULTS["Ts"]
@@ -32,14 +31,6 @@ FEEDTHROUGH = {
     "HPDOb2": {"tau_hat": {"q", "qd", "u"}, "tau_hat_p": {"q", "qd", "u"}, "delta_hat": {"q", "qd", "u"}},
     "PDController": {"u": {"q", "qd", "tau_hat"}, "q_ref": set(), "qd_ref": set()},
 }
-
-
-@pytest.fixture(scope="module")
-def clocked_dir(tmp_path_factory):
-    """The clocked set: four clocked FMUs and the (unclocked) ServoPlant."""
-    dest = tmp_path_factory.mktemp("native3_clocked")
-    build_native(dest, fmi_version=3, clocked=True)
-    return dest
 
 
 @pytest.fixture(scope="module")
