@@ -16,9 +16,9 @@ A cycle in that graph is an algebraic loop at one tick: no order can give every 
 inputs of the same tick, and the system is refused with the loop named.  The components are
 then ordered so that every connection between clocked components runs forwards (ties by
 name, so the order does not depend on the order in which the SSP file lists the components);
-a cycle that passes only through inputs no output depends on is not an algebraic loop, but
-this master evaluates each clocked component once per tick and refuses it too, with its own
-message.  The components without a clock (the plant) step after the tick, in the plan's
+a cycle of connections between clocked components that is not an algebraic loop (an output on
+it depends on no input of the tick, or a component feeds itself) is refused too, with its own
+message: this master evaluates each clocked component once per tick.  The components without a clock (the plant) step after the tick, in the plan's
 order.
 
 fmpy's model-description reader keeps a clock's ``intervalVariability`` but not its
@@ -186,8 +186,7 @@ def tick_plan(plan: Plan) -> TickPlan:
         (src, out), (dst, inp) = connection.source, connection.target
         if src in clocks and dst in clocks:
             edges.setdefault(f"{src}.{out}", set()).add(f"{dst}.{inp}")
-            if src != dst:
-                after[dst].add(src)
+            after[dst].add(src)  # a component wired to itself is never ready: refused below
     for name in clocks:
         for out, inputs in feedthrough(models[name]).items():
             for inp in inputs:
@@ -205,9 +204,10 @@ def tick_plan(plan: Plan) -> TickPlan:
         ready = sorted(n for n, needs in waiting.items() if not needs - set(order))
         if not ready:
             raise SystemDefinitionError(
-                f"the clocked components {sorted(waiting)} feed each other through inputs that no output depends on: "
-                "not an algebraic loop, but the clocked master evaluates each clocked FMU once per tick and "
-                "cannot order them")
+                f"the clocked components {sorted(waiting)} feed each other (or themselves) in a cycle that is "
+                "not an algebraic loop (an output on it depends on no input of the tick), but one that a tick could "
+                "only run by reading a component's outputs before setting all its inputs; the clocked master "
+                "evaluates each clocked FMU once per tick (inputs, clock, outputs) and cannot order them")
         for n in ready:
             order.append(n)
             del waiting[n]

@@ -139,6 +139,12 @@ def test_a_loop_through_an_input_no_output_depends_on_is_not_algebraic_but_refus
         Master(make_system(fmus, PAPER, wires), "clocked")
 
 
+def test_a_clocked_fmu_wired_to_itself_is_refused(fmus):
+    wires = [w for w in PAPER_WIRES if w[2:] != ("ctl", "q")] + [("ctl", "q_ref", "ctl", "q")]
+    with pytest.raises(SystemDefinitionError, match=r"\['ctl'\] feed each other \(or themselves\) .* not an algebraic loop"):
+        Master(make_system(fmus, PAPER, wires), "clocked")
+
+
 def test_a_fixed_step_discrete_fmu_without_a_clock_is_refused(fmus, tmp_path):
     fmus["Observer"] = write_fmu(tmp_path / "Observer_step.fmu", "Observer", ["q", "qd", "u"],
                                  {"tau_hat": []}, clocked=False, event_mode=False, fixed_step=True)
