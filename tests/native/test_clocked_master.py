@@ -149,3 +149,40 @@ def test_the_clocked_fmus_own_dependencies_make_a_controller_to_observer_wire_an
     assert loop[0] == loop[-1] and len(loop) == 5
     start = expected.index(loop[0])
     assert loop[:-1] == expected[start:] + expected[:start]
+
+
+def test_each_tick_makes_the_event_mode_calls_in_dependency_order(clocked_dir, monkeypatch):
+    """The call sequence of the master written from the protocol of docs/clocks.md, for three ticks."""
+    from hpdob_fmu.cosim import master as master_module
+
+    calls = []
+    original = master_module._Instance.__init__
+    event_functions = ("fmi3EnterEventMode", "fmi3SetClock", "fmi3UpdateDiscreteStates", "fmi3EnterStepMode")
+
+    def recording_init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+
+        def recorder(function, label):
+            def wrapped(*a):
+                calls.append((self.name, label))
+                return function(*a)
+            return wrapped
+
+        for attribute, label in (("_set_real", "set"), ("_get_real", "get"), ("_do_step", "step")):
+            setattr(self, attribute, recorder(getattr(self, attribute), label))
+        for name in event_functions:
+            self.fmu._functions[name] = recorder(self.fmu._functions[name], name[4:])
+
+    monkeypatch.setattr(master_module._Instance, "__init__", recording_init)
+    Master(_system("dob_g0.15", clocked_dir), "clocked").run(stop_time=3 * TS)
+
+    def tick(first: bool):
+        enter = [] if first else ["EnterEventMode"]
+        sequence = [("observer", c) for c in enter + ["set", "SetClock", "get"]]
+        sequence += [("controller", c) for c in enter + ["set", "SetClock", "get"]]
+        for name in ("observer", "controller"):
+            sequence += [(name, c) for c in ("UpdateDiscreteStates", "EnterStepMode", "step")]
+        return sequence + [("plant", "set"), ("plant", "step"), ("plant", "get")]
+
+    initial = [("observer", "get"), ("controller", "get"), ("plant", "get")]
+    assert calls == initial + tick(True) + tick(False) + tick(False)
