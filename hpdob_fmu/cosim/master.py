@@ -166,7 +166,8 @@ class Master:
             raise SystemDefinitionError(
                 f"order = {list(order)!r}: the clocked schedule takes its order from the model descriptions' "
                 "dependencies; give no order")
-        self.plan: Plan = make_plan(system, order=order, start_values=start_values)
+        listed = [c.name for c in system.components] if schedule == "clocked" else order  # no Gauss-Seidel order
+        self.plan: Plan = make_plan(system, order=listed, start_values=start_values)
         self.clocks: Mapping[str, clock_plan.InputClock] = {}
         if schedule == "clocked":
             ticks = clock_plan.tick_plan(self.plan)

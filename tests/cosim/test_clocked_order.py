@@ -124,6 +124,19 @@ def test_a_loop_through_feedthrough_outputs_is_refused_naming_the_loop(fmus):
     assert set(loop) == {"ctl.u", "obs.u", "obs.tau_hat", "ctl.tau_hat"}
 
 
+def test_a_loop_of_fixed_step_clocked_fmus_is_reported_as_the_algebraic_loop_it_is(fmus, tmp_path):
+    fmus["Observer"] = write_fmu(tmp_path / "Observer_fixed.fmu", "Observer", ["q", "qd", "u"],
+                                 {"tau_hat": ["q", "qd", "u"]}, fixed_step=True)
+    fmus["Controller"] = write_fmu(tmp_path / "Controller_fixed.fmu", "Controller", ["q", "qd", "tau_hat"],
+                                   {"u": ["q", "qd", "tau_hat"], "q_ref": []}, fixed_step=True)
+    wires = [w for w in PAPER_WIRES if w[2:] != ("obs", "u")] + [("ctl", "u", "obs", "u")]
+    with pytest.raises(SystemDefinitionError, match="algebraic loop at one tick"):
+        Master(make_system(fmus, PAPER, wires), "clocked")
+    master = Master(make_system(fmus, PAPER, PAPER_WIRES, ["plant", "ctl", "obs"]), "clocked")
+    assert [c.component.name for c in master.plan.components] == ["obs", "ctl", "plant"]
+    assert [c.discrete for c in master.plan.components] == [True, True, False]
+
+
 def test_an_output_without_a_dependencies_attribute_depends_on_every_input(fmus, tmp_path):
     fmus["Observer"] = write_fmu(tmp_path / "Observer_all.fmu", "Observer", ["q", "qd", "u"], {"tau_hat": None})
     wires = [w for w in PAPER_WIRES if w[2:] != ("obs", "u")] + [("ctl", "u", "obs", "u")]
