@@ -28,8 +28,9 @@ def register(subparsers) -> None:
                         "folder is read from its FMUs; default: build every flavour into a temporary folder)")
     parser.add_argument("--flavour", metavar="LIST",
                         help="comma-separated flavours to verify: pythonfmu, native2 (FMI 2.0, C), native3 (FMI 3.0, "
-                        "C), or all; those not given by --fmu-dir are built (default: every flavour that can be "
-                        "built here, or only the --fmu-dir folders)")
+                        "C), or all; native3-clocked (FMI 3.0 clocks: validate and the clocked master's rows) only "
+                        "by name; those not given by --fmu-dir are built (default: every unclocked flavour that can "
+                        "be built here, or only the --fmu-dir folders)")
     parser.add_argument("--stop-time", type=float,
                         help="closed-loop duration and replay length in s (default: 0.25 with --quick, else 1)")
     parser.add_argument("--quick", action="store_true",
