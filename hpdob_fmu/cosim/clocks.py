@@ -99,7 +99,7 @@ def feedthrough(model) -> Dict[str, Tuple[str, ...]]:
     return out
 
 
-def _clock_of(plan: Plan, cp) -> Optional[InputClock]:
+def _clock_of(plan: Plan, cp, scheduled: bool) -> Optional[InputClock]:
     name, model = cp.component.name, cp.model
     clocks = input_clocks(model)
     if not clocks:
@@ -109,7 +109,11 @@ def _clock_of(plan: Plan, cp) -> Optional[InputClock]:
             f"component {name!r} ({cp.component.fmu.name}) has {len(clocks)} input clocks "
             f"({', '.join(c.name for c in clocks)}); the clocked master drives one periodic input clock per FMU")
     clock = clocks[0]
-    if model.coSimulation is None or not model.coSimulation.hasEventMode:
+    if scheduled and model.scheduledExecution is None:
+        raise SystemDefinitionError(
+            f"component {name!r} ({cp.component.fmu.name}) has the input clock {clock.name!r} but no "
+            "<ScheduledExecution>: it cannot be activated by fmi3ActivateModelPartition; use --schedule clocked")
+    if not scheduled and (model.coSimulation is None or not model.coSimulation.hasEventMode):
         raise SystemDefinitionError(
             f"component {name!r} ({cp.component.fmu.name}) has the input clock {clock.name!r} but no "
             "hasEventMode=\"true\": it cannot be ticked in Event Mode")
@@ -155,8 +159,9 @@ def _find_cycle(edges: Mapping[str, Sequence[str]]) -> Optional[List[str]]:
     return None
 
 
-def tick_plan(plan: Plan) -> TickPlan:
-    """Check ``plan``'s system for the clocked schedule and order its tick (module docstring).
+def tick_plan(plan: Plan, scheduled: bool = False) -> TickPlan:
+    """Check ``plan``'s system for the clocked (or, ``scheduled``, the Scheduled Execution) schedule
+    and order its tick (module docstring).
 
     Raises
     ------
@@ -167,7 +172,7 @@ def tick_plan(plan: Plan) -> TickPlan:
     """
     clocks: Dict[str, InputClock] = {}
     for cp in plan.components:
-        clock = _clock_of(plan, cp)
+        clock = _clock_of(plan, cp, scheduled)
         if clock is not None:
             clocks[cp.component.name] = clock
         elif cp.discrete:

@@ -4,8 +4,8 @@ The master (:mod:`.master`) has one loop for both versions.  What differs betwee
 here, in one small table per version (:class:`Calls`):
 
 - the fmpy class (``FMU2Slave`` / ``FMU3Slave``) and how an instance is created and logs (FMI 3.0
-  with ``eventModeUsed`` for the clocked FMUs of the ``clocked`` schedule, whose Event-Mode calls
-  the master binds itself);
+  with ``eventModeUsed`` for the clocked FMUs of the ``clocked`` schedule, or as Scheduled Execution
+  instances for the ``scheduled`` one, whose clock calls the master binds itself);
 - the names of the three hot-path functions (``fmi2SetReal``/``fmi3SetFloat64``,
   ``fmi2DoStep``/``fmi3DoStep``, ``fmi2GetReal``/``fmi3GetFloat64``) and the arguments that FMI 3.0
   adds after those of FMI 2.0: ``nValues`` of the array setters and getters, and the four output
@@ -70,9 +70,10 @@ class Calls:
     set_real = do_step = get_real = terminate = exit_initialization = ""
 
     def open(self, model, unzip_dir: str, name: str, fmi2_callbacks, messages: Dict[str, Deque[str]],
-             event_mode: bool = False):
+             event_mode: bool = False, scheduled: bool = False):
         """The fmpy slave of a new, instantiated instance (with logging on; FMI 3.0: with Event Mode
-        used when ``event_mode``, for the clocked schedule)."""
+        used when ``event_mode``, for the clocked schedule, or as a Scheduled Execution instance
+        when ``scheduled``, for the scheduled one)."""
         raise NotImplementedError
 
     def enter_initialization(self, call: Callable, set_parameters: Callable[[], None], t0: float,
@@ -112,7 +113,7 @@ class Fmi2Calls(Calls):
     set_real, do_step, get_real, terminate = "fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2Terminate"
     exit_initialization = "fmi2ExitInitializationMode"
 
-    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False):
+    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False, scheduled=False):
         from fmpy.fmi2 import FMU2Slave
 
         fmu = load_binary(FMU2Slave, guid=model.guid, unzipDirectory=unzip_dir,
@@ -138,17 +139,22 @@ class Fmi3Calls(Calls):
     set_real, do_step, get_real, terminate = "fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3Terminate"
     exit_initialization = "fmi3ExitInitializationMode"
 
-    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False):
-        from fmpy.fmi3 import FMU3Slave
+    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False, scheduled=False):
+        from fmpy.fmi3 import FMU3ScheduledExecution, FMU3Slave
 
         log: Deque[str] = messages[name]  # the master's store of this instance's last messages
 
         def log_message(environment, status, category, message) -> None:
             log.append(message_line(status, message))
 
-        fmu = load_binary(FMU3Slave, guid=model.guid, unzipDirectory=unzip_dir,
-                          modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
-        fmu.instantiate(loggingOn=True, eventModeUsed=event_mode, logMessage=log_message)  # fmpy keeps the callback on ``fmu``
+        if scheduled:
+            fmu = load_binary(FMU3ScheduledExecution, guid=model.guid, unzipDirectory=unzip_dir,
+                              modelIdentifier=model.scheduledExecution.modelIdentifier, instanceName=name)
+            fmu.instantiate(loggingOn=True, logMessage=log_message)
+        else:
+            fmu = load_binary(FMU3Slave, guid=model.guid, unzipDirectory=unzip_dir,
+                              modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
+            fmu.instantiate(loggingOn=True, eventModeUsed=event_mode, logMessage=log_message)  # fmpy keeps the callback
         fmu._hpdob_flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
         return fmu
 

@@ -22,6 +22,11 @@ Schedules
     the components without a clock step as in ``gauss-seidel``.  The output buffer is then the
     one of the Gauss-Seidel schedule, and so are the recorded rows: row ``k + 1`` holds the
     clocked outputs of tick ``k``.
+``scheduled``
+    The same clocks through FMI 3.0 Scheduled Execution: the clocked FMUs are Scheduled Execution
+    instances, in Clock Activation Mode after initialisation; at every ``t_k``, in the same
+    order, each gets its inputs, ``fmi3ActivateModelPartition(tick, t_k)`` and gives its outputs
+    (no doStep); then the components without a clock step.  Same rows, same bits.
 
 FMI 2.0 forbids ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` between them (FMI 3.0 alike): the loop
 sets a component's inputs, steps it and only then reads its outputs.  Time is ``t0 + k * h``.
@@ -58,19 +63,22 @@ from .plan import ComponentPlan, Plan, make_plan
 from .system import System, Value
 
 LOG_LINES = 8
+CLOCK_SCHEDULES = ("clocked", "scheduled")
+"""The schedules that tick FMI 3.0 input clocks (:mod:`.clocks`)."""
 
 
 class _Instance:
     """One instantiated FMU with its value-reference arrays and raw C entry points."""
 
     def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]],
-                 clock: Optional[clock_plan.InputClock] = None) -> None:
+                 clock: Optional[clock_plan.InputClock] = None, scheduled: bool = False) -> None:
         self.plan = plan
         self.name = plan.component.name
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
         self.clock = clock
-        self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages, event_mode=clock is not None)
+        self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages,
+                                 event_mode=clock is not None and not scheduled, scheduled=clock is not None and scheduled)
         self.initialized = False
         self.failed = False
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
@@ -125,6 +133,13 @@ class _Instance:
                 functions["fmi3UpdateDiscreteStates"], flags, tuple(ctypes.byref(f) for f in flags),
                 functions["fmi3EnterStepMode"], self._do_step, self.step_tail, self)
 
+    def activation_kernel(self, buffer) -> tuple:
+        """What one activation of this Scheduled Execution instance needs, bound once (see :func:`_scheduled`)."""
+        return (self._set_real, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
+                tuple(enumerate(self.plan.input_sources)), self.out_vrs, self.n_out, self.outputs_in(buffer),
+                self.set_tail, self.get_tail, self.fmu._functions["fmi3ActivateModelPartition"],
+                self.clock.value_reference, self)
+
     def call(self, function: str, time: float, *args) -> None:
         """Call an ``fmi2*``/``fmi3*`` function by name through :meth:`check` (set-up and tear-down only)."""
         self.check(self.fmu._functions[function](self.c, *args), function, time)
@@ -148,11 +163,11 @@ class Master:
     Parameters
     ----------
     system : System
-    schedule : {"gauss-seidel", "jacobi", "clocked"}
+    schedule : {"gauss-seidel", "jacobi", "clocked", "scheduled"}
     order : sequence of str, optional
         Gauss-Seidel order; by default derived from the connections (see :mod:`.plan`).  The
-        ``clocked`` schedule derives its order from the model descriptions (:mod:`.clocks`) and
-        takes none.
+        ``clocked`` and ``scheduled`` schedules derive their order from the model descriptions
+        (:mod:`.clocks`) and take none.
     start_values : mapping, optional
         ``{"<component>.<variable>": value}`` overriding the system's parameter values.
     """
@@ -162,15 +177,16 @@ class Master:
         if schedule not in MASTER_SCHEDULES:
             raise SystemDefinitionError(f"schedule = {schedule!r} must be one of {', '.join(MASTER_SCHEDULES)}")
         self.schedule = schedule
-        if schedule == "clocked" and order is not None:
+        ticked = schedule in CLOCK_SCHEDULES
+        if ticked and order is not None:
             raise SystemDefinitionError(
-                f"order = {list(order)!r}: the clocked schedule takes its order from the model descriptions' "
+                f"order = {list(order)!r}: the {schedule} schedule takes its order from the model descriptions' "
                 "dependencies; give no order")
-        listed = [c.name for c in system.components] if schedule == "clocked" else order  # no Gauss-Seidel order
+        listed = [c.name for c in system.components] if ticked else order  # no Gauss-Seidel order
         self.plan: Plan = make_plan(system, order=listed, start_values=start_values)
         self.clocks: Mapping[str, clock_plan.InputClock] = {}
-        if schedule == "clocked":
-            ticks = clock_plan.tick_plan(self.plan)
+        if ticked:
+            ticks = clock_plan.tick_plan(self.plan, scheduled=schedule == "scheduled")
             self.clocks = ticks.clocks
             self.plan = make_plan(system, order=ticks.order, start_values=start_values)
 
@@ -254,7 +270,7 @@ class Master:
                 if key not in unzip_dirs:
                     unzip_dirs[key] = extract(key)
                 instances.append(_Instance(cp, unzip_dirs[key], callbacks, messages,
-                                           self.clocks.get(cp.component.name)))
+                                           self.clocks.get(cp.component.name), self.schedule == "scheduled"))
             for inst in instances:
                 inst.api.enter_initialization(inst.call, inst.set_parameters, t0, stop_time)
             for inst in instances:
@@ -263,6 +279,9 @@ class Master:
             if self.schedule == "clocked":
                 kernels = ([inst.tick_kernel(buffer) for inst in instances if inst.clock],
                            [inst.kernel(buffer) for inst in instances if not inst.clock], [False])
+            elif self.schedule == "scheduled":
+                kernels = ([inst.activation_kernel(buffer) for inst in instances if inst.clock],
+                           [inst.kernel(buffer) for inst in instances if not inst.clock])
             else:
                 kernels = [inst.kernel(buffer) for inst in instances]
             for inst in instances:
@@ -272,9 +291,10 @@ class Master:
             times[0] = t0
             np.take(outputs, record_index, out=values[0])
             rows_done = 1
-            step_all = {"gauss-seidel": _gauss_seidel, "jacobi": _jacobi, "clocked": _clocked}[self.schedule]
+            step_all = {"gauss-seidel": _gauss_seidel, "jacobi": _jacobi, "clocked": _clocked,
+                        "scheduled": _scheduled}[self.schedule]
             bar = _progress_bar(progress, n_steps)
-            eligible = self.schedule != "clocked" and kernel.eligible(instances)  # the C loop has no clocks
+            eligible = self.schedule not in CLOCK_SCHEDULES and kernel.eligible(instances)  # the C loop has no clocks
             c_loop = kernel.library() if eligible else None
             try:
                 if c_loop is not None:  # native FMUs: the same calls from C (see kernel.py)
@@ -492,6 +512,29 @@ def _clocked(kernels: tuple, buffer, t: float, h: float) -> None:
         status = do_step(inst.c, t, h, 1, *step_tail)
         if status > 1:
             inst.fail(status, inst.api.do_step, t)
+    _gauss_seidel(others, buffer, t, h)
+
+
+def _scheduled(kernels: tuple, buffer, t: float, h: float) -> None:
+    """One macro step of the ``scheduled`` schedule (module docstring): each clocked instance's
+    activation at ``t`` in dependency order, then the components without a clock as in
+    :func:`_gauss_seidel`.  ``kernels`` is ``(activations, others)`` (:meth:`_Instance.activation_kernel`)."""
+    activations, others = kernels
+    for (set_real, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr, set_tail, get_tail,
+         activate, clock_vr, inst) in activations:
+        if n_in:
+            for i, source in pairs:
+                in_values[i] = buffer[source]
+            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
+            if status > 1:
+                inst.fail(status, inst.api.set_real, t)
+        status = activate(c, clock_vr, ctypes.c_double(t))
+        if status > 1:
+            inst.fail(status, "fmi3ActivateModelPartition", t)
+        if n_out:
+            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
+            if status > 1:
+                inst.fail(status, inst.api.get_real, t)
     _gauss_seidel(others, buffer, t, h)
 
 

@@ -34,9 +34,10 @@ from ..core.sampled_plant import plant_start, plant_step
 
 SCHEDULES = ("gauss-seidel", "jacobi")
 """The two ways the loop is closed (module docstring); the master, the CLI and the analysis use these names."""
-MASTER_SCHEDULES = SCHEDULES + ("clocked",)
-"""The master's schedules: ``clocked`` (FMI 3.0 clocks, docs/clocks.md) closes the zero-delay loop of
-``gauss-seidel`` without a convention on call order, so the reference runs it as ``gauss-seidel``."""
+MASTER_SCHEDULES = SCHEDULES + ("clocked", "scheduled")
+"""The master's schedules: ``clocked`` (FMI 3.0 clocks in Co-Simulation Event Mode) and ``scheduled``
+(the same clocks, FMI 3.0 Scheduled Execution; docs/clocks.md) close the zero-delay loop of
+``gauss-seidel`` without a convention on call order, so the reference runs them as ``gauss-seidel``."""
 
 MASTER_COLUMNS = {
     "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",
@@ -77,8 +78,8 @@ def simulate(config: LoopConfig, n_steps: int, schedule: str = "gauss-seidel", d
     n_steps : int
         Number of macro steps; the rows are the communication points ``k = 0, decimation,
         2 * decimation, ... <= n_steps``.
-    schedule : {"gauss-seidel", "jacobi", "clocked"}
-        ``clocked`` is the zero-delay loop of ``gauss-seidel``.
+    schedule : {"gauss-seidel", "jacobi", "clocked", "scheduled"}
+        ``clocked`` and ``scheduled`` are the zero-delay loop of ``gauss-seidel``.
     decimation : int
         Keep every ``decimation``-th communication point.
 
@@ -97,7 +98,7 @@ def simulate(config: LoopConfig, n_steps: int, schedule: str = "gauss-seidel", d
     Ts = c.Ts
     if obs is not None and obs.Ts != Ts:
         raise ParameterError(f"observer Ts = {obs.Ts!r} differs from the controller's Ts = {Ts!r}")
-    gauss_seidel = schedule != "jacobi"  # gauss-seidel or clocked: zero delay
+    gauss_seidel = schedule != "jacobi"  # gauss-seidel, clocked, scheduled: zero delay
     rng = make_rng(sensor)
     y = plant_start(plant, sensor, rng, 0.0, config.q0, config.qd0, config.tau_in)
     s = None
