@@ -15,7 +15,7 @@ columns.  A bound of 0 means bit-identical.
 3. Closed loop, Gauss-Seidel: the fmpy master on ``models/<key>.ssd`` = the monolithic reference
    (:mod:`hpdob_fmu.cosim.reference`), every output at every point, bit for bit.  The group
    ``clocked`` is the same check for the FMI 3.0 clocked FMUs (``native3-clocked``) under the
-   master's ``clocked`` schedule (docs/clocks.md); on a folder of clocked FMUs only ``validate``
+   master's ``clocked`` and ``scheduled`` schedules (docs/clocks.md); on a folder of clocked FMUs only ``validate``
    and ``clocked`` apply (the other groups drive FMUs without Event Mode), on any other folder
    ``clocked`` is one skipped row.
 4. Closed loop, Jacobi (``Jn/J = 2``: the paper's 4.5 is unstable under Jacobi delays): the fmpy
@@ -273,12 +273,13 @@ def clocked_folder(fmu_dir: Path) -> bool:
 
 
 def check_clocked(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
-    """Item 3 with FMI 3.0 clocks: the ``clocked`` master on the clocked FMUs = the zero-delay
-    reference, bit for bit (one skipped row on a folder without clocked FMUs)."""
+    """Item 3 with FMI 3.0 clocks: the ``clocked`` and ``scheduled`` master on the clocked FMUs = the
+    zero-delay reference, bit for bit (one skipped row on a folder without clocked FMUs)."""
     if not clocked_folder(fmu_dir):
         return [Check(3, "clocked: all configurations", "fmpy master (clocked)", math.nan, 0, SKIPPED,
                       "no clocked FMUs here (hpdob-fmu build --native --fmi-version 3 --clocked)")]
-    return _zero_delay(fmu_dir, models, keys, stop_time, "clocked", "fmpy master (clocked)")
+    return (_zero_delay(fmu_dir, models, keys, stop_time, "clocked", "fmpy master (clocked)")
+            + _zero_delay(fmu_dir, models, keys, stop_time, "scheduled", "fmpy master (scheduled)"))
 
 
 def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:

@@ -200,3 +200,8 @@ def test_the_other_schedules_keep_their_plan_order(fmus):
     master = Master(make_system(fmus, PAPER, PAPER_WIRES, ["plant", "ctl", "obs"]), "gauss-seidel")
     assert master.clocks == {}
     assert [c.component.name for c in master.plan.components] == ["plant", "ctl", "obs"]
+
+
+def test_the_scheduled_schedule_needs_a_scheduled_execution_interface(fmus):
+    with pytest.raises(SystemDefinitionError, match="'obs'.*no <ScheduledExecution>.*use --schedule clocked"):
+        Master(make_system(fmus, PAPER, PAPER_WIRES, ["obs", "ctl", "plant"]), "scheduled")

@@ -44,9 +44,10 @@ def _same(a: np.ndarray, b: np.ndarray) -> None:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 
+@pytest.mark.parametrize("schedule", ["clocked", "scheduled"])
 @pytest.mark.parametrize("key", KEYS)
-def test_clocked_equals_the_zero_delay_reference_and_gauss_seidel_on_fmi2(clocked_dir, native_dirs, key):
-    result = Master(_system(key, clocked_dir), "clocked").run(stop_time=STOP)
+def test_clocked_equals_the_zero_delay_reference_and_gauss_seidel_on_fmi2(clocked_dir, native_dirs, key, schedule):
+    result = Master(_system(key, clocked_dir), schedule).run(stop_time=STOP)
     reference = simulate(loop_config(BY_KEY[key]), round(STOP / TS), "gauss-seidel")
     assert len(result) == len(reference) == 5001
     np.testing.assert_array_equal(result["time"], reference["time"])
@@ -71,13 +72,14 @@ def _reordered_ssd(key: str, order, folder: Path) -> Path:
     return path
 
 
-def test_the_result_does_not_depend_on_the_order_of_the_components_in_the_ssp_file(clocked_dir, tmp_path):
+@pytest.mark.parametrize("schedule", ["clocked", "scheduled"])
+def test_the_result_does_not_depend_on_the_order_of_the_components_in_the_ssp_file(clocked_dir, tmp_path, schedule):
     key = "hpdob2_g0.15"
     results = []
     for order in itertools.permutations(["observer", "controller", "plant"]):
         system = read_ssd(_reordered_ssd(key, order, tmp_path), fmu_dir=clocked_dir)
         assert [c.name for c in system.components] == list(order)
-        master = Master(system, "clocked")
+        master = Master(system, schedule)
         assert [c.component.name for c in master.plan.components] == ["observer", "controller", "plant"]
         results.append(master.run(stop_time=0.1))
     for other in results[1:]:
@@ -126,6 +128,7 @@ def test_verify_runs_the_clocked_rows_on_clocked_fmus_and_skips_them_elsewhere(c
     for r in rows:
         by_group.setdefault(r.check.split()[0], []).append(r)
     assert [r.status for r in by_group["clocked"]] == [matrix.PASS] * len(matrix.QUICK_KEYS)
+    assert [r.status for r in by_group["scheduled"]] == [matrix.PASS] * len(matrix.QUICK_KEYS)
     assert all(r.status == matrix.PASS for r in by_group["validate"]) and len(by_group["validate"]) == 5
     assert [(r.check, r.status) for r in by_group["replay:"]] == [("replay: all checks", matrix.SKIPPED)]
     elsewhere = matrix.check_clocked(native_dirs[3], MODELS, ["pd"], 0.05)
@@ -186,3 +189,34 @@ def test_each_tick_makes_the_event_mode_calls_in_dependency_order(clocked_dir, m
 
     initial = [("observer", "get"), ("controller", "get"), ("plant", "get")]
     assert calls == initial + tick(True) + tick(False) + tick(False)
+
+
+def test_each_scheduled_activation_sets_activates_and_gets_in_dependency_order(clocked_dir, monkeypatch):
+    """Scheduled Execution: no doStep for the clocked FMUs, one fmi3ActivateModelPartition per tick at t_k."""
+    from hpdob_fmu.cosim import master as master_module
+
+    calls = []
+    original = master_module._Instance.__init__
+
+    def recording_init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+
+        def recorder(function, label):
+            def wrapped(*a):
+                calls.append((self.name, label, a[2].value if label == "activate" else None))
+                return function(*a)
+            return wrapped
+
+        for attribute, label in (("_set_real", "set"), ("_get_real", "get"), ("_do_step", "step")):
+            setattr(self, attribute, recorder(getattr(self, attribute), label))
+        self.fmu._functions["fmi3ActivateModelPartition"] = recorder(
+            self.fmu._functions["fmi3ActivateModelPartition"], "activate")
+
+    monkeypatch.setattr(master_module._Instance, "__init__", recording_init)
+    Master(_system("dob_g0.15", clocked_dir), "scheduled").run(stop_time=3 * TS)
+    expected = [("observer", "get", None), ("controller", "get", None), ("plant", "get", None)]
+    for k in range(3):
+        for name in ("observer", "controller"):
+            expected += [(name, "set", None), (name, "activate", k * TS), (name, "get", None)]
+        expected += [("plant", "set", None), ("plant", "step", None), ("plant", "get", None)]
+    assert calls == expected
