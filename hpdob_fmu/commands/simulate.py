@@ -21,8 +21,9 @@ def register(subparsers) -> None:
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: the paths in the file)")
     parser.add_argument("--stop-time", type=float, help="stop time in s (default: the system's DefaultExperiment)")
     parser.add_argument("--schedule", choices=MASTER_SCHEDULES, default="gauss-seidel",
-                        help="master algorithm (default: gauss-seidel, the paper's zero-delay controller; clocked: "
-                        "FMI 3.0 clocks, for the clocked FMUs, docs/clocks.md)")
+                        help="master algorithm (default: gauss-seidel, the paper's zero-delay controller; clocked, "
+                        "scheduled: FMI 3.0 clocks in Event Mode or Scheduled Execution, for the clocked FMUs, "
+                        "docs/clocks.md)")
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")

@@ -2,7 +2,8 @@
 
 The ``clocked`` schedule of the master (:mod:`.master`, docs/clocks.md) drives FMI 3.0
 Co-Simulation FMUs that declare ``hasEventMode="true"`` and one periodic input clock (a
-``<Clock causality="input">``).  At every communication point ``t_k`` it activates each clock
+``<Clock causality="input">``); the ``scheduled`` schedule drives the same FMUs through their
+``<ScheduledExecution>`` interface, one ``fmi3ActivateModelPartition`` per tick, in the same order.  At every communication point ``t_k`` it activates each clock
 in Event Mode and reads the clocked outputs at the same instant, so a clocked component's
 outputs feed the inputs of another clocked component *within* the tick.  This module derives
 the order of that tick from the model descriptions, not from names:
