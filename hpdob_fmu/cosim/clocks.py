@@ -3,9 +3,10 @@
 The ``clocked`` schedule of the master (:mod:`.master`, docs/clocks.md) drives FMI 3.0
 Co-Simulation FMUs that declare ``hasEventMode="true"`` and one periodic input clock (a
 ``<Clock causality="input">``); the ``scheduled`` schedule drives the same FMUs through their
-``<ScheduledExecution>`` interface, one ``fmi3ActivateModelPartition`` per tick, in the same order.  At every communication point ``t_k`` it activates each clock
-in Event Mode and reads the clocked outputs at the same instant, so a clocked component's
-outputs feed the inputs of another clocked component *within* the tick.  This module derives
+``<ScheduledExecution>`` interface, one ``fmi3ActivateModelPartition`` per tick, in the same
+order.  At every communication point ``t_k`` the master activates each clock (in Event Mode) and
+reads the clocked outputs at the same instant, so a clocked component's outputs feed the inputs
+of another clocked component *within* the tick.  This module derives
 the order of that tick from the model descriptions, not from names:
 
 - an edge ``a.y -> b.u`` for every connection between two clocked components;
@@ -19,8 +20,8 @@ then ordered so that every connection between clocked components runs forwards (
 name, so the order does not depend on the order in which the SSP file lists the components);
 a cycle of connections between clocked components that is not an algebraic loop (an output on
 it depends on no input of the tick, or a component feeds itself) is refused too, with its own
-message: this master evaluates each clocked component once per tick.  The components without a clock (the plant) step after the tick, in the plan's
-order.
+message: this master evaluates each clocked component once per tick.  The components without
+a clock (the plant) step after the tick, in the plan's order.
 
 fmpy's model-description reader keeps a clock's ``intervalVariability`` but not its
 ``intervalDecimal``; that attribute is read here from ``modelDescription.xml``.
@@ -168,8 +169,9 @@ def tick_plan(plan: Plan, scheduled: bool = False) -> TickPlan:
     ------
     SystemDefinitionError
         A fixed-step discrete component has no input clock (it would add a sample of delay), a
-        clock is not periodic with a constant interval or does not tick at the system step, the clocked components form an algebraic loop
-        at one tick (named), or they feed each other in a way one pass per tick cannot order.
+        clock is not periodic with a constant interval or does not tick at the system step, the
+        clocked components form an algebraic loop at one tick (named), or they feed each other in
+        a way one pass per tick cannot order.
     """
     clocks: Dict[str, InputClock] = {}
     for cp in plan.components:

@@ -77,8 +77,9 @@ class _Instance:
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
         self.clock = clock
+        ticked = clock is not None
         self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages,
-                                 event_mode=clock is not None and not scheduled, scheduled=clock is not None and scheduled)
+                                 event_mode=ticked and not scheduled, scheduled=ticked and scheduled)
         self.initialized = False
         self.failed = False
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
