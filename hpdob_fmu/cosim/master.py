@@ -13,6 +13,20 @@ Schedules
     sees the values its upstream discrete components computed in the same macro step.
 ``jacobi``
     Every component's inputs are set from the outputs at ``t_k``, then all step.
+``clocked``
+    FMI 3.0 clocks (docs/clocks.md): the clocked FMUs, instantiated with Event Mode used, tick
+    at every ``t_k`` in the dependency order of :mod:`.clocks`.  Each in turn enters Event Mode
+    (it is already there at ``t_0``, after initialisation), gets its inputs, has its input clock
+    activated and gives its clocked outputs of the same instant; then each updates its discrete
+    states, returns to Step Mode and steps to ``t_k+1`` (which only advances its time); then
+    the components without a clock step as in ``gauss-seidel``.  The output buffer is then the
+    one of the Gauss-Seidel schedule, and so are the recorded rows: row ``k + 1`` holds the
+    clocked outputs of tick ``k``.
+``scheduled``
+    The same clocks through FMI 3.0 Scheduled Execution: the clocked FMUs are Scheduled Execution
+    instances, in Clock Activation Mode after initialisation; at every ``t_k``, in the same
+    order, each gets its inputs, ``fmi3ActivateModelPartition(tick, t_k)`` and gives its outputs
+    (no doStep); then the components without a clock step.  Same rows, same bits.
 
 FMI 2.0 forbids ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` between them (FMI 3.0 alike): the loop
 sets a component's inputs, steps it and only then reads its outputs.  Time is ``t0 + k * h``.
@@ -39,7 +53,8 @@ from typing import Callable, Deque, Dict, List, Mapping, Optional, Sequence, Tup
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
-from .reference import SCHEDULES
+from .reference import MASTER_SCHEDULES
+from . import clocks as clock_plan
 from . import fmi_logging
 from . import kernel
 from .fmi_calls import calls_for
@@ -48,16 +63,23 @@ from .plan import ComponentPlan, Plan, make_plan
 from .system import System, Value
 
 LOG_LINES = 8
+CLOCK_SCHEDULES = ("clocked", "scheduled")
+"""The schedules that tick FMI 3.0 input clocks (:mod:`.clocks`)."""
 
 
 class _Instance:
     """One instantiated FMU with its value-reference arrays and raw C entry points."""
 
-    def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]]) -> None:
+    def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]],
+                 clock: Optional[clock_plan.InputClock] = None, scheduled: bool = False) -> None:
         self.name = plan.component.name
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
-        self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages)
+        self.clock = clock
+        ticked = clock is not None
+        self.mode = ("scheduled" if scheduled else "event") if ticked else "step"
+        self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages,
+                                 event_mode=ticked and not scheduled, scheduled=ticked and scheduled)
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
         self._do_step = functions[self.api.do_step]
         self._set_real = functions[self.api.set_real]
@@ -105,6 +127,25 @@ class _Instance:
                 pairs, self.out_vrs, self.n_out, self.outputs_in(buffer), self.set_tail, self.step_tail, self.get_tail,
                 self)
 
+    def tick_kernel(self, buffer) -> tuple:
+        """What one tick of this clocked instance needs, bound once (see :func:`_clocked`)."""
+        functions = self.fmu._functions
+        flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(),
+                 ctypes.c_double())  # fmi3UpdateDiscreteStates' six outputs
+        return (self._set_real, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
+                tuple(enumerate(self.plan.input_sources)), self.out_vrs, self.n_out, self.outputs_in(buffer),
+                self.set_tail, self.get_tail, functions["fmi3EnterEventMode"], functions["fmi3SetClock"],
+                (ctypes.c_uint * 1)(self.clock.value_reference), (ctypes.c_bool * 1)(True),
+                functions["fmi3UpdateDiscreteStates"], flags, tuple(ctypes.byref(f) for f in flags),
+                functions["fmi3EnterStepMode"], self._do_step, self.step_tail, self)
+
+    def activation_kernel(self, buffer) -> tuple:
+        """What one activation of this Scheduled Execution instance needs, bound once (see :func:`_scheduled`)."""
+        return (self._set_real, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
+                tuple(enumerate(self.plan.input_sources)), self.out_vrs, self.n_out, self.outputs_in(buffer),
+                self.set_tail, self.get_tail, self.fmu._functions["fmi3ActivateModelPartition"],
+                self.clock.value_reference, self)
+
     def call(self, function: str, time: float, *args) -> None:
         """Call an ``fmi2*``/``fmi3*`` function by name through :meth:`check` (set-up and tear-down only)."""
         self.check(self.fmu._functions[function](self.c, *args), function, time)
@@ -138,16 +179,26 @@ class Instances:
         self.messages: Dict[str, Deque[str]] = {}
         self.callbacks, self.log_key = _callbacks(self.messages)
         self.unzip_dirs: Dict[str, str] = {}
-        self.kept: Dict[Tuple[str, str], _Instance] = {}
+        self.kept: Dict[Tuple[str, str, str], _Instance] = {}
 
-    def open(self, plan: Plan, t0: float) -> List[_Instance]:
-        """The instances of ``plan``'s components, each fresh (new or reset) and bound to the plan."""
+    def open(self, plan: Plan, t0: float, clocks: Optional[Dict[str, "clock_plan.InputClock"]] = None,
+             scheduled: bool = False) -> List[_Instance]:
+        """The instances of ``plan``'s components, each fresh (new or reset) and bound to the plan.
+
+        ``clocks`` maps the clocked components to their input clock and ``scheduled`` chooses
+        Scheduled Execution for them (else Event Mode); an instance is reused only in the mode it
+        was instantiated in.
+        """
         from fmpy import extract
 
+        clocks = clocks or {}
         instances = []
         for cp in plan.components:
             fmu = str(cp.component.fmu)
-            inst = self.kept.get((cp.component.name, fmu))
+            clock = clocks.get(cp.component.name)
+            mode = ("scheduled" if scheduled else "event") if clock is not None else "step"
+            key = (cp.component.name, fmu, mode)
+            inst = self.kept.get(key)
             if inst is not None:
                 inst.log.clear()
                 try:
@@ -159,8 +210,9 @@ class Instances:
             if inst is None:
                 if fmu not in self.unzip_dirs:
                     self.unzip_dirs[fmu] = extract(fmu)
-                inst = _Instance(cp, self.unzip_dirs[fmu], self.callbacks, self.messages)
-                self.kept[(cp.component.name, fmu)] = inst
+                inst = _Instance(cp, self.unzip_dirs[fmu], self.callbacks, self.messages, clock, scheduled)
+                self.kept[key] = inst
+            inst.clock = clock
             instances.append(inst)
         return instances
 
@@ -177,7 +229,7 @@ class Instances:
                 self._free(inst)
 
     def _free(self, inst: _Instance) -> None:
-        self.kept.pop((inst.name, str(inst.plan.component.fmu)), None)
+        self.kept.pop((inst.name, str(inst.plan.component.fmu), inst.mode), None)
         try:
             inst.fmu.freeInstance()
         except Exception:  # noqa: BLE001 - as above
@@ -205,19 +257,32 @@ class Master:
     Parameters
     ----------
     system : System
-    schedule : {"gauss-seidel", "jacobi"}
+    schedule : {"gauss-seidel", "jacobi", "clocked", "scheduled"}
     order : sequence of str, optional
-        Gauss-Seidel order; by default derived from the connections (see :mod:`.plan`).
+        Gauss-Seidel order; by default derived from the connections (see :mod:`.plan`).  The
+        ``clocked`` and ``scheduled`` schedules derive their order from the model descriptions
+        (:mod:`.clocks`) and take none.
     start_values : mapping, optional
         ``{"<component>.<variable>": value}`` overriding the system's parameter values.
     """
 
     def __init__(self, system: System, schedule: str = "gauss-seidel", order: Optional[Sequence[str]] = None,
                  start_values: Optional[Mapping[str, Value]] = None) -> None:
-        if schedule not in SCHEDULES:
-            raise SystemDefinitionError(f"schedule = {schedule!r} must be one of {', '.join(SCHEDULES)}")
+        if schedule not in MASTER_SCHEDULES:
+            raise SystemDefinitionError(f"schedule = {schedule!r} must be one of {', '.join(MASTER_SCHEDULES)}")
         self.schedule = schedule
-        self.plan: Plan = make_plan(system, order=order, start_values=start_values)
+        ticked = schedule in CLOCK_SCHEDULES
+        if ticked and order is not None:
+            raise SystemDefinitionError(
+                f"order = {list(order)!r}: the {schedule} schedule takes its order from the model descriptions' "
+                "dependencies; give no order")
+        listed = [c.name for c in system.components] if ticked else order  # no Gauss-Seidel order
+        self.plan: Plan = make_plan(system, order=listed, start_values=start_values)
+        self.clocks: Mapping[str, clock_plan.InputClock] = {}
+        if ticked:
+            ticks = clock_plan.tick_plan(self.plan, scheduled=schedule == "scheduled")
+            self.clocks = ticks.clocks
+            self.plan = make_plan(system, order=ticks.order, start_values=start_values)
 
     def run(
         self,
@@ -300,13 +365,20 @@ class Master:
         interrupt = _Interrupt()
         requested = interrupt.requested
         try:
-            instances = pool.open(plan, t0)
+            instances = pool.open(plan, t0, self.clocks, self.schedule == "scheduled")
             for inst in instances:
                 inst.api.enter_initialization(inst.call, inst.set_parameters, t0, stop_time)
             for inst in instances:
                 inst.call(inst.api.exit_initialization, t0)
                 inst.initialized = True
-            kernels = [inst.kernel(buffer) for inst in instances]
+            if self.schedule == "clocked":
+                kernels = ([inst.tick_kernel(buffer) for inst in instances if inst.clock],
+                           [inst.kernel(buffer) for inst in instances if not inst.clock], [False])
+            elif self.schedule == "scheduled":
+                kernels = ([inst.activation_kernel(buffer) for inst in instances if inst.clock],
+                           [inst.kernel(buffer) for inst in instances if not inst.clock])
+            else:
+                kernels = [inst.kernel(buffer) for inst in instances]
             for inst in instances:
                 if inst.n_out:
                     inst.check(inst._get_real(inst.c, inst.out_vrs, inst.n_out, inst.outputs_in(buffer), *inst.get_tail),
@@ -314,9 +386,11 @@ class Master:
             times[0] = t0
             np.take(outputs, record_index, out=values[0])
             rows_done = 1
-            step_all = _gauss_seidel if self.schedule == "gauss-seidel" else _jacobi
+            step_all = {"gauss-seidel": _gauss_seidel, "jacobi": _jacobi, "clocked": _clocked,
+                        "scheduled": _scheduled}[self.schedule]
             bar = _progress_bar(progress, n_steps)
-            c_loop = kernel.library() if kernel.eligible(instances) else None
+            eligible = self.schedule not in CLOCK_SCHEDULES and kernel.eligible(instances)  # the C loop has no clocks
+            c_loop = kernel.library() if eligible else None
             try:
                 if c_loop is not None:  # native FMUs: the same calls from C (see kernel.py)
                     loop = kernel.Loop(c_loop, instances, buffer, self.schedule == "jacobi")
@@ -482,6 +556,78 @@ def _jacobi(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
             status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
             if status > 1:
                 inst.fail(status, inst.api.get_real, t_end)
+
+
+def _clocked(kernels: tuple, buffer, t: float, h: float) -> None:
+    """One macro step of the ``clocked`` schedule (module docstring): the tick at ``t``, then the
+    components without a clock as in :func:`_gauss_seidel`.
+
+    ``kernels`` is ``(ticks, others, entered)``: the clocked instances' tick kernels
+    (:meth:`_Instance.tick_kernel`) in dependency order, the others' step kernels, and a flag
+    that is false until the first tick (after initialisation the clocked FMUs are in Event Mode
+    already).  Event iteration (``discreteStatesNeedUpdate``) is refused: the FMUs of this
+    package settle in one ``fmi3UpdateDiscreteStates``.
+    """
+    ticks, others, entered = kernels
+    for (set_real, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr, set_tail, get_tail,
+         enter_event, set_clock, clock_vr, clock_on, *_, inst) in ticks:
+        if entered[0]:
+            status = enter_event(c)
+            if status > 1:
+                inst.fail(status, "fmi3EnterEventMode", t)
+        if n_in:
+            for i, source in pairs:
+                in_values[i] = buffer[source]
+            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
+            if status > 1:
+                inst.fail(status, inst.api.set_real, t)
+        status = set_clock(c, clock_vr, 1, clock_on)
+        if status > 1:
+            inst.fail(status, "fmi3SetClock", t)
+        if n_out:
+            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
+            if status > 1:
+                inst.fail(status, inst.api.get_real, t)
+    entered[0] = True
+    for *_, update, flags, flag_refs, enter_step, do_step, step_tail, inst in ticks:
+        status = update(inst.c, *flag_refs)
+        if status > 1:
+            inst.fail(status, "fmi3UpdateDiscreteStates", t)
+        if flags[0].value or flags[1].value:
+            inst.failed = True
+            asked = "another event iteration (discreteStatesNeedUpdate)" if flags[0].value else "to terminate"
+            raise CosimError(f"component {inst.name!r}: fmi3UpdateDiscreteStates asked for {asked} at t = {t!r}, "
+                             "which the clocked master does not implement", component=inst.name, time=t)
+        status = enter_step(inst.c)
+        if status > 1:
+            inst.fail(status, "fmi3EnterStepMode", t)
+        status = do_step(inst.c, t, h, 1, *step_tail)
+        if status > 1:
+            inst.fail(status, inst.api.do_step, t)
+    _gauss_seidel(others, buffer, t, h)
+
+
+def _scheduled(kernels: tuple, buffer, t: float, h: float) -> None:
+    """One macro step of the ``scheduled`` schedule (module docstring): each clocked instance's
+    activation at ``t`` in dependency order, then the components without a clock as in
+    :func:`_gauss_seidel`.  ``kernels`` is ``(activations, others)`` (:meth:`_Instance.activation_kernel`)."""
+    activations, others = kernels
+    for (set_real, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr, set_tail, get_tail,
+         activate, clock_vr, inst) in activations:
+        if n_in:
+            for i, source in pairs:
+                in_values[i] = buffer[source]
+            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
+            if status > 1:
+                inst.fail(status, inst.api.set_real, t)
+        status = activate(c, clock_vr, ctypes.c_double(t))
+        if status > 1:
+            inst.fail(status, "fmi3ActivateModelPartition", t)
+        if n_out:
+            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
+            if status > 1:
+                inst.fail(status, inst.api.get_real, t)
+    _gauss_seidel(others, buffer, t, h)
 
 
 def _callbacks(messages: Dict[str, Deque[str]]):
