@@ -49,6 +49,7 @@ from .. import __version__
 from ..atomic import replaced_when_complete
 from ..core import fmu_variables
 from ..core.errors import UsageError
+from .references import add_references
 
 FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
@@ -241,6 +242,7 @@ def _build_one(name: str, work: Path, dest: Path) -> Path:
             elif info.filename.startswith("binaries/linux64/"):
                 data = patch_exit_bug(data)
             out.writestr(info.filename, data)
+        add_references(out, name)
     return target
 
 

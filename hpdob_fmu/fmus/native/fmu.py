@@ -25,6 +25,7 @@ from typing import Iterable, List, Optional, Sequence
 
 from ... import __version__
 from ..pythonfmu import documentation_html
+from ..references import add_references
 from ...core import fmu_variables
 from ...core.errors import UsageError
 from . import codegen
@@ -119,6 +120,7 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
         for path in sorted(sources.iterdir()):
             fmu.write(path, f"sources/{path.name}")
         fmu.writestr("documentation/index.html", documentation(declaration, fmi_version))
+        add_references(fmu, name)
     os.replace(partial, out)
     return out
 
