@@ -137,13 +137,21 @@ def loop_config(configuration: Configuration, Jn: Optional[float] = None,
         for component in ("controller", "observer"):
             if component in values:
                 values[component]["Jn"] = Jn
-    plant_values = parameter_values("ServoPlant", dict(values["plant"], **(sensor or {})))
+    values["plant"] = dict(values["plant"], **(sensor or {}))
+    return loop_config_from_values(values, configuration.observer_fmu)
+
+
+def loop_config_from_values(values: Mapping[str, Mapping[str, Value]], observer_fmu: Optional[str]) -> LoopConfig:
+    """The monolithic-reference loop of the parameter values ``{"plant": ..., "controller": ...,
+    "observer": ...}`` (FMU variable names; missing ones take their start values), with the
+    observer FMU ``observer_fmu`` (None: PD only)."""
+    plant_values = parameter_values("ServoPlant", values["plant"])
     plant, sensor_params = params_from_values("ServoPlant", plant_values)
     controller = params_from_values("PDController", values["controller"])
     observer, tau_hat_start = None, 0.0
-    if configuration.observer_fmu is not None:
-        observer_values = parameter_values(configuration.observer_fmu, values["observer"])
-        observer = params_from_values(configuration.observer_fmu, observer_values)
+    if observer_fmu is not None:
+        observer_values = parameter_values(observer_fmu, values.get("observer", {}))
+        observer = params_from_values(observer_fmu, observer_values)
         tau_hat_start = float(observer_values["tau_hat_start"])
     return LoopConfig(plant, controller, observer, sensor_params, q0=float(plant_values["q0"]),
                       qd0=float(plant_values["qd0"]), tau_in=float(values["plant"].get("tau_in", 0.0)),
