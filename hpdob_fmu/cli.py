@@ -18,6 +18,7 @@ from .core.errors import HpdobError
 COMMAND_MODULES = (
     "hpdob_fmu.commands.analyze",
     "hpdob_fmu.commands.build",
+    "hpdob_fmu.commands.check",
     "hpdob_fmu.commands.estimate",
     "hpdob_fmu.commands.paper",
     "hpdob_fmu.commands.simulate",
