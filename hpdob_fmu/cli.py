@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "hpdob_fmu.commands.analyze",
     "hpdob_fmu.commands.build",
     "hpdob_fmu.commands.check",
+    "hpdob_fmu.commands.cross_check",
     "hpdob_fmu.commands.estimate",
     "hpdob_fmu.commands.paper",
     "hpdob_fmu.commands.simulate",

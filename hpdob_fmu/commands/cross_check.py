@@ -1,0 +1,40 @@
+"""``hpdob-fmu cross-check --dest DIR``: the FMUs in the FMI cross-check layout (see
+:mod:`hpdob_fmu.verification.cross_check`)."""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    """Add the ``cross-check`` command."""
+    parser = subparsers.add_parser(
+        "cross-check",
+        help="write the FMUs with _in.csv, _ref.csv, _ref.opt and a ReadMe in the FMI cross-check layout",
+        description="Write fmus/<FMI version>/cs/<platform>/hpdob-fmu/<version>/<Model>/ folders below DEST, "
+        "following the FMI cross-check rules (FMI 1.0/2.0 only, at most 10 reference variables, files under 1 MB).",
+    )
+    parser.add_argument("--dest", type=Path, required=True, help="root of the bundle (its fmus/ folder is written)")
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--fmu-dir", type=Path, help="take the five FMUs from this folder (default: build them)")
+    source.add_argument("--flavour", choices=("native2", "pythonfmu"), default="native2",
+                        help="flavour to build when no --fmu-dir is given (default: native2, which needs no Python "
+                        "on the importing side, as the rules ask of FMUs)")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the bundle and print each model folder."""
+    from ..fmus.flavours import build
+    from ..verification.cross_check import write_bundle
+
+    if args.fmu_dir is not None:
+        folders = write_bundle(args.fmu_dir, args.dest)
+    else:
+        with tempfile.TemporaryDirectory(prefix="hpdob_fmu_cross_check_") as tmp:
+            folders = write_bundle(build(args.flavour, Path(tmp)), args.dest)
+    for folder in folders:
+        print(folder)
+    return 0
