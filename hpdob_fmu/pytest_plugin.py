@@ -1,0 +1,116 @@
+"""pytest plugin of hpdob-fmu (entry point ``pytest11``): co-simulation checks in users' own test suites.
+
+Installed with the package, so any pytest run in the same environment loads it; it does nothing
+until a test asks for one of its fixtures (importing it loads neither fmpy nor numpy).
+
+Options (command line, or ``addopts`` in the user's ``pytest.ini``):
+
+``--hpdob-fmu-dir DIR``
+    Take the five FMUs from ``DIR`` (built earlier with ``hpdob-fmu build``) instead of building them.
+``--hpdob-fmu-flavour FLAVOUR``
+    ``pythonfmu`` (the default, also the ini value ``hpdob_fmu_flavour``), ``native2`` or
+    ``native3`` (see :mod:`hpdob_fmu.fmus.flavours`): which FMUs the session builds.
+
+Fixtures:
+
+``hpdob_fmu_dir`` (session)
+    The folder of the five FMUs: the given one, or the chosen flavour built once per session
+    into a temporary folder.
+``hpdob_fmu_build`` (session)
+    ``build(flavour) -> folder``: any flavour, each built at most once per session.
+``hpdob_cosim``
+    ``run(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None)``:
+    :func:`hpdob_fmu.testing.cosimulate` with the session's FMUs (``system``: a configuration key
+    such as ``"hpdob2_g0.15"``, a ``Configuration`` or an ``.ssd``/``.ssp`` path).
+``hpdob_reference``
+    The same arguments: the matching monolithic reference (:func:`hpdob_fmu.testing.reference`).
+
+Assertions: :func:`hpdob_fmu.testing.assert_matches` (bit for bit, or ``rtol``/``atol``) and
+:func:`hpdob_fmu.testing.assert_within_band` (a recorded result, the FMI cross-check band).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+DEFAULT_FLAVOUR = "pythonfmu"
+
+
+def pytest_addoption(parser) -> None:
+    """The plugin's options, all prefixed ``--hpdob-fmu-``."""
+    group = parser.getgroup("hpdob-fmu", "hpdob-fmu co-simulation fixtures")
+    group.addoption("--hpdob-fmu-dir", metavar="DIR", default=None,
+                    help="folder of prebuilt FMUs for the hpdob_fmu_dir fixture (default: build them per session)")
+    group.addoption("--hpdob-fmu-flavour", metavar="FLAVOUR", default=None,
+                    help="flavour the hpdob_fmu_dir fixture builds: pythonfmu, native2 or native3 "
+                    f"(default: the ini value hpdob_fmu_flavour, else {DEFAULT_FLAVOUR})")
+    parser.addini("hpdob_fmu_flavour", f"flavour the hpdob_fmu_dir fixture builds (default {DEFAULT_FLAVOUR})",
+                  default=DEFAULT_FLAVOUR)
+
+
+@pytest.fixture(scope="session")
+def hpdob_fmu_build(tmp_path_factory):
+    """``build(flavour) -> folder``: the five FMUs of ``flavour``, built at most once per session."""
+    built = {}
+
+    def build(flavour: str) -> Path:
+        from .core.errors import HpdobError
+        from .fmus import flavours
+
+        if flavour not in built:
+            try:
+                built[flavour] = flavours.build(flavours.parse(flavour)[0], tmp_path_factory.mktemp(f"hpdob_{flavour}"))
+            except HpdobError as error:
+                pytest.fail(f"hpdob-fmu: {error}", pytrace=False)
+        return built[flavour]
+
+    return build
+
+
+@pytest.fixture(scope="session")
+def hpdob_fmu_dir(pytestconfig, hpdob_fmu_build) -> Path:
+    """The folder of the five FMUs (``--hpdob-fmu-dir``, else built once per session)."""
+    given = pytestconfig.getoption("hpdob_fmu_dir")
+    flavour = pytestconfig.getoption("hpdob_fmu_flavour") or pytestconfig.getini("hpdob_fmu_flavour")
+    if given is None:
+        return hpdob_fmu_build(flavour)
+    from .core.errors import HpdobError
+    from .core.fmu_variables import FMU_NAMES
+    from .fmus.flavours import detect
+
+    folder = Path(given)
+    missing = [n for n in FMU_NAMES if not (folder / f"{n}.fmu").is_file()]
+    if missing:
+        pytest.fail(f"hpdob-fmu: --hpdob-fmu-dir {given}: no {', '.join(f'{n}.fmu' for n in missing)} "
+                    f"(build them with hpdob-fmu build --dest {given})", pytrace=False)
+    try:
+        detect(folder)
+    except HpdobError as error:
+        pytest.fail(f"hpdob-fmu: --hpdob-fmu-dir {given}: {error}", pytrace=False)
+    return folder
+
+
+@pytest.fixture
+def hpdob_cosim(hpdob_fmu_dir):
+    """``run(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None)``:
+    the fmpy master's result with the session's FMUs."""
+    from .testing import cosimulate
+
+    def run(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None):
+        return cosimulate(system, fmu_dir or hpdob_fmu_dir, start_values, schedule, stop_time)
+
+    return run
+
+
+@pytest.fixture
+def hpdob_reference(hpdob_fmu_dir):
+    """``reference(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None)``:
+    the monolithic reference of the same system and values, in the master's column names."""
+    from .testing import reference
+
+    def run(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None):
+        return reference(system, fmu_dir or hpdob_fmu_dir, start_values, schedule, stop_time)
+
+    return run
