@@ -181,6 +181,7 @@ def assert_matches(result: np.ndarray, expected: np.ndarray, rtol: float = 0.0, 
                    columns: Optional[Sequence[str]] = None) -> None:
     """Assert that ``result`` equals ``expected`` (e.g. :func:`reference`) bit for bit (the default)
     or within ``atol + rtol * |expected|``, in every column both have (or ``columns``)."""
+    __tracebackhide__ = True  # pytest shows the caller's line, not this helper's
     lines = mismatches(result, expected, rtol, atol, columns)
     if lines:
         raise AssertionError("co-simulation differs from the expected result:\n  " + "\n  ".join(lines))
@@ -232,6 +233,7 @@ def assert_within_band(result: np.ndarray, recorded: Union[np.ndarray, str, Path
     """Assert that every common column (or ``columns``) of ``result`` lies inside the FMI
     cross-check band around ``recorded`` (an array or a CSV file) and that ``result`` reaches its
     stop time."""
+    __tracebackhide__ = True
     recorded = read_result(recorded)
     if len(result) < 2 or result["time"][-1] < recorded["time"][-1]:
         end = float(result["time"][-1]) if len(result) else None

@@ -1,8 +1,6 @@
 """``hpdob-fmu check``: the FMUs pass on their embedded references; tampered, truncated and foreign FMUs
 give one clear line each and a failing exit code, never a traceback."""
 
-import subprocess
-import sys
 import zipfile
 
 import pytest
@@ -32,17 +30,16 @@ def _check(capsys, *args):
     return code, out.out
 
 
-def test_every_fmu_passes_bit_for_bit_in_fmpy_one_line_per_output(fmu_paths):
-    done = subprocess.run([sys.executable, "-m", "hpdob_fmu", "check", *map(str, fmu_paths.values())],
-                          capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stdout + done.stderr
+def test_every_fmu_passes_bit_for_bit_in_fmpy_one_line_per_output(fmu_paths, capsys):
+    code, out = _check(capsys, *fmu_paths.values())
+    assert code == 0, out
     for name in FMU_NAMES:
         outputs = [v.name for v in FMUS[name].variables if v.causality == "output"]
-        lines = [line for line in done.stdout.splitlines() if line.startswith(f"{fmu_paths[name]} [fmpy] ")]
+        lines = [line for line in out.splitlines() if line.startswith(f"{fmu_paths[name]} [fmpy] ")]
         assert [line.split("] ")[1].split(":")[0] for line in lines] == outputs
         # the core wrote the result and the FMU calls the same core: no deviation at all
         assert all(" worst deviation 0 at " in line and line.endswith(": ok") for line in lines), lines
-        assert f"{fmu_paths[name]}: model description: valid" in done.stdout
+        assert f"{fmu_paths[name]}: model description: valid" in out
 
 
 def test_an_edited_result_fails_naming_the_output_time_and_deviation(fmu_paths, tmp_path, capsys):
