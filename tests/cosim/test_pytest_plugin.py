@@ -89,6 +89,9 @@ def test_tolerance_and_band_assertions_name_column_time_and_deviation(fmu_dir, t
         assert_matches(result, shifted, atol=5e-10)
     far = result.copy()
     far["plant.q"][100:] += 1.0
+    from fmpy.util import validate_result  # the band's own implementation agrees: outliers in plant.q only
+    assert validate_result(result, far) > 0 and validate_result(result[["time", "plant.qd"]], far) == 0
+    assert_within_band(result[["time", "plant.qd"]], far)
     with pytest.raises(AssertionError, match=r"plant.q: worst deviation 1 at t = 0.01 s, \d+ of 501 samples outside the band"):
         assert_within_band(result, far)
     with pytest.raises(AssertionError, match="result ends at t = 0.025 s, the recorded one at 0.05 s"):
