@@ -31,6 +31,7 @@ the communication points), the result file ``n + 1`` rows too (row 0 after initi
 
 from __future__ import annotations
 
+import functools
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
@@ -121,8 +122,10 @@ def manifest_xml(name: str) -> str:
     ])
 
 
+@functools.lru_cache(maxsize=None)
 def reference_files(name: str) -> Dict[str, str]:
-    """``{path inside the FMU: text}`` of FMU ``name``'s embedded references."""
+    """``{path inside the FMU: text}`` of FMU ``name``'s embedded references (computed once per
+    process: they depend on the code only).  Do not modify the returned dict."""
     inputs = default_inputs(name)
     return {MANIFEST: manifest_xml(name), f"{FOLDER}/{name}_in.csv": csv_text(inputs),
             f"{FOLDER}/{name}_out.csv": csv_text(default_result(name, inputs))}
