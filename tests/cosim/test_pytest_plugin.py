@@ -3,14 +3,15 @@ the library behind it (:mod:`hpdob_fmu.testing`)."""
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import MODELS
 from hpdob_fmu.core.errors import SystemDefinitionError
 from hpdob_fmu.testing import assert_matches, assert_within_band, cosimulate, reference
 
+MODELS = Path(__file__).resolve().parents[2] / "models"
 USER_TESTS = '''
 from hpdob_fmu.testing import assert_matches
 
