@@ -29,7 +29,7 @@ import numpy as np
 from .core.errors import SystemDefinitionError
 from .core.fmu_variables import OBSERVER_ORDERS
 
-SystemLike = Union[str, Path, "Configuration"]  # noqa: F821  (configurations imported lazily)
+SystemLike = Union[str, Path, object]  # a configuration key, an .ssd/.ssp path, or a Configuration
 ROLE_OF_FMU = dict({"ServoPlant": "plant", "PDController": "controller"}, **{n: "observer" for n in OBSERVER_ORDERS})
 
 
