@@ -50,13 +50,15 @@ def test_user_suite_with_a_prebuilt_fmu_dir(fmu_dir, tmp_path):
     assert "plant.q: " in done.stdout and " rows differ; worst at t = 0.02 s (row 200): " in done.stdout
 
 
-def test_a_fmu_dir_without_the_fmus_fails_the_tests_that_use_it_only(tmp_path):
+def test_a_fmu_dir_without_the_fmus_or_an_unknown_flavour_fail_the_tests_that_use_them_only(tmp_path):
     (tmp_path / "pytest.ini").write_text("[pytest]\n")
     (tmp_path / "test_user.py").write_text("def test_no_fmus(hpdob_fmu_dir):\n    pass\n\n"
-                                           "def test_unrelated():\n    pass\n")
+                                           "def test_unrelated():\n    pass\n\n"
+                                           "def test_unknown_flavour(hpdob_fmu_build):\n    hpdob_fmu_build('fortran')\n")
     done = _pytest(tmp_path, "--hpdob-fmu-dir", tmp_path)
-    assert "1 passed" in done.stdout and "1 error" in done.stdout, done.stdout
+    assert "1 failed, 1 passed, 1 error" in done.stdout, done.stdout
     assert f"--hpdob-fmu-dir {tmp_path}: no ConventionalDOb.fmu, HPDOb1.fmu" in done.stdout
+    assert "hpdob-fmu: flavour(s) ['fortran'] must be some of pythonfmu, native2, native3" in done.stdout
 
 
 def test_an_ssd_file_and_its_configuration_give_the_same_reference(fmu_dir):
