@@ -27,6 +27,8 @@ DIR`` and ``build_scripts/build_fmus.py`` call it).  For each FMU:
    seen in one run of five of this test suite, shown by valgrind).  The destructor only repeats what
    the static destructor already did, so its first jump becomes a ``ret``.  Only the exact 0.7.0
    binary (SHA-256 checked) is patched; any other binary is left as it is.
+5. **References**: the default experiment's input and result, computed by the core
+   (:func:`.references.add_references`, the step every flavour shares).
 """
 
 from __future__ import annotations

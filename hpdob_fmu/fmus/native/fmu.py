@@ -11,6 +11,8 @@ For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
 3. **Description.** ``modelDescription.xml`` (:mod:`.model_description`), FMI 3.0 also
    ``sources/buildDescription.xml``; ``documentation/index.html`` from the PythonFMU flavour's
    generator with the native flavour's facts.
+4. **References**: ``extra/org.fmi-standard.fmi-ls-ref/`` (:func:`..references.add_references`,
+   the step every flavour shares).
 """
 
 from __future__ import annotations
