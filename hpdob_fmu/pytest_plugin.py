@@ -9,7 +9,8 @@ Options (command line, or ``addopts`` in the user's ``pytest.ini``):
     Take the five FMUs from ``DIR`` (built earlier with ``hpdob-fmu build``) instead of building them.
 ``--hpdob-fmu-flavour FLAVOUR``
     ``pythonfmu`` (the default, also the ini value ``hpdob_fmu_flavour``), ``native2`` or
-    ``native3`` (see :mod:`hpdob_fmu.fmus.flavours`): which FMUs the session builds.
+    ``native3`` (see :mod:`hpdob_fmu.fmus.flavours`): which FMUs the session builds when no
+    folder is given (a given folder wins).
 
 Fixtures:
 
