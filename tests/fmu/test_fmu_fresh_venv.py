@@ -78,8 +78,11 @@ def test_wheel_install_builds_the_five_fmus_from_another_folder(tmp_path, fmu_pa
     anywhere = shutil.ignore_patterns("__pycache__", "*.egg-info", ".pytest_cache", ".hypothesis")
     top_level = {".git", ".venv", "build", "dist", "fmus", "out", "report"}  # outputs of the quick start
 
+    inside = {tmp_path, *tmp_path.parents}  # a --basetemp inside the checkout is not copied into itself
+
     def ignore(folder, names):
-        return set(anywhere(folder, names)) | (top_level & set(names) if Path(folder) == ROOT else set())
+        ours = {n for n in names if Path(folder, n) in inside}
+        return set(anywhere(folder, names)) | ours | (top_level & set(names) if Path(folder) == ROOT else set())
 
     shutil.copytree(ROOT, source, ignore=ignore)
     nested = Path("fmu_src", "native", "include", "probe_for_the_wheel_test.h")
