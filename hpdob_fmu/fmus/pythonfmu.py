@@ -27,6 +27,8 @@ DIR`` and ``build_scripts/build_fmus.py`` call it).  For each FMU:
    seen in one run of five of this test suite, shown by valgrind).  The destructor only repeats what
    the static destructor already did, so its first jump becomes a ``ret``.  Only the exact 0.7.0
    binary (SHA-256 checked) is patched; any other binary is left as it is.
+5. **References**: the default experiment's input and result, computed by the core
+   (:func:`.references.add_references`, the step every flavour shares).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from .. import __version__
 from ..atomic import replaced_when_complete
 from ..core import fmu_variables
 from ..core.errors import UsageError
+from .references import add_references
 
 FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
@@ -241,6 +244,7 @@ def _build_one(name: str, work: Path, dest: Path) -> Path:
             elif info.filename.startswith("binaries/linux64/"):
                 data = patch_exit_bug(data)
             out.writestr(info.filename, data)
+        add_references(out, name)
     return target
 
 

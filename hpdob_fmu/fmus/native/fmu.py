@@ -11,6 +11,8 @@ For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
 3. **Description.** ``modelDescription.xml`` (:mod:`.model_description`), FMI 3.0 also
    ``sources/buildDescription.xml``; ``documentation/index.html`` from the PythonFMU flavour's
    generator with the native flavour's facts.
+4. **References**: ``extra/org.fmi-standard.fmi-ls-ref/`` (:func:`..references.add_references`,
+   the step every flavour shares).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from typing import Iterable, List, Optional, Sequence
 
 from ... import __version__
 from ..pythonfmu import documentation_html
+from ..references import add_references
 from ...core import fmu_variables
 from ...core.errors import UsageError
 from . import codegen
@@ -132,6 +135,7 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
         for path in sorted(sources.iterdir()):
             fmu.write(path, f"sources/{path.name}")
         fmu.writestr("documentation/index.html", documentation(declaration, fmi_version, clocked))
+        add_references(fmu, name)
     os.replace(partial, out)
     return out
 
