@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import shutil
 import signal
 import sys
@@ -78,8 +79,15 @@ class _Instance:
         self.clock = clock
         ticked = clock is not None
         self.mode = ("scheduled" if scheduled else "event") if ticked else "step"
-        self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages,
-                                 event_mode=ticked and not scheduled, scheduled=ticked and scheduled)
+        try:
+            self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages,
+                                     event_mode=ticked and not scheduled, scheduled=ticked and scheduled)
+        except CosimError:
+            raise
+        except Exception as error:  # fmpy raises a bare Exception when the FMU returns no instance
+            log = "; ".join(self.log) or "no log message"
+            raise CosimError(f"component {self.name!r}: cannot load or instantiate {plan.component.fmu}: "
+                             f"{error}: {log}", component=self.name, time=None) from None
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
         self._do_step = functions[self.api.do_step]
         self._set_real = functions[self.api.set_real]
@@ -283,6 +291,14 @@ class Master:
             ticks = clock_plan.tick_plan(self.plan, scheduled=schedule == "scheduled")
             self.clocks = ticks.clocks
             self.plan = make_plan(system, order=ticks.order, start_values=start_values)
+        else:
+            clocked = [f"{cp.component.name!r} ({os.path.basename(str(cp.component.fmu))})" for cp in self.plan.components
+                       if clock_plan.input_clocks(cp.model)]
+            if clocked:
+                raise SystemDefinitionError(
+                    f"schedule = {schedule!r}: component(s) {', '.join(clocked)} have an input clock and sample "
+                    f"only when it ticks in Event Mode: run them with the schedule 'clocked' or 'scheduled' "
+                    f"(or use the unclocked FMUs)")
 
     def run(
         self,

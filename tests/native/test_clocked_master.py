@@ -107,6 +107,16 @@ def test_fmi2_fmus_are_refused_by_the_clocked_schedule_in_one_line(native_dirs, 
     assert "'observer' (ConventionalDOb.fmu) is a fixed-step discrete FMU without an input clock" in err
 
 
+@pytest.mark.parametrize("schedule", ["gauss-seidel", "jacobi"])
+def test_clocked_fmus_are_refused_by_the_step_schedules_in_one_line(clocked_dir, capsys, schedule):
+    code = cli.main(["simulate", str(MODELS / "hpdob2_g0.15.ssd"), "--fmu-dir", str(clocked_dir),
+                     "--schedule", schedule, "--stop-time", "0.01"])
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err
+    assert (f"schedule = '{schedule}': component(s) 'observer' (HPDOb2.fmu), 'controller' (PDController.fmu) "
+            "have an input clock") in err and "run them with the schedule 'clocked' or 'scheduled'" in err
+
+
 def test_another_ts_is_refused_by_the_fmu_at_initialisation(clocked_dir):
     master = Master(_system("dob_g0.15", clocked_dir), "clocked", start_values={"observer.Ts": 2e-4})
     with pytest.raises(CosimError, match=r"'observer': fmi3ExitInitializationMode returned Error .*Ts = 0\.0002"):

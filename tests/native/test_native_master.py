@@ -153,3 +153,25 @@ def test_verify_runs_the_matrix_on_both_native_flavours_with_a_flavour_column(na
     assert len(ecos_fmi3) == 3 and all(re.search(r"\spass(\s|$)", r) for r in ecos_fmi3), out  # ecos runs FMI 3.0 too
     for r in rows:
         assert re.search(r"\spass(\s|$)", r) or (r.startswith("native3") and "skipped  libcosim runs FMI 2.0" in r), r
+
+
+def test_an_fmu_that_refuses_to_instantiate_fails_the_run_in_one_line_with_its_log(native_dirs, tmp_path, capsys):
+    """fmpy raises a bare Exception when fmi2Instantiate returns NULL: the master turns it into an error
+    naming the component, the FMU and the FMU's own log message (here: a GUID edited in the archive)."""
+    import shutil
+    import zipfile
+
+    for fmu in native_dirs["native2"].glob("*.fmu"):
+        if fmu.name != "HPDOb2.fmu":
+            shutil.copy(fmu, tmp_path / fmu.name)
+    with zipfile.ZipFile(native_dirs["native2"] / "HPDOb2.fmu") as source, \
+            zipfile.ZipFile(tmp_path / "HPDOb2.fmu", "w") as target:
+        for item in source.infolist():
+            data = source.read(item)
+            if item.filename == "modelDescription.xml":
+                data = re.sub(rb'guid="\{.', b'guid="{X', data, count=1)
+            target.writestr(item, data)
+    code = cli.main(["simulate", str(MODELS / "hpdob2_g0.15.ssd"), "--fmu-dir", str(tmp_path), "--stop-time", "0.01"])
+    err = capsys.readouterr().err
+    assert code == 1 and "Traceback" not in err
+    assert "component 'observer': cannot load or instantiate" in err and "fmuGUID does not match this binary" in err
