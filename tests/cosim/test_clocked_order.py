@@ -196,10 +196,13 @@ def test_an_explicit_order_is_refused_for_the_clocked_schedule(fmus):
         Master(make_system(fmus, PAPER, PAPER_WIRES), "clocked", order=["obs", "ctl", "plant"])
 
 
-def test_the_other_schedules_keep_their_plan_order(fmus):
-    master = Master(make_system(fmus, PAPER, PAPER_WIRES, ["plant", "ctl", "obs"]), "gauss-seidel")
-    assert master.clocks == {}
-    assert [c.component.name for c in master.plan.components] == ["plant", "ctl", "obs"]
+@pytest.mark.parametrize("schedule", ["gauss-seidel", "jacobi"])
+def test_the_step_schedules_refuse_clocked_fmus_before_loading_them(fmus, schedule):
+    """A clocked FMU samples only at its ticks (it refuses to instantiate without Event Mode): the step
+    schedules name every clocked component instead of failing at instantiation."""
+    with pytest.raises(SystemDefinitionError, match=rf"schedule = '{schedule}': component\(s\) 'ctl' \(Controller\.fmu\), "
+                                                    r"'obs' \(Observer\.fmu\) have an input clock"):
+        Master(make_system(fmus, PAPER, PAPER_WIRES, ["plant", "ctl", "obs"]), schedule)
 
 
 def test_the_scheduled_schedule_needs_a_scheduled_execution_interface(fmus):
