@@ -7,8 +7,8 @@ validate its model description (:func:`fmpy.validation.validate_fmu`), run its d
 result file names with it under the FMI cross-check band (:func:`hpdob_fmu.testing.band_rows`).
 
 Importers (:data:`IMPORTERS`): ``fmpy`` (always; ``FMU2Slave``/``FMU3Slave`` through
-:func:`hpdob_fmu.verification.isolation.run_fmu`; a clocked FMI 3.0 FMU through
-:func:`run_clocked`, which activates its input clock at every sample in Event Mode), and on request
+:func:`hpdob_fmu.verification.isolation.run_fmu`, which activates a clocked FMI 3.0 FMU's input
+clock at every sample in Event Mode), and on request
 ``libcosim`` (FMI 2.0) and ``ecos`` (FMI 2.0 and 3.0 Co-Simulation without event mode) through
 :func:`hpdob_fmu.cosim.libcosim.replay`.  An importer that cannot run here, or cannot load the
 FMU (its FMI version, or Event Mode for a clocked FMU), is reported as skipped, not as a failure.
@@ -92,89 +92,18 @@ def default_experiment(fmu: Path) -> Experiment:
     return Experiment(step, n, inputs, refs.result)
 
 
-def input_clocks(fmu: Path) -> List[int]:
-    """Value references of the input clocks of ``fmu`` (none for an FMI 2.0 or unclocked FMU)."""
+def _clocked(fmu: Path) -> bool:
+    """Whether ``fmu`` has an input clock (the clocked FMI 3.0 flavour)."""
+    from ..cosim.clocks import input_clocks
     from ..cosim.system import model_description
 
-    return [v.valueReference for v in model_description(fmu).modelVariables
-            if v.type == "Clock" and v.causality == "input"]
-
-
-def run_clocked(fmu: Path, experiment: Experiment, clocks: Sequence[int]) -> np.ndarray:
-    """A clocked FMI 3.0 FMU's default experiment in fmpy's ``FMU3Slave``, as an importer of clocks.
-
-    At every sample ``t_k``, in Event Mode: set the input row ``k``, activate the input clocks, read
-    the outputs (row ``k + 1``, what the unclocked FMU gives after its ``doStep`` from ``t_k``),
-    update the discrete states; then Step Mode and one ``doStep`` of the step size to ``t_(k+1)``.
-    ``CosimError`` names the call, the time and the FMU's log if the FMU refuses one.
-    """
-    from fmpy import extract
-    from fmpy.fmi3 import FMU3Slave
-
-    from ..core.errors import CosimError
-    from ..cosim.system import model_description
-
-    md = model_description(fmu)
-    variables = {v.name: v for v in md.modelVariables}
-    names = list(experiment.inputs)
-    outputs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Float64"]
-    log: List[str] = []
-    unzipped = extract(str(fmu))
-    slave = FMU3Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName=Path(fmu).stem)
-    n, h = experiment.n, experiment.step_size
-    rows = np.zeros(n + 1, dtype=[("time", float)] + [(v.name, float) for v in outputs])
-    out_vrs = [v.valueReference for v in outputs]
-    in_vrs = [variables[name].valueReference for name in names]
-    t, call = 0.0, "fmi3InstantiateCoSimulation"
-    try:
-        slave.instantiate(eventModeUsed=True, logMessage=lambda *args: log.append(str(args[-1])))
-        call = "fmi3EnterInitializationMode"
-        slave.enterInitializationMode(startTime=0.0, stopTime=n * h)
-        call = "fmi3ExitInitializationMode"
-        slave.exitInitializationMode()  # Event Mode at the start time
-        rows[0] = (0.0, *slave.getFloat64(out_vrs))
-        for k in range(n):
-            t = k * h
-            if k:
-                call = "fmi3EnterEventMode"
-                slave.enterEventMode()
-            call = "fmi3SetFloat64"
-            slave.setFloat64(in_vrs, [float(experiment.inputs[name][k]) for name in names])
-            call = "fmi3SetClock"
-            slave.setClock(list(clocks), [True] * len(clocks))
-            call = "fmi3GetFloat64"
-            rows[k + 1] = ((k + 1) * h, *slave.getFloat64(out_vrs))
-            call = "fmi3UpdateDiscreteStates"
-            slave.updateDiscreteStates()
-            call = "fmi3EnterStepMode"
-            slave.enterStepMode()
-            call = "fmi3DoStep"
-            slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
-        call = "fmi3Terminate"
-        slave.terminate()
-    except Exception as error:  # fmpy raises on a status above warning
-        raise CosimError(f"fmpy: {Path(fmu).stem}: {call} failed at t = {t!r} s: "
-                         f"{'; '.join(log) or error}", component=Path(fmu).stem, time=t) from None
-    finally:
-        try:
-            slave.freeInstance()
-        except Exception:  # noqa: BLE001 - freeing must not hide the original error
-            pass
-        import shutil
-
-        shutil.rmtree(unzipped, ignore_errors=True)
-    return rows
+    return bool(input_clocks(model_description(fmu)))
 
 
 def run_importer(fmu: Path, experiment: Experiment, importer: str) -> np.ndarray:
     """The FMU's outputs in its default experiment under ``importer`` (row 0 after initialisation)."""
     if importer == "fmpy":
         from .isolation import run_fmu
-
-        clocks = input_clocks(fmu)
-        if clocks:
-            return run_clocked(fmu, experiment, clocks)
 
         return run_fmu(fmu, {}, experiment.inputs, experiment.step_size)
     from ..cosim import libcosim
@@ -193,7 +122,7 @@ def check_fmu(fmu: Path, importers: Sequence[str] = ("fmpy",)) -> List[ImporterR
     runs = []
     for importer in ["fmpy"] + [i for i in dict.fromkeys(importers) if i != "fmpy"]:
         reason = libcosim.unavailable(importer, fmu) if importer in libcosim.TOOLS else None
-        if reason is None and importer != "fmpy" and input_clocks(Path(fmu)):
+        if reason is None and importer != "fmpy" and _clocked(Path(fmu)):
             reason = f"{importer} has no FMI 3.0 Event Mode, which a clocked FMU needs"
         if reason:
             runs.append(ImporterRun(importer, [], skipped=reason))

@@ -24,6 +24,11 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     row 0 after initialisation, row ``k + 1`` after the ``doStep`` from ``t_k = k * step_size`` with
     input row ``k``; ``{"time"/output: list}``.
 
+    An FMI 3.0 FMU with input clocks (the clocked flavour) is instantiated with Event Mode and
+    sampled as a clock importer does: at ``t_k``, in Event Mode, set input row ``k``, activate the
+    clocks, read the outputs (row ``k + 1``: what the unclocked FMU gives after its ``doStep`` from
+    ``t_k``), update the discrete states; then Step Mode and the ``doStep`` to ``t_(k+1)``.
+
     Imports only fmpy and the standard library: it also runs, from its source, in the isolated
     interpreter of item 5.
     """
@@ -37,6 +42,7 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     variables = {v.name: v for v in md.modelVariables}
     outputs = [v for v in md.modelVariables if v.causality == "output" and v.type in ("Real", "Float64")]
     names = list(inputs)
+    clocks = [v.valueReference for v in md.modelVariables if v.type == "Clock" and v.causality == "input"]
     unzip = extract(fmu)
     messages = []
     if fmi3:
@@ -52,7 +58,8 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     t = 0.0
     try:
         if fmi3:
-            slave.instantiate(logMessage=lambda env, status, category, message: messages.append(message))
+            slave.instantiate(eventModeUsed=bool(clocks),
+                              logMessage=lambda env, status, category, message: messages.append(message))
             setters = {"Float64": slave.setFloat64, "Int32": slave.setInt32, "Int64": slave.setInt64,
                        "UInt32": slave.setUInt32, "UInt64": slave.setUInt64, "Boolean": slave.setBoolean}
             set_real, get_real = slave.setFloat64, slave.getFloat64
@@ -71,9 +78,16 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
         rows = [[0.0] + get_real(out_vrs)]
         for k in range(len(inputs[names[0]]) if names else 0):
             t = k * step_size
+            if clocks and k:  # exitInitializationMode left the clocked FMU in Event Mode at t_0
+                slave.enterEventMode()
             set_real(in_vrs, [float(inputs[name][k]) for name in names])
+            if clocks:
+                slave.setClock(clocks, [True] * len(clocks))
+                sample = get_real(out_vrs)
+                slave.updateDiscreteStates()
+                slave.enterStepMode()
             slave.doStep(currentCommunicationPoint=t, communicationStepSize=step_size)
-            rows.append([(k + 1) * step_size] + get_real(out_vrs))
+            rows.append([(k + 1) * step_size] + (sample if clocks else get_real(out_vrs)))
         slave.terminate()
     except Exception as error:  # args: message, FMU, time (run_fmu makes a CosimError of them)
         log = "; ".join(m.decode(errors="replace") if isinstance(m, bytes) else str(m) for m in messages[-3:])
