@@ -77,11 +77,10 @@ class _Instance:
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
         self.clock = clock
-        ticked = clock is not None
-        self.mode = ("scheduled" if scheduled else "event") if ticked else "step"
+        self.mode = _fmi_mode(clock, scheduled)
         try:
             self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages,
-                                     event_mode=ticked and not scheduled, scheduled=ticked and scheduled)
+                                     event_mode=self.mode == "event", scheduled=self.mode == "scheduled")
         except CosimError:
             raise
         except Exception as error:  # fmpy raises a bare Exception when the FMU returns no instance
@@ -171,6 +170,11 @@ class _Instance:
         self.call(self.api.terminate, time)
 
 
+def _fmi_mode(clock: Optional["clock_plan.InputClock"], scheduled: bool) -> str:
+    """How an instance runs: ``"step"`` (no clock), ``"event"`` (Event Mode) or ``"scheduled"``."""
+    return ("scheduled" if scheduled else "event") if clock is not None else "step"
+
+
 class Instances:
     """FMU instances for one or many runs: each FMU extracted once, each component instantiated once.
 
@@ -204,8 +208,7 @@ class Instances:
         for cp in plan.components:
             fmu = str(cp.component.fmu)
             clock = clocks.get(cp.component.name)
-            mode = ("scheduled" if scheduled else "event") if clock is not None else "step"
-            key = (cp.component.name, fmu, mode)
+            key = (cp.component.name, fmu, _fmi_mode(clock, scheduled))
             inst = self.kept.get(key)
             if inst is not None:
                 inst.log.clear()
