@@ -1,17 +1,25 @@
 """Command-line interface: ``hpdob-fmu <command> ...``.
 
 Each command lives in its own module, which exposes ``register(subparsers)``; this module only
-collects them and turns :class:`~hpdob_fmu.core.errors.HpdobError` (and OS errors) into one clear
-line on stderr and a non-zero exit, without a traceback.
+collects them and turns every error into one line on stderr and a non-zero exit, without a
+traceback: a bad option value exits with 2 (:class:`~hpdob_fmu.commands.inputs.OneLineParser`),
+:class:`~hpdob_fmu.core.errors.HpdobError` and OS errors with 1, Ctrl-C with 130 (naming the files
+already complete), and any other exception, a bug, with 1 and the line saying where the full
+report (the traceback) was written (:func:`crash_report`).
 """
 
 from __future__ import annotations
 
-import argparse
+import datetime
 import importlib
+import os
 import sys
+import tempfile
+import traceback
+from pathlib import Path
 from typing import Optional, Sequence
 
+from .commands.inputs import OneLineParser, take_written
 from .core.errors import HpdobError
 
 # One list of command modules; each defines register(subparsers) -> None.
@@ -30,11 +38,13 @@ COMMAND_MODULES = (
 
 EXIT_ERROR = 1
 EXIT_INTERRUPTED = 130
+CRASH_DIR_VARIABLE = "HPDOB_FMU_CRASH_DIR"
+"""Environment variable naming the folder of the crash reports (default: the temporary folder)."""
 
 
-def make_parser() -> argparse.ArgumentParser:
+def make_parser() -> OneLineParser:
     """Build the argument parser with every available command."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="hpdob-fmu",
         description="Disturbance observers (DOb, HPDOb1, HPDOb2) as FMI 2.0 Co-Simulation FMUs.",
     )
@@ -48,18 +58,46 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def crash_report(command: str, argv: Sequence[str]) -> Path:
+    """Write the current exception's traceback, the command line and the versions to a new file."""
+    from . import __version__
+
+    folder = Path(os.environ.get(CRASH_DIR_VARIABLE) or tempfile.gettempdir())
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    fd, name = tempfile.mkstemp(prefix=f"hpdob-fmu-{command}-{stamp}-", suffix=".log", dir=folder)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(f"hpdob-fmu {__version__}, Python {sys.version.split()[0]}, {sys.platform}\n")
+        f.write(f"command line: hpdob-fmu {' '.join(argv)}\n\n")
+        f.write(traceback.format_exc())
+    return Path(name)
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line: its lines joined by ``'; '``."""
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``hpdob-fmu`` console script; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     parser = make_parser()
-    args = parser.parse_args(list(argv) if argv is not None else None)
+    args = parser.parse_args(argv)
+    take_written()  # files noted by an earlier command in this process
     try:
         return int(args.run(args) or 0)
-    except HpdobError as error:
-        print(f"hpdob-fmu {args.command}: error: {error}", file=sys.stderr)
-        return EXIT_ERROR
-    except OSError as error:
-        print(f"hpdob-fmu {args.command}: error: {error}", file=sys.stderr)
+    except (HpdobError, OSError) as error:
+        print(f"hpdob-fmu {args.command}: error: {one_line(str(error))}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
-        print(f"hpdob-fmu {args.command}: interrupted", file=sys.stderr)
+        done = take_written()
+        kept = f"; complete before it: {', '.join(map(str, done))}" if done else ""
+        print(f"hpdob-fmu {args.command}: interrupted{kept}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Exception as error:  # a bug: one line, the traceback in a file
+        try:
+            where = f"full report in {crash_report(args.command, argv)}"
+        except OSError as report_error:
+            where = f"the report could not be written: {report_error}"
+        print(f"hpdob-fmu {args.command}: internal error: {type(error).__name__}: {one_line(str(error))} ({where}; "
+              "please report it)", file=sys.stderr)
+        return EXIT_ERROR

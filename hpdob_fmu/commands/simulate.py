@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
 from ..core.errors import CosimError, SystemDefinitionError, UsageError
+from ..cosim.plotting import PLOT_EXTENSIONS
 from ..cosim.reference import MASTER_SCHEDULES
+from ..cosim.results import RESULT_EXTENSIONS
+from . import inputs
 
 
 def register(subparsers) -> None:
@@ -19,7 +23,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("system", type=Path, help="SystemStructure .ssd file or .ssp package")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: the paths in the file)")
-    parser.add_argument("--stop-time", type=float, help="stop time in s (default: the system's DefaultExperiment)")
+    parser.add_argument("--stop-time", type=inputs.positive, help="stop time in s (default: the system's DefaultExperiment)")
     parser.add_argument("--schedule", choices=MASTER_SCHEDULES, default="gauss-seidel",
                         help="master algorithm (default: gauss-seidel, the paper's zero-delay controller; clocked, "
                         "scheduled: FMI 3.0 clocks in Event Mode or Scheduled Execution, for the clocked FMUs, "
@@ -27,30 +31,45 @@ def register(subparsers) -> None:
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")
-    parser.add_argument("--output-interval", type=float, help="recording interval in s, a multiple of the step")
+    parser.add_argument("--output-interval", type=inputs.positive, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
-    parser.add_argument("--output-file", type=Path, help="CSV result file (default: <system>_out.csv)")
-    parser.add_argument("--plot", type=Path, metavar="PNG", help="also plot the recorded outputs to this PNG file")
+    parser.add_argument("--output-file", type=Path, help=f"result file, {', '.join(RESULT_EXTENSIONS)} (default: <system>_out.csv)")
+    parser.add_argument("--plot", type=Path, metavar="PNG",
+                        help=f"also plot the recorded outputs to this file ({', '.join(PLOT_EXTENSIONS)})")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="show a progress bar (default: on a terminal, for long runs)")
     parser.set_defaults(run=run)
 
 
 def parse_start_values(pairs) -> dict:
-    """``["a.b", "1.5", "c.d", "true"]`` -> ``{"a.b": 1.5, "c.d": True}``."""
+    """``["a.b", "1.5", "c.d", "true"]`` -> ``{"a.b": "1.5", "c.d": "true"}``: the texts, which the master
+    reads by each variable's declared type (one spelling of Booleans: ``true``/``false``/``1``/``0``)."""
     if len(pairs) % 2:
-        raise SystemDefinitionError(f"--start-values takes NAME VALUE pairs, got {len(pairs)} words: {pairs}")
+        raise UsageError(f"--start-values takes NAME VALUE pairs, got {len(pairs)} words: {' '.join(pairs)}")
     values = {}
     for name, text in zip(pairs[::2], pairs[1::2]):
-        lowered = text.strip().lower()
-        if lowered in ("true", "false"):
-            values[name] = lowered == "true"
-            continue
-        try:
-            values[name] = int(text) if text.strip().lstrip("+-").isdigit() else float(text)
-        except ValueError:
-            values[name] = text
+        if "." not in name.strip(".") or name in values:
+            raise UsageError(f"--start-values {name} {text}: " + (f"{name} is given twice" if name in values else
+                             "the name must be COMPONENT.VARIABLE"))
+        values[name] = text
     return values
+
+
+def check_grid(system, stop_time, output_interval) -> None:
+    """Refuse a stop time that is not a whole number of output intervals (the last steps would be lost)."""
+    if output_interval is None:
+        return
+    stop = system.stop_time if stop_time is None else stop_time
+    h = system.step_size
+    decimation = round(output_interval / h)
+    if stop is None or decimation < 1 or not math.isclose(decimation * h, output_interval, rel_tol=1e-9):
+        return  # the master names these
+    steps = round((stop - system.start_time) / h)
+    if steps % decimation:
+        whole = system.start_time + (steps // decimation + 1) * decimation * h
+        raise UsageError(f"--output-interval {output_interval!r}: the run of {stop - system.start_time!r} s is not a "
+                         f"whole number of output intervals, its last {steps % decimation} steps would not be "
+                         f"recorded: give a stop time of {whole:.12g} s or another interval")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,12 +78,18 @@ def run(args: argparse.Namespace) -> int:
     from ..cosim.results import write_csv
     from ..cosim.system import read_ssd
 
+    inputs.input_file("system", args.system, (".ssd", ".ssp"))
+    if args.fmu_dir is not None and not args.fmu_dir.is_dir():
+        raise UsageError(f"--fmu-dir {args.fmu_dir}: not a folder")
+    start_values = parse_start_values(args.start_values)
     system = read_ssd(args.system, fmu_dir=args.fmu_dir)
     output = args.output_file or Path(f"{args.system.stem}_out.csv")
-    folder = output.resolve().parent
-    if not folder.is_dir():  # before a run that may be long
-        raise UsageError(f"--output-file {output}: the folder {folder} does not exist or is not a folder")
-    master = Master(system, schedule=args.schedule, order=args.order, start_values=parse_start_values(args.start_values))
+    run_inputs = [args.system] + [c.fmu for c in system.components]  # before a run that may be long
+    inputs.output_file("--output-file", output, RESULT_EXTENSIONS, run_inputs)
+    if args.plot is not None:
+        inputs.output_file("--plot", args.plot, PLOT_EXTENSIONS, run_inputs + [output])
+    check_grid(system, args.stop_time, args.output_interval)
+    master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values)
     try:
         result = master.run(stop_time=args.stop_time, output_interval=args.output_interval,
                             record=args.output_variables, progress=args.progress)
@@ -80,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
             except OSError as write_error:  # report it, then the failure itself
                 print(f"hpdob-fmu simulate: the {what} could not be written: {write_error}", file=sys.stderr)
         raise
-    write_csv(output, result)
+    inputs.written(write_csv(output, result))
     print(f"{len(result)} rows -> {output}")
     if args.plot:
         from ..cosim.plotting import plot_result

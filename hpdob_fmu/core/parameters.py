@@ -146,3 +146,34 @@ def check(name: str, value: object, bound: Optional[Bound] = None, type_: Option
     if too_low or too_high:
         raise ParameterError(violation(name, number, b))
     return number
+
+
+BOOLEAN_TEXTS: Dict[str, bool] = {"true": True, "false": False, "1": True, "0": False}
+"""The one spelling of a Boolean as text (xs:boolean, which SSP files use): on the command line, in
+SSP files, everywhere a Boolean is read from text.  ``yes``, ``no``, ``on``, ``off``, ``2`` are refused."""
+
+
+def parse_text(name: str, text: str, type_: str) -> Value:
+    """The value of ``text`` for a parameter ``name`` of FMI type ``type_`` (``Real``, ``Integer``,
+    ``Boolean``), else :class:`ParameterError` naming ``name``, the text and what was expected.
+
+    >>> parse_text("use_dob", "0", "Boolean"), parse_text("seed", "7", "Integer")
+    (False, 7)
+    """
+    stripped = text.strip()
+    if type_ == "Boolean":
+        if stripped.lower() not in BOOLEAN_TEXTS:
+            raise ParameterError(f"{name} = {text!r} is not a Boolean: write one of {', '.join(BOOLEAN_TEXTS)}")
+        return BOOLEAN_TEXTS[stripped.lower()]
+    if type_ == "Integer":
+        try:
+            return int(stripped)
+        except ValueError:
+            raise ParameterError(f"{name} = {text!r} is not an integer") from None
+    try:
+        number = float(stripped)
+    except ValueError:
+        raise ParameterError(f"{name} = {text!r} is not a number") from None
+    if not math.isfinite(number):
+        raise ParameterError(f"{name} = {text!r} must be a finite number")
+    return number

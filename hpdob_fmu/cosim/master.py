@@ -354,6 +354,10 @@ class Master:
         stop_time = system.stop_time if stop_time is None else float(stop_time)
         if stop_time is None:
             raise SystemDefinitionError(f"system {system.name!r} has no stop time: give one")
+        if not math.isfinite(stop_time):
+            raise SystemDefinitionError(f"stop time = {stop_time!r} must be a finite number of seconds")
+        if output_interval is not None and not (math.isfinite(output_interval) and output_interval > 0):
+            raise SystemDefinitionError(f"output interval = {output_interval!r} must be a positive number of seconds")
         n_steps = len(steps) if steps is not None else _whole(stop_time - t0, h, "stop time - start time", "step")
         decimation = 1 if output_interval is None else _whole(output_interval, h, "output interval", "step")
         if n_steps < 1:
@@ -362,6 +366,7 @@ class Master:
         unknown = [c for c in columns if c not in plan.output_names]
         if unknown:
             raise SystemDefinitionError(f"cannot record {unknown}: not outputs of the system ({list(plan.output_names)})")
+        _check_fits_memory(n_steps // decimation + 1, len(columns) + 1, stop_time, output_interval)
         record_index = np.array([plan.output_names.index(c) for c in columns], dtype=np.intp)
         n_rows = n_steps // decimation + 1
         values = np.zeros((n_rows, len(columns)))
@@ -522,6 +527,24 @@ class _QuietFmuLogger:
             _QuietFmuLogger._active -= 1
             if _QuietFmuLogger._active == 0:
                 self.logger.propagate, self.logger.handlers = _QuietFmuLogger._saved
+
+
+RECORD_MEMORY_FRACTION = 0.5
+"""The recorded rows may take at most this share of the machine's physical memory."""
+
+
+def _check_fits_memory(rows: int, columns: int, stop_time: float, output_interval: Optional[float]) -> None:
+    """Refuse, before allocating, a recording that would not fit the memory (e.g. ``stop_time = 1e12``)."""
+    needed = rows * columns * 8
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # not POSIX: a fixed 16 GiB
+        physical = 16 << 30
+    if needed > RECORD_MEMORY_FRACTION * physical:
+        raise SystemDefinitionError(
+            f"stop time = {stop_time!r} s with an output interval of {output_interval or 'one step'} records "
+            f"{rows:,} rows of {columns} values ({needed / 2**30:,.1f} GiB), more than half of this machine's "
+            f"memory ({physical / 2**30:.1f} GiB): shorten the run or record less often (--output-interval)")
 
 
 def _whole(span: float, h: float, what: str, unit: str) -> int:

@@ -16,7 +16,8 @@ import math
 from dataclasses import dataclass
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
-from ..core.errors import SystemDefinitionError
+from ..core.errors import ParameterError, SystemDefinitionError
+from ..core.parameters import parse_text
 from .fmi_calls import ssp_type
 from .system import Component, System, Value, model_description
 
@@ -127,6 +128,15 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
         overrides[system.component(comp).name][var] = value
     models = {n: model_description(c.fmu) for n, c in components.items()}
     variables = {n: _variables(m) for n, m in models.items()}
+    for name, values in overrides.items():  # text (the command line's) read by the variable's type
+        for var, value in values.items():
+            if isinstance(value, str):
+                declared = _variable(components[name], variables[name], var, "start value")
+                if ssp_type(declared.type) in ("Real", "Integer", "Boolean"):
+                    try:
+                        values[var] = parse_text(f"{name}.{var}", value, ssp_type(declared.type))
+                    except ParameterError as error:
+                        raise SystemDefinitionError(f"start value {error}") from None
 
     sources: Dict[Tuple[str, str], Tuple[str, str]] = {}
     for connection in system.connections:

@@ -7,6 +7,9 @@ from typing import Optional, Union
 
 import numpy as np
 
+PLOT_EXTENSIONS = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
+"""The file types :func:`plot_result` writes (those of matplotlib's Agg, PDF, SVG and PS backends)."""
+
 
 def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str] = None) -> Path:
     """One panel per component of a structured result array (columns ``<component>.<variable>``)."""

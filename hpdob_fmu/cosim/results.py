@@ -16,6 +16,10 @@ import numpy as np
 
 from ..atomic import replaced_when_complete
 
+RESULT_EXTENSIONS = (".csv",)
+"""The extensions of the result files ``hpdob-fmu simulate --output-file`` can write: the one list the
+command line checks (a writer for another format adds its extension here)."""
+
 
 def write_csv(path: Union[str, Path], result: np.ndarray) -> Path:
     """Write ``result`` (structured array, ``time`` first) to ``path``, atomically if it is a file.

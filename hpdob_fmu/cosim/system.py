@@ -21,7 +21,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Dict, Mapping, Optional, Tuple, Union
 
-from ..core.errors import SystemDefinitionError
+from ..core.errors import ParameterError, SystemDefinitionError
+from ..core.parameters import parse_text
 
 Value = Union[float, int, bool, str]
 
@@ -73,14 +74,13 @@ class System:
         raise SystemDefinitionError(f"unknown component {name!r} in system {self.name!r} (components: {known})")
 
 
-def _typed(parameter) -> Value:
+def _typed(parameter, where: str) -> Value:
     kind, text = parameter.type, parameter.value
-    if kind == "Real":
-        return float(text)
-    if kind == "Integer":
-        return int(text)
-    if kind == "Boolean":
-        return text.strip().lower() in ("true", "1")
+    if kind in ("Real", "Integer", "Boolean"):
+        try:
+            return parse_text(parameter.name, text, kind)
+        except ParameterError as error:
+            raise SystemDefinitionError(f"{where}: parameter {error}") from None
     if kind == "String":
         return text
     raise SystemDefinitionError(f"parameter {parameter.name!r}: type {kind!r} is not supported")
@@ -114,11 +114,18 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
     from fmpy.ssp import ssd as fmpy_ssd
 
     path = Path(path)
+    if path.is_dir():
+        raise SystemDefinitionError(f"system file {str(path)!r} is a folder, not an .ssd or .ssp file")
     if not path.is_file():
         raise SystemDefinitionError(f"system file {str(path)!r} does not exist")
     if path.suffix == ".ssp":
-        base = Path(tempfile.mkdtemp(prefix="hpdob-ssp-"))
+        if not zipfile.is_zipfile(path):
+            raise SystemDefinitionError(f"system file {str(path)!r} is not an SSP package: not a zip file")
         with zipfile.ZipFile(path) as archive:
+            if "SystemStructure.ssd" not in archive.namelist():
+                raise SystemDefinitionError(f"system file {str(path)!r} is a zip but not an SSP package: "
+                                            "it has no SystemStructure.ssd")
+            base = Path(tempfile.mkdtemp(prefix="hpdob-ssp-"))
             archive.extractall(base)
         ssd_file = base / "SystemStructure.ssd"
     else:
@@ -143,7 +150,7 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
         for binding in element.parameterBindings:
             for parameter_set in binding.parameterValues:
                 for parameter in parameter_set.parameters:
-                    parameters[parameter.name] = _typed(parameter)
+                    parameters[parameter.name] = _typed(parameter, f"{path}: component {element.name!r}")
                     types[parameter.name] = parameter.type
         source = Path(fmu_dir) / Path(element.source).name if fmu_dir is not None else base / element.source
         components.append(Component(element.name, source.resolve(), parameters, types))
@@ -179,8 +186,12 @@ def _model_description(fmu: Path, mtime: float):
 def model_description(fmu: Path):
     """The FMU's model description (cached per file and modification time)."""
     fmu = Path(fmu)
+    if fmu.is_dir():
+        raise SystemDefinitionError(f"FMU file {str(fmu)!r} is a folder, not an .fmu file")
     if not fmu.is_file():
         raise SystemDefinitionError(f"FMU file {str(fmu)!r} does not exist (build the FMUs: hpdob-fmu build)")
+    if not zipfile.is_zipfile(fmu):
+        raise SystemDefinitionError(f"FMU file {str(fmu)!r} is not an FMU: not a zip file")
     try:
         return _model_description(fmu, fmu.stat().st_mtime)
     except Exception as error:

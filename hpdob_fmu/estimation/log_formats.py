@@ -193,6 +193,8 @@ class CsvSource(_Source):
             fields = next(csv.reader([line], skipinitialspace=True))
         except csv.Error as error:
             return [], f"{place}: {error}"
+        if len(fields) > self.n_fields:
+            return [], f"{place} has {len(fields)} fields, the header (line 1) {self.n_fields}"
         values = []
         for name, j in zip(self.labels, self.usecols):
             if j >= len(fields):

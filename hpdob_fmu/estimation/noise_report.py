@@ -113,9 +113,12 @@ def parse_window_times(items: Sequence[str]) -> List[tuple]:
     for item in items:
         first, sep, last = item.partition(":")
         try:
-            times.append((float(first), float(last)))
+            window = (float(first), float(last))
         except ValueError:
             raise ParameterError(f"steady window {item!r} must be START:STOP in seconds") from None
+        if not all(math.isfinite(t) for t in window) or not window[0] < window[1]:
+            raise ParameterError(f"steady window {item!r} must be START:STOP with finite seconds, START < STOP")
+        times.append(window)
     return times
 
 

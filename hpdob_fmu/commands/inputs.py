@@ -1,0 +1,203 @@
+"""The one validation layer of the command line's inputs, applied before anything runs.
+
+Option values are checked as argparse parses them (``type=`` of each option): a bad one ends the
+command with exit status 2 and one line naming the option, the value and what was expected
+(:class:`OneLineParser`).  Paths are checked when the command starts, before any work, by
+:func:`input_file`, :func:`output_file` and :func:`dest_folder`; their errors are
+:class:`~hpdob_fmu.core.errors.UsageError` (exit status 1, as for every failed run).
+
+The rules, written once here and listed in docs/reliability.md:
+
+- numbers are finite; times and intervals > 0; counts integers in their range; the FMU
+  parameters' bounds are those of :mod:`hpdob_fmu.core.parameters`;
+- Booleans have one spelling, :data:`~hpdob_fmu.core.parameters.BOOLEAN_TEXTS`;
+- an input file exists, is a file (not a folder) and has the right format (a zip that is not an
+  FMU or an SSP package says so);
+- an output file lies in an existing folder, has a known extension and is none of the run's
+  inputs; a ``--dest`` is a folder or does not exist yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import zipfile
+from pathlib import Path
+from typing import Callable, Iterable, List, Optional, Sequence
+
+from ..core.errors import UsageError
+from ..core.parameters import BOOLEAN_TEXTS, BOUNDS, bound_text, check
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line: the command, the option, the value, the rule."""
+
+    def error(self, message: str):  # argparse's own prints the usage first: two lines and more
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number")
+    return value
+
+
+def finite(text: str) -> float:
+    """A finite number."""
+    return _number(text)
+
+
+def positive(text: str) -> float:
+    """A finite number > 0 (times, intervals, tolerances)."""
+    value = _number(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
+    return value
+
+
+def count(low: int, high: Optional[int] = None) -> Callable[[str], int]:
+    """An integer in ``[low, high]``."""
+
+    def convert(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low or (high is not None and value > high):
+            raise argparse.ArgumentTypeError(f"{text!r} must be >= {low}" + (f" and <= {high}" if high else ""))
+        return value
+
+    return convert
+
+
+def parameter(name: str) -> Callable[[str], float]:
+    """A Real FMU parameter ``name`` inside its bound (:data:`~hpdob_fmu.core.parameters.BOUNDS`)."""
+    bound = BOUNDS.get(name)
+
+    def convert(text: str) -> float:
+        value = _number(text)
+        if bound is not None:
+            try:
+                check(name, value)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{text!r} must be {bound_text(name)}") from None
+        return value
+
+    return convert
+
+
+def boolean(text: str) -> bool:
+    """``true``/``false``/``1``/``0`` (any case); anything else is refused with the spellings."""
+    try:
+        return BOOLEAN_TEXTS[text.strip().lower()]
+    except KeyError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a Boolean: write one of {', '.join(BOOLEAN_TEXTS)}") \
+            from None
+
+
+def distinct(values: Sequence, option: str) -> list:
+    """``values`` if no value repeats, else :class:`UsageError` naming the repeated one."""
+    seen = set()
+    for value in values:
+        if value in seen:
+            raise UsageError(f"{option}: {value!r} is given twice")
+        seen.add(value)
+    return list(values)
+
+
+# -- files ------------------------------------------------------------------------------------------
+
+ZIP_MEMBERS = {".fmu": ("modelDescription.xml", "an FMU"), ".ssp": ("SystemStructure.ssd", "an SSP package")}
+"""What a zip of each kind must hold, and what the kind is called in messages."""
+
+
+def input_file(option: str, path: Path, suffixes: Optional[Iterable[str]] = None) -> Path:
+    """``path`` if it is an existing file (of one of ``suffixes``; an .fmu or .ssp a real one)."""
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: is a folder, not a file")
+    if not path.exists():
+        raise UsageError(f"{option} {path}: no such file")
+    if suffixes is not None and path.suffix.lower() not in tuple(suffixes):
+        raise UsageError(f"{option} {path}: unknown extension {path.suffix or '(none)'!r}: expected "
+                         f"{', '.join(suffixes)}")
+    member = ZIP_MEMBERS.get(path.suffix.lower())
+    if member is not None and path.is_file():
+        name, kind = member
+        if not zipfile.is_zipfile(path):
+            raise UsageError(f"{option} {path}: not {kind}: not a zip file")
+        with zipfile.ZipFile(path) as archive:
+            if name not in archive.namelist():
+                raise UsageError(f"{option} {path}: a zip file but not {kind}: it has no {name}")
+    return path
+
+
+def output_file(option: str, path: Path, suffixes: Iterable[str], inputs: Iterable[Path] = ()) -> Path:
+    """``path`` if its folder exists, its extension is one of ``suffixes`` and it is none of ``inputs``."""
+    path = Path(path)
+    suffixes = tuple(suffixes)
+    if path.suffix.lower() not in suffixes and not _is_device(path):
+        raise UsageError(f"{option} {path}: unknown extension {path.suffix or '(none)'!r}: expected "
+                         f"{', '.join(suffixes)}")
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: is a folder; give a file name")
+    folder = path.resolve().parent
+    if not folder.is_dir():
+        raise UsageError(f"{option} {path}: the folder {folder} does not exist or is not a folder")
+    for given in inputs:
+        if given is not None and _same(path, Path(given)):
+            raise UsageError(f"{option} {path}: is an input of this run ({given}); it would be overwritten")
+    return path
+
+
+def dest_folder(option: str, path: Path) -> Path:
+    """``path`` if it is a folder or does not exist yet (it will be created), before any work."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {path}: is a file, not a folder")
+    for parent in path.resolve().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise UsageError(f"{option} {path}: {parent} is a file, not a folder")
+            break
+    return path
+
+
+def _is_device(path: Path) -> bool:
+    return path.exists() and not path.is_file() and not path.is_dir()
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+# -- results that a late Ctrl-C must not hide -------------------------------------------------------
+
+_written: List[Path] = []
+
+
+def written(path: Path) -> Path:
+    """Note that the complete file ``path`` was written (said again if the command is interrupted later)."""
+    _written.append(Path(path))
+    return Path(path)
+
+
+def take_written() -> List[Path]:
+    """The files noted by :func:`written` since the last call (and forget them)."""
+    files = list(_written)
+    _written.clear()
+    return files
+
+
+def say(command: str, line: str) -> None:
+    """One line on stderr, prefixed by the command."""
+    print(f"hpdob-fmu {command}: {line}", file=sys.stderr)
