@@ -12,6 +12,7 @@ import argparse
 from pathlib import Path
 
 from ..core.parameters import DEFAULTS
+from . import inputs
 
 
 def register(subparsers) -> None:
@@ -23,13 +24,13 @@ def register(subparsers) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("--dest", type=Path, required=True, help="output directory (created if missing)")
-    parser.add_argument("--J", type=float, default=DEFAULTS["J"], help="real inertia [kg.m2]")
-    parser.add_argument("--b", type=float, default=DEFAULTS["b"], help="real viscous friction [N.m.s/rad]")
-    parser.add_argument("--bn", type=float, default=DEFAULTS["bn"], help="nominal viscous friction [N.m.s/rad]")
-    parser.add_argument("--Ts", type=float, default=DEFAULTS["Ts"], help="sampling period [s]")
-    parser.add_argument("--Kp", type=float, default=DEFAULTS["Kp"], help="PD proportional gain [1/s2]")
-    parser.add_argument("--Kd", type=float, default=DEFAULTS["Kd"], help="PD derivative gain [1/s]")
-    parser.add_argument("--resolution", type=int, default=80, help="observer gains in the stability map (>= 4)")
+    parser.add_argument("--J", type=inputs.finite, default=DEFAULTS["J"], help="real inertia [kg.m2]")
+    parser.add_argument("--b", type=inputs.finite, default=DEFAULTS["b"], help="real viscous friction [N.m.s/rad]")
+    parser.add_argument("--bn", type=inputs.finite, default=DEFAULTS["bn"], help="nominal viscous friction [N.m.s/rad]")
+    parser.add_argument("--Ts", type=inputs.finite, default=DEFAULTS["Ts"], help="sampling period [s]")
+    parser.add_argument("--Kp", type=inputs.finite, default=DEFAULTS["Kp"], help="PD proportional gain [1/s2]")
+    parser.add_argument("--Kd", type=inputs.finite, default=DEFAULTS["Kd"], help="PD derivative gain [1/s]")
+    parser.add_argument("--resolution", type=inputs.count(4), default=80, help="observer gains in the stability map (>= 4)")
     parser.set_defaults(run=run)
 
 
@@ -37,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
     """Write the report; print one line per file."""
     from ..analysis.report import AnalysisSetup, write_report
 
+    inputs.dest_folder("--dest", args.dest)
     setup = AnalysisSetup(J=args.J, b=args.b, bn=args.bn, Ts=args.Ts, Kp=args.Kp, Kd=args.Kd)
     for path in write_report(args.dest, setup, args.resolution):
         print(path)

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..core.errors import UsageError
+from . import inputs
 
 
 def register(subparsers) -> None:
@@ -39,6 +40,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build and print the path of each FMU."""
+    inputs.dest_folder("--dest", args.dest)
     if args.native:
         from ..fmus.native.fmu import build_native
 

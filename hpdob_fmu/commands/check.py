@@ -32,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
     failed = False
     for fmu in args.fmus:
         try:
+            if fmu.is_dir():
+                raise IsADirectoryError(f"is a folder, not an FMU file: {fmu}")
             if not fmu.is_file():
                 raise FileNotFoundError(f"no such file: {fmu}")
             runs = check_fmu(fmu, args.importer)

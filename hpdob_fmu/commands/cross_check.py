@@ -7,6 +7,8 @@ import argparse
 import tempfile
 from pathlib import Path
 
+from . import inputs
+
 
 def register(subparsers) -> None:
     """Add the ``cross-check`` command."""
@@ -30,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
     from ..fmus.flavours import build
     from ..verification.cross_check import write_bundle
 
+    inputs.dest_folder("--dest", args.dest)
+    inputs.existing_folder("--fmu-dir", args.fmu_dir)
     if args.fmu_dir is not None:
         folders = write_bundle(args.fmu_dir, args.dest)
     else:

@@ -10,13 +10,17 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import math
 import sys
 from pathlib import Path
 
 from ..core.errors import ParameterError
 from ..core.parameters import DEFAULTS
+from . import inputs
 
 OBSERVERS = {"dob": 0, "hpdob1": 1, "hpdob2": 2}
+ESTIMATE_EXTENSIONS = (".csv", ".parquet", ".pq")
+"""The table formats of ``--output-file`` (CSV, or Parquet by :mod:`hpdob_fmu.estimation.log_formats`)."""
 
 EPILOG = """\
 Columns are header names, 0-based indices, or for a .mat file VARIABLE:INDEX (the 0-based column
@@ -54,9 +58,15 @@ def _names(text: str) -> list:
 
 def _floats(text: str) -> list:
     try:
-        return [float(value) for value in text.split(",")]
+        values = [float(value) for value in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} must be a number or a comma-separated list of numbers") from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: every value must be a finite number")
+    repeated = [v for i, v in enumerate(values) if v in values[:i]]
+    if repeated:  # two estimates of one name
+        raise argparse.ArgumentTypeError(f"{text!r}: {repeated[0]:g} is given twice")
+    return values
 
 
 def register(subparsers) -> None:
@@ -74,18 +84,18 @@ def register(subparsers) -> None:
     parser.add_argument("log", type=Path, metavar="LOG", help="recorded log: .csv (header line), .mat or .parquet")
     parser.add_argument("--observer", type=_names, metavar="dob,hpdob1,hpdob2",
                         help="observers, comma-separated: dob (conventional), hpdob1 (eq. 18), hpdob2 (eq. 19, corrected)")
-    parser.add_argument("--order", type=int,
+    parser.add_argument("--order", type=inputs.count(0),
                         help="order N of the disturbance-change model, instead of --observer (0 = DOb)")
-    parser.add_argument("--Jn", type=float, default=DEFAULTS["Jn"],
+    parser.add_argument("--Jn", type=inputs.finite, default=DEFAULTS["Jn"],
                         help="nominal inertia [kg.m2] (default: %(default)s)")
-    parser.add_argument("--bn", type=float, default=DEFAULTS["bn"],
+    parser.add_argument("--bn", type=inputs.finite, default=DEFAULTS["bn"],
                         help="nominal viscous friction [N.m.s/rad] (default: %(default)s)")
-    parser.add_argument("--Ts", type=float, help="sampling period [s] (default: the log's sample time)")
+    parser.add_argument("--Ts", type=inputs.finite, help="sampling period [s] (default: the log's sample time)")
     parser.add_argument("--g", type=_floats, help=f"DOb gains, 0 < g < 2, comma-separated (default: {DEFAULTS['g']})")
     parser.add_argument("--g-p", type=_floats, help=f"HPDOb predictor gains (default: {DEFAULTS['g_p']})")
     parser.add_argument("--g-o", type=_floats, help=f"HPDOb observer gains (default: {DEFAULTS['g_o']}); "
                         "every g_p with every g_o")
-    parser.add_argument("--tau-hat-start", type=float, default=DEFAULTS["tau_hat_start"],
+    parser.add_argument("--tau-hat-start", type=inputs.finite, default=DEFAULTS["tau_hat_start"],
                         help="tau_hat(0) [N.m] (default: %(default)s)")
     for key, meaning in (("time", "time [s]"), ("q", "position [rad]"), ("qd", "velocity [rad/s]"),
                          ("u", "torque [N.m]")):
@@ -99,7 +109,7 @@ def register(subparsers) -> None:
                         help="no velocity column: qd(k) = (q(k) - q(k-1))/Ts (backward difference)")
     parser.add_argument("--u-is-applied", action="store_true",
                         help="the u column is the torque applied over the step ending at its row (no shift)")
-    parser.add_argument("--time-tolerance", type=float, default=TIME_TOLERANCE,
+    parser.add_argument("--time-tolerance", type=inputs.finite, default=TIME_TOLERANCE,
                         help="allowed time deviation from t_0 + k Ts, relative to Ts (default: %(default)g)")
     parser.add_argument("--output-file", type=Path,
                         help="result table, .csv or .parquet (default: <log>_<observers>.csv)")
@@ -110,7 +120,7 @@ def register(subparsers) -> None:
                         help="steady windows of the report, in seconds (default: found automatically)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="show a progress bar on stderr (default: when stderr is a terminal)")
-    parser.add_argument("--chunk-rows", type=int, default=DEFAULT_CHUNK_ROWS, help=argparse.SUPPRESS)
+    parser.add_argument("--chunk-rows", type=inputs.count(1), default=DEFAULT_CHUNK_ROWS, help=argparse.SUPPRESS)
     parser.set_defaults(run=run)
 
 
@@ -152,12 +162,18 @@ def run(args: argparse.Namespace) -> int:
     """Estimate, write the report if asked, and print one summary line."""
     from ..estimation.logs import LogColumns, estimate_log, parse_column_mapping, parse_scales
 
+    inputs.input_file("LOG", args.log)
+    if args.report is not None:
+        inputs.dest_folder("--report", args.report)
     specs = observer_specs(observer_orders(args.observer, args.order), args.g, args.g_p, args.g_o)
     columns = parse_column_mapping(args.columns)._asdict()
     columns.update({key: getattr(args, f"column_{key}") for key in LogColumns._fields
                     if getattr(args, f"column_{key}") is not None})
     labels = "_".join(dict.fromkeys(spec.label.partition("_")[0] for spec in specs))
     output = args.output_file or Path(f"{args.log.stem}_{labels}.csv")
+    if output.exists() and inputs.same_file(output, args.log):
+        raise ParameterError(f"output file {output} is the log itself")
+    inputs.output_file("--output-file", output, ESTIMATE_EXTENSIONS, [args.log])
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     collector = None
     if args.steady and args.report is None:
@@ -174,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
         time_tolerance=args.time_tolerance, progress=progress, sink=collector,
     )
     names = ",".join(spec.label for spec in specs)
+    inputs.written(result.output)
     print(f"{result.rows} rows, Ts = {result.Ts!r} s, {names} -> {result.output}")
     if collector is not None:
         from ..estimation.noise_report import parse_windows, write_report

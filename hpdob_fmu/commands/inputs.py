@@ -151,8 +151,15 @@ def output_file(option: str, path: Path, suffixes: Iterable[str], inputs: Iterab
     if not folder.is_dir():
         raise UsageError(f"{option} {path}: the folder {folder} does not exist or is not a folder")
     for given in inputs:
-        if given is not None and _same(path, Path(given)):
+        if given is not None and same_file(path, Path(given)):
             raise UsageError(f"{option} {path}: is an input of this run ({given}); it would be overwritten")
+    return path
+
+
+def existing_folder(option: str, path: Optional[Path]) -> Optional[Path]:
+    """``path`` if it is None or an existing folder (a folder to read from, e.g. ``--fmu-dir``)."""
+    if path is not None and not Path(path).is_dir():
+        raise UsageError(f"{option} {path}: " + ("is a file, not a folder" if Path(path).exists() else "no such folder"))
     return path
 
 
@@ -173,7 +180,8 @@ def _is_device(path: Path) -> bool:
     return path.exists() and not path.is_file() and not path.is_dir()
 
 
-def _same(a: Path, b: Path) -> bool:
+def same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` both exist and are one file."""
     try:
         return a.exists() and b.exists() and os.path.samefile(a, b)
     except OSError:

@@ -12,6 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from . import inputs
+
 
 def register(subparsers) -> None:
     """Add the ``paper`` command."""
@@ -26,7 +28,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--dest", type=Path, required=True, help="output folder (created if missing)")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder instead of building them into DIR/fmus")
-    parser.add_argument("--stop-time", type=float, default=STOP_TIME,
+    parser.add_argument("--stop-time", type=inputs.positive, default=STOP_TIME,
                         help=f"simulated time of every run in s (default: {STOP_TIME:g})")
     parser.add_argument("--backend", choices=("fmu", "reference"), default="fmu",
                         help="fmu: FMUs + master, checked against the monolithic reference (default); "
@@ -44,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the pipeline; print one line per run and the report's location."""
     from ..paper import make_paper
 
+    inputs.dest_folder("--dest", args.dest)
+    inputs.existing_folder("--fmu-dir", args.fmu_dir)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
 
     def log(line: str) -> None:

@@ -79,8 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from ..cosim.system import read_ssd
 
     inputs.input_file("system", args.system, (".ssd", ".ssp"))
-    if args.fmu_dir is not None and not args.fmu_dir.is_dir():
-        raise UsageError(f"--fmu-dir {args.fmu_dir}: not a folder")
+    inputs.existing_folder("--fmu-dir", args.fmu_dir)
     start_values = parse_start_values(args.start_values)
     system = read_ssd(args.system, fmu_dir=args.fmu_dir)
     output = args.output_file or Path(f"{args.system.stem}_out.csv")

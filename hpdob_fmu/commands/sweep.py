@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from . import inputs
+
 
 def register(subparsers) -> None:
     """Add the ``sweep`` command."""
@@ -17,22 +19,34 @@ def register(subparsers) -> None:
     )
     parser.add_argument("spec", type=Path, help="sweep file (.toml)")
     parser.add_argument("--dest", type=Path, required=True, help="output folder (created if missing)")
-    parser.add_argument("--workers", type=int, default=None,
+    parser.add_argument("--workers", type=inputs.count(0), default=None,
                         help="local worker processes (default: the core count; 0: serially in this process)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on the Dask distributed cluster at this scheduler address instead")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: build into DIR/fmus)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar (default: when stderr is a terminal)")
+    parser.add_argument("--max-cells", type=inputs.count(1), default=None, metavar="N",
+                        help="refuse a sweep of more cells than this, before anything is made (default: 1000000)")
+    parser.add_argument("--new-table", action="store_true",
+                        help="if DIR holds the table of another sweep file (or of other FMUs), rename it to "
+                        "sweep.old<N>.csv and start a new one (default: refuse)")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep; print the counts by status and where the table is."""
     from ..sweep.driver import run_sweep
+    from ..sweep.spec import MAX_CELLS
 
+    inputs.input_file("SPEC", args.spec, (".toml",))
+    inputs.dest_folder("--dest", args.dest)
+    inputs.existing_folder("--fmu-dir", args.fmu_dir)
     out = run_sweep(args.spec, args.dest, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
-                    progress=args.progress, log=lambda line: print(line, flush=True))
+                    progress=args.progress, log=lambda line: print(line, flush=True),
+                    max_cells=args.max_cells or MAX_CELLS, new_table=args.new_table)
+    inputs.written(out.csv)
+    inputs.written(out.parquet)
     counts = ", ".join(f"{n} {status}" for status, n in sorted(out.statuses.items())) or "nothing run"
     print(f"{out.cells} cells ({out.skipped} skipped, {counts}; {out.executor}, {out.flavour or '-'} FMUs, "
           f"{out.seconds:.1f} s) -> {out.csv}, {out.parquet}")

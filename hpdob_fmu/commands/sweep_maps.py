@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from . import inputs
+
 
 def _names(text: str) -> list:
     return [n.strip() for n in text.split(",") if n.strip()]
@@ -38,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
     """Write the maps; print one line per file."""
     from ..sweep.maps import write_sweep_maps
 
+    inputs.input_file("SPEC", args.spec, (".toml",))
+    inputs.existing_folder("--dest", args.dest)
     for path in write_sweep_maps(args.spec, args.dest, args.axes, args.metrics):
         print(path)
     return 0

@@ -8,6 +8,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from . import inputs
+
 EXIT_FAILED = 1
 
 
@@ -31,7 +33,7 @@ def register(subparsers) -> None:
                         "C), or all; native3-clocked (FMI 3.0 clocks: validate and the clocked master's rows) only "
                         "by name; those not given by --fmu-dir are built (default: every unclocked flavour that can "
                         "be built here, or only the --fmu-dir folders)")
-    parser.add_argument("--stop-time", type=float,
+    parser.add_argument("--stop-time", type=inputs.positive,
                         help="closed-loop duration and replay length in s (default: 0.25 with --quick, else 1)")
     parser.add_argument("--quick", action="store_true",
                         help="one configuration per observer FMU, offline isolation (links the installed fmpy)")
@@ -55,6 +57,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(group: str) -> None:
         print(f"hpdob-fmu verify: [{time.perf_counter() - started:5.1f} s] {group} ...", file=sys.stderr, flush=True)
 
+    for folder in args.fmu_dir:
+        inputs.existing_folder("--fmu-dir", folder)
     isolated = "skip" if args.skip_isolated else args.isolated
     given = flavours.labelled_dirs(args.fmu_dir)
     asked = flavours.parse(args.flavour) if args.flavour else None

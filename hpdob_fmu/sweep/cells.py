@@ -19,7 +19,7 @@ import itertools
 import json
 from typing import Dict, List, Mapping, Sequence, Tuple
 
-from .spec import Axis, SweepSpec, Value, check_value
+from .spec import Axis, SweepError, SweepSpec, Value, check_value
 
 Cell = Dict[str, Value]
 
@@ -27,11 +27,22 @@ Cell = Dict[str, Value]
 def expand(spec: SweepSpec) -> List[Cell]:
     """The cells of ``spec``, in order (:class:`~.spec.SweepError` if a value is out of bounds)."""
     draws = random_draws(spec)
-    cells = []
+    cells, seen = [], {}
     for grid_point in itertools.product(*(axis.values for axis in spec.axes)):
-        for sample in draws or [()]:
-            cells.append(make_cell(spec, tuple(zip(spec.axes, grid_point)) + sample))
+        for s, sample in enumerate(draws or [()]):
+            cell = make_cell(spec, tuple(zip(spec.axes, grid_point)) + sample)
+            identity = cell_id(cell)
+            if identity in seen:  # e.g. two equal integer draws: one cell_id, two rows
+                raise SweepError(f"{spec.source}: {seen[identity]} and {_where(spec, grid_point, s)} are the same "
+                                 "cell: make the axes' values (or the random draws) distinct")
+            seen[identity] = _where(spec, grid_point, s)
+            cells.append(cell)
     return cells
+
+
+def _where(spec: SweepSpec, grid_point: Sequence[Value], sample: int) -> str:
+    point = ", ".join(f"{axis.name} = {value!r}" for axis, value in zip(spec.axes, grid_point))
+    return f"the cell at {point or 'the one grid point'}" + (f", sample {sample}" if spec.random else "")
 
 
 def random_draws(spec: SweepSpec) -> List[Tuple[Tuple[Axis, Value], ...]]:

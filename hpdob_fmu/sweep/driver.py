@@ -8,11 +8,17 @@
   with the FMUs of the folder);
 - ``sweep.csv``: one row per cell, appended as cells finish; a second run with the same file and
   folder skips the cells the table has (resume);
-- ``sweep.parquet``: the same table, written when the sweep ends.
+- ``sweep.parquet``: the same table, written when the sweep ends;
+- ``sweep.spec.json``: the sweep file that started the table and its hash.
+
+Every row carries the sweep's ``spec_hash`` and ``fmus_hash``: a table of another sweep file or of
+other FMUs is never resumed (their rows would mix), a torn last row is dropped before appending.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import time
 from dataclasses import dataclass
@@ -24,7 +30,7 @@ from . import cells as cells_module
 from . import table
 from .executors import run_cells
 from .run import Context
-from .spec import SweepSpec, load
+from .spec import MAX_CELLS, SweepSpec, load, spec_hash
 
 
 @dataclass(frozen=True)
@@ -80,21 +86,58 @@ def context_of(spec: SweepSpec, dest: Path, fmu_dir: Path, flavour: str) -> Cont
                    observer_fmu=spec.components.get("observer"))
 
 
+RESUME_ADVICE = ("resuming would mix their rows: write into another --dest, or give --new-table to move the old "
+                 "table aside")
+
+
+def fmus_hash(spec: SweepSpec, fmu_dir: Path) -> str:
+    """A 16-hex-digit hash of the bytes of the FMUs the sweep's components use, by name."""
+    digest = hashlib.sha256()
+    for name in sorted(set(spec.components.values())):
+        digest.update(name.encode())
+        digest.update(hashlib.sha256((Path(fmu_dir) / f"{name}.fmu").read_bytes()).digest())
+    return digest.hexdigest()[:16]
+
+
+def set_aside(csv_path: Path) -> Path:
+    """Rename the table (and its Parquet twin) to the first free ``sweep.old<N>.csv``; the new name."""
+    n = 1
+    while csv_path.with_name(f"{csv_path.stem}.old{n}{csv_path.suffix}").exists():
+        n += 1
+    aside = csv_path.with_name(f"{csv_path.stem}.old{n}{csv_path.suffix}")
+    os.replace(csv_path, aside)
+    parquet = csv_path.with_name(table.PARQUET_NAME)
+    if parquet.is_file():
+        os.replace(parquet, aside.with_suffix(".parquet"))
+    return aside
+
+
 def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Optional[int] = None,
               scheduler: Optional[Any] = None, fmu_dir: Optional[Path] = None, progress: Optional[bool] = None,
-              log: Callable[[str], None] = print) -> SweepOutcome:
+              log: Callable[[str], None] = print, max_cells: int = MAX_CELLS, new_table: bool = False) -> SweepOutcome:
     """Run the sweep file ``spec_path`` into the folder ``dest`` (module docstring).
 
     Every check of the file and of every cell's values is made before any FMU is built or run.
     ``workers`` = 0 runs serially in this process; ``scheduler`` (a Dask address or cluster)
-    overrides ``workers``.
+    overrides ``workers``.  A table in ``dest`` of another sweep (or of other FMUs) is refused, or
+    with ``new_table`` renamed to ``sweep.old<N>.csv`` first; a torn last row is dropped.
     """
     started = time.perf_counter()
-    spec = load(spec_path)
+    spec = load(spec_path, max_cells)
     cells = cells_module.expand(spec)
     dest = Path(dest)
+    if dest.exists() and not dest.is_dir():
+        raise UsageError(f"--dest {dest}: is a file, not a folder")
     dest.mkdir(parents=True, exist_ok=True)
     csv_path = dest / table.CSV_NAME
+    expected = spec_hash(spec)
+    if csv_path.is_file() and new_table:
+        log(f"the old table is now {set_aside(csv_path)}")
+    if table.drop_torn_row(csv_path):
+        log(f"dropped the torn last row of {csv_path} (a sweep stopped while writing it): its cell runs again")
+    table.check_belongs(csv_path, spec.source, expected, advice=RESUME_ADVICE)
+    if not table.column(csv_path, "cell_id"):
+        (dest / table.OWNER_NAME).write_text(json.dumps({"spec": str(Path(spec_path).resolve()), "spec_hash": expected}))
     done = table.done_ids(csv_path)
     todo = [c for c in cells if cells_module.cell_id(c) not in done]
     log(f"{len(cells)} cells, {len(cells) - len(todo)} already in {csv_path}, {len(todo)} to run")
@@ -102,9 +145,12 @@ def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Opti
     executor, flavour = "none", ""
     if todo:
         folder, flavour = prepare_fmus(dest, fmu_dir, log)
+        fmus = fmus_hash(spec, folder)
+        table.check_belongs(csv_path, "these FMUs", fmus, "fmus_hash", RESUME_ADVICE)
         context = context_of(spec, dest, folder, flavour)
         with table.TableWriter(csv_path) as writer:
             def on_row(row: Dict[str, Any]) -> None:
+                row = {**row, "spec_hash": expected, "fmus_hash": fmus}
                 writer.append(row)
                 statuses[row["status"]] = statuses.get(row["status"], 0) + 1
 

@@ -33,7 +33,10 @@ from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import ParameterError
+from . import table
+from .cells import cell_id, expand
 from .metrics import METRIC_COLUMNS, STOPPED, observer_order
+from .spec import spec_hash
 
 Columns = Dict[str, np.ndarray]
 
@@ -375,7 +378,6 @@ def write_sweep_maps(spec_path: Path, dest: Path, axes: Optional[Sequence[str]] 
     ``axes`` default to :func:`spec_axes`; the observer's FMU, for the analytic boundary, is the
     one of the sweep's ``observer`` component.
     """
-    from . import table
     from .spec import load
 
     spec = load(spec_path)
@@ -385,4 +387,20 @@ def write_sweep_maps(spec_path: Path, dest: Path, axes: Optional[Sequence[str]] 
     unknown = [m for m in metrics or () if m not in METRIC_COLUMNS]
     if unknown:
         raise ParameterError(f"metrics = {unknown!r} are not metric columns; they are {list(METRIC_COLUMNS)}")
+    check_table_of(spec, Path(dest) / table.CSV_NAME)
     return write_maps(table.read(dest), Path(dest) / "maps", axes, metrics, spec.components.get("observer"))
+
+
+def check_table_of(spec, csv_path: Path) -> None:
+    """Refuse a table that is not the sweep's: another ``spec_hash``, or a row that is none of its cells
+    (another system, stop time, schedule or grid), before any map is drawn."""
+    if not csv_path.is_file():
+        raise table.TableError(f"{csv_path}: no sweep table (run hpdob-fmu sweep {spec.source} --dest "
+                               f"{csv_path.parent} first)")
+    if "spec_hash" in (table.header(csv_path) or []):
+        table.check_belongs(csv_path, spec.source, spec_hash(spec))
+    ids = {cell_id(cell) for cell in expand(spec)}
+    foreign = [cell for cell in table.column(csv_path, "cell_id") if cell not in ids]
+    if foreign:
+        raise table.TableError(f"{csv_path}: {len(foreign)} of its rows are not cells of {spec.source} (first: "
+                               f"cell_id {foreign[0]}): the table and the sweep file do not belong together")

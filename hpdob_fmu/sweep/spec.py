@@ -55,6 +55,9 @@ AXIS_KEYS = ("name", "parameter", "parameters", "times", "values", "linspace", "
 RANDOM_KEYS = ("name", "parameter", "parameters", "times", "uniform", "integers")
 FIXED = ("Ts",)
 """Parameters no axis may set: a discrete FMU's ``Ts`` is the system's step."""
+MAX_CELLS = 1_000_000
+"""The largest sweep :func:`load` accepts unless given another ``max_cells`` (``hpdob-fmu sweep --max-cells``):
+checked from the axes' lengths, before any value list or cell is made."""
 
 
 class SweepError(UsageError):
@@ -111,22 +114,27 @@ class SweepSpec:
         return int(round(self.stop_time / self.step_size))
 
 
-def load(path: Union[str, Path]) -> SweepSpec:
+def load(path: Union[str, Path], max_cells: int = MAX_CELLS) -> SweepSpec:
     """Read and check the sweep file ``path`` (:class:`SweepError` on the first problem)."""
     path = Path(path)
+    if path.is_dir():
+        raise SweepError(f"{path}: is a folder, not a sweep file")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as error:
         raise SweepError(f"{path}: cannot read the sweep file: {error.strerror or error}") from None
+    except UnicodeDecodeError as error:
+        raise SweepError(f"{path}: not UTF-8 text: {error}") from None
     except tomllib.TOMLDecodeError as error:
         raise SweepError(f"{path}: not valid TOML: {error}") from None
-    return parse(data, path)
+    return parse(data, path, max_cells)
 
 
-def parse(data: Mapping[str, Any], source: Path) -> SweepSpec:
+def parse(data: Mapping[str, Any], source: Path, max_cells: int = MAX_CELLS) -> SweepSpec:
     """Check the parsed TOML ``data`` of the sweep file ``source`` (see the module docstring)."""
     where = str(source)
     _known_keys(data, TOP_KEYS, where)
+    _check_size(data, where, max_cells)
     for key in ("system", "stop_time"):
         if key not in data:
             raise SweepError(f"{where}: missing {key!r}")
@@ -158,6 +166,26 @@ def parse(data: Mapping[str, Any], source: Path) -> SweepSpec:
     return SweepSpec(source=source, system=system, system_file=system_file, step_size=step_size,
                      stop_time=stop_time, schedule=schedule, axes=axes, random=random, samples=samples, seed=seed,
                      components=dict(components), base=base)
+
+
+def _check_size(data: Mapping[str, Any], where: str, max_cells: int) -> None:
+    """Refuse a sweep of more than ``max_cells`` cells from the lengths alone (no list is made)."""
+    size = 1
+    for entry in data.get("axis", []) if isinstance(data.get("axis", []), list) else []:
+        if not isinstance(entry, dict):
+            continue
+        for kind in ("values", "linspace", "logspace"):
+            spec = entry.get(kind)
+            if kind == "values" and isinstance(spec, list):
+                size *= max(len(spec), 1)
+            elif kind != "values" and isinstance(spec, list) and len(spec) == 3 and isinstance(spec[2], int):
+                size *= max(spec[2], 1)
+    samples = data.get("samples", 1)
+    if isinstance(samples, int) and not isinstance(samples, bool) and samples > 1:
+        size *= samples
+    if size > max_cells:
+        raise SweepError(f"{where}: the sweep has {size:,} cells, more than the limit of {max_cells:,} "
+                         "(raise it with --max-cells if that is what you want)")
 
 
 def _known_keys(table: Mapping[str, Any], allowed: Tuple[str, ...], where: str) -> None:
@@ -276,6 +304,9 @@ def _axis(entry: Mapping[str, Any], index: int, where: str, components: Mapping[
         for p in parameters:
             checked = [check_value(p, v, components, at) for v in values]
         values = checked
+    repeated = [v for i, v in enumerate(values) if v in values[:i]]
+    if repeated:  # two cells of one cell_id
+        raise SweepError(f"{at}: {sources[0]} gives {repeated[0]!r} twice: every value makes a cell, each once")
     else:  # factors of the parameter `times`: the products are checked per cell
         bad = [v for v in values if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)]
         if bad:
@@ -302,6 +333,23 @@ def _values(kind: str, spec: Any, at: str) -> list:
             raise SweepError(f"{at}: logspace = {spec!r} needs start > 0 and stop > 0")
         return [float(x) for x in np.geomspace(start, stop, count)]
     return [float(x) for x in np.linspace(start, stop, count)]
+
+
+def spec_hash(spec: SweepSpec) -> str:
+    """A 16-hex-digit hash of everything that makes the sweep's cells and results: the system (its file's
+    bytes or its configuration key, components, parameter values, step), stop time, schedule, axes,
+    random axes, samples and seed; not where the file lies.  The table records it on every row."""
+    import hashlib
+    import json
+
+    def axis(a: Axis) -> list:
+        return [a.name, list(a.parameters), [repr(v) for v in a.values], a.times, a.uniform, a.integers]
+
+    system = spec.system if spec.system_file is None else hashlib.sha256(spec.system_file.read_bytes()).hexdigest()
+    text = json.dumps([system, sorted(spec.components.items()), sorted((k, repr(v)) for k, v in spec.base.items()),
+                       repr(spec.step_size), repr(spec.stop_time), spec.schedule, [axis(a) for a in spec.axes],
+                       [axis(a) for a in spec.random], spec.samples, spec.seed])
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _random_axis(entry: Mapping[str, Any], axis: Axis, at: str, components: Mapping[str, str],

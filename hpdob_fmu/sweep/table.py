@@ -1,8 +1,11 @@
 """The result table of a sweep: one row per cell, appended to a CSV file as cells finish.
 
 Columns: ``cell_id``, every ``"component.parameter"``, the axis columns of linked axes,
-``schedule``, ``stop_time``, then ``flavour``, ``status``, ``reason``, ``t_end`` and the metric
-columns (:data:`~hpdob_fmu.sweep.metrics.METRIC_COLUMNS`), in the order of the first row written.
+``schedule``, ``stop_time``, then ``flavour``, ``status``, ``reason``, ``t_end``, the metric
+columns (:data:`~hpdob_fmu.sweep.metrics.METRIC_COLUMNS`) and ``spec_hash``, ``fmus_hash`` (the
+sweep the row belongs to, :func:`~hpdob_fmu.sweep.spec.spec_hash`, and its FMUs), in the order of
+the first row written.  A row cut by a stop while it was written (no line end) is dropped when the
+table is read, and cut off the file before a resumed sweep appends (:func:`drop_torn_row`).
 Each row is written and flushed when its cell finishes, so an interrupted sweep keeps every
 finished cell and a resumed one skips them (:func:`done_ids`).  Floats are written with ``repr``
 (the shortest text that reads back to the same double), so a value read back is bit-identical to
@@ -14,6 +17,7 @@ ends; :func:`read` reads either into a polars
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Set, Union
 
@@ -21,6 +25,8 @@ from ..core.errors import UsageError
 
 CSV_NAME = "sweep.csv"
 PARQUET_NAME = "sweep.parquet"
+OWNER_NAME = "sweep.spec.json"
+"""Beside the table: which sweep file wrote it and its hash, to name it when another one is refused."""
 
 
 def format_value(value: Any) -> str:
@@ -76,13 +82,85 @@ def header(path: Path) -> Optional[List[str]]:
         return next(csv.reader(f), None)
 
 
-def done_ids(path: Union[str, Path]) -> Set[str]:
-    """The ``cell_id`` of every row of the CSV table ``path`` (empty if there is no table)."""
+class TableError(UsageError):
+    """A sweep table that is damaged (a row of the wrong width) or belongs to another sweep."""
+
+
+def has_torn_row(path: Union[str, Path]) -> bool:
+    """Whether the table's last row was cut (a sweep stopped while writing it): no line end after it."""
+    path = Path(path)
+    if not path.is_file() or not path.stat().st_size:
+        return False
+    with open(path, "rb") as f:
+        f.seek(-1, 2)
+        return f.read(1) not in (b"\n", b"\r")
+
+
+def drop_torn_row(path: Union[str, Path]) -> bool:
+    """Cut a torn last row (:func:`has_torn_row`) off the file, so that rows appended later start on
+    a line of their own; whether there was one.  The cell of that row is run again."""
+    path = Path(path)
+    if not has_torn_row(path):
+        return False
+    with open(path, "rb+") as f:
+        data = f.read()
+        f.truncate(data.rfind(b"\n") + 1)
+    return True
+
+
+def rows(path: Union[str, Path]) -> List[List[str]]:
+    """The table's lines as fields, header first, without a torn last row; :class:`TableError` for a
+    row of another width than the header (a damaged table), naming its line."""
+    path = Path(path)
+    with open(path, newline="", encoding="utf-8") as f:
+        lines = list(csv.reader(f))
+    if lines and has_torn_row(path):
+        lines = lines[:-1]
+    for number, line in enumerate(lines[1:], 2):
+        if len(line) != len(lines[0]):
+            raise TableError(f"{path}: line {number} has {len(line)} fields, the header {len(lines[0])}: "
+                             "the table is damaged (move it away to start again)")
+    return lines
+
+
+def column(path: Union[str, Path], name: str) -> List[str]:
+    """The texts of the column ``name`` of the CSV table ``path`` (empty if there is no table or column)."""
     path = Path(path)
     if not path.is_file():
-        return set()
-    with open(path, newline="", encoding="utf-8") as f:
-        return {row["cell_id"] for row in csv.DictReader(f) if row.get("cell_id")}
+        return []
+    lines = rows(path)
+    if not lines or name not in lines[0]:
+        return []
+    j = lines[0].index(name)
+    return [line[j] for line in lines[1:]]
+
+
+def done_ids(path: Union[str, Path]) -> Set[str]:
+    """The ``cell_id`` of every complete row of the CSV table ``path`` (empty if there is no table)."""
+    return {cell for cell in column(path, "cell_id") if cell}
+
+
+def owner_text(dest: Path) -> str:
+    """``' (written from FILE)'`` if the folder names the sweep file of its table, else ``''``."""
+    try:
+        return f" (written from {json.loads((dest / OWNER_NAME).read_text())['spec']})"
+    except (OSError, ValueError, KeyError, TypeError):
+        return ""
+
+
+def check_belongs(csv_path: Path, source: Any, expected: str, key: str = "spec_hash",
+                  advice: str = "they do not belong together") -> None:
+    """Refuse a table any of whose rows belongs to another sweep (another ``spec_hash``, or its FMUs
+    another ``fmus_hash``), naming both; a table without the column is refused as well."""
+    if not csv_path.is_file() or not column(csv_path, "cell_id"):
+        return
+    found = set(column(csv_path, key))
+    if found == {expected}:
+        return
+    theirs = ", ".join(sorted(found)) if found else f"none: no {key} column, an older table"
+    raise TableError(
+        f"{csv_path} belongs to another sweep{owner_text(csv_path.parent)}: its {key} is {theirs}, that of "
+        f"{source} is {expected}: {advice}")
 
 
 def _typed(texts: Sequence[str]) -> List[Any]:
@@ -99,11 +177,10 @@ def _typed(texts: Sequence[str]) -> List[Any]:
 
 def read_columns(path: Union[str, Path]) -> Dict[str, List[Any]]:
     """The CSV table ``path`` as ``{column: typed values}``, in file order."""
-    with open(path, newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
-    if not rows:
+    lines = rows(path)
+    if not lines:
         return {}
-    names, body = rows[0], rows[1:]
+    names, body = lines[0], lines[1:]
     return {name: _typed([r[i] for r in body]) for i, name in enumerate(names)}
 
 

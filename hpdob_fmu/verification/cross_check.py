@@ -75,6 +75,11 @@ def write_bundle(fmu_dir: Path, dest: Path) -> List[Path]:
 
     fmu_dir, dest = Path(fmu_dir), Path(dest)
     flavour = detect(fmu_dir)
+    for name in FMU_NAMES:  # before anything is written: a renamed FMU would go under the wrong model
+        model = model_description(fmu_dir / f"{name}.fmu").modelName
+        if model != name:
+            raise SystemDefinitionError(f"{fmu_dir / f'{name}.fmu'}: its model is {model!r}, not {name!r}: "
+                                        "a renamed FMU cannot be bundled under another model's folder")
     written = []
     for name in FMU_NAMES:
         fmu = fmu_dir / f"{name}.fmu"
