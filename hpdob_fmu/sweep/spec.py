@@ -261,6 +261,8 @@ def parameter_variable(name: str, components: Mapping[str, str], where: str):
 def check_value(name: str, value: Any, components: Mapping[str, str], where: str) -> Value:
     """``value`` checked (and converted) for ``"component.parameter"`` against its declared bound."""
     variable = parameter_variable(name, components, where)
+    if isinstance(value, str):  # TOML has numbers and Booleans: a text is a mistake, not a number to parse
+        raise SweepError(f"{where}: {name} = {value!r} is a text; write the {variable.type} without quotes")
     try:
         return fmu_variables.check_parameter(variable, value)
     except ParameterError as error:
