@@ -13,13 +13,14 @@ from __future__ import annotations
 import datetime
 import importlib
 import os
+import signal
 import sys
 import tempfile
 import traceback
 from pathlib import Path
 from typing import Optional, Sequence
 
-from .commands.inputs import OneLineParser, take_written
+from .commands.inputs import OneLineParser, complete_unannounced
 from .core.errors import HpdobError
 
 # One list of command modules; each defines register(subparsers) -> None.
@@ -77,22 +78,34 @@ def one_line(text: str) -> str:
     return "; ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
+def _interrupted(own: bool) -> int:
+    """130; for the process's own command line, further Ctrl-Cs are ignored from here to its exit (one
+    still pending, e.g. re-raised by a library's handler, would end the process by the signal instead)."""
+    if own:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return EXIT_INTERRUPTED
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of the ``hpdob-fmu`` console script; returns the exit code."""
+    own = argv is None  # this process's command line (not a call from Python code)
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = make_parser()
-    args = parser.parse_args(argv)
-    take_written()  # files noted by an earlier command in this process
+    try:
+        args = make_parser().parse_args(argv)
+    except KeyboardInterrupt:  # while the commands' modules are imported
+        print("hpdob-fmu: interrupted", file=sys.stderr)
+        return _interrupted(own)
+    complete_unannounced()  # files noted by an earlier command in this process
     try:
         return int(args.run(args) or 0)
     except (HpdobError, OSError) as error:
         print(f"hpdob-fmu {args.command}: error: {one_line(str(error))}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
-        done = take_written()
+        done = complete_unannounced()
         kept = f"; complete before it: {', '.join(map(str, done))}" if done else ""
         print(f"hpdob-fmu {args.command}: interrupted{kept}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupted(own)
     except Exception as error:  # a bug: one line, the traceback in a file
         try:
             where = f"full report in {crash_report(args.command, argv)}"

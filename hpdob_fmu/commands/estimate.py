@@ -190,7 +190,6 @@ def run(args: argparse.Namespace) -> int:
         time_tolerance=args.time_tolerance, progress=progress, sink=collector,
     )
     names = ",".join(spec.label for spec in specs)
-    inputs.written(result.output)
     print(f"{result.rows} rows, Ts = {result.Ts!r} s, {names} -> {result.output}")
     if collector is not None:
         from ..estimation.noise_report import parse_windows, write_report

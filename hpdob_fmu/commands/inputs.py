@@ -27,6 +27,7 @@ import zipfile
 from pathlib import Path
 from typing import Callable, Iterable, List, Optional, Sequence
 
+from ..atomic import take_completed
 from ..core.errors import UsageError
 from ..core.parameters import BOOLEAN_TEXTS, BOUNDS, bound_text, check
 
@@ -190,19 +191,19 @@ def same_file(a: Path, b: Path) -> bool:
 
 # -- results that a late Ctrl-C must not hide -------------------------------------------------------
 
-_written: List[Path] = []
+_announced: List[Path] = []
 
 
-def written(path: Path) -> Path:
-    """Note that the complete file ``path`` was written (said again if the command is interrupted later)."""
-    _written.append(Path(path))
+def announced(path: Path) -> Path:
+    """Note that the command has itself told where the file ``path`` is (not said again after Ctrl-C)."""
+    _announced.append(Path(path))
     return Path(path)
 
 
-def take_written() -> List[Path]:
-    """The files noted by :func:`written` since the last call (and forget them)."""
-    files = list(_written)
-    _written.clear()
+def complete_unannounced() -> List[Path]:
+    """The files completed since the last call that the command has not named (and forget both lists)."""
+    files = [p for p in take_completed() if p not in _announced]
+    _announced.clear()
     return files
 
 

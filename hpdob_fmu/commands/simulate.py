@@ -100,11 +100,11 @@ def run(args: argparse.Namespace) -> int:
             what = f"{len(partial)} rows recorded before the {'interruption' if interrupted else 'failure'}"
             try:
                 write_csv(kept, partial)
-                print(f"hpdob-fmu simulate: {what} are in {kept}", file=sys.stderr)
+                print(f"hpdob-fmu simulate: {what} are in {inputs.announced(kept)}", file=sys.stderr)
             except OSError as write_error:  # report it, then the failure itself
                 print(f"hpdob-fmu simulate: the {what} could not be written: {write_error}", file=sys.stderr)
         raise
-    inputs.written(write_csv(output, result))
+    write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
         from ..cosim.plotting import plot_result

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..sweep import table
 from . import inputs
 
 
@@ -42,11 +43,16 @@ def run(args: argparse.Namespace) -> int:
     inputs.input_file("SPEC", args.spec, (".toml",))
     inputs.dest_folder("--dest", args.dest)
     inputs.existing_folder("--fmu-dir", args.fmu_dir)
-    out = run_sweep(args.spec, args.dest, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
-                    progress=args.progress, log=lambda line: print(line, flush=True),
-                    max_cells=args.max_cells or MAX_CELLS, new_table=args.new_table)
-    inputs.written(out.csv)
-    inputs.written(out.parquet)
+    try:
+        out = run_sweep(args.spec, args.dest, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
+                        progress=args.progress, log=lambda line: print(line, flush=True),
+                        max_cells=args.max_cells or MAX_CELLS, new_table=args.new_table)
+    except KeyboardInterrupt:  # every finished cell is a row of the table: say so
+        csv_path = args.dest / table.CSV_NAME
+        if csv_path.is_file():
+            inputs.say("sweep", f"{len(table.done_ids(csv_path))} finished cells are rows of "
+                       f"{inputs.announced(csv_path)}: the same command resumes the sweep")
+        raise
     counts = ", ".join(f"{n} {status}" for status, n in sorted(out.statuses.items())) or "nothing run"
     print(f"{out.cells} cells ({out.skipped} skipped, {counts}; {out.executor}, {out.flavour or '-'} FMUs, "
           f"{out.seconds:.1f} s) -> {out.csv}, {out.parquet}")

@@ -7,6 +7,8 @@ from typing import Optional, Union
 
 import numpy as np
 
+from ..atomic import replaced_when_complete
+
 PLOT_EXTENSIONS = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
 """The file types :func:`plot_result` writes (those of matplotlib's Agg, PDF, SVG and PS backends)."""
 
@@ -32,6 +34,9 @@ def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str]
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with replaced_when_complete(path) as partial:  # never a half-written figure under its name
+            fig.savefig(partial, dpi=110, format=Path(path).suffix.lstrip(".").lower() or None)
+    finally:
+        plt.close(fig)
     return Path(path)
