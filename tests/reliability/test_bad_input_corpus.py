@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
-import json
 import shutil
 import zipfile
 from collections import Counter
@@ -129,6 +128,10 @@ def simulate_cases() -> List[Case]:
         ("system-not-xml", "{w}/garbage.ssd", "garbage.ssd"),
     ) + tuple((f"ssd-{name}", f"{{w}}/{name}.ssd", culprit) for name, culprit in SSD_CORRUPTIONS_CULPRIT.items()):
         cases.append(Case(c, kind, (c, path, "--fmu-dir", "{w}/fmus", "--stop-time", "0.01"), FAILED, culprit))
+    for kind, folder, culprit in (("fmus-an-fmu-is-a-folder", "{w}/folder_fmus", "is a folder"),
+                                  ("fmus-an-fmu-is-not-a-zip", "{w}/text_fmus", "not a zip"),
+                                  ("fmus-an-fmu-is-missing", "{w}/specs", "does not exist")):
+        cases.append(Case(c, kind, (c, "{w}/pd.ssd", "--fmu-dir", folder, "--stop-time", "0.01"), FAILED, culprit))
     for kind, path, culprit in (
         ("output-parquet", "{w}/out.parquet", "unknown extension"), ("output-xyz", "{w}/out.xyz", "unknown extension"),
         ("output-no-extension", "{w}/out", "unknown extension"), ("output-the-system", "{w}/pd.ssd", "--output-file"),
@@ -439,6 +442,10 @@ def world(tmp_path_factory, fmu_dir) -> Path:
     shutil.copytree(fmu_dir, w / "other_fmus")
     with zipfile.ZipFile(w / "other_fmus" / "HPDOb2.fmu", "a") as archive:
         archive.writestr("documentation/extra.txt", "these are other FMUs")
+    (w / "folder_fmus").mkdir()
+    (w / "folder_fmus" / "ServoPlant.fmu").mkdir()
+    (w / "text_fmus").mkdir()
+    (w / "text_fmus" / "ServoPlant.fmu").write_text("not a zip")
     shutil.copytree(fmu_dir, w / "renamed_fmus")
     shutil.copyfile(fmu_dir / "HPDOb2.fmu", w / "renamed_fmus" / "HPDOb1.fmu")
     return w
@@ -485,11 +492,33 @@ def test_bad_input_is_one_line_naming_the_culprit(case, world, monkeypatch, tmp_
     assert not list(tmp_path.iterdir())  # and nothing was written beside
 
 
+FAMILIES = (  # family of docs/reliability.md's table: the kinds it holds (by prefix)
+    ("number", ("not-finite", "not-a-number", "not-positive", "not-an-integer", "out-of-range", "out-of-bound",
+                "too-large", "grid-", "off-grid-", "repeated", "bad-window")),
+    ("Boolean", ("not-a-boolean",)),
+    ("word", ("unknown-", "no-command", "native-option", "one-axis", "start-values-", "bad-start-value")),
+    ("input file", ("system-", "log-", "spec-missing", "spec-is-a-folder", "spec-extension", "fmu-missing",
+                    "fmu-is-a-folder", "fmu-not-a-zip", "fmu-zip-not-fmu", "fmu-dir-", "fmus-")),
+    ("file contents", ("ssd-", "spec-", "renamed-fmu")),
+    ("output path", ("output-", "plot-", "dest-", "no-table")),
+    ("sweep table", ("resume-", "other-", "damaged-")),
+)
+
+
+def family(kind: str) -> str:
+    """The family of a kind of wrongness (the first whose prefixes match)."""
+    return next(name for name, prefixes in FAMILIES if kind.startswith(prefixes))
+
+
 def test_counts_by_command_and_kind():
     """The corpus is at least 200 cases over every command (the counts of docs/reliability.md)."""
     by_command = Counter(case.command for case in CASES)
-    print(json.dumps({"total": len(CASES), "by_command": dict(sorted(by_command.items())),
-                      "by_kind": dict(Counter(case.kind.split("-")[0] for case in CASES).most_common())}, indent=1))
+    matrix = Counter((case.command, family(case.kind)) for case in CASES)
+    names = [name for name, _ in FAMILIES]
+    print(f"\n| command | {' | '.join(names)} | all |\n|---|{'---|' * (len(names) + 1)}")
+    for command in sorted(by_command):
+        print(f"| `{command}` | " + " | ".join(str(matrix[command, n] or "") for n in names) + f" | {by_command[command]} |")
+    print("| all | " + " | ".join(str(sum(matrix[c, n] for c in by_command)) for n in names) + f" | {len(CASES)} |")
     assert len(CASES) >= 200
     assert set(by_command) >= {c.rsplit(".", 1)[1].replace("_", "-") for c in cli.COMMAND_MODULES}
     assert len({case.argv for case in CASES}) == len(CASES)  # no case twice
