@@ -241,7 +241,7 @@ def importer_throughput(dirs: dict, sizes: dict) -> dict:
 C_BENCH = ROOT / "benchmarks" / "native"
 
 
-C_MODEL = ROOT / "fmu_src" / "native" / "model"
+C_MODEL_LIBRARY = ROOT / "fmu_src" / "native" / "model_library"
 
 
 def c_observer(sizes: dict) -> dict:
@@ -249,7 +249,7 @@ def c_observer(sizes: dict) -> dict:
     micro-benchmark), compiled with the library's flags by the native flavour's compiler; its
     median ns per sample for every order (HPDOb2 is order 2)."""
     source = C_BENCH / "observer_step.c"
-    if not source.is_file() or not C_MODEL.is_dir():
+    if not source.is_file() or not C_MODEL_LIBRARY.is_dir():
         return {"skipped": "no C micro-benchmark (benchmarks/native/observer_step.c) in this checkout"}
     try:
         from hpdob_fmu.fmus.native.toolchain import CFLAGS, find_cc
@@ -259,7 +259,7 @@ def c_observer(sizes: dict) -> dict:
         return {"skipped": f"no C compiler: {error}"}
     with tempfile.TemporaryDirectory(prefix="hpdob-cbench-") as tmp:
         exe = Path(tmp) / "observer_step"
-        build = [*cc, *CFLAGS, f"-I{C_MODEL}", str(source), *map(str, sorted(C_MODEL.glob("hpdob_*.c"))),
+        build = [*cc, *CFLAGS, f"-I{C_MODEL_LIBRARY}", str(source), *map(str, sorted(C_MODEL_LIBRARY.glob("hpdob_*.c"))),
                  "-o", str(exe), "-lm"]
         subprocess.run(build, check=True, capture_output=True, text=True)
         run = [str(exe), str(sizes["c_samples"]), str(sizes["repeats"])]
@@ -269,8 +269,8 @@ def c_observer(sizes: dict) -> dict:
         fields = dict(f.split("=", 1) for f in line.split() if "=" in f)
         if "order" in fields:
             orders[int(fields["order"])] = float(fields["ns_per_sample"])
-    command = " ".join([Path(cc[-1]).name if len(cc) == 1 else " ".join(cc[-3:]), *CFLAGS, "-I fmu_src/native/model",
-                        "benchmarks/native/observer_step.c fmu_src/native/model/hpdob_*.c -o observer_step -lm && "
+    command = " ".join([Path(cc[-1]).name if len(cc) == 1 else " ".join(cc[-3:]), *CFLAGS, "-I fmu_src/native/model_library",
+                        "benchmarks/native/observer_step.c fmu_src/native/model_library/hpdob_*.c -o observer_step -lm && "
                         f"./observer_step {sizes['c_samples']} {sizes['repeats']}"])
     return {"command": command, "ns_per_sample": orders[2], "ns_per_sample_by_order": orders,
             "samples": sizes["c_samples"], "repeats": sizes["repeats"]}

@@ -2,8 +2,8 @@
  *
  * Build and run from the repository root (the flags of the model library):
  *
- *   cc -std=c99 -Wall -Wextra -pedantic -O2 -ffp-contract=off -I fmu_src/native/model \
- *      benchmarks/native/observer_step.c fmu_src/native/model/hpdob_*.c -o observer_step -lm
+ *   cc -std=c99 -Wall -Wextra -pedantic -O2 -ffp-contract=off -I fmu_src/native/model_library \
+ *      benchmarks/native/observer_step.c fmu_src/native/model_library/hpdob_*.c -o observer_step -lm
  *   ./observer_step [calls per run, default 10000000] [runs, default 5]
  *
  * Each run times `calls` consecutive steps of one observer (the state of one step feeds the next,

@@ -2,7 +2,7 @@
  *
  * An instance holds the values of all variables (one double per variable, in value-reference
  * order: Integer and Boolean values are exact in a double), the model's own data (parameters and
- * state structs of fmu_src/native/model, laid out by the per-FMU glue in models/<Name>.c), the
+ * state structs of fmu_src/native/model_library, laid out by the per-FMU glue in fmus/<Name>.c), the
  * co-simulation bookkeeping (start and stop time, sample counter, end of the last step) and the
  * logging switches.  Everything is allocated at instantiation; a doStep works on a second copy
  * of values and data and commits it by swapping only when the whole step succeeded, so a refused
@@ -49,7 +49,7 @@ typedef enum { HPDOB_LOG_OK, HPDOB_LOG_WARNING, HPDOB_LOG_DISCARD, HPDOB_LOG_ERR
 
 struct HpdobInstance;
 
-/* The per-FMU glue (models/<Name>.c): its variable table and three hooks over caller-owned data. */
+/* The per-FMU glue (fmus/<Name>.c): its variable table and three hooks over caller-owned data. */
 typedef struct {
     const char *name;             /* model identifier */
     const char *token;            /* GUID / instantiation token (generated) */
@@ -105,7 +105,7 @@ typedef struct HpdobInstance {
     unsigned char *next_data;
 } HpdobInstance;
 
-/* The one model of this FMU, defined by the glue models/<Name>.c. */
+/* The one model of this FMU, defined by the glue fmus/<Name>.c. */
 extern const HpdobModel hpdob_model;
 
 /* Lifecycle.  NULL on failure to allocate.  */

@@ -2,7 +2,7 @@
 
 * :func:`variables_header` -- ``hpdob_variables.h`` of one FMU: its variable table (names, value
   references, types, causality, start values, bounds with the Python flavour's message wording),
-  the value-reference macros ``HPDOB_VR_<name>`` the glue ``models/<Name>.c`` uses, and the token.
+  the value-reference macros ``HPDOB_VR_<name>`` the glue ``fmus/<Name>.c`` uses, and the token.
 * :func:`timing_header` -- ``hpdob_timing.h``: ``STEP_RTOL``, ``GRID_TOLERANCE`` and ``TIME_RTOL``
   read from the PythonFMU flavour's sources (``fmu_src/*.py``), so both flavours apply the same
   tolerances and nobody retypes them.

@@ -2,8 +2,8 @@
 
 For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
 
-1. **Sources.** The model library ``fmu_src/native/model``, the instance core and the FMI layer of
-   the version (``fmu_src/native/fmi``), the glue ``fmu_src/native/models/<Name>.c``, and the
+1. **Sources.** The model library ``fmu_src/native/model_library``, the instance core and the FMI layer of
+   the version (``fmu_src/native/fmi``), the glue ``fmu_src/native/fmus/<Name>.c``, and the
    generated ``hpdob_timing.h`` and ``hpdob_variables.h`` (:mod:`.codegen`) are staged in one flat
    folder; they are also the FMU's ``sources/``.
 2. **Binaries.** :func:`.toolchain.compile_binary` for each target triple (default: this machine's;
@@ -35,9 +35,9 @@ from . import model_description
 from . import toolchain
 
 NATIVE_SRC = codegen.PYTHON_FMU_SRC / "native"
-MODEL_DIR = NATIVE_SRC / "model"
+MODEL_LIBRARY_DIR = NATIVE_SRC / "model_library"
 FMI_DIR = NATIVE_SRC / "fmi"
-MODELS_DIR = NATIVE_SRC / "models"
+FMU_GLUE_DIR = NATIVE_SRC / "fmus"
 FMI_VERSIONS = (2, 3)
 
 
@@ -45,12 +45,12 @@ def source_files(name: str, fmi_version: int) -> List[Path]:
     """The repository's C sources and headers that go into FMU ``name`` (generated headers excluded)."""
     if fmi_version not in FMI_VERSIONS:
         raise UsageError(f"--fmi-version must be one of {FMI_VERSIONS}, not {fmi_version!r}")
-    glue = MODELS_DIR / f"{name}.c"
+    glue = FMU_GLUE_DIR / f"{name}.c"
     if not glue.is_file():
         raise UsageError(f"no native glue {glue.relative_to(codegen.PYTHON_FMU_SRC)} for FMU {name!r}")
-    files = sorted(MODEL_DIR.glob("*.[ch]"))
+    files = sorted(MODEL_LIBRARY_DIR.glob("*.[ch]"))
     files += [FMI_DIR / "hpdob_instance.h", FMI_DIR / "hpdob_instance.c", FMI_DIR / f"hpdob_fmi{fmi_version}.c"]
-    files += sorted(MODELS_DIR.glob("*.h")) + [glue]
+    files += sorted(FMU_GLUE_DIR.glob("*.h")) + [glue]
     return files
 
 

@@ -1,5 +1,5 @@
 /* Test entry points of the native model library: the struct sizes the C compiler sees (so that the
- * ctypes mirrors of tests/native/model/model_lib.py are checked against the headers), and the
+ * ctypes mirrors of tests/native/model_library/model_lib.py are checked against the headers), and the
  * monolithic closed loop of hpdob_fmu/cosim/reference.py composed of the library's functions. */
 #include <stddef.h>
 #include <stdint.h>

@@ -1,7 +1,7 @@
 """Build the native model library into a shared object and bind it with ctypes (test helper).
 
-The ``ctypes`` structures below repeat the layouts of ``fmu_src/native/model/*.h``; the struct
-sizes the C compiler reports (``hpdob_test_sizeof`` in ``tests/native/model/model_entry.c``) make a
+The ``ctypes`` structures below repeat the layouts of ``fmu_src/native/model_library/*.h``; the struct
+sizes the C compiler reports (``hpdob_test_sizeof`` in ``tests/native/model_library/model_entry.c``) make a
 drift fail loudly, and a field out of order fails the bit-for-bit comparisons.
 """
 
@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[3]
-MODEL_DIR = REPO / "fmu_src" / "native" / "model"
+MODEL_LIBRARY_DIR = REPO / "fmu_src" / "native" / "model_library"
 ENTRY = Path(__file__).resolve().parent / "model_entry.c"
 CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-O2", "-ffp-contract=off"]
 
@@ -29,7 +29,7 @@ c_double, c_int, c_int32, c_int64, c_uint32, c_uint64 = (
 
 
 def model_sources() -> list[Path]:
-    return sorted(MODEL_DIR.glob("*.c"))
+    return sorted(MODEL_LIBRARY_DIR.glob("*.c"))
 
 
 def system_cc() -> str | None:
@@ -46,7 +46,7 @@ def zig_cc() -> list[str] | None:
 def compile_library(cc: list[str], out: Path, extra_sources=(), extra_flags=()) -> Path:
     """Compile every model source (and ``extra_sources``) into the shared object ``out``."""
     sources = [str(p) for p in model_sources()] + [str(p) for p in extra_sources]
-    cmd = [*cc, *CFLAGS, *extra_flags, "-fPIC", "-shared", "-I", str(MODEL_DIR), *sources, "-o", str(out), "-lm"]
+    cmd = [*cc, *CFLAGS, *extra_flags, "-fPIC", "-shared", "-I", str(MODEL_LIBRARY_DIR), *sources, "-o", str(out), "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return out
 

@@ -23,7 +23,7 @@ from hpdob_fmu.core import controller, observers, parameters, plant
 from . import model_lib as cm
 
 GENERATOR = cm.REPO / "build_scripts" / "write_bounds_header.py"
-HEADER = cm.MODEL_DIR / "hpdob_bounds.h"
+HEADER = cm.MODEL_LIBRARY_DIR / "hpdob_bounds.h"
 D = parameters.DEFAULTS
 
 
@@ -36,7 +36,7 @@ def load_generator():
 
 def test_bounds_header_is_current():
     assert HEADER.read_text() == load_generator().render(), (
-        "fmu_src/native/model/hpdob_bounds.h is stale: run python build_scripts/write_bounds_header.py")
+        "fmu_src/native/model_library/hpdob_bounds.h is stale: run python build_scripts/write_bounds_header.py")
 
 
 def test_generator_check_mode_reports_a_stale_header(tmp_path, monkeypatch, capsys):

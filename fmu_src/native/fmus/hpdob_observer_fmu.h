@@ -1,5 +1,5 @@
 /* The glue of the three observer FMUs (ConventionalDOb, HPDOb1, HPDOb2), the twin of
- * fmu_src/plumbing.py's ObserverSlave: included once by models/<Name>.c after it defined
+ * fmu_src/plumbing.py's ObserverSlave: included once by fmus/<Name>.c after it defined
  * HPDOB_OBSERVER_ORDER and included its generated hpdob_variables.h.
  *
  * Sample 0 (the preview before the first doStep, and the first doStep itself) is

@@ -1,6 +1,6 @@
 """Every configuration in models/ as a closed loop of C model calls against the Python reference, bit for bit.
 
-``hpdob_test_closed_loop`` (tests/native/model/model_entry.c) makes the calls of
+``hpdob_test_closed_loop`` (tests/native/model_library/model_entry.c) makes the calls of
 ``hpdob_fmu.cosim.reference.simulate`` with the C library: plant + sensor, observer, PD controller, under
 both schedules.  Every recorded field (measured and true q, qd, u_applied, tau_d, tau_hat,
 tau_hat_p, delta_hat, u, q_ref, qd_ref) must be equal to the last bit.

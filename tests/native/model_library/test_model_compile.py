@@ -37,9 +37,9 @@ def test_each_header_compiles_alone(cc, tmp_path):
     """Each header is self-contained: it compiles as the only include of a translation unit."""
     if cc is None:
         pytest.skip("compiler not available (system cc not on PATH, or the ziglang package not installed)")
-    for header in sorted(cm.MODEL_DIR.glob("*.h")):
+    for header in sorted(cm.MODEL_LIBRARY_DIR.glob("*.h")):
         unit = tmp_path / f"{header.stem}_alone.c"
         unit.write_text(f'#include "{header.name}"\nint hpdob_header_check(void);\nint hpdob_header_check(void) {{ return 0; }}\n')
-        cmd = [*cc, *cm.CFLAGS, "-I", str(cm.MODEL_DIR), "-c", str(unit), "-o", str(tmp_path / "out.o")]
+        cmd = [*cc, *cm.CFLAGS, "-I", str(cm.MODEL_LIBRARY_DIR), "-c", str(unit), "-o", str(tmp_path / "out.o")]
         result = subprocess.run(cmd, capture_output=True, text=True)
         assert result.returncode == 0 and result.stderr == "", (header.name, result.stderr)

@@ -13,7 +13,7 @@ from hpdob_fmu.core import controller, observers, plant
 
 from . import model_lib as cm
 
-README = cm.MODEL_DIR / "README.md"
+README = cm.MODEL_LIBRARY_DIR / "README.md"
 HARNESS = cm.ENTRY.parent / "embedded_harness.c"
 
 
@@ -39,7 +39,7 @@ def loop_output(tmp_path_factory):
     snippet = tmp / "embedded_loop.c"
     snippet.write_text(readme_snippet())
     exe = tmp / "embedded_loop"
-    cmd = [cc, *cm.CFLAGS, "-I", str(cm.MODEL_DIR), f'-DHPDOB_EMBEDDED_SNIPPET="{snippet}"', str(HARNESS),
+    cmd = [cc, *cm.CFLAGS, "-I", str(cm.MODEL_LIBRARY_DIR), f'-DHPDOB_EMBEDDED_SNIPPET="{snippet}"', str(HARNESS),
            *map(str, cm.model_sources()), "-o", str(exe), "-lm"]
     build = subprocess.run(cmd, capture_output=True, text=True)
     assert build.returncode == 0 and build.stderr == "", build.stderr

@@ -18,7 +18,7 @@ def test_benchmark_runs_every_order_and_reports_its_medians(tmp_path):
     if cc is None:
         pytest.skip("no system C compiler (cc) on PATH")
     exe = tmp_path / "observer_step"
-    build = subprocess.run([cc, *cm.CFLAGS, "-I", str(cm.MODEL_DIR), str(BENCHMARK), *map(str, cm.model_sources()),
+    build = subprocess.run([cc, *cm.CFLAGS, "-I", str(cm.MODEL_LIBRARY_DIR), str(BENCHMARK), *map(str, cm.model_sources()),
                             "-o", str(exe), "-lm"], capture_output=True, text=True)
     assert build.returncode == 0 and build.stderr == "", build.stderr
     run = subprocess.run([str(exe), "20000", "3"], capture_output=True, text=True, check=True)
