@@ -30,7 +30,8 @@ def register(subparsers) -> None:
     parser.add_argument("--Ts", type=inputs.finite, default=DEFAULTS["Ts"], help="sampling period [s]")
     parser.add_argument("--Kp", type=inputs.finite, default=DEFAULTS["Kp"], help="PD proportional gain [1/s2]")
     parser.add_argument("--Kd", type=inputs.finite, default=DEFAULTS["Kd"], help="PD derivative gain [1/s]")
-    parser.add_argument("--resolution", type=inputs.count(4), default=80, help="observer gains in the stability map (>= 4)")
+    parser.add_argument("--resolution", type=inputs.count(4, 4000), default=80,
+                        help="observer gains in the stability map (4 to 4000)")
     parser.set_defaults(run=run)
 
 

@@ -25,7 +25,7 @@ import pytest
 from hpdob_fmu import cli
 from hpdob_fmu.sweep import table
 from hpdob_fmu.sweep.driver import run_sweep
-from .reliability_helpers import MODELS
+from .reliability_helpers import MODELS, ROOT
 
 USAGE, FAILED = 2, 1
 
@@ -205,6 +205,7 @@ def analyze_cases() -> List[Case]:
     for option in ("--J", "--b", "--bn", "--Ts", "--Kp", "--Kd"):
         cases += [x for x in numbers(c, base, option) if x.argv[-1] in ("nan", "inf", "-inf", "abc", "")]
     cases += integers(c, base, "--resolution", 4)
+    cases.append(Case(c, "too-large", (c, *base, "--resolution", "100000000"), USAGE, "--resolution"))
     cases += dests(c, ())
     cases.append(Case(c, "out-of-bound", (c, *base, "--J", "-1"), FAILED, "J = -1.0"))
     return cases
@@ -515,10 +516,17 @@ def test_counts_by_command_and_kind():
     by_command = Counter(case.command for case in CASES)
     matrix = Counter((case.command, family(case.kind)) for case in CASES)
     names = [name for name, _ in FAMILIES]
-    print(f"\n| command | {' | '.join(names)} | all |\n|---|{'---|' * (len(names) + 1)}")
+    lines = [f"| command | {' | '.join(names)} | all |", f"|---|{'---|' * (len(names) + 1)}"]
     for command in sorted(by_command):
-        print(f"| `{command}` | " + " | ".join(str(matrix[command, n] or "") for n in names) + f" | {by_command[command]} |")
-    print("| all | " + " | ".join(str(sum(matrix[c, n] for c in by_command)) for n in names) + f" | {len(CASES)} |")
+        label = f"`{command}`" + (" (no or unknown command)" if command == "hpdob-fmu" else "")
+        lines.append(f"| {label} | " + " | ".join(str(matrix[command, n] or "") for n in names)
+                     + f" | {by_command[command]} |")
+    lines.append("| all | " + " | ".join(str(sum(matrix[c, n] for c in by_command)) for n in names)
+                 + f" | {len(CASES)} |")
+    print("\n" + "\n".join(lines))
+    doc = (ROOT / "docs" / "reliability.md").read_text()
+    assert "\n".join(lines) in doc and f"holds the rules: {len(CASES)} bad command lines" in doc, \
+        "docs/reliability.md: paste the table printed by this test (-s)"
     assert len(CASES) >= 200
     assert set(by_command) >= {c.rsplit(".", 1)[1].replace("_", "-") for c in cli.COMMAND_MODULES}
     assert len({case.argv for case in CASES}) == len(CASES)  # no case twice
