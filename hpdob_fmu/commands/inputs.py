@@ -10,7 +10,9 @@ The rules, written once here and listed in docs/reliability.md:
 
 - numbers are finite; times and intervals > 0; counts integers in their range; the FMU
   parameters' bounds are those of :mod:`hpdob_fmu.core.parameters`;
-- Booleans have one spelling, :data:`~hpdob_fmu.core.parameters.BOOLEAN_TEXTS`;
+- Booleans have one spelling, :data:`~hpdob_fmu.core.parameters.BOOLEAN_TEXTS`, read by
+  :func:`~hpdob_fmu.core.parameters.parse_text` wherever a Boolean comes as text (``--start-values``,
+  SSP files);
 - an input file exists, is a file (not a folder) and has the right format (a zip that is not an
   FMU or an SSP package says so);
 - an output file lies in an existing folder, has a known extension and is none of the run's
@@ -25,11 +27,10 @@ import os
 import sys
 import zipfile
 from pathlib import Path
-from typing import Callable, Iterable, List, Optional, Sequence
+from typing import Callable, Iterable, List, Optional
 
 from ..atomic import take_completed
 from ..core.errors import UsageError
-from ..core.parameters import BOOLEAN_TEXTS, BOUNDS, bound_text, check
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -39,7 +40,8 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _number(text: str) -> float:
+def finite(text: str) -> float:
+    """A finite number."""
     try:
         value = float(text)
     except ValueError:
@@ -49,14 +51,9 @@ def _number(text: str) -> float:
     return value
 
 
-def finite(text: str) -> float:
-    """A finite number."""
-    return _number(text)
-
-
 def positive(text: str) -> float:
     """A finite number > 0 (times, intervals, tolerances)."""
-    value = _number(text)
+    value = finite(text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
     return value
@@ -75,41 +72,6 @@ def count(low: int, high: Optional[int] = None) -> Callable[[str], int]:
         return value
 
     return convert
-
-
-def parameter(name: str) -> Callable[[str], float]:
-    """A Real FMU parameter ``name`` inside its bound (:data:`~hpdob_fmu.core.parameters.BOUNDS`)."""
-    bound = BOUNDS.get(name)
-
-    def convert(text: str) -> float:
-        value = _number(text)
-        if bound is not None:
-            try:
-                check(name, value)
-            except ValueError:
-                raise argparse.ArgumentTypeError(f"{text!r} must be {bound_text(name)}") from None
-        return value
-
-    return convert
-
-
-def boolean(text: str) -> bool:
-    """``true``/``false``/``1``/``0`` (any case); anything else is refused with the spellings."""
-    try:
-        return BOOLEAN_TEXTS[text.strip().lower()]
-    except KeyError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a Boolean: write one of {', '.join(BOOLEAN_TEXTS)}") \
-            from None
-
-
-def distinct(values: Sequence, option: str) -> list:
-    """``values`` if no value repeats, else :class:`UsageError` naming the repeated one."""
-    seen = set()
-    for value in values:
-        if value in seen:
-            raise UsageError(f"{option}: {value!r} is given twice")
-        seen.add(value)
-    return list(values)
 
 
 # -- files ------------------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..core.errors import CosimError, SystemDefinitionError, UsageError
+from ..core.errors import CosimError, UsageError
 from ..cosim.plotting import PLOT_EXTENSIONS
 from ..cosim.reference import MASTER_SCHEDULES
 from ..cosim.results import RESULT_EXTENSIONS
