@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..sweep import table
 from . import inputs
 
 
@@ -42,6 +43,9 @@ def run(args: argparse.Namespace) -> int:
 
     inputs.input_file("SPEC", args.spec, (".toml",))
     inputs.existing_folder("--dest", args.dest)
+    if table.has_torn_row(args.dest / table.CSV_NAME):
+        inputs.say("sweep-maps", f"the last row of {args.dest / table.CSV_NAME} is torn (a sweep stopped while "
+                   "writing it): the maps leave it out, and the same sweep command runs its cell again")
     for path in write_sweep_maps(args.spec, args.dest, args.axes, args.metrics):
         print(path)
     return 0
