@@ -133,7 +133,7 @@ def simulate_cases() -> List[Case]:
                                   ("fmus-an-fmu-is-missing", "{w}/specs", "does not exist")):
         cases.append(Case(c, kind, (c, "{w}/pd.ssd", "--fmu-dir", folder, "--stop-time", "0.01"), FAILED, culprit))
     for kind, path, culprit in (
-        ("output-parquet", "{w}/out.parquet", "unknown extension"), ("output-xyz", "{w}/out.xyz", "unknown extension"),
+        ("output-txt", "{w}/out.txt", "unknown extension"), ("output-xyz", "{w}/out.xyz", "unknown extension"),
         ("output-no-extension", "{w}/out", "unknown extension"), ("output-the-system", "{w}/pd.ssd", "--output-file"),
         ("output-an-fmu", "{w}/fmus/ServoPlant.fmu", "--output-file"),
         ("output-is-a-folder", "{w}/folder.csv", "is a folder"),
