@@ -79,10 +79,15 @@ def one_line(text: str) -> str:
 
 
 def _interrupted(own: bool) -> int:
-    """130; for the process's own command line, further Ctrl-Cs are ignored from here to its exit (one
-    still pending, e.g. re-raised by a library's handler, would end the process by the signal instead)."""
+    """130.  For the process's own command line the process ends here, its streams flushed: every
+    ``finally`` block has run, and a library that handles SIGINT itself (pyarrow's reader) may raise it
+    again during the interpreter's shutdown, which then ended the process as killed by the signal
+    (status -2) after the message."""
     if own:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        os._exit(EXIT_INTERRUPTED)
     return EXIT_INTERRUPTED
 
 

@@ -3,7 +3,10 @@
 Each run starts over an existing output; whenever the signal lands, the output afterwards is the old
 file or the complete new one (byte-identical to an uninterrupted run), the rows kept are a valid
 partial file that the command names, nothing is torn, no ``.partial`` file is left, there is no
-traceback, and a result that was complete before the Ctrl-C is named in the message.  The signal
+traceback, and a result that was complete before the Ctrl-C is named in the message.  (A signal that
+arrives before the interpreter has installed its handler, or after the command during the
+interpreter's shutdown, ends the process by the signal, status -2, with nothing on stderr; the output
+is then the old one or the complete one named on stdout, checked like the others.)  The signal
 times are drawn (seeded) over the length of an uninterrupted run of the same command, measured
 first; the CI run draws a few, ``-m slow`` many more.
 """
@@ -23,6 +26,10 @@ from .reliability_helpers import MODELS, hpdob_fmu_command
 
 OLD = b"an older result that must survive unless replaced whole\n"
 CI_RUNS, SLOW_RUNS = 1, 10
+KILLED = -subprocess.signal.SIGINT
+"""Status of a process ended by the signal itself: when it lands before the interpreter has installed
+its handler (nothing of the command ran: stderr empty, the old output left) or after the command ended,
+during the interpreter's shutdown (the result complete, and named on stdout)."""
 
 
 def _run(command: List[str], cwd: Path) -> Tuple[float, subprocess.CompletedProcess]:
@@ -33,20 +40,26 @@ def _run(command: List[str], cwd: Path) -> Tuple[float, subprocess.CompletedProc
 
 
 def _interrupted(command: List[str], cwd: Path, delay: float) -> Tuple[int, str]:
-    """Start ``command``, send SIGINT after ``delay`` s (unless it ended first); exit status and stderr."""
+    """Start ``command``, send SIGINT after ``delay`` s (unless it ended first); exit status and the
+    output (stderr, then stdout if the process was ended by the signal itself)."""
     process = subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         process.wait(timeout=delay)  # returns early if the command ends first
     except subprocess.TimeoutExpired:
         process.send_signal(subprocess.signal.SIGINT)
     try:
-        _, err = process.communicate(timeout=600)
+        out, err = process.communicate(timeout=600)
     finally:
         process.kill()
+    if process.returncode == -subprocess.signal.SIGINT:
+        assert err == b"", err  # never a traceback
+        return process.returncode, out.decode(errors="replace")
     return process.returncode, err.decode(errors="replace")
 
 
 def _check_messages(status: int, err: str) -> None:
+    if status == KILLED:  # before Python installed its handler, or after the command, at shutdown
+        return
     assert status in (0, 130), f"exit {status}: {err}"
     assert "Traceback" not in err and "internal error" not in err, err
     assert all(line.startswith("hpdob-fmu") for line in err.splitlines() if line.strip()), err
@@ -78,8 +91,8 @@ def _simulate(tmp_path, fmu_dir, runs, seed):
         assert result in (OLD, complete), f"torn result after {delay:.2f} s: {err}"
         if status == 0:
             assert result == complete
-        elif result == complete:  # finished before the Ctrl-C: said so
-            assert "out.csv" in err.splitlines()[-1], err
+        elif result == complete:  # finished before the Ctrl-C: said so (on stdout if killed at shutdown)
+            assert "out.csv" in (err.splitlines()[-1] if status == 130 else err), err
         kept = folder / "out_interrupted.csv"
         if kept.exists():  # the rows up to the Ctrl-C, a prefix of the complete result, named
             lines = kept.read_bytes().splitlines(keepends=True)
@@ -137,7 +150,7 @@ def _estimate(tmp_path, runs, seed):
         _check_messages(status, err)
         result = (folder / "est.csv").read_bytes()
         assert result in (OLD, complete), f"torn estimate after {delay:.2f} s: {err}"
-        if status == 0 or (status == 130 and result == complete):
+        if status == 0 or result == complete:
             assert result == complete and (status == 0 or "est.csv" in err), err
         assert not list(folder.glob("*.partial")), err
 
