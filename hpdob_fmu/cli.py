@@ -21,10 +21,12 @@ COMMAND_MODULES = (
     "hpdob_fmu.commands.check",
     "hpdob_fmu.commands.cross_check",
     "hpdob_fmu.commands.estimate",
+    "hpdob_fmu.commands.identify",
     "hpdob_fmu.commands.paper",
     "hpdob_fmu.commands.simulate",
     "hpdob_fmu.commands.sweep",
     "hpdob_fmu.commands.sweep_maps",
+    "hpdob_fmu.commands.tune",
     "hpdob_fmu.commands.verify",
 )
 
