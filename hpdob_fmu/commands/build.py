@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 
 from ..core.errors import UsageError
+from ..core.fmu_variables import FMU_NAMES
+from ..core.ssv import read_ssv, starts_for_fmus
 
 
 def register(subparsers) -> None:
@@ -34,11 +36,17 @@ def register(subparsers) -> None:
                         help="native FMI 3.0: the observers and the controller with Event Mode and a periodic input "
                         "clock 'tick' of interval Ts (same names; the ServoPlant stays unclocked; see "
                         "fmu_src/native/fmi/README.md)")
+    parser.add_argument("--parameters", type=Path, metavar="FILE.ssv",
+                        help="SSP parameter values (e.g. from identify or tune) as the FMUs' start values: NAME sets "
+                        "that parameter of every FMU that has it, FMU.NAME of that FMU only")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Build and print the path of each FMU."""
+    starts = None
+    if args.parameters is not None:
+        starts = starts_for_fmus(read_ssv(args.parameters), FMU_NAMES, str(args.parameters))
     if args.native:
         from ..fmus.native.fmu import build_native
 
@@ -46,14 +54,14 @@ def run(args: argparse.Namespace) -> int:
 
         paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
                              targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version),
-                             clocked=args.clocked)
+                             clocked=args.clocked, starts=starts)
     elif args.fmi_version != 2 or args.cc is not None or args.platforms or args.all_platforms or args.clocked:
         raise UsageError("--fmi-version 3, --cc, --platforms, --all-platforms and --clocked apply to the native "
                          "flavour only: add --native")
     else:
         from ..fmus.pythonfmu import build_all
 
-        paths = build_all(args.dest, names=args.names or None)
+        paths = build_all(args.dest, names=args.names or None, starts=starts)
     for path in paths:
         print(path)
     return 0

@@ -28,6 +28,7 @@ from .controller import ReferenceParams
 from .errors import format_number
 from .observers import gain_names
 from .plant import DisturbanceParams
+from .start_values import STARTS
 
 Value = Union[float, int, bool]
 
@@ -263,8 +264,27 @@ Before the first doStep: u = 0 (no sample taken yet), q_ref = q_ref(0), qd_ref =
     parameters.DEFAULTS["Ts"],
 )
 
+def with_start_values(declaration: FmuDeclaration, starts: Dict[str, Value]) -> FmuDeclaration:
+    """``declaration`` with the start values ``starts`` (parameter name -> value, already checked).
+
+    A fixed-step FMU given another ``Ts`` gets its ``DefaultExperiment`` step (and the stop time of
+    :data:`DEFAULT_SAMPLES` samples) from it.
+    """
+    if not starts:
+        return declaration
+    unknown = sorted(set(starts) - {v.name for v in declaration.variables if v.causality == "parameter"})
+    if unknown:
+        raise KeyError(f"{declaration.name} has no parameter {', '.join(unknown)}")
+    variables = tuple(v._replace(start=starts[v.name]) if v.name in starts else v for v in declaration.variables)
+    changed = declaration._replace(variables=variables)
+    if declaration.fixed_step and "Ts" in starts:
+        ts = float(starts["Ts"])
+        changed = changed._replace(step_size=ts, stop_time=DEFAULT_SAMPLES * ts)
+    return changed
+
+
 FMUS: Dict[str, FmuDeclaration] = {
-    d.name: d
+    d.name: with_start_values(d, STARTS.get(d.name, {}))
     for d in (
         _observer("ConventionalDOb", 0),
         _observer("HPDOb1", 1),

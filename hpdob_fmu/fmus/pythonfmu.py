@@ -45,7 +45,7 @@ import uuid
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
-from typing import Iterable, Iterator, List, Optional, Sequence, Tuple
+from typing import Any, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from .. import __version__
 from ..atomic import replaced_when_complete
@@ -99,9 +99,12 @@ def _bundle_sources() -> List[Tuple[str, Path]]:
     return files
 
 
-def bundle_name(fmu: str) -> str:
-    """Private package of FMU ``fmu``: ``_hpdob_fmu_<version>_<sha256 of all bundled sources>[:12]_<fmu>``."""
+def bundle_name(fmu: str, starts: Optional[Mapping[str, Any]] = None) -> str:
+    """Private package of FMU ``fmu``: ``_hpdob_fmu_<version>_<sha256 of all bundled sources (and the
+    build's start values)>[:12]_<fmu>``."""
     digest = hashlib.sha256()
+    if starts:
+        digest.update(start_values_source(fmu, starts).encode())
     slaves = [(f"{name}.py", FMU_SRC / f"{name}.py") for name in FMU_NAMES]
     for arcname, path in _bundle_sources() + slaves:
         digest.update(arcname.encode() + b"\0" + path.read_bytes() + b"\0")
@@ -109,8 +112,20 @@ def bundle_name(fmu: str) -> str:
     return f"_hpdob_fmu_{version}_{digest.hexdigest()[:12]}_{fmu}"
 
 
-def build_all(dest: Path, names: Optional[Iterable[str]] = None) -> List[Path]:
+def start_values_source(fmu: str, starts: Mapping[str, Any]) -> str:
+    """The bundle's ``core/start_values.py`` for FMU ``fmu`` with the start values ``starts``."""
+    body = ",\n".join(f"    {name!r}: {value!r}" for name, value in starts.items())
+    return (f'"""Start values of this {fmu} (given to hpdob-fmu build --parameters)."""\n\n'
+            f"STARTS: dict = {{{fmu!r}: {{\n{body},\n}}}}\n")
+
+
+def build_all(dest: Path, names: Optional[Iterable[str]] = None,
+              starts: Optional[Mapping[str, Mapping[str, Any]]] = None) -> List[Path]:
     """Build the FMUs ``names`` (default: all of :data:`FMU_NAMES`) into the folder ``dest``.
+
+    ``starts`` (FMU name -> parameter -> value, checked by :func:`hpdob_fmu.core.ssv.bind`) replaces
+    declared start values: in the model description, the slave's own defaults, the documentation
+    and the embedded results.
 
     Returns the paths of the written ``<Name>.fmu`` files, in the order of ``names``.
 
@@ -126,7 +141,7 @@ def build_all(dest: Path, names: Optional[Iterable[str]] = None) -> List[Path]:
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="hpdob_fmu_build_") as tmp:
-        return [_build_one(name, Path(tmp) / name, dest) for name in names]
+        return [_build_one(name, Path(tmp) / name, dest, dict((starts or {}).get(name, {}))) for name in names]
 
 
 def _stage_bundle(package: Path, bundle: str) -> None:
@@ -192,11 +207,13 @@ def _build_time_imports(stage: Path, bundle: str) -> Iterator[None]:
         sys.modules.update(hidden)
 
 
-def _stage(name: str, work: Path) -> Tuple[Path, str, Path]:
+def _stage(name: str, work: Path, starts: Optional[Mapping[str, Any]] = None) -> Tuple[Path, str, Path]:
     """``(stage, bundle, slave script)``: FMU ``name``'s bundle and slave written below ``work``."""
-    bundle = bundle_name(name)
+    bundle = bundle_name(name, starts)
     stage = work / "stage"
     _stage_bundle(stage / bundle, bundle)
+    if starts:
+        (stage / bundle / "core" / "start_values.py").write_text(start_values_source(name, starts))
     script = stage / f"{bundle}_slave.py"
     script.write_text(slave_source(name, bundle))
     return stage, bundle, script
@@ -218,11 +235,11 @@ def staged_slave(name: str, work: Path) -> Iterator[type]:
         yield getattr(importlib.import_module(f"{bundle}_slave"), name)
 
 
-def _build_one(name: str, work: Path, dest: Path) -> Path:
+def _build_one(name: str, work: Path, dest: Path, starts: Mapping[str, Any]) -> Path:
     from pythonfmu import FmuBuilder
 
-    declaration = fmu_variables.FMUS[name]
-    stage, bundle, script = _stage(name, work)
+    declaration = fmu_variables.with_start_values(fmu_variables.FMUS[name], starts)
+    stage, bundle, script = _stage(name, work, starts)
     docs = work / "docs"
     docs.mkdir()
     (docs / "index.html").write_text(documentation_html(declaration), encoding="utf-8")
@@ -244,7 +261,7 @@ def _build_one(name: str, work: Path, dest: Path) -> Path:
             elif info.filename.startswith("binaries/linux64/"):
                 data = patch_exit_bug(data)
             out.writestr(info.filename, data)
-        add_references(out, name)
+        add_references(out, name, starts)
     return target
 
 

@@ -35,7 +35,7 @@ import functools
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
-from typing import Dict, List, Mapping, NamedTuple, Optional, Sequence, Union
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -62,14 +62,18 @@ def _inputs_of(declaration: fmu_variables.FmuDeclaration) -> List[str]:
     return [v.name for v in declaration.variables if v.causality == "input"]
 
 
-def default_inputs(name: str) -> Dict[str, np.ndarray]:
-    """``{"time": ..., input: ...}`` of FMU ``name``'s default experiment (``n + 1`` rows)."""
+def default_inputs(name: str, starts: Optional[Mapping[str, Any]] = None) -> Dict[str, np.ndarray]:
+    """``{"time": ..., input: ...}`` of FMU ``name``'s default experiment (``n + 1`` rows); with
+    start values ``starts``, the experiment of that declaration (its ``Ts`` a multiple of the loop's)."""
     from ..cosim import configurations as cfg
     from ..cosim.reference import simulate
 
-    declaration = fmu_variables.FMUS[name]
+    declaration = fmu_variables.with_start_values(fmu_variables.FMUS[name], dict(starts or {}))
     n = n_steps(declaration)
     every = int(round(declaration.step_size / cfg.TS))  # loop samples per communication step
+    if every < 1 or abs(every * cfg.TS - declaration.step_size) > 1e-9 * declaration.step_size:
+        raise SystemDefinitionError(f"{name}: Ts = {declaration.step_size!r} s must be a whole multiple of the "
+                                    f"loop's {cfg.TS!r} s for its embedded results")
     loop = simulate(cfg.loop_config(cfg.BY_KEY[INPUT_CONFIGURATION]), every * n + 1, "gauss-seidel")
     at = np.arange(n + 1) * every  # the loop's rows at the FMU's communication points
     # what the loop computes at t_k is recorded in row k + 1 (the estimate, the command)
@@ -82,12 +86,13 @@ def default_inputs(name: str) -> Dict[str, np.ndarray]:
     return columns
 
 
-def default_result(name: str, inputs: Mapping[str, Sequence[float]]) -> Dict[str, np.ndarray]:
+def default_result(name: str, inputs: Mapping[str, Sequence[float]],
+                   starts: Optional[Mapping[str, Any]] = None) -> Dict[str, np.ndarray]:
     """The core's outputs of FMU ``name`` in its default experiment on ``inputs`` (``n + 1`` rows,
-    ``time`` first)."""
-    declaration = fmu_variables.FMUS[name]
+    ``time`` first), with the start values ``starts`` in place of the declared ones."""
+    declaration = fmu_variables.with_start_values(fmu_variables.FMUS[name], dict(starts or {}))
     n = n_steps(declaration)
-    run = run_core(name, None, {key: list(values)[:n] for key, values in inputs.items() if key != "time"},
+    run = run_core(name, dict(starts or {}), {key: list(values)[:n] for key, values in inputs.items() if key != "time"},
                    step_size=declaration.step_size)
     columns = {"time": np.arange(n + 1) * declaration.step_size}
     columns.update((output, np.asarray(values, dtype=float)) for output, values in run.outputs.items())
@@ -123,17 +128,18 @@ def manifest_xml(name: str) -> str:
 
 
 @functools.lru_cache(maxsize=None)
-def reference_files(name: str) -> Dict[str, str]:
-    """``{path inside the FMU: text}`` of FMU ``name``'s embedded references (computed once per
-    process: they depend on the code only).  Do not modify the returned dict."""
-    inputs = default_inputs(name)
+def reference_files(name: str, starts: Tuple[Tuple[str, Any], ...] = ()) -> Dict[str, str]:
+    """``{path inside the FMU: text}`` of FMU ``name``'s embedded references with the start values
+    ``starts`` (``(parameter, value)`` pairs; computed once per process and values: they depend on
+    the code and the values only).  Do not modify the returned dict."""
+    inputs = default_inputs(name, dict(starts))
     return {MANIFEST: manifest_xml(name), f"{FOLDER}/{name}_in.csv": csv_text(inputs),
-            f"{FOLDER}/{name}_out.csv": csv_text(default_result(name, inputs))}
+            f"{FOLDER}/{name}_out.csv": csv_text(default_result(name, inputs, dict(starts)))}
 
 
-def add_references(archive: zipfile.ZipFile, name: str) -> None:
-    """Write FMU ``name``'s embedded references into ``archive`` (an FMU being written)."""
-    for path, text in reference_files(name).items():
+def add_references(archive: zipfile.ZipFile, name: str, starts: Optional[Mapping[str, Any]] = None) -> None:
+    """Write FMU ``name``'s embedded references (with the start values ``starts``) into ``archive``."""
+    for path, text in reference_files(name, tuple(sorted((starts or {}).items()))).items():
         archive.writestr(path, text)
 
 

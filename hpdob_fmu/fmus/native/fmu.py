@@ -23,7 +23,7 @@ import shutil
 import tempfile
 import zipfile
 from pathlib import Path
-from typing import Iterable, List, Optional, Sequence
+from typing import Any, Iterable, List, Mapping, Optional, Sequence
 
 from ... import __version__
 from ..pythonfmu import documentation_html
@@ -54,10 +54,12 @@ def source_files(name: str, fmi_version: int) -> List[Path]:
     return files
 
 
-def stage_sources(name: str, fmi_version: int, folder: Path, clocked: bool = False) -> str:
+def stage_sources(name: str, fmi_version: int, folder: Path, clocked: bool = False,
+                  declaration: Optional[fmu_variables.FmuDeclaration] = None) -> str:
     """Copy and generate the sources of FMU ``name`` into ``folder``; return its instantiation token.
-    ``clocked``: the FMI 3.0 variant with Event Mode and an input clock (observers and controller)."""
-    declaration = fmu_variables.FMUS[name]
+    ``clocked``: the FMI 3.0 variant with Event Mode and an input clock (observers and controller);
+    ``declaration``: the FMU's declaration with the build's start values (default: the declared ones)."""
+    declaration = declaration or fmu_variables.FMUS[name]
     folder.mkdir(parents=True, exist_ok=True)
     files = source_files(name, fmi_version)
     for path in files:
@@ -107,10 +109,10 @@ def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int, c
 
 
 def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional[str],
-               targets: Sequence[str], clocked: bool = False) -> Path:
-    declaration = fmu_variables.FMUS[name]
+               targets: Sequence[str], clocked: bool = False, starts: Optional[Mapping[str, Any]] = None) -> Path:
+    declaration = fmu_variables.with_start_values(fmu_variables.FMUS[name], dict(starts or {}))
     sources = work / "sources"
-    token = stage_sources(name, fmi_version, sources, clocked)
+    token = stage_sources(name, fmi_version, sources, clocked, declaration)
     c_files = sorted(p.name for p in sources.glob("*.c"))
     binaries = []
     for target in targets:
@@ -135,15 +137,19 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
         for path in sorted(sources.iterdir()):
             fmu.write(path, f"sources/{path.name}")
         fmu.writestr("documentation/index.html", documentation(declaration, fmi_version, clocked))
-        add_references(fmu, name)
+        add_references(fmu, name, starts)
     os.replace(partial, out)
     return out
 
 
 def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version: int = 2,
                  cc: Optional[str] = None, targets: Optional[Sequence[str]] = None,
-                 clocked: bool = False) -> List[Path]:
+                 clocked: bool = False, starts: Optional[Mapping[str, Mapping[str, Any]]] = None) -> List[Path]:
     """Build the native FMUs ``names`` (default: all) for FMI ``fmi_version`` into ``dest``.
+
+    ``starts`` (FMU name -> parameter -> value) replaces declared start values everywhere: the
+    generated C variable table (the binary's own defaults), the model description, the
+    documentation and the embedded results.
 
     ``cc``: see :func:`.toolchain.find_cc`; ``targets``: triples of :data:`.toolchain.TARGETS` whose
     binaries go into each FMU (default: this machine's); ``clocked`` (FMI 3.0 only): the observers
@@ -164,4 +170,5 @@ def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version:
     with tempfile.TemporaryDirectory(prefix="hpdob_fmu_native_") as tmp:
         targets = tuple(targets or (toolchain.host_target(),))
         return [_build_one(name, fmi_version, Path(tmp) / name, dest, cc, targets,
-                           clocked and name in model_description.CLOCKED_FMUS) for name in names]
+                           clocked and name in model_description.CLOCKED_FMUS, (starts or {}).get(name))
+                for name in names]

@@ -165,7 +165,7 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
     if clocked:
         ET.SubElement(variables, "Clock", name=CLOCK_NAME, valueReference=tick, causality="input",
                       variability="discrete", intervalVariability="constant", priority="0",
-                      intervalDecimal=repr(fmu_variables.variable(declaration.name, "Ts").start),
+                      intervalDecimal=repr(next(v.start for v in declaration.variables if v.name == "Ts")),
                       description="Sampling clock: one activation per sample t_k = t_start + k Ts (Ts must stay at "
                       "this interval)")
     structure = ET.SubElement(root, "ModelStructure")
