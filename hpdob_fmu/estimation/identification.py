@@ -151,14 +151,21 @@ def _regression(log: ServoLog, gravity: bool, min_speed: float) -> Tuple[_Rows, 
 
 
 def _near_null_names(x: np.ndarray, names: Sequence[str]) -> Tuple[float, List[str]]:
-    """Condition number of ``x`` with unit-norm columns and the parameters of its weakest direction."""
+    """Condition number of ``x`` with unit-norm columns and the parameters of its weak directions.
+
+    The weak directions are the right singular vectors whose singular value is below the largest
+    over :data:`WARN_CONDITION` (the weakest alone if none); a parameter is named when its share of
+    them exceeds :data:`DIRECTION_SHARE`.
+    """
     norms = np.linalg.norm(x, axis=0)
     dead = [names[i] for i in np.flatnonzero(norms == 0.0)]
     if dead:
         return math.inf, dead
     _, s, vt = np.linalg.svd(x / norms, full_matrices=False)
-    weakest = vt[-1] ** 2
-    return float(s[0] / s[-1]) if s[-1] > 0 else math.inf, [names[i] for i in np.flatnonzero(weakest > DIRECTION_SHARE)]
+    weak = vt[(s * WARN_CONDITION < s[0]) | (np.arange(s.size) == s.size - 1)]
+    share = np.sum(weak ** 2, axis=0)
+    condition = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+    return condition, [names[i] for i in np.flatnonzero(share > DIRECTION_SHARE)]
 
 
 def _noise_model(a: float, qd_from_q: bool) -> np.ndarray:

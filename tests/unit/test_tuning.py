@@ -1,0 +1,48 @@
+"""tune: its gain equals the largest admissible gain of a dense brute-force sweep, within the sweep's step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hpdob_fmu.analysis import tuning
+from hpdob_fmu.analysis.closed_loop import closed_loop_matrix, fast_mode_radius
+
+CASES = {
+    "paper-wide-range": dict(ratio_min=0.5, ratio_max=2.0),
+    "heavy-nominal": dict(ratio_min=1.0, ratio_max=4.0),
+    "noise-budget": dict(ratio_min=0.5, ratio_max=2.0, qd_noise=1e-3, noise_budget=0.8),
+    "jacobi": dict(ratio_min=0.5, ratio_max=1.5, schedules=("gauss-seidel", "jacobi")),
+}
+
+
+def brute_force(order, s, gains):
+    """Largest gain of the grid meeting the same constraints, each checked from the loop matrix itself."""
+    best = math.nan
+    for g in gains:
+        ok = True
+        for schedule in s.schedules:
+            for ratio in s.ratios():
+                m = closed_loop_matrix(order, s.Jn / ratio, s.bn, s.Jn, s.bn, s.Ts, g, s.Kp, s.Kd, schedule)
+                radius = float(np.max(np.abs(np.linalg.eigvals(m))))
+                ok &= radius < 1.0 and fast_mode_radius(m, tuning.slow_distance(s)) <= 1.0 - s.margin
+        if s.noise_budget is not None:
+            ok &= tuning.predicted_noise(order, g, s) <= s.noise_budget
+        if ok:
+            best = g
+    return best
+
+
+@pytest.mark.parametrize("order", [0, 1, 2], ids=["DOb", "HPDOb1", "HPDOb2"])
+@pytest.mark.parametrize("case", [c if c in ("paper-wide-range", "noise-budget") else pytest.param(c, marks=pytest.mark.slow)
+                                  for c in CASES], ids=list(CASES))
+def test_tune_equals_brute_force_within_the_grid_step(case, order):
+    s = tuning.TuneSetup(0.125, 0.045, 1e-4, 100.0, 10.0, **dict(dict(n_ratios=5), **CASES[case]))
+    gains = np.linspace(0.01, 1.99, 199)  # step 0.01
+    expected = brute_force(order, s, gains)
+    chosen = tuning.largest_gain(order, s)
+    assert not math.isnan(expected)
+    assert expected <= chosen < expected + 0.01 + 1e-12
+    assert tuning.check_gain(order, chosen, s).admissible
