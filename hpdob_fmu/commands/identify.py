@@ -20,6 +20,7 @@ from ..core.ssv import ParameterValue, write_ssv
 from ..estimation.defaults import TIME_TOLERANCE
 from ..estimation.identification import Identification, ServoLog, identify, predict
 from ..estimation.logs import LogColumns, parse_column_mapping, parse_scales, read_log
+from .option_types import nonnegative, positive
 
 DEFAULT_MIN_SPEED = 0.1
 
@@ -56,11 +57,11 @@ def register(subparsers) -> None:
     parser.add_argument("--qd-from-q", action="store_true", help="no velocity column: backward difference of q")
     parser.add_argument("--u-is-applied", action="store_true",
                         help="the u column is the torque applied over the step ending at its row")
-    parser.add_argument("--Ts", type=float, help="sampling period [s] (default: the logs' sample time)")
-    parser.add_argument("--time-tolerance", type=float, default=TIME_TOLERANCE,
+    parser.add_argument("--Ts", type=positive, help="sampling period [s] (default: the logs' sample time)")
+    parser.add_argument("--time-tolerance", type=positive, default=TIME_TOLERANCE,
                         help="allowed time deviation from t_0 + k Ts, relative to Ts (default: %(default)g)")
     parser.add_argument("--gravity", action="store_true", help="fit a load gravity*sin(q) too")
-    parser.add_argument("--min-speed", type=float, default=DEFAULT_MIN_SPEED,
+    parser.add_argument("--min-speed", type=nonnegative, default=DEFAULT_MIN_SPEED,
                         help="leave out steps slower than this [rad/s] (default: %(default)g)")
     parser.add_argument("--output-file", type=Path, help="parameter values, .ssv (default: <first log>_identified.ssv)")
     parser.add_argument("--plot", type=Path, help="figure of measured vs predicted velocity (default: next to the .ssv)")

@@ -20,6 +20,7 @@ from ..core.errors import ParameterError
 from ..core.parameters import DEFAULTS
 from ..core.ssv import ParameterValue, read_ssv, write_ssv
 from ..sweep.gain_check import by_observer, run_check
+from .option_types import OrderedPair, fraction, nonnegative, parameter, positive
 
 EPILOG = """\
 Example, from the .ssv of identify and the noise measured by estimate --report:
@@ -44,25 +45,25 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--parameters", type=Path, metavar="FILE.ssv",
                         help="nominal values from identify (Jn, bn, Ts; overridden by --Jn, --bn, --Ts)")
-    parser.add_argument("--Jn", type=float, help=f"nominal inertia [kg.m2] (default: {DEFAULTS['Jn']})")
-    parser.add_argument("--bn", type=float, help=f"nominal viscous friction [N.m.s/rad] (default: {DEFAULTS['bn']})")
-    parser.add_argument("--b", type=float, help="real viscous friction over the range (default: bn)")
-    parser.add_argument("--Ts", type=float, help=f"sampling period [s] (default: {DEFAULTS['Ts']})")
-    parser.add_argument("--Kp", type=float, default=DEFAULTS["Kp"], help="PD gain [1/s2] (default: %(default)s)")
-    parser.add_argument("--Kd", type=float, default=DEFAULTS["Kd"], help="PD gain [1/s] (default: %(default)s)")
-    parser.add_argument("--ratio", type=float, nargs=2, metavar=("MIN", "MAX"), default=(0.5, 2.0),
+    parser.add_argument("--Jn", type=parameter("Jn"), help=f"nominal inertia [kg.m2] (default: {DEFAULTS['Jn']})")
+    parser.add_argument("--bn", type=parameter("bn"), help=f"nominal viscous friction [N.m.s/rad] (default: {DEFAULTS['bn']})")
+    parser.add_argument("--b", type=parameter("b"), help="real viscous friction over the range (default: bn)")
+    parser.add_argument("--Ts", type=parameter("Ts"), help=f"sampling period [s] (default: {DEFAULTS['Ts']})")
+    parser.add_argument("--Kp", type=positive, default=DEFAULTS["Kp"], help="PD gain [1/s2] (default: %(default)s)")
+    parser.add_argument("--Kd", type=positive, default=DEFAULTS["Kd"], help="PD gain [1/s] (default: %(default)s)")
+    parser.add_argument("--ratio", type=positive, nargs=2, action=OrderedPair, metavar=("MIN", "MAX"), default=(0.5, 2.0),
                         help="range of Jn/J to be robust against (default: 0.5 2)")
     noise = parser.add_mutually_exclusive_group()
-    noise.add_argument("--qd-noise", type=float, help="standard deviation of the velocity noise [rad/s]")
+    noise.add_argument("--qd-noise", type=nonnegative, help="standard deviation of the velocity noise [rad/s]")
     noise.add_argument("--noise-report", type=Path, metavar="report.json",
                        help="take it from the report.json of estimate --report (sensor qd)")
-    parser.add_argument("--noise-budget", type=float, help="largest standard deviation of tau_hat [N.m] (default: none)")
-    parser.add_argument("--margin", type=float, default=tuning.DEFAULT_MARGIN,
+    parser.add_argument("--noise-budget", type=positive, help="largest standard deviation of tau_hat [N.m] (default: none)")
+    parser.add_argument("--margin", type=fraction, default=tuning.DEFAULT_MARGIN,
                         help="every fast mode within |z| <= 1 - margin (default: %(default)s)")
     parser.add_argument("--jacobi", action="store_true", help="require stability under the Jacobi schedule too")
     parser.add_argument("--check", action=argparse.BooleanOptionalAction, default=True,
                         help="co-simulate the chosen gains at both ends of the range (default: yes)")
-    parser.add_argument("--check-time", type=float, default=1.5, help="length of each checked run [s] (default: %(default)s)")
+    parser.add_argument("--check-time", type=positive, default=1.5, help="length of each checked run [s] (default: %(default)s)")
     parser.add_argument("--fmu-dir", type=Path, help="FMUs of the check (default: built into DEST/check)")
     parser.add_argument("--dest", type=Path, default=Path("tune"), help="output folder (default: tune)")
     parser.set_defaults(run=run)
