@@ -27,6 +27,9 @@ def register(subparsers) -> None:
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")
+    parser.add_argument("--parameters", type=Path, metavar="FILE.ssv",
+                        help="SSP parameter values (e.g. from identify or tune): NAME sets that parameter of every "
+                        "component whose FMU has it, COMPONENT.NAME or FMU.NAME one; --start-values override them")
     parser.add_argument("--output-interval", type=float, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
     parser.add_argument("--output-file", type=Path, help="CSV result file (default: <system>_out.csv)")
@@ -53,6 +56,16 @@ def parse_start_values(pairs) -> dict:
     return values
 
 
+def parameter_file_values(system, path: Path) -> dict:
+    """``{"component.variable": value}`` that the ``.ssv`` at ``path`` sets on the components of ``system``."""
+    from ..core.ssv import bind, read_ssv
+    from ..cosim.system import model_description
+
+    models = {c.name: model_description(c.fmu).modelName for c in system.components}
+    bound = bind(read_ssv(path), models, str(path))
+    return {f"{component}.{name}": value for component, values in bound.items() for name, value in values.items()}
+
+
 def run(args: argparse.Namespace) -> int:
     """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
     from ..cosim.master import Master
@@ -64,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
     folder = output.resolve().parent
     if not folder.is_dir():  # before a run that may be long
         raise UsageError(f"--output-file {output}: the folder {folder} does not exist or is not a folder")
-    master = Master(system, schedule=args.schedule, order=args.order, start_values=parse_start_values(args.start_values))
+    start_values = {} if args.parameters is None else parameter_file_values(system, args.parameters)
+    start_values.update(parse_start_values(args.start_values))
+    master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values)
     try:
         result = master.run(stop_time=args.stop_time, output_interval=args.output_interval,
                             record=args.output_variables, progress=args.progress)

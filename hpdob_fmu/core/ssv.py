@@ -11,6 +11,7 @@ commands that produce parameters (``identify``, ``tune``) write one; ``build --p
 ``QUALIFIER.NAME``
     only that of the FMU whose model name is ``QUALIFIER`` (``HPDOb2.g_o``), or, in a system, of
     the component named ``QUALIFIER`` (``observer.g_o``); it overrides an unqualified ``NAME``.
+    A system without that FMU skips it (one tuned file holds the gains of every observer).
 
 Every value is checked against the declared bound of the parameter it sets
 (:func:`~.fmu_variables.check_parameter`); a name that sets nothing, a type that is not the
@@ -135,7 +136,8 @@ def bind(values: Mapping[str, ParameterValue], components: Mapping[str, str],
          source: str = "parameters") -> Dict[str, Dict[str, Value]]:
     """``{component: {parameter: value}}`` that ``values`` sets on ``components`` (name -> FMU model name).
 
-    Qualified names (``component.NAME`` or ``Model.NAME``) override unqualified ones.  Raises
+    Qualified names (``component.NAME`` or ``Model.NAME``) override unqualified ones; a name
+    qualified by one of the project's FMUs that ``components`` does not use is skipped.  Raises
     :class:`~.errors.SystemDefinitionError` for a name that sets no parameter of any component, a
     unit or type that is not the parameter's, or a value out of its bound (named with ``source``).
     """
@@ -159,6 +161,8 @@ def bind(values: Mapping[str, ParameterValue], components: Mapping[str, str],
             bound[component][name] = _checked(variable, entry, f"{source}: parameter {key!r}")
             if dot:
                 qualified[(component, name)] = key
+        if not hits and dot and qualifier in fmu_variables.FMUS and qualifier not in components.values():
+            continue  # meant for an FMU this system does not use (a tuned file holds every observer's gains)
         if not hits:
             known = ", ".join(f"{c} ({m})" for c, m in components.items())
             raise SystemDefinitionError(f"{source}: parameter {key!r} sets no parameter of {known}")
