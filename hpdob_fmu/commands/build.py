@@ -36,9 +36,9 @@ def register(subparsers) -> None:
                         help="native FMI 3.0: the observers and the controller with Event Mode and a periodic input "
                         "clock 'tick' of interval Ts (same names; the ServoPlant stays unclocked; see "
                         "fmu_src/native/fmi/README.md)")
-    parser.add_argument("--parameters", type=Path, metavar="FILE.ssv",
+    parser.add_argument("--parameters", type=Path, nargs="+", metavar="FILE.ssv",
                         help="SSP parameter values (e.g. from identify or tune) as the FMUs' start values: NAME sets "
-                        "that parameter of every FMU that has it, FMU.NAME of that FMU only")
+                        "that parameter of every FMU that has it, FMU.NAME of that FMU only; of several files, a later one wins")
     parser.set_defaults(run=run)
 
 
@@ -46,7 +46,10 @@ def run(args: argparse.Namespace) -> int:
     """Build and print the path of each FMU."""
     starts = None
     if args.parameters is not None:
-        starts = starts_for_fmus(read_ssv(args.parameters), FMU_NAMES, str(args.parameters))
+        starts = {name: {} for name in FMU_NAMES}
+        for path in args.parameters:
+            for name, values in starts_for_fmus(read_ssv(path), FMU_NAMES, str(path)).items():
+                starts[name].update(values)
     if args.native:
         from ..fmus.native.fmu import build_native
 

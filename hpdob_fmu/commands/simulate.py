@@ -27,9 +27,9 @@ def register(subparsers) -> None:
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")
-    parser.add_argument("--parameters", type=Path, metavar="FILE.ssv",
+    parser.add_argument("--parameters", type=Path, nargs="+", metavar="FILE.ssv",
                         help="SSP parameter values (e.g. from identify or tune): NAME sets that parameter of every "
-                        "component whose FMU has it, COMPONENT.NAME or FMU.NAME one; --start-values override them")
+                        "component whose FMU has it, COMPONENT.NAME or FMU.NAME one; of several files, a later one wins; --start-values override them")
     parser.add_argument("--output-interval", type=float, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
     parser.add_argument("--output-file", type=Path, help="CSV result file (default: <system>_out.csv)")
@@ -77,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
     folder = output.resolve().parent
     if not folder.is_dir():  # before a run that may be long
         raise UsageError(f"--output-file {output}: the folder {folder} does not exist or is not a folder")
-    start_values = {} if args.parameters is None else parameter_file_values(system, args.parameters)
+    start_values = {}
+    for path in args.parameters or ():
+        start_values.update(parameter_file_values(system, path))
     start_values.update(parse_start_values(args.start_values))
     master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values)
     try:

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from ..analysis import tuning
-from ..core.errors import ParameterError
+from ..core.errors import ParameterError, UsageError
+from ..cosim.configurations import TS
 from ..core.parameters import DEFAULTS
 from ..core.ssv import ParameterValue, read_ssv, write_ssv
 from ..sweep.gain_check import by_observer, run_check
@@ -103,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
         nominal["Jn"], nominal["bn"], nominal["Ts"], args.Kp, args.Kd, args.ratio[0], args.ratio[1], b=args.b,
         qd_noise=_qd_noise(args), noise_budget=args.noise_budget, margin=args.margin,
         schedules=("gauss-seidel", "jacobi") if args.jacobi else ("gauss-seidel",)))
+    if args.check and setup.Ts != TS:
+        raise UsageError(f"--check co-simulates the paper's loop at its Ts = {TS!r} s, but Ts = {setup.Ts!r} s: "
+                         "give --no-check (or a log sampled at that Ts)")
     args.dest.mkdir(parents=True, exist_ok=True)
     chosen, checks = {}, {}
     for fmu, order in tuning.OBSERVERS:

@@ -28,14 +28,18 @@ Two things a plain least-squares fit would get wrong, and what is done instead:
   :data:`INSTRUMENT_LAG` samples earlier (uncorrelated with the noise of the step for white noise and
   for the once-correlated noise of a differentiated position), the other regressors by themselves.
   Without noise this is the exact solution, like least squares.
-* **Its residual is correlated from step to step** (``n(k+1) - n(k)``), so the covariance is the
-  sandwich ``(Z'X)^-1 S (X'Z)^-1`` with ``S`` summing the products of instrument-weighted residuals
-  up to :data:`RESIDUAL_LAGS` samples apart (Newey-West's estimator with a flat window), and the
-  standard errors of the physical values follow by the delta method.
+* **Its residual is correlated from step to step**: it holds ``n(k+1) - a n(k)`` of the velocity
+  noise (:func:`_noise_model`), whose sum over the log telescopes, so the usual formulas misjudge
+  the estimate's variance.  The covariance is ``(Z'X)^-1 S (X'Z)^-1`` with ``S`` written from that
+  structure: ``sigma^2 sum_j c_j c_j'`` (``c_j`` collecting the instruments that multiply the noise of
+  sample ``j``) plus ``var(w) Z'Z`` for a white equation error ``w`` (process noise), both variances
+  from the residual's autocovariances (:func:`_noise_variances`); the standard errors of the
+  physical values follow by the delta method.
 
 Rows near zero velocity are left out: there the Coulomb term changes inside the step (and a real
-drive's stiction is not ``sgn``); a row is used when the velocity at both ends of its step is at
-least ``min_speed`` and of one sign.  The identifiability of the log is the condition number of the
+drive's stiction is not ``sgn``); a row is used when the velocity two and three samples before its
+step is at least ``min_speed`` and of one sign (samples the noise of the step does not reach, so
+the choice of rows is no selection on the noise; ``sgn`` is taken there too).  The identifiability of the log is the condition number of the
 regressor matrix with unit-norm columns; above :data:`WARN_CONDITION` the fit warns and names the
 parameters of the near-null direction (e.g. ``J`` and ``b`` when the log has no acceleration),
 above :data:`FAIL_CONDITION` (or when a column is constant zero) it refuses.
@@ -133,7 +137,8 @@ def _regression(log: ServoLog, gravity: bool, min_speed: float) -> Tuple[_Rows, 
     n = qd.size - 1  # steps
     lag = INSTRUMENT_LAG
     y = qd[1:] - qd[:-1]
-    # the sign of the velocity and the choice of rows come from samples the step's noise does not reach
+    # the sign of the velocity and the choice of rows come from samples the step's noise does not reach:
+    # chosen on qd(k) itself, the rows kept would depend on the noise in the residual (a selection bias)
     earlier = np.concatenate((qd[:lag], qd[: n - lag]))
     before = np.concatenate((qd[: lag + 1], qd[: n - lag - 1]))
     sign = np.sign(earlier)
