@@ -36,9 +36,9 @@ def register(subparsers) -> None:
                         help="native FMI 3.0: the observers and the controller with Event Mode and a periodic input "
                         "clock 'tick' of interval Ts (same names; the ServoPlant stays unclocked; see "
                         "fmu_src/native/fmi/README.md)")
-    parser.add_argument("--parameters", type=Path, nargs="+", metavar="FILE.ssv",
+    parser.add_argument("--parameters", type=Path, action="append", metavar="FILE.ssv",
                         help="SSP parameter values (e.g. from identify or tune) as the FMUs' start values: NAME sets "
-                        "that parameter of every FMU that has it, FMU.NAME of that FMU only; of several files, a later one wins")
+                        "that parameter of every FMU that has it, FMU.NAME of that FMU only; repeated, a later file wins")
     parser.set_defaults(run=run)
 
 

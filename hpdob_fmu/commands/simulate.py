@@ -27,9 +27,10 @@ def register(subparsers) -> None:
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")
-    parser.add_argument("--parameters", type=Path, nargs="+", metavar="FILE.ssv",
+    parser.add_argument("--parameters", type=Path, action="append", metavar="FILE.ssv",
                         help="SSP parameter values (e.g. from identify or tune): NAME sets that parameter of every "
-                        "component whose FMU has it, COMPONENT.NAME or FMU.NAME one; of several files, a later one wins; --start-values override them")
+                        "component whose FMU has it, COMPONENT.NAME or FMU.NAME one; repeated, a later file wins; "
+                        "--start-values override them")
     parser.add_argument("--output-interval", type=float, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
     parser.add_argument("--output-file", type=Path, help="CSV result file (default: <system>_out.csv)")

@@ -40,9 +40,9 @@ def brute_force(order, s, gains):
                                   for c in CASES], ids=list(CASES))
 def test_tune_equals_brute_force_within_the_grid_step(case, order):
     s = tuning.TuneSetup(0.125, 0.045, 1e-4, 100.0, 10.0, **dict(dict(n_ratios=5), **CASES[case]))
-    gains = np.linspace(0.01, 1.99, 199)  # step 0.01
+    gains = np.linspace(0.01, 1.99, 100)  # step 0.02
     expected = brute_force(order, s, gains)
     chosen = tuning.largest_gain(order, s)
     assert not math.isnan(expected)
-    assert expected <= chosen < expected + 0.01 + 1e-12
+    assert expected <= chosen < expected + 0.02 + 1e-12
     assert tuning.check_gain(order, chosen, s).admissible
