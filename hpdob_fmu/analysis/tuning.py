@@ -165,7 +165,7 @@ def check_gain(order: int, g: float, s: TuneSetup) -> GainCheck:
                      bandwidth_hz(order, g, s.Ts), ok)
 
 
-def largest_gain(order: int, s: TuneSetup, n_scan: int = 60, rtol: float = 1e-6,
+def largest_gain(order: int, s: TuneSetup, n_scan: int = 40, rtol: float = 1e-6,
                  g_min: float = G_MIN, g_max: float = G_MAX) -> float:
     """Largest admissible gain in ``[g_min, g_max]``: scan ``n_scan`` gains, bisect the last change.
 

@@ -188,7 +188,7 @@ def figure(setup, chosen, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    gains = np.linspace(0.01, 1.99, 60)
+    gains = np.linspace(0.01, 1.99, 34)  # step 0.06: enough for the figure's curves
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for fmu, order in tuning.OBSERVERS:
         _, fast, _ = tuning.radii(order, gains, setup)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -9,6 +10,8 @@ import pytest
 
 from hpdob_fmu.analysis import tuning
 from hpdob_fmu.analysis.closed_loop import closed_loop_matrix, fast_mode_radius
+from hpdob_fmu.cli import main
+from hpdob_fmu.core.ssv import read_ssv
 
 CASES = {
     "paper-wide-range": dict(ratio_min=0.5, ratio_max=2.0),
@@ -46,3 +49,22 @@ def test_tune_equals_brute_force_within_the_grid_step(case, order):
     assert not math.isnan(expected)
     assert expected <= chosen < expected + 0.02 + 1e-12
     assert tuning.check_gain(order, chosen, s).admissible
+
+
+def test_cli_reads_the_noise_report_and_writes_the_chosen_gains(tmp_path, capsys):
+    report = tmp_path / "report.json"
+    report.write_text(json.dumps({"sensor": "qd", "sensor_noise_std": 1e-3}))
+    dest = tmp_path / "tune"
+    assert main(["tune", "--no-check", "--ratio", "0.5", "2", "--noise-report", str(report), "--noise-budget", "0.8",
+                 "--dest", str(dest)]) == 0
+    values = read_ssv(dest / "tuned.ssv")
+    s = tuning.TuneSetup(0.125, 0.045, 1e-4, 100.0, 10.0, 0.5, 2.0, qd_noise=1e-3, noise_budget=0.8)
+    assert values["HPDOb2.g_p"].value == values["HPDOb2.g_o"].value
+    for order, key in ((0, "ConventionalDOb.g"), (2, "HPDOb2.g_o")):  # admissible, and 1e-4 more is not
+        g = values[key].value
+        assert tuning.admissible(order, [g, g * (1 + 1e-4)], s).tolist() == [True, False], key
+    assert (dest / "report.md").is_file() and (dest / "tune.png").is_file()
+    with pytest.raises(SystemExit) as exit_:
+        main(["tune", "--no-check", "--ratio", "2", "0.5"])
+    assert exit_.value.code == 2
+    assert "--ratio" in capsys.readouterr().err
