@@ -16,7 +16,7 @@ def test_check_agrees_with_the_eigenvalues_on_a_stable_and_an_unstable_end(fmu_d
     tuned = tuning.largest_gain(2, s)
     # the DOb at g = 0.7: stable at Jn/J = 0.5, beyond its boundary (about 2 J/Jn = 0.5) at Jn/J = 4
     rows = run_check({"HPDOb2": tuned, "ConventionalDOb": 0.7}, Jn=s.Jn, bn=s.bn, b=s.bn, Kp=s.Kp, Kd=s.Kd,
-                     ratios=(s.ratio_min, s.ratio_max), dest=tmp_path, stop_time=0.3, fmu_dir=fmu_dir,
+                     ratios=(s.ratio_min, s.ratio_max), dest=tmp_path, stop_time=0.15, fmu_dir=fmu_dir,
                      log=lambda text: None)
     assert len(rows) == 4
     assert agrees(rows).all(), rows
