@@ -154,7 +154,7 @@ def cosim_throughput(fmu_dir: Path, sizes: dict, n: int = None, c_floor: bool = 
     """Master and floor (interleaved A/B) on the HPDOb2 loop, both schedules, ``n`` macro steps
     (default ``cosim_steps``); ``c_floor``: also the floor in C (:func:`_floor_run` ``in_c``)."""
     from hpdob_fmu.cosim.system import read_ssd
-    from hpdob_fmu.cosim.reference import SCHEDULES
+    from hpdob_fmu.core.schedules import SCHEDULES
 
     system = read_ssd(SYSTEM, fmu_dir=fmu_dir)
     n = n or sizes["cosim_steps"]
@@ -216,14 +216,14 @@ def native_cosim(dirs: dict, pythonfmu: dict, sizes: dict) -> dict:
 
 def importer_throughput(dirs: dict, sizes: dict) -> dict:
     """The closed loop (Jacobi, ``Jn/J = 2``) in libcosim and ecos, per flavour: steps/s of
-    :func:`hpdob_fmu.cosim.libcosim.run_ssp` (load, initialise, run, collect every output)."""
-    from hpdob_fmu.cosim import libcosim
+    :func:`hpdob_fmu.importers.osp.run_ssp` (load, initialise, run, collect every output)."""
+    from hpdob_fmu.importers import osp
 
     n = sizes["importer_steps"]
     out = {}
-    for tool in libcosim.TOOLS:
+    for tool in osp.TOOLS:
         for flavour, fmu_dir in dirs.items():
-            reason = libcosim.unavailable(tool, fmu_dir / "HPDOb2.fmu")
+            reason = osp.unavailable(tool, fmu_dir / "HPDOb2.fmu")
             key = f"{tool} {flavour}"
             if reason:
                 out[key] = {"skipped": reason}
@@ -231,7 +231,7 @@ def importer_throughput(dirs: dict, sizes: dict) -> dict:
             runs = []
             for _ in range(sizes["repeats"]):
                 t0 = time.perf_counter()
-                libcosim.run_ssp(SYSTEM, n, fmu_dir=fmu_dir, start_values=JACOBI_STABLE, tool=tool)
+                osp.run_ssp(SYSTEM, n, fmu_dir=fmu_dir, start_values=JACOBI_STABLE, tool=tool)
                 runs.append(time.perf_counter() - t0)
             out[key] = {"tool": tool, "flavour": flavour, "macro_steps": n, "seconds": statistics.median(runs),
                         "steps_per_s": n / statistics.median(runs), "runs_s": runs}
@@ -252,7 +252,7 @@ def c_observer(sizes: dict) -> dict:
     if not source.is_file() or not C_MODEL.is_dir():
         return {"skipped": "no C micro-benchmark (benchmarks/native/observer_step.c) in this checkout"}
     try:
-        from hpdob_fmu.fmus.native.toolchain import CFLAGS, find_cc
+        from hpdob_fmu.toolchain import CFLAGS, find_cc
 
         cc = find_cc()
     except Exception as error:  # noqa: BLE001 - no compiler here: reported, not fatal

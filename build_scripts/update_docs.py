@@ -40,10 +40,10 @@ class Constant(NamedTuple):
 
 
 CONSTANTS: Tuple[Constant, ...] = (
-    Constant("hpdob_fmu.cosim.configurations:TS", "Sampling period `Ts` of the paper and of every configuration [s]"),
-    Constant("hpdob_fmu.cosim.configurations:INERTIA_RATIO",
+    Constant("hpdob_fmu.loop.configurations:TS", "Sampling period `Ts` of the paper and of every configuration [s]"),
+    Constant("hpdob_fmu.loop.configurations:INERTIA_RATIO",
              "`Jn/J` of the paper's scenario (the paper does not give it; chosen from the analysis)"),
-    Constant("hpdob_fmu.cosim.configurations:STOP_TIME", "Length of each co-simulated run of the paper's scenario [s]"),
+    Constant("hpdob_fmu.loop.configurations:STOP_TIME", "Length of each co-simulated run of the paper's scenario [s]"),
     Constant("hpdob_fmu.verification.matrix:JACOBI_JN",
              "`Jn` of the Jacobi runs of `hpdob-fmu verify` [kg.m2], small enough for every loop to be stable under "
              "Jacobi delays"),

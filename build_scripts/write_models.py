@@ -1,4 +1,4 @@
-"""Regenerate ``models/*.ssd`` from :mod:`hpdob_fmu.cosim.configurations` (FMUs expected in ``fmus/``).
+"""Regenerate ``models/*.ssd`` from :mod:`hpdob_fmu.loop.configurations` (FMUs expected in ``fmus/``).
 
 Run from the repository root: ``python build_scripts/write_models.py``.  A test checks that the
 committed files equal what this writes.

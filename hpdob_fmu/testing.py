@@ -3,14 +3,14 @@
 The pytest plugin (:mod:`hpdob_fmu.pytest_plugin`) binds these functions to fixtures; they also
 work without pytest.  A *system* is one of
 
-* a configuration key of :mod:`hpdob_fmu.cosim.configurations` (``"hpdob2_g0.15"``) or a
-  :class:`~hpdob_fmu.cosim.configurations.Configuration`;
+* a configuration key of :mod:`hpdob_fmu.loop.configurations` (``"hpdob2_g0.15"``) or a
+  :class:`~hpdob_fmu.loop.configurations.Configuration`;
 * the path of an SSP ``.ssd`` file or ``.ssp`` package wired as docs/design.md section 4 (a
   ``ServoPlant``, a ``PDController`` and at most one observer, any component names).
 
 ``start_values`` maps ``"<component>.<variable>"`` to a value, as ``hpdob-fmu simulate
 --start-values`` does.  :func:`cosimulate` runs the fmpy master; :func:`reference` the monolithic
-loop of the same parameter values (:func:`hpdob_fmu.cosim.reference.simulate`), with the master's
+loop of the same parameter values (:func:`hpdob_fmu.loop.monolithic.simulate`), with the master's
 column names, so :func:`assert_matches` can compare them bit for bit (``rtol = atol = 0``) or
 within a stated tolerance.  :func:`assert_within_band` compares with a recorded result under the
 FMI cross-check band (:func:`fmpy.util.validate_signal`, which :func:`fmpy.util.validate_result`
@@ -36,7 +36,7 @@ ROLE_OF_FMU = dict({"ServoPlant": "plant", "PDController": "controller"}, **{n: 
 def load_system(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None):
     """A :class:`~hpdob_fmu.cosim.system.System` from a configuration (key or object) or an SSP file;
     ``fmu_dir``: the folder of the five FMUs (required for a configuration)."""
-    from .cosim import configurations as cfg
+    from .loop import configurations as cfg
     from .cosim.ssd_writer import ssd_text
     from .cosim.system import read_ssd
 
@@ -67,7 +67,7 @@ def cosimulate(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None,
 
 def _roles(system) -> Dict[str, str]:
     """``{role: component name}`` from the FMUs' model names; refuses a system not wired as ours."""
-    from .cosim import configurations as cfg
+    from .loop import configurations as cfg
     from .cosim.system import model_description
 
     roles: Dict[str, str] = {}
@@ -96,8 +96,8 @@ def reference(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None,
               start_values: Optional[Mapping[str, object]] = None, schedule: str = "gauss-seidel",
               stop_time: Optional[float] = None) -> np.ndarray:
     """The monolithic reference of ``system`` with the same parameter values, in the master's columns."""
-    from .cosim.configurations import loop_config_from_values
-    from .cosim.reference import MASTER_COLUMNS, simulate
+    from .loop.configurations import loop_config_from_values
+    from .loop.monolithic import MASTER_COLUMNS, simulate
     from .cosim.system import model_description
 
     loaded = load_system(system, fmu_dir)

@@ -33,8 +33,8 @@ from ..core.discretization import DiscreteServo, zoh_servo
 from ..core.errors import ParameterError, require_nonnegative, require_positive
 from ..core.observers import ObserverParams, ObserverState, make_observer_params, step
 from ..core.parameters import DEFAULTS
-from ..cosim.configurations import CONFIGURATIONS
-from ..cosim.reference import SCHEDULES
+from ..loop.configurations import CONFIGURATIONS
+from ..core.schedules import SCHEDULES
 
 
 class LoopSpec(NamedTuple):
@@ -53,7 +53,7 @@ class LoopSpec(NamedTuple):
 
 def paper_configurations(Kp: float = DEFAULTS["Kp"], Kd: float = DEFAULTS["Kd"]) -> tuple[LoopSpec, ...]:
     """The seven controllers of the paper's section IV (Fig. 1-4), from
-    :data:`~hpdob_fmu.cosim.configurations.CONFIGURATIONS`, with PD gains scaled to ``Kp``, ``Kd``
+    :data:`~hpdob_fmu.loop.configurations.CONFIGURATIONS`, with PD gains scaled to ``Kp``, ``Kd``
     (the "PD x10" loop keeps ten times them)."""
     return tuple(
         LoopSpec(c.label, c.observer_order, c.observer_gain or 0.0, Kp * (c.Kp / DEFAULTS["Kp"]),

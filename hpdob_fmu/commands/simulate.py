@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..core.errors import CosimError, SystemDefinitionError, UsageError
-from ..cosim.reference import MASTER_SCHEDULES
+from ..core.schedules import MASTER_SCHEDULES
 
 
 def register(subparsers) -> None:
@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
-        from ..cosim.plotting import plot_result
+        from ..plotting import plot_result
 
         plot_result(result, args.plot, title=system.name)
         print(f"plot -> {args.plot}")

@@ -9,7 +9,7 @@ Python loop's bit for bit; the master calls it for chunks of :data:`CHUNK` macro
 Ctrl-C, the progress bar and errors between them exactly as between macro steps.
 
 It is used when every component declares ``needsExecutionTool="false"`` (the native flavour) and
-the native flavour's C compiler (:mod:`hpdob_fmu.fmus.native.toolchain`) can compile it; it is compiled
+the native flavour's C compiler (:mod:`hpdob_fmu.toolchain`) can compile it; it is compiled
 once per machine into the temporary folder, named by the hash of its source and compiler.
 Otherwise — PythonFMU FMUs, whose Python code must see Ctrl-C and run in the calling thread's
 interpreter, or no compiler — the master runs its Python loop.  ``HPDOB_FMU_KERNEL=python`` forces
@@ -48,7 +48,7 @@ class Failure(ctypes.Structure):
 
 def _compile() -> Optional[ctypes.CDLL]:
     try:
-        from ..fmus.native.toolchain import compile_binary, find_cc, host_target
+        from ..toolchain import compile_binary, find_cc, host_target
 
         command = find_cc()
         key = hashlib.sha256(SOURCE.read_bytes() + " ".join(command).encode()).hexdigest()[:16]

@@ -54,7 +54,7 @@ from typing import Callable, Deque, Dict, List, Mapping, Optional, Sequence, Tup
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
-from .reference import MASTER_SCHEDULES
+from ..core.schedules import CLOCK_SCHEDULES, MASTER_SCHEDULES
 from . import clocks as clock_plan
 from . import fmi_logging
 from . import kernel
@@ -64,8 +64,6 @@ from .plan import ComponentPlan, Plan, make_plan
 from .system import System, Value
 
 LOG_LINES = 8
-CLOCK_SCHEDULES = ("clocked", "scheduled")
-"""The schedules that tick FMI 3.0 input clocks (:mod:`.clocks`)."""
 
 
 class _Instance:

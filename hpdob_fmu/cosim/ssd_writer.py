@@ -16,7 +16,7 @@ from typing import List, Union
 from xml.sax.saxutils import quoteattr
 
 from ..core.fmu_variables import FMUS
-from .configurations import CONFIGURATIONS, STOP_TIME, TS, Configuration
+from ..loop.configurations import CONFIGURATIONS, STOP_TIME, TS, Configuration
 from .system import NAMESPACES
 
 PARAMETER_SET = "parameters"

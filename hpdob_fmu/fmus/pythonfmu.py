@@ -51,7 +51,7 @@ from .. import __version__
 from ..atomic import replaced_when_complete
 from ..core import fmu_variables
 from ..core.errors import UsageError
-from .references import add_references
+from .embedded_results import add_references
 
 FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""

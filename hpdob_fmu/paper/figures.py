@@ -1,6 +1,6 @@
 """Figures equivalent to the paper's Figs. 1-4, plus the comparisons of the estimation errors.
 
-Each function takes the aligned runs (:class:`~.metrics.Aligned`, keyed by configuration) and
+Each function takes the aligned runs (:class:`~hpdob_fmu.analysis.alignment.Aligned`, keyed by configuration) and
 writes one PNG with matplotlib's Agg backend.  Time axes are ``t_k``; the estimation error is the
 paper's (against the sampled ``tau_dn(k Ts)``) unless a panel says "interval average".
 """
@@ -12,7 +12,8 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .metrics import Aligned
+from ..analysis.alignment import Aligned
+from ..plotting import pyplot
 from .scenario import LOAD_STEP_EXCLUSION, PLANT, REFERENCE
 
 COLORS = {
@@ -30,15 +31,6 @@ OBSERVERS = DOBS + ("hpdob1_g0.15", "hpdob2_g0.15")
 LINE = dict(linewidth=0.8)
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _finish(fig, axes, path: Path, title: str) -> Path:
     for ax in np.ravel(axes):
         ax.grid(True, alpha=0.3)
@@ -47,7 +39,7 @@ def _finish(fig, axes, path: Path, title: str) -> Path:
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return Path(path)
 
 
@@ -115,7 +107,7 @@ def _clip_to_smooth_part(ax, runs: Sequence[Aligned], average: bool) -> None:
 
 def figure1(runs: Mapping[str, Aligned], path: Path) -> Path:
     """Fig. 1: PD control alone and with 10x gains: tracking and the external disturbance."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     pd = runs["pd"]
     axes[0].plot(pd.t, pd.q_ref, color="k", label="q_ref", linewidth=1.6)
@@ -135,7 +127,7 @@ def figure1(runs: Mapping[str, Aligned], path: Path) -> Path:
 
 def figure2(runs: Mapping[str, Aligned], path: Path) -> Path:
     """Fig. 2: the conventional DOb at g = 0.15 / 0.25 / 0.35, plus a zoom on the load step."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(9, 11))
     _tracking(runs, DOBS, axes[0])
     _panel_letter(axes[0], "a", "regulation and trajectory tracking: error")
@@ -155,7 +147,7 @@ def figure2(runs: Mapping[str, Aligned], path: Path) -> Path:
 
 def figure3(runs: Mapping[str, Aligned], path: Path) -> Path:
     """Fig. 3: first-order HPDOb, g_p = g_o = 0.15 (DOb at 0.15 in grey)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     _tracking(runs, ("hpdob1_g0.15",), axes[0], grey=("dob_g0.15",))
     _panel_letter(axes[0], "a", "regulation and trajectory tracking: error")
@@ -169,7 +161,7 @@ def figure3(runs: Mapping[str, Aligned], path: Path) -> Path:
 
 def figure4(runs: Mapping[str, Aligned], path: Path) -> Path:
     """Fig. 4: second-order HPDOb, g_p = g_o = 0.15 (DOb at 0.15 in grey)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     _tracking(runs, ("hpdob2_g0.15",), axes[0], grey=("dob_g0.15",))
     _panel_letter(axes[0], "a", "regulation and trajectory tracking: error")
@@ -200,7 +192,7 @@ def _bars(ax, groups: Sequence[str], series: List[Tuple[str, Sequence[float]]]) 
 
 def comparison(runs: Mapping[str, Aligned], metrics: Mapping[str, Dict], path: Path) -> Path:
     """All observers: errors against the interval average, a Coulomb reversal, the load step, RMS bars."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(9, 12))
     _error(runs, OBSERVERS, axes[0], average=True)
     axes[0].set_xlabel("t [s]")
@@ -231,7 +223,7 @@ def comparison(runs: Mapping[str, Aligned], metrics: Mapping[str, Dict], path: P
 
 def sensor_comparison(runs_on: Mapping[str, Aligned], metrics: Mapping[str, Dict], path: Path) -> Path:
     """RMS errors with the sensor model off and on, and the noisy error traces."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(9, 7))
     keys = [k for k in OBSERVERS if metrics[k].get("sensor_on")]
     _bars(axes[0], keys, [

@@ -265,7 +265,7 @@ def assumptions_section(s: Mapping, runs: Sequence[Run]) -> List[str]:
         "held over each sample (zero-order hold); tau_in = 0.",
         "- Schedule Gauss-Seidel, observer -> controller -> plant: the paper's zero-delay digital controller "
         "(docs/design.md section 4). Every co-simulation run is compared with the monolithic reference "
-        "(`hpdob_fmu.cosim.reference`), column by column.",
+        "(`hpdob_fmu.loop.monolithic`), column by column.",
         "- The observers get the measured q(k), qd(k) and the torque applied over the previous sample "
         "(`plant.u_applied`); tau_hat_start = 0.",
         "- The controller is u = Jn (qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)) + bn qd + tau_hat (docs/design.md section 3). "

@@ -2,7 +2,7 @@
 
 Three sweeps (``models/sweeps/<name>.toml``, written from :data:`SWEEPS` by
 ``python build_scripts/write_sweeps.py``; a test checks the committed files) run the paper's
-scenario (:mod:`hpdob_fmu.cosim.configurations`) with the observer gain (``g``, or
+scenario (:mod:`hpdob_fmu.loop.configurations`) with the observer gain (``g``, or
 ``g_p = g_o``) on :data:`GAINS` and the nominal-to-real inertia ratio ``Jn/J`` (the observer's and
 the controller's ``Jn``) on :data:`RATIOS`.  :func:`run_plane` runs them through the native FMI 2.0
 FMUs on the local process pool (:func:`hpdob_fmu.sweep.driver.run_sweep`), and :func:`plane_figure`
@@ -20,6 +20,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
+
+from ..plotting import pyplot
 
 GAINS = (0.05, 0.5, 10)
 """``linspace`` of the observer gain: ``g`` of the DOb, ``g_p = g_o`` of the HPDObs."""
@@ -43,7 +45,7 @@ def sweep_text(name: str, stop_time: Optional[float] = None, gains: Optional[Seq
                ratios: Optional[Sequence] = None) -> str:
     """The TOML of the reference sweep ``name`` (the committed file for the defaults:
     :data:`GAINS`, :data:`RATIOS`, the scenario's stop time)."""
-    from ..cosim.configurations import STOP_TIME
+    from ..loop.configurations import STOP_TIME
 
     system, label, parameters = SWEEPS[name]
     stop_time = STOP_TIME if stop_time is None else stop_time
@@ -158,9 +160,8 @@ def plane_figure(plane: PlaneRun, path: Path) -> Path:
     from matplotlib import colors
 
     from ..sweep import maps
-    from .figures import _pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     names = [n for n in SWEEPS if n in plane.tables]
     columns = {n: maps.columns_of(plane.tables[n]) for n in names}
     fig, axes = plt.subplots(len(PLANE_METRICS), len(names), figsize=(4.0 * len(names) + 1.0, 3.3 * len(PLANE_METRICS)),

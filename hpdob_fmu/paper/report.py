@@ -1,7 +1,7 @@
 """``hpdob-fmu paper``: run the paper's simulations, then write metrics, figures and the report.
 
 :func:`make_paper` is the whole pipeline: build the FMUs (unless given), write the systems
-``models/*.ssd`` from :mod:`hpdob_fmu.cosim.configurations` into the destination, run every
+``models/*.ssd`` from :mod:`hpdob_fmu.loop.configurations` into the destination, run every
 variant (:mod:`.run`), write each run's recorded columns as CSV, compute the metrics
 (:mod:`.metrics`) and the stability margins (:mod:`.scenario`), draw the figures (:mod:`.figures`)
 and write ``metrics.json``, ``scenario.json`` and ``report.md``.
@@ -18,7 +18,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional
 import numpy as np
 
 from ..core.parameters import DEFAULTS
-from ..cosim.configurations import BY_KEY
+from ..loop.configurations import BY_KEY
 from .figures import write_figures
 from .markdown import report_text
 from .metrics import Aligned, align_scenario, claims, error_metrics, quadrature_check

@@ -1,10 +1,10 @@
 """Run the paper's configurations: through the FMUs and the master, checked against the reference.
 
-Every configuration of :data:`~hpdob_fmu.cosim.configurations.CONFIGURATIONS` runs with the
+Every configuration of :data:`~hpdob_fmu.loop.configurations.CONFIGURATIONS` runs with the
 sensor model off; the five with an observer run once more with the sensor model of
 :data:`~.scenario.SENSOR_ON`.  Each run goes through the FMUs and
 :class:`~hpdob_fmu.cosim.master.Master` (Gauss-Seidel, observer -> controller -> plant) and through
-the monolithic reference :func:`hpdob_fmu.cosim.reference.simulate` at the same settings, which calls the
+the monolithic reference :func:`hpdob_fmu.loop.monolithic.simulate` at the same settings, which calls the
 same core functions: their common columns must agree bit for bit (the run records the largest
 difference).
 
@@ -16,7 +16,7 @@ returns them unchanged).  With it on, the columns ``plant.q_true``, ``plant.qd_t
 ServoPlant FMU when it has those outputs, otherwise from the reference run (whose measured columns
 equal the co-simulation's); :attr:`Run.true_state_source` says which.
 
-Result rows follow the master's convention (:mod:`hpdob_fmu.cosim.reference`): row ``k`` holds the
+Result rows follow the master's convention (:mod:`hpdob_fmu.loop.monolithic`): row ``k`` holds the
 outputs read at ``t_k``; :mod:`.metrics` aligns them.
 """
 
@@ -29,7 +29,7 @@ from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import UsageError
-from ..cosim.reference import MASTER_COLUMNS, simulate
+from ..loop.monolithic import MASTER_COLUMNS, simulate
 from .scenario import CONFIGURATIONS, SENSOR_ON, TS, Configuration, loop_config, sensor_start_values
 
 BACKENDS = ("fmu", "reference")

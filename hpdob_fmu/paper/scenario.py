@@ -3,7 +3,7 @@
 The paper gives ``J = 0.125``, ``b = 0.045``, ``Ts = 0.1 ms``, ``Kp = 100``, ``Kd = 10`` and the
 observer gains, and shows "regulation and trajectory tracking" under "external nonlinear
 disturbances" without giving them.  The values chosen here are declared once, in
-:mod:`hpdob_fmu.cosim.configurations` (``models/*.ssd`` are generated from it); this module adds
+:mod:`hpdob_fmu.loop.configurations` (``models/*.ssd`` are generated from it); this module adds
 what only the paper run needs: the sensor model of the "sensor on" runs, the metric windows and
 the stability margins of each configuration
 (:mod:`hpdob_fmu.analysis.closed_loop`, zero-delay Gauss-Seidel loop, docs/design.md section 4).
@@ -29,7 +29,7 @@ import numpy as np
 
 from ..analysis.closed_loop import closed_loop_matrix
 from ..analysis.stability import SLOW_DISTANCE, critical_ratio
-from ..cosim.configurations import (
+from ..loop.configurations import (
     BY_KEY,
     CONFIGURATIONS,
     INERTIA_RATIO,

@@ -63,7 +63,7 @@ def system_file(spec: SweepSpec, dest: Path, fmu_dir: Path) -> Path:
     """The system file the workers read (with ``fmu_dir``): the spec's, or one written for its key."""
     if spec.system_file is not None:
         return spec.system_file
-    from ..cosim.configurations import BY_KEY
+    from ..loop.configurations import BY_KEY
     from ..cosim.ssd_writer import ssd_text
 
     path = dest / "system.ssd"

@@ -33,6 +33,7 @@ from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import ParameterError
+from ..plotting import pyplot
 from .metrics import METRIC_COLUMNS, STOPPED, observer_order
 
 Columns = Dict[str, np.ndarray]
@@ -332,8 +333,6 @@ def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Se
     table has) and ``disagreement.md``; returns the written paths.  ``observer_fmu`` (or the
     table's ``observer_fmu`` column) selects the analytic boundary of that observer.
     """
-    from ..paper.figures import _pyplot
-
     if len(axes) != 2:
         raise ParameterError(f"axes = {list(axes)!r} must name exactly two axes")
     columns = columns_of(table)
@@ -342,7 +341,7 @@ def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Se
         observer_fmu = str(names[0]) if names.size == 1 and names[0] not in ("", "None") else None
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    plt = _pyplot()
+    plt = pyplot()
     radius = plane(columns, axes[0], axes[1], "eig_spectral_radius")
     boundary = eigen_boundary(columns, radius, observer_fmu)
     written = []

@@ -5,10 +5,10 @@ Pure functions on numpy arrays; nothing here runs an FMU.  A cell is a mapping
 ``"schedule"``, ``"stop_time"`` and the runner's ``"status"`` (``"ok"``, ``"diverged"``,
 ``"refused"``, ``"failed"``), ``"reason"`` and ``"t_end"``.  The result is the master's recorded
 structured array (:meth:`hpdob_fmu.cosim.master.Master.run`, columns
-:data:`hpdob_fmu.cosim.reference.MASTER_COLUMNS`), possibly shorter than the stop time when the
+:data:`hpdob_fmu.loop.monolithic.MASTER_COLUMNS`), possibly shorter than the stop time when the
 run stopped early, or ``None`` when no row was computed.
 
-Samples are aligned as the paper report aligns them (:func:`hpdob_fmu.paper.metrics.align`): for
+Samples are aligned as the paper report aligns them (:func:`hpdob_fmu.analysis.alignment.align`): for
 ``k = 0 .. N-1`` over the rows that exist, the true state ``q(k)``, ``qd(k)`` (``plant.q_true``,
 ``plant.qd_true``), the torque ``u(k)`` held over ``[t_k, t_k+1]``, ``tau_hat(k)`` and
 ``q_ref(t_k)``.  The metric columns (:data:`METRIC_COLUMNS`):
@@ -42,11 +42,11 @@ from typing import Any, Dict, Mapping, Optional, Union
 
 import numpy as np
 
+from ..analysis.alignment import align
 from ..analysis.closed_loop import closed_loop_matrix, fast_mode_radius
 from ..analysis.stability import SLOW_DISTANCE
 from ..core.errors import ParameterError
 from ..core.fmu_variables import OBSERVER_ORDERS
-from ..paper.metrics import align
 
 Metric = Union[float, bool]
 

@@ -2,7 +2,7 @@
 
 Format (every key but ``system``, ``stop_time`` and one axis is optional)::
 
-    system = "hpdob2_g0.15"        # a configuration key (hpdob_fmu.cosim.configurations), or
+    system = "hpdob2_g0.15"        # a configuration key (hpdob_fmu.loop.configurations), or
                                    # an .ssd/.ssp file, relative to the sweep file
     stop_time = 8.0                # s, a whole number of the system's steps
     schedule = "gauss-seidel"      # or "jacobi"
@@ -137,7 +137,7 @@ def parse(data: Mapping[str, Any], source: Path) -> SweepSpec:
     base = {f"{c}.{name}": value for c, fmu in components.items()
             for name, value in parameter_values(fmu, bindings.get(c, {})).items()}
     stop_time = _stop_time(data["stop_time"], step_size, where)
-    from ..cosim.reference import SCHEDULES
+    from ..core.schedules import SCHEDULES
 
     schedule = data.get("schedule", "gauss-seidel")
     if schedule not in SCHEDULES:
@@ -180,7 +180,7 @@ def _count(value: Any, key: str, where: str, low: int) -> int:
 
 def _system_parts(system: str, source: Path):
     """``(system file or None, {component: FMU}, {component: bindings}, step)`` of ``system``."""
-    from ..cosim.configurations import BY_KEY, TS
+    from ..loop.configurations import BY_KEY, TS
 
     if system in BY_KEY:
         configuration = BY_KEY[system]

@@ -8,7 +8,7 @@ version 4.1, sections 9.1.4, 9.1.5 and appendix B), per FMU and platform::
 
 ``<platform>`` is each folder of the FMU's ``binaries/`` that the rules name (``linux64``,
 ``win64``, ``darwin64``, ...).  ``_in.csv`` and ``_ref.csv`` are the FMU's embedded input and
-result (:mod:`hpdob_fmu.fmus.references`: produced by the core, quoted header, ``time`` first and
+result (:mod:`hpdob_fmu.fmus.embedded_results`: produced by the core, quoted header, ``time`` first and
 monotonic, variable names of the model description), the result limited to the first
 :data:`MAX_REFERENCE_VARIABLES` outputs; ``_ref.opt`` gives the ``DefaultExperiment``.  The
 rules list FMI 1.0 and 2.0 only, so FMI 3.0 FMUs are refused; every file must stay under 1 MB.
@@ -48,7 +48,7 @@ def _limited(csv_text: str) -> str:
 
 def readme(name: str, fmi_version: str, platform: str, flavour: str) -> str:
     """``ReadMe.md`` of one model folder."""
-    from ..fmus.references import INPUT_CONFIGURATION
+    from ..fmus.embedded_results import INPUT_CONFIGURATION
 
     declaration = FMUS[name]
     return f"""# {name}
@@ -71,7 +71,7 @@ def write_bundle(fmu_dir: Path, dest: Path) -> List[Path]:
     """Write the cross-check folders of the five FMUs in ``fmu_dir`` below ``dest``; the model folders."""
     from ..cosim.system import model_description
     from ..fmus.flavours import detect
-    from ..fmus.references import read_references
+    from ..fmus.embedded_results import read_references
 
     fmu_dir, dest = Path(fmu_dir), Path(dest)
     flavour = detect(fmu_dir)

@@ -1,6 +1,6 @@
 """``hpdob-fmu check``: does this copy of an FMU still do what its embedded references say?
 
-For one FMU: read its embedded references (:func:`hpdob_fmu.fmus.references.read_references`),
+For one FMU: read its embedded references (:func:`hpdob_fmu.fmus.embedded_results.read_references`),
 validate its model description (:func:`fmpy.validation.validate_fmu`), run its default experiment
 (``DefaultExperiment``: ``n = (stopTime - startTime) / stepSize`` steps, start values, input row
 ``k`` set before the ``doStep`` from ``t_k``) in each importer, and compare every output the
@@ -10,7 +10,7 @@ Importers (:data:`IMPORTERS`): ``fmpy`` (always; ``FMU2Slave``/``FMU3Slave`` thr
 :func:`hpdob_fmu.verification.isolation.run_fmu`, which activates a clocked FMI 3.0 FMU's input
 clock at every sample in Event Mode), and on request
 ``libcosim`` (FMI 2.0) and ``ecos`` (FMI 2.0 and 3.0 Co-Simulation without event mode) through
-:func:`hpdob_fmu.cosim.libcosim.replay`.  An importer that cannot run here, or cannot load the
+:func:`hpdob_fmu.importers.osp.replay`.  An importer that cannot run here, or cannot load the
 FMU (its FMI version, or Event Mode for a clocked FMU), is reported as skipped, not as a failure.
 """
 
@@ -54,7 +54,7 @@ def default_experiment(fmu: Path) -> Experiment:
     """The default experiment of ``fmu`` with its embedded references; ``SystemDefinitionError``
     if the FMU, its manifest, its CSV files or its ``DefaultExperiment`` are unusable."""
     from ..cosim.system import model_description
-    from ..fmus.references import read_references
+    from ..fmus.embedded_results import read_references
 
     refs = read_references(fmu)
     md = model_description(fmu)
@@ -106,14 +106,14 @@ def run_importer(fmu: Path, experiment: Experiment, importer: str) -> np.ndarray
         from .isolation import run_fmu
 
         return run_fmu(fmu, {}, experiment.inputs, experiment.step_size)
-    from ..cosim import libcosim
+    from ..importers import osp
 
-    return libcosim.replay(fmu, experiment.inputs, experiment.step_size, None, tool=importer)
+    return osp.replay(fmu, experiment.inputs, experiment.step_size, None, tool=importer)
 
 
 def check_fmu(fmu: Path, importers: Sequence[str] = ("fmpy",)) -> List[ImporterRun]:
     """Run ``fmu``'s default experiment in every importer (fmpy first, always) and compare."""
-    from ..cosim import libcosim
+    from ..importers import osp
 
     unknown = [i for i in importers if i not in IMPORTERS]
     if unknown:
@@ -121,7 +121,7 @@ def check_fmu(fmu: Path, importers: Sequence[str] = ("fmpy",)) -> List[ImporterR
     experiment = default_experiment(Path(fmu))
     runs = []
     for importer in ["fmpy"] + [i for i in dict.fromkeys(importers) if i != "fmpy"]:
-        reason = libcosim.unavailable(importer, fmu) if importer in libcosim.TOOLS else None
+        reason = osp.unavailable(importer, fmu) if importer in osp.TOOLS else None
         if reason is None and importer != "fmpy" and _clocked(Path(fmu)):
             reason = f"{importer} has no FMI 3.0 Event Mode, which a clocked FMU needs"
         if reason:

@@ -13,7 +13,7 @@ columns.  A bound of 0 means bit-identical.
    the ``doStep`` from ``t_k`` (libcosim: override before ``step()`` #k; ecos: ``set_real`` before
    its (k+1)-th ``step()``), and the outputs read after it are sample ``k`` of the core.
 3. Closed loop, Gauss-Seidel: the fmpy master on ``models/<key>.ssd`` = the monolithic reference
-   (:mod:`hpdob_fmu.cosim.reference`), every output at every point, bit for bit.  The group
+   (:mod:`hpdob_fmu.loop.monolithic`), every output at every point, bit for bit.  The group
    ``clocked`` is the same check for the FMI 3.0 clocked FMUs (``native3-clocked``) under the
    master's ``clocked`` and ``scheduled`` schedules (docs/clocks.md); on a folder of clocked FMUs only ``validate``
    and ``clocked`` apply (the other groups drive FMUs without Event Mode), on any other folder
@@ -21,7 +21,7 @@ columns.  A bound of 0 means bit-identical.
 4. Closed loop, Jacobi (``Jn/J = 2``: the paper's 4.5 is unstable under Jacobi delays): the fmpy
    master = the Jacobi reference bit for bit; libcosim and ecos on the same SSP system = the fmpy
    master bit for bit when the master repeats the tool's own communication points and step sizes
-   (``Master.run(timing=...)``, :func:`~hpdob_fmu.cosim.libcosim.step_sizes`: libcosim forms
+   (``Master.run(timing=...)``, :func:`~hpdob_fmu.importers.osp.step_sizes`: libcosim forms
    ``h`` as a difference of integer-nanosecond times, ecos adds up ``h``), at ``Ts = 1e-4`` and
    at the dyadic step ``2^-9 s``.  The note gives the deviation from the master's own
    ``t0 + k h`` (at 1 s: ~2e-14 for libcosim, ~1.2e-12 for ecos, whose clock drifts).
@@ -52,9 +52,9 @@ from ..core.errors import CosimError, SystemDefinitionError
 from ..core.fmu_records import run_core
 from ..core.observers import gain_names
 from ..core.parameters import DEFAULTS
-from ..cosim import configurations as cfg
+from ..loop import configurations as cfg
 from .isolation import ISOLATED_MAIN, as_array, drive_fmu, isolated_python, run_fmu
-from ..cosim.reference import MASTER_COLUMNS, simulate
+from ..loop.monolithic import MASTER_COLUMNS, simulate
 
 PASS, FAIL, SKIPPED = "pass", "FAIL", "skipped"
 GROUPS = ("validate", "replay", "gauss-seidel", "jacobi", "clocked", "isolated", "oracle")
@@ -186,7 +186,7 @@ def check_validate(fmu_dir: Path) -> List[Check]:
 
 def check_replay(fmu_dir: Path, n_samples: int) -> List[Check]:
     """Item 2: recorded measurements through fmpy, libcosim and ecos give the core's outputs."""
-    from ..cosim import libcosim
+    from ..importers import osp
 
     seq = recorded_measurements(n_samples)
     rows = []
@@ -195,10 +195,10 @@ def check_replay(fmu_dir: Path, n_samples: int) -> List[Check]:
         expected = core_observer(name, seq, parameters)
         fmu = fmu_dir / f"{name}.fmu"
         runs = {_fmpy_tool(fmu): lambda: run_fmu(fmu, parameters, seq, cfg.TS)}
-        for tool in libcosim.TOOLS:
-            runs[tool] = lambda tool=tool: libcosim.replay(fmu, seq, cfg.TS, parameters, tool=tool)
+        for tool in osp.TOOLS:
+            runs[tool] = lambda tool=tool: osp.replay(fmu, seq, cfg.TS, parameters, tool=tool)
         for tool, run in runs.items():
-            reason = libcosim.unavailable(tool, fmu) if tool in libcosim.TOOLS else None
+            reason = osp.unavailable(tool, fmu) if tool in osp.TOOLS else None
             label = f"replay {name}, {n_samples} samples"
             if reason:
                 rows.append(Check(2, label, tool, math.nan, REPLAY_BOUND, SKIPPED, reason))
@@ -218,13 +218,11 @@ def check_replay(fmu_dir: Path, n_samples: int) -> List[Check]:
 
 
 def _models(fmu_dir: Path, tmp: Path) -> Path:
-    """``models/`` of the source checkout, or the same files written from the declarations."""
-    from ..fmus.pythonfmu import ROOT
+    """The systems ``models/<key>.ssd`` written from the declarations into ``tmp`` (the files the
+    checkout commits are the same, a test checks it), so that the matrix runs from an installed
+    package too."""
     from ..cosim.ssd_writer import write_models
 
-    models = ROOT / "models"
-    if all((models / f"{key}.ssd").is_file() for key in ALL_KEYS):
-        return models
     write_models(tmp / "models", fmu_dir)
     return tmp / "models"
 
@@ -284,7 +282,7 @@ def check_clocked(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: f
 
 def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
     """Item 4: Jacobi fmpy master = Jacobi reference = libcosim = ecos on the same SSP system."""
-    from ..cosim import libcosim
+    from ..importers import osp
     from ..cosim.master import Master
     from ..cosim.system import read_ssd
 
@@ -313,18 +311,18 @@ def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: fl
             return verdict(4, f"jacobi {key}: master = reference", "fmpy master", d, 0, f"{worst}; Jn/J = 2")
 
         rows.append(_guarded(4, f"jacobi {key}: master = reference", "fmpy master", 0, reference))
-        for tool in libcosim.TOOLS:
+        for tool in osp.TOOLS:
             for h, bound, text in ((cfg.TS, 0.0, f"{cfg.TS:g}"), (DYADIC_STEP, 0.0, "2^-9")):
                 label = f"jacobi {key}: {tool} = master, h = {text} s"
-                reason = libcosim.unavailable(tool, system.components[0].fmu)
+                reason = osp.unavailable(tool, system.components[0].fmu)
                 if reason:
                     rows.append(Check(4, label, tool, math.nan, bound, SKIPPED, reason))
                     continue
 
                 def compare(h=h, bound=bound, tool=tool, label=label) -> Check:
-                    got = libcosim.run_ssp(ssd, len(master(h)) - 1, fmu_dir=fmu_dir, start_values=overrides(h),
+                    got = osp.run_ssp(ssd, len(master(h)) - 1, fmu_dir=fmu_dir, start_values=overrides(h),
                                            step_size=h, tool=tool)
-                    timing = (got["time"], libcosim.step_sizes(tool, got["time"], h))
+                    timing = (got["time"], osp.step_sizes(tool, got["time"], h))
                     same_steps = Master(replace(system, step_size=h), "jacobi", start_values=overrides(h))
                     expected = same_steps.run(timing=timing)
                     pairs = [(c, c) for c in got.dtype.names]

@@ -1,5 +1,5 @@
 """Fixtures of the co-simulation tests: the FMUs built once per session, and the paper's systems
-read with those FMUs (their monolithic reference: :func:`hpdob_fmu.cosim.configurations.loop_config`)."""
+read with those FMUs (their monolithic reference: :func:`hpdob_fmu.loop.configurations.loop_config`)."""
 
 from __future__ import annotations
 

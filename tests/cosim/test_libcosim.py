@@ -18,15 +18,15 @@ import pytest
 from conftest import MODELS
 from hpdob_fmu.core.errors import CosimError, HpdobError
 from hpdob_fmu.core.fmu_records import run_core
-from hpdob_fmu.cosim import libcosim
-from hpdob_fmu.cosim.configurations import NOMINAL, TS
+from hpdob_fmu.importers import osp
+from hpdob_fmu.loop.configurations import NOMINAL, TS
 from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.cosim.system import read_ssd
 from hpdob_fmu.verification.matrix import REPLAY_PARAMETERS, max_deviation, output_units
 
 KEYS = ["dob_g0.15", "hpdob1_g0.15", "hpdob2_g0.15"]
-TOOLS = [pytest.param(t, marks=pytest.mark.skipif(bool(libcosim.unavailable(t)), reason=str(libcosim.unavailable(t))))
-         for t in libcosim.TOOLS]
+TOOLS = [pytest.param(t, marks=pytest.mark.skipif(bool(osp.unavailable(t)), reason=str(osp.unavailable(t))))
+         for t in osp.TOOLS]
 JACOBI_JN = 0.25  # Jn/J = 2: stable under Jacobi delays
 STOP_TIME = 0.5
 DYADIC = 2.0 ** -9
@@ -49,7 +49,7 @@ def test_replay_of_each_observer_equals_the_core(fmu_dir, name, tool):
     seq = _measurements()
     parameters = dict(NOMINAL, **PARAMETERS[name])
     expected = {o: values[1:] for o, values in run_core(name, parameters, seq).outputs.items()}  # row k+1: sample k
-    got = libcosim.replay(fmu_dir / f"{name}.fmu", seq, TS, parameters, tool=tool)
+    got = osp.replay(fmu_dir / f"{name}.fmu", seq, TS, parameters, tool=tool)
     assert len(got) == len(seq["q"]) + 1
     np.testing.assert_allclose(got["time"], np.arange(len(got)) * TS, rtol=1e-12, atol=1e-15)
     assert got["tau_hat"][0] == PARAMETERS[name]["tau_hat_start"]  # row 0: after initialisation
@@ -80,7 +80,7 @@ def jacobi_master(fmu_dir):
 @pytest.mark.parametrize("key", KEYS)
 def test_jacobi_master_equals_the_importer_on_the_same_system(fmu_dir, jacobi_master, key, tool):
     expected, values, system = jacobi_master(key)
-    got = libcosim.run_ssp(MODELS / f"{key}.ssd", len(expected) - 1, fmu_dir=fmu_dir, start_values=values, tool=tool)
+    got = osp.run_ssp(MODELS / f"{key}.ssd", len(expected) - 1, fmu_dir=fmu_dir, start_values=values, tool=tool)
     assert got.dtype.names[0] == "time" and set(got.dtype.names) == set(expected.dtype.names)
     units = output_units({c.name: c.fmu for c in system.components})
     deviation, where = max_deviation(got, expected, [(c, c) for c in got.dtype.names], units, got["time"])
@@ -92,8 +92,8 @@ def test_jacobi_master_equals_the_importer_on_the_same_system(fmu_dir, jacobi_ma
 @pytest.mark.parametrize("key", KEYS)
 def test_importer_equals_master_bit_for_bit_on_the_importers_times(fmu_dir, jacobi_master, key, tool):
     expected, values, system = jacobi_master(key)
-    got = libcosim.run_ssp(MODELS / f"{key}.ssd", len(expected) - 1, fmu_dir=fmu_dir, start_values=values, tool=tool)
-    timing = (got["time"], libcosim.step_sizes(tool, got["time"], TS))
+    got = osp.run_ssp(MODELS / f"{key}.ssd", len(expected) - 1, fmu_dir=fmu_dir, start_values=values, tool=tool)
+    timing = (got["time"], osp.step_sizes(tool, got["time"], TS))
     same = Master(system, "jacobi", start_values=values).run(timing=timing)
     np.testing.assert_array_equal(same["time"], got["time"])
     for column in expected.dtype.names:
@@ -103,7 +103,7 @@ def test_importer_equals_master_bit_for_bit_on_the_importers_times(fmu_dir, jaco
 @pytest.mark.parametrize("tool", TOOLS)
 def test_importer_equals_master_bit_for_bit_at_a_dyadic_step(fmu_dir, jacobi_master, tool):
     expected, values, _ = jacobi_master("hpdob2_g0.15", DYADIC)
-    got = libcosim.run_ssp(MODELS / "hpdob2_g0.15.ssd", len(expected) - 1, fmu_dir=fmu_dir, start_values=values,
+    got = osp.run_ssp(MODELS / "hpdob2_g0.15.ssd", len(expected) - 1, fmu_dir=fmu_dir, start_values=values,
                            step_size=DYADIC, tool=tool)
     for column in expected.dtype.names:
         np.testing.assert_array_equal(got[column], expected[column], err_msg=column)
@@ -112,7 +112,7 @@ def test_importer_equals_master_bit_for_bit_at_a_dyadic_step(fmu_dir, jacobi_mas
 def test_prepare_ssd_rewrites_sources_start_values_and_step(fmu_dir, tmp_path):
     moved = tmp_path / "elsewhere"
     shutil.copytree(fmu_dir, moved)
-    ssd = libcosim.prepare_ssd(MODELS / "hpdob1_g0.15.ssd", tmp_path, fmu_dir=moved,
+    ssd = osp.prepare_ssd(MODELS / "hpdob1_g0.15.ssd", tmp_path, fmu_dir=moved,
                                start_values={"observer.g_o": 0.3, "controller.use_dob": False, "plant.seed": 4},
                                step_size=2e-4)
     system = read_ssd(ssd)
@@ -127,7 +127,7 @@ def test_prepare_ssd_rewrites_sources_start_values_and_step(fmu_dir, tmp_path):
 
 def test_refused_step_is_a_cosim_error_naming_the_component_and_time(fmu_dir):
     with pytest.raises(CosimError, match="observer") as caught:
-        libcosim.run_ssp(MODELS / "dob_g0.15.ssd", 20, fmu_dir=fmu_dir, start_values={"observer.Ts": 2e-4})
+        osp.run_ssp(MODELS / "dob_g0.15.ssd", 20, fmu_dir=fmu_dir, start_values={"observer.Ts": 2e-4})
     assert caught.value.component == "observer" and caught.value.time == 0.0
 
 
@@ -135,4 +135,4 @@ def test_refused_step_is_a_cosim_error_naming_the_component_and_time(fmu_dir):
 def test_broken_fmu_is_an_error_naming_it_not_a_crash(tmp_path, tool):
     (tmp_path / "ConventionalDOb.fmu").write_bytes(b"not a zip")  # a NULL libcosim slave: add_local_slave segfaults
     with pytest.raises(HpdobError, match="ConventionalDOb.fmu"):
-        libcosim.replay(tmp_path / "ConventionalDOb.fmu", {"q": [0.0]}, TS, tool=tool)
+        osp.replay(tmp_path / "ConventionalDOb.fmu", {"q": [0.0]}, TS, tool=tool)

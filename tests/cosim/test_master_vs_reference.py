@@ -8,9 +8,9 @@ so any difference is a scheduling or plumbing error.
 import numpy as np
 import pytest
 
-from hpdob_fmu.cosim.configurations import BY_KEY, CONFIGURATIONS, loop_config
+from hpdob_fmu.loop.configurations import BY_KEY, CONFIGURATIONS, loop_config
 from hpdob_fmu.cosim.master import Master
-from hpdob_fmu.cosim.reference import MASTER_COLUMNS, simulate
+from hpdob_fmu.loop.monolithic import MASTER_COLUMNS, simulate
 
 KEYS = [c.key for c in CONFIGURATIONS]
 JACOBI_STABLE_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi (analysis)

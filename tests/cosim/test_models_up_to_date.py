@@ -1,9 +1,9 @@
-"""models/*.ssd are generated from hpdob_fmu.cosim.configurations: the committed files must match."""
+"""models/*.ssd are generated from hpdob_fmu.loop.configurations: the committed files must match."""
 
 import pytest
 
 from conftest import MODELS
-from hpdob_fmu.cosim.configurations import CONFIGURATIONS
+from hpdob_fmu.loop.configurations import CONFIGURATIONS
 from hpdob_fmu.cosim.ssd_writer import ssd_text
 from hpdob_fmu.cosim.system import read_ssd
 

@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 
 from hpdob_fmu.cli import main
-from hpdob_fmu.cosim.configurations import CONFIGURATIONS, INERTIA_RATIO, NOMINAL, PLANT, STOP_TIME, TS
+from hpdob_fmu.loop.configurations import CONFIGURATIONS, INERTIA_RATIO, NOMINAL, PLANT, STOP_TIME, TS
 from hpdob_fmu.paper.metrics import claims
 from hpdob_fmu.paper.report import compute_metrics
 from hpdob_fmu.paper.run import run_all, variants
 from hpdob_fmu.paper.scenario import LOAD_STEP_EXCLUSION, SENSOR_ON, loop_config, stability_margins
-from hpdob_fmu.cosim.reference import MASTER_COLUMNS, simulate
+from hpdob_fmu.loop.monolithic import MASTER_COLUMNS, simulate
 
 SHORT = 1.1  # s: regulation with the load step at 1 s and its 20 ms window
 KEYS = [c.key for c in CONFIGURATIONS]

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from hpdob_fmu import cli
-from hpdob_fmu.cosim.configurations import BY_KEY, PLANT, loop_config
+from hpdob_fmu.loop.configurations import BY_KEY, PLANT, loop_config
 from hpdob_fmu.cosim.master import Master
-from hpdob_fmu.cosim.reference import MASTER_COLUMNS, simulate
+from hpdob_fmu.loop.monolithic import MASTER_COLUMNS, simulate
 from hpdob_fmu.sweep import metrics, table
 from hpdob_fmu.sweep.cells import cell_id, expand
 from hpdob_fmu.sweep.driver import context_of, run_sweep

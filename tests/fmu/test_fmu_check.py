@@ -114,7 +114,7 @@ def test_missing_file_and_unknown_importer(tmp_path, capsys):
 
 
 def test_libcosim_and_ecos_run_the_embedded_experiment_too(fmu_paths, capsys):
-    from hpdob_fmu.cosim.libcosim import unavailable
+    from hpdob_fmu.importers.osp import unavailable
 
     code, out = _check(capsys, fmu_paths["HPDOb2"], "--importer", "libcosim", "--importer", "ecos")
     for tool in ("libcosim", "ecos"):

@@ -1,7 +1,7 @@
 """The clocked schedule of the master on the clocked native FMI 3.0 FMUs (docs/clocks.md).
 
 On every configuration of ``models/`` the clocked master equals the monolithic zero-delay reference
-(the Python core, :mod:`hpdob_fmu.cosim.reference`) and the Gauss-Seidel master on the native FMI 2.0
+(the Python core, :mod:`hpdob_fmu.loop.monolithic`) and the Gauss-Seidel master on the native FMI 2.0
 FMUs, bit for bit; the SSP file may list its components in any order; the command line and
 ``verify`` run it; an FMU's refusal, in initialisation or in the tick loop, reaches the error with
 its message; FMUs without clocks are refused before they are loaded.
@@ -21,10 +21,10 @@ from lxml import etree
 
 from hpdob_fmu import cli
 from hpdob_fmu.core.errors import CosimError, SystemDefinitionError
-from hpdob_fmu.cosim.configurations import BY_KEY, CONFIGURATIONS, TS, loop_config
+from hpdob_fmu.loop.configurations import BY_KEY, CONFIGURATIONS, TS, loop_config
 from hpdob_fmu.cosim.master import Master
-from hpdob_fmu.cosim.reference import MASTER_COLUMNS as COLUMNS
-from hpdob_fmu.cosim.reference import simulate
+from hpdob_fmu.loop.monolithic import MASTER_COLUMNS as COLUMNS
+from hpdob_fmu.loop.monolithic import simulate
 from hpdob_fmu.cosim.system import NAMESPACES, read_ssd
 from hpdob_fmu.verification import matrix
 

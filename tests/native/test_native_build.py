@@ -13,7 +13,7 @@ from fmpy.validation import validate_fmu
 from native_helpers import VERSIONS
 from hpdob_fmu.core.errors import UsageError
 from hpdob_fmu.core.fmu_variables import FMU_NAMES
-from hpdob_fmu.fmus.native import toolchain
+from hpdob_fmu import toolchain
 from hpdob_fmu.fmus.native.fmu import build_native
 
 CASES = [(v, n) for v in VERSIONS for n in FMU_NAMES]

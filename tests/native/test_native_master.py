@@ -1,7 +1,7 @@
 """The master on the native flavours: FMI 2.0 and FMI 3.0 Co-Simulation FMUs in the same loop.
 
 Every configuration of ``models/`` under both schedules, with the native FMI 2.0 FMUs and with the
-native FMI 3.0 FMUs, equals the monolithic reference (:mod:`hpdob_fmu.cosim.reference`, the Python core)
+native FMI 3.0 FMUs, equals the monolithic reference (:mod:`hpdob_fmu.loop.monolithic`, the Python core)
 bit for bit, and so the two versions equal each other; the command line gives the same file with
 either folder; an FMI 3.0 FMU's refusal reaches the error with its message.
 """
@@ -20,12 +20,12 @@ from hpdob_fmu import cli
 
 from hpdob_fmu.fmus import flavours
 from hpdob_fmu.core.errors import CosimError
-from hpdob_fmu.cosim.configurations import CONFIGURATIONS
+from hpdob_fmu.loop.configurations import CONFIGURATIONS
 from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.cosim.system import read_ssd
-from hpdob_fmu.cosim.reference import simulate
-from hpdob_fmu.cosim.configurations import BY_KEY, loop_config
-from hpdob_fmu.cosim.reference import MASTER_COLUMNS as COLUMNS  # master column -> reference field
+from hpdob_fmu.loop.monolithic import simulate
+from hpdob_fmu.loop.configurations import BY_KEY, loop_config
+from hpdob_fmu.loop.monolithic import MASTER_COLUMNS as COLUMNS  # master column -> reference field
 from hpdob_fmu.verification.matrix import JACOBI_JN
 
 MODELS = Path(__file__).resolve().parents[2] / "models"

@@ -22,9 +22,9 @@ from fmu_helpers import FMI_OK, OBSERVERS, TS
 from hpdob_fmu.core import observers
 from hpdob_fmu.core.fmu_records import run_core
 from hpdob_fmu.cosim import master as master_module
-from hpdob_fmu.cosim.configurations import BY_KEY, loop_config
+from hpdob_fmu.loop.configurations import BY_KEY, loop_config
 from hpdob_fmu.cosim.master import Master
-from hpdob_fmu.cosim.reference import simulate
+from hpdob_fmu.loop.monolithic import simulate
 from .reliability_helpers import RssProbe, measurement_sequence
 
 CI_SAMPLES = 100_000

@@ -29,11 +29,11 @@ _spec.loader.exec_module(update_docs)
 
 #: (file, phrase quoted in it, the number inside the phrase, the constant it must equal)
 QUOTED = (
-    ("README.md", "slaves with a 1e-4 s step", 1e-4, "hpdob_fmu.cosim.configurations:TS"),
-    ("docs/fmus.md", "slaves with a 1e-4 s step", 1e-4, "hpdob_fmu.cosim.configurations:TS"),
-    ("docs/paper.md", "`Jn/J = 4.5`", 4.5, "hpdob_fmu.cosim.configurations:INERTIA_RATIO"),
-    ("docs/paper.md", "(Gauss-Seidel, 8 s each)", 8.0, "hpdob_fmu.cosim.configurations:STOP_TIME"),
-    ("docs/paper.md", "8 s per run", 8.0, "hpdob_fmu.cosim.configurations:STOP_TIME"),
+    ("README.md", "slaves with a 1e-4 s step", 1e-4, "hpdob_fmu.loop.configurations:TS"),
+    ("docs/fmus.md", "slaves with a 1e-4 s step", 1e-4, "hpdob_fmu.loop.configurations:TS"),
+    ("docs/paper.md", "`Jn/J = 4.5`", 4.5, "hpdob_fmu.loop.configurations:INERTIA_RATIO"),
+    ("docs/paper.md", "(Gauss-Seidel, 8 s each)", 8.0, "hpdob_fmu.loop.configurations:STOP_TIME"),
+    ("docs/paper.md", "8 s per run", 8.0, "hpdob_fmu.loop.configurations:STOP_TIME"),
     ("docs/paper.md", "exclude the 20 ms after the load step", 0.020,
      "hpdob_fmu.paper.scenario:LOAD_STEP_EXCLUSION"),
     ("docs/reliability.md", "it\n  is now `1e-6 h + 1e-12 |t|`", 1e-6, "fmu_src:STEP_RTOL"),

@@ -8,7 +8,7 @@ from hpdob_fmu.core.errors import ParameterError
 from hpdob_fmu.core.observers import make_observer_params
 from hpdob_fmu.core.plant import DisturbanceParams, SensorParams, make_plant_params
 from hpdob_fmu.estimation.offline import estimate
-from hpdob_fmu.cosim.reference import LoopConfig, simulate
+from hpdob_fmu.loop.monolithic import LoopConfig, simulate
 
 DISTURBANCE = DisturbanceParams(coulomb=0.3, gravity=0.5, periodic_amplitude=0.2, periodic_frequency=2.0,
                                 step_load=0.5, step_time=0.05)

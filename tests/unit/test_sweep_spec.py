@@ -12,7 +12,7 @@ import pytest
 
 from hpdob_fmu import cli
 from hpdob_fmu.core.parameters import DEFAULTS
-from hpdob_fmu.cosim.configurations import INERTIA_RATIO, PLANT
+from hpdob_fmu.loop.configurations import INERTIA_RATIO, PLANT
 from hpdob_fmu.sweep.cells import cell_id, expand, start_values
 from hpdob_fmu.sweep.spec import SweepError, load
 

@@ -27,12 +27,12 @@ from typing import Iterable, List, Optional, Sequence
 
 from ... import __version__
 from ..pythonfmu import documentation_html
-from ..references import add_references
+from ..embedded_results import add_references
 from ...core import fmu_variables
 from ...core.errors import UsageError
 from . import codegen
 from . import model_description
-from . import toolchain
+from ... import toolchain
 
 NATIVE_SRC = codegen.PYTHON_FMU_SRC / "native"
 MODEL_DIR = NATIVE_SRC / "model"

@@ -30,7 +30,7 @@ from __future__ import annotations
 from typing import Dict, List, Optional
 
 from ...core.errors import UsageError
-from . import toolchain
+from ... import toolchain
 
 PLATFORMS: Dict[str, str] = {
     "linux64": "x86_64-linux-gnu",

@@ -21,7 +21,7 @@ def c_host(tmp_path_factory) -> Path:
 
 
 def zig_available() -> bool:
-    from hpdob_fmu.fmus.native.toolchain import zig_cc
+    from hpdob_fmu.toolchain import zig_cc
 
     return zig_cc() is not None
 

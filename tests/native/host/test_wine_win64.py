@@ -142,7 +142,7 @@ NONLINEAR = {
 @pytest.fixture(scope="module")
 def windows_host(tmp_path_factory) -> Path:
     """The C host cross-compiled for x86_64 Windows with zig (same sources and flags as on Linux)."""
-    from hpdob_fmu.fmus.native.toolchain import zig_cc
+    from hpdob_fmu.toolchain import zig_cc
 
     out = tmp_path_factory.mktemp("winhost") / "fmi_host.exe"
     argv = [*zig_cc(), "-target", "x86_64-windows-gnu", *STRICT, "-O2", "-isystem", str(fmi_headers()),

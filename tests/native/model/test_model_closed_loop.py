@@ -1,7 +1,7 @@
 """Every configuration in models/ as a closed loop of C model calls against the Python reference, bit for bit.
 
 ``hpdob_test_closed_loop`` (tests/native/model/model_entry.c) makes the calls of
-``hpdob_fmu.cosim.reference.simulate`` with the C library: plant + sensor, observer, PD controller, under
+``hpdob_fmu.loop.monolithic.simulate`` with the C library: plant + sensor, observer, PD controller, under
 both schedules.  Every recorded field (measured and true q, qd, u_applied, tau_d, tau_hat,
 tau_hat_p, delta_hat, u, q_ref, qd_ref) must be equal to the last bit.
 """
@@ -14,8 +14,9 @@ import functools
 import numpy as np
 import pytest
 
-from hpdob_fmu.cosim import reference
+from hpdob_fmu.loop import monolithic
 from hpdob_fmu.core import controller, errors, observers
+from hpdob_fmu.core.schedules import SCHEDULES
 from hpdob_fmu.paper import scenario
 
 from . import model_lib as cm
@@ -34,12 +35,12 @@ def python_rows(key: str, schedule: str):
     """The Python reference of configuration ``key`` with the sensor on (shared by the gcc and zig
     tests), or the (class, message) of its refusal."""
     try:
-        return reference.simulate(scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS, schedule)
+        return monolithic.simulate(scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS, schedule)
     except errors.HpdobError as exc:
         return type(exc).__name__, str(exc)
 
 
-def c_structs(lib, config: reference.LoopConfig):
+def c_structs(lib, config: monolithic.LoopConfig):
     """The C parameters of a Python LoopConfig, built (and checked) by the C make_* functions."""
     why = cm.Reason()
     pl, c, r = config.plant, config.controller, config.controller.reference
@@ -60,9 +61,9 @@ def c_structs(lib, config: reference.LoopConfig):
     return plant, sensor, pd, observer
 
 
-def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
+def c_simulate(lib, config: monolithic.LoopConfig, n_steps: int, schedule: str):
     plant, sensor, controller, observer = c_structs(lib, config)
-    rows = np.zeros(n_steps + 1, dtype=[(f, float) for f in reference.FIELDS])
+    rows = np.zeros(n_steps + 1, dtype=[(f, float) for f in monolithic.FIELDS])
     why = cm.Reason()
     status = lib.hpdob_test_closed_loop(
         ctypes.byref(plant), ctypes.byref(sensor), ctypes.byref(controller),
@@ -72,7 +73,7 @@ def c_simulate(lib, config: reference.LoopConfig, n_steps: int, schedule: str):
     return rows, cm.c_refusal(status, why)
 
 
-@pytest.mark.parametrize("schedule", reference.SCHEDULES)
+@pytest.mark.parametrize("schedule", SCHEDULES)
 @pytest.mark.parametrize("key", sorted(CONFIGURATIONS))
 def test_closed_loop_of_every_configuration_equals_the_python_reference(model_lib, key, schedule):
     rows, refused = c_simulate(model_lib, scenario.loop_config(CONFIGURATIONS[key], sensor=SENSOR), N_STEPS, schedule)
@@ -81,7 +82,7 @@ def test_closed_loop_of_every_configuration_equals_the_python_reference(model_li
         assert refused == expected
         return
     assert refused == (None, None)
-    differing = [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()]
+    differing = [f for f in monolithic.FIELDS if rows[f].tobytes() != expected[f].tobytes()]
     assert differing == []
     assert np.ptp(expected["q_ref"]) > 0.5 and np.ptp(expected["tau_d"]) > 0.1  # every phase is reached
 
@@ -95,9 +96,9 @@ def test_stable_jacobi_loop_with_an_observer_equals_the_python_reference(model_l
         controller=controller.make_controller_params(c.Kp, c.Kd, 0.25, c.bn, c.Ts, c.use_dob, c.reference),
         observer=observers.make_observer_params(0.25, o.bn, o.Ts, o.g_o, o.g_p, o.order))
     rows, refused = c_simulate(model_lib, config, N_STEPS, "jacobi")
-    expected = reference.simulate(config, N_STEPS, "jacobi")
+    expected = monolithic.simulate(config, N_STEPS, "jacobi")
     assert refused == (None, None)
-    assert [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []
+    assert [f for f in monolithic.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []
 
 
 @pytest.fixture(scope="module")
@@ -115,4 +116,4 @@ def test_the_zig_built_library_gives_the_same_bits(zig_model_lib, key):
                                "gauss-seidel")
     expected = python_rows(key, "gauss-seidel")
     assert refused == (None, None)
-    assert [f for f in reference.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []
+    assert [f for f in monolithic.FIELDS if rows[f].tobytes() != expected[f].tobytes()] == []

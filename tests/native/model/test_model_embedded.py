@@ -8,7 +8,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from hpdob_fmu.cosim import reference
+from hpdob_fmu.loop import monolithic
 from hpdob_fmu.core import controller, observers, plant
 
 from . import model_lib as cm
@@ -52,13 +52,13 @@ def python_loop(n_steps: int) -> np.ndarray:
     """The harness's servo and the snippet's controller as the monolithic reference (Gauss-Seidel)."""
     disturbance = plant.DisturbanceParams(coulomb=0.1, gravity=0.3, periodic_amplitude=0.2, periodic_frequency=2.0,
                                           step_load=0.5, step_time=1.0)
-    config = reference.LoopConfig(
+    config = monolithic.LoopConfig(
         plant=plant.make_plant_params(0.15, 0.05, disturbance, 2),
         controller=controller.make_controller_params(100.0, 10.0, 0.125, 0.045, 1e-4, True),
         observer=observers.make_observer_params(0.125, 0.045, 1e-4, 0.15, 0.15, 2),
         sensor=plant.make_sensor_params(4096, 0.001, 3),
     )
-    return reference.simulate(config, n_steps, "gauss-seidel")
+    return monolithic.simulate(config, n_steps, "gauss-seidel")
 
 
 def test_the_embedded_loop_gives_the_python_torques_bit_for_bit(loop_output):

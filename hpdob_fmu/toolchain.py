@@ -22,7 +22,7 @@ import sys
 from pathlib import Path
 from typing import Dict, List, NamedTuple, Optional, Sequence
 
-from ...core.errors import UsageError
+from .core.errors import UsageError
 
 CFLAGS = ("-std=c99", "-Wall", "-Wextra", "-pedantic", "-O2", "-ffp-contract=off")
 """Every compile of the model library and the FMI layers (no fast-math: bit identity with Python)."""

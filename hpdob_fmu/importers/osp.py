@@ -47,9 +47,9 @@ from typing import Mapping, Optional, Sequence, Union
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
-from .ssd_writer import PARAMETER_SET
-from .fmi_calls import ssp_type
-from .system import NAMESPACES, Value, model_description
+from ..cosim.ssd_writer import PARAMETER_SET
+from ..cosim.fmi_calls import ssp_type
+from ..cosim.system import NAMESPACES, Value, model_description
 
 TOOLS = ("libcosim", "ecos")
 SSD_NS, SSV_NS, OSP_NS = NAMESPACES["ssd"], NAMESPACES["ssv"], NAMESPACES["osp"]
@@ -342,7 +342,7 @@ def run_ssp(
     CosimError
         The tool failed to load or run the system.
     """
-    from .system import read_ssd
+    from ..cosim.system import read_ssd
 
     _check_tool(tool)
     if not isinstance(n_steps, int) or n_steps < 1:

@@ -20,7 +20,7 @@ from ..core.fmu_records import parameter_values, params_from_values
 from ..core.fmu_variables import OBSERVER_ORDERS
 from ..core.observers import gain_names
 from ..core.parameters import DEFAULTS
-from .reference import LoopConfig
+from .monolithic import LoopConfig
 
 Value = Union[float, int, bool]
 
@@ -124,7 +124,7 @@ BY_KEY = {c.key: c for c in CONFIGURATIONS}
 
 def loop_config(configuration: Configuration, Jn: Optional[float] = None,
                 sensor: Optional[Mapping[str, Value]] = None) -> LoopConfig:
-    """The monolithic-reference loop (:mod:`hpdob_fmu.cosim.reference`) of ``configuration``.
+    """The monolithic-reference loop (:mod:`hpdob_fmu.loop.monolithic`) of ``configuration``.
 
     Built from the parameter values the ``.ssd`` file gives the FMUs
     (:meth:`Configuration.parameters`, through the FMUs' own adapter

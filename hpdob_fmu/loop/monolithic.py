@@ -30,14 +30,8 @@ from ..core.controller import ControllerParams, control, reference
 from ..core.errors import ParameterError
 from ..core.observers import ObserverParams, start, step
 from ..core.plant import PlantParams, SensorParams, make_rng
+from ..core.schedules import MASTER_SCHEDULES
 from ..core.sampled_plant import plant_start, plant_step
-
-SCHEDULES = ("gauss-seidel", "jacobi")
-"""The two ways the loop is closed (module docstring); the master, the CLI and the analysis use these names."""
-MASTER_SCHEDULES = SCHEDULES + ("clocked", "scheduled")
-"""The master's schedules: ``clocked`` (FMI 3.0 clocks in Co-Simulation Event Mode) and ``scheduled``
-(the same clocks, FMI 3.0 Scheduled Execution; docs/clocks.md) close the zero-delay loop of
-``gauss-seidel`` without a convention on call order, so the reference runs them as ``gauss-seidel``."""
 
 MASTER_COLUMNS = {
     "plant.q": "q", "plant.qd": "qd", "plant.u_applied": "u_applied", "plant.tau_d": "tau_d",

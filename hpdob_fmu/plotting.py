@@ -1,4 +1,5 @@
-"""Plots of co-simulation results (matplotlib, Agg backend: no display needed)."""
+"""Figures without a display: matplotlib's pyplot on the Agg backend (:func:`pyplot`, for every
+figure of the package) and the plot of a co-simulation result (:func:`plot_result`)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,21 @@ from typing import Optional, Union
 import numpy as np
 
 
-def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str] = None) -> Path:
-    """One panel per component of a structured result array (columns ``<component>.<variable>``)."""
+def pyplot():
+    """``matplotlib.pyplot`` with the Agg backend selected (no display needed)."""
+    # matplotlib loads on the first figure, not with the modules that draw one: the sweep maps and
+    # the paper's modules are imported by sweeps and checks that draw nothing.
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str] = None) -> Path:
+    """One panel per component of a structured result array (columns ``<component>.<variable>``)."""
+    plt = pyplot()
     groups: dict = {}
     for name in result.dtype.names[1:]:
         groups.setdefault(name.partition(".")[0], []).append(name)

@@ -49,7 +49,7 @@ FOLDER = f"extra/{LS_NAME}"
 MANIFEST = f"{FOLDER}/fmi-ls-manifest.xml"
 LS_NS = "http://fmi-standard.org/fmi-ls-manifest"
 INPUT_CONFIGURATION = "hpdob2_g0.15"
-"""Key of the closed loop (:mod:`hpdob_fmu.cosim.configurations`) whose signals feed the observers
+"""Key of the closed loop (:mod:`hpdob_fmu.loop.configurations`) whose signals feed the observers
 and the controller in their default experiments."""
 
 
@@ -64,8 +64,8 @@ def _inputs_of(declaration: fmu_variables.FmuDeclaration) -> List[str]:
 
 def default_inputs(name: str) -> Dict[str, np.ndarray]:
     """``{"time": ..., input: ...}`` of FMU ``name``'s default experiment (``n + 1`` rows)."""
-    from ..cosim import configurations as cfg
-    from ..cosim.reference import simulate
+    from ..loop import configurations as cfg
+    from ..loop.monolithic import simulate
 
     declaration = fmu_variables.FMUS[name]
     n = n_steps(declaration)
