@@ -17,7 +17,7 @@ import numpy as np
 
 from ..analysis import tuning
 from ..core.errors import ParameterError, UsageError
-from ..cosim.configurations import TS
+from ..loop.configurations import TS
 from ..core.parameters import DEFAULTS
 from ..core.ssv import ParameterValue, read_ssv, write_ssv
 from ..sweep.gain_check import by_observer, run_check
