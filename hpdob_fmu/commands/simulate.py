@@ -7,10 +7,11 @@ import math
 import sys
 from pathlib import Path
 
+from ..atomic import replaced_when_complete
 from ..core.errors import CosimError, UsageError
-from ..cosim.plotting import PLOT_EXTENSIONS
-from ..cosim.reference import MASTER_SCHEDULES
+from ..core.schedules import MASTER_SCHEDULES
 from ..cosim.results import RESULT_EXTENSIONS
+from ..plotting import PLOT_EXTENSIONS
 from . import inputs
 
 
@@ -31,6 +32,10 @@ def register(subparsers) -> None:
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")
+    parser.add_argument("--parameters", type=Path, action="append", metavar="FILE.ssv",
+                        help="SSP parameter values (e.g. from identify or tune): NAME sets that parameter of every "
+                        "component whose FMU has it, COMPONENT.NAME or FMU.NAME one; repeated, a later file wins; "
+                        "--start-values override them")
     parser.add_argument("--output-interval", type=inputs.positive, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
     parser.add_argument("--output-file", type=Path, help=f"result file, {', '.join(RESULT_EXTENSIONS)} (default: <system>_out.csv)")
@@ -72,6 +77,16 @@ def check_grid(system, stop_time, output_interval) -> None:
                          f"recorded: give a stop time of {whole:.12g} s or another interval")
 
 
+def parameter_file_values(system, path: Path) -> dict:
+    """``{"component.variable": value}`` that the ``.ssv`` at ``path`` sets on the components of ``system``."""
+    from ..core.ssv import bind, read_ssv
+    from ..cosim.system import model_description
+
+    models = {c.name: model_description(c.fmu).modelName for c in system.components}
+    bound = bind(read_ssv(path), models, str(path))
+    return {f"{component}.{name}": value for component, values in bound.items() for name, value in values.items()}
+
+
 def run(args: argparse.Namespace) -> int:
     """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
     from ..cosim.master import Master
@@ -80,14 +95,19 @@ def run(args: argparse.Namespace) -> int:
 
     inputs.input_file("system", args.system, (".ssd", ".ssp"))
     inputs.existing_folder("--fmu-dir", args.fmu_dir)
-    start_values = parse_start_values(args.start_values)
+    overrides = parse_start_values(args.start_values)
     system = read_ssd(args.system, fmu_dir=args.fmu_dir)
     output = args.output_file or Path(f"{args.system.stem}_out.csv")
-    run_inputs = [args.system] + [c.fmu for c in system.components]  # before a run that may be long
-    inputs.output_file("--output-file", output, RESULT_EXTENSIONS, run_inputs)
+    run_inputs = [args.system] + [c.fmu for c in system.components] + list(args.parameters or ())
+    inputs.output_file("--output-file", output, RESULT_EXTENSIONS, run_inputs)  # before a run that may be long
     if args.plot is not None:
         inputs.output_file("--plot", args.plot, PLOT_EXTENSIONS, run_inputs + [output])
     check_grid(system, args.stop_time, args.output_interval)
+    start_values = {}
+    for path in args.parameters or ():
+        inputs.input_file("--parameters", path, (".ssv",))
+        start_values.update(parameter_file_values(system, path))
+    start_values.update(overrides)  # --start-values override the files
     master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values)
     try:
         result = master.run(stop_time=args.stop_time, output_interval=args.output_interval,
@@ -107,8 +127,9 @@ def run(args: argparse.Namespace) -> int:
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
-        from ..cosim.plotting import plot_result
+        from ..plotting import plot_result
 
-        plot_result(result, args.plot, title=system.name)
+        with replaced_when_complete(args.plot) as partial:  # never a half-written figure under its name
+            plot_result(result, partial, title=system.name, file_format=args.plot.suffix.lstrip(".").lower())
         print(f"plot -> {args.plot}")
     return 0

@@ -2,7 +2,7 @@
 
 Format (every key but ``system``, ``stop_time`` and one axis is optional)::
 
-    system = "hpdob2_g0.15"        # a configuration key (hpdob_fmu.cosim.configurations), or
+    system = "hpdob2_g0.15"        # a configuration key (hpdob_fmu.loop.configurations), or
                                    # an .ssd/.ssp file, relative to the sweep file
     stop_time = 8.0                # s, a whole number of the system's steps
     schedule = "gauss-seidel"      # or "jacobi"
@@ -34,6 +34,8 @@ checked when the cells are expanded (:func:`hpdob_fmu.sweep.cells.expand`), also
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -145,7 +147,7 @@ def parse(data: Mapping[str, Any], source: Path, max_cells: int = MAX_CELLS) -> 
     base = {f"{c}.{name}": value for c, fmu in components.items()
             for name, value in parameter_values(fmu, bindings.get(c, {})).items()}
     stop_time = _stop_time(data["stop_time"], step_size, where)
-    from ..cosim.reference import SCHEDULES
+    from ..core.schedules import SCHEDULES
 
     schedule = data.get("schedule", "gauss-seidel")
     if schedule not in SCHEDULES:
@@ -208,7 +210,7 @@ def _count(value: Any, key: str, where: str, low: int) -> int:
 
 def _system_parts(system: str, source: Path):
     """``(system file or None, {component: FMU}, {component: bindings}, step)`` of ``system``."""
-    from ..cosim.configurations import BY_KEY, TS
+    from ..loop.configurations import BY_KEY, TS
 
     if system in BY_KEY:
         configuration = BY_KEY[system]
@@ -341,9 +343,6 @@ def spec_hash(spec: SweepSpec) -> str:
     """A 16-hex-digit hash of everything that makes the sweep's cells and results: the system (its file's
     bytes or its configuration key, components, parameter values, step), stop time, schedule, axes,
     random axes, samples and seed; not where the file lies.  The table records it on every row."""
-    import hashlib
-    import json
-
     def axis(a: Axis) -> list:
         return [a.name, list(a.parameters), [repr(v) for v in a.values], a.times, a.uniform, a.integers]
 

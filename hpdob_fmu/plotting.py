@@ -1,4 +1,5 @@
-"""Plots of co-simulation results (matplotlib, Agg backend: no display needed)."""
+"""Figures without a display: matplotlib's pyplot on the Agg backend (:func:`pyplot`, for every
+figure of the package) and the plot of a co-simulation result (:func:`plot_result`)."""
 
 from __future__ import annotations
 
@@ -7,19 +8,27 @@ from typing import Optional, Union
 
 import numpy as np
 
-from ..atomic import replaced_when_complete
-
 PLOT_EXTENSIONS = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
 """The file types :func:`plot_result` writes (those of matplotlib's Agg, PDF, SVG and PS backends)."""
 
 
-def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str] = None) -> Path:
-    """One panel per component of a structured result array (columns ``<component>.<variable>``)."""
+def pyplot():
+    """``matplotlib.pyplot`` with the Agg backend selected (no display needed)."""
+    # matplotlib loads on the first figure, not with the modules that draw one: the sweep maps and
+    # the paper's modules are imported by sweeps and checks that draw nothing.
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str] = None,
+                file_format: Optional[str] = None) -> Path:
+    """One panel per component of a structured result array (columns ``<component>.<variable>``);
+    ``file_format`` (e.g. ``"png"``) defaults to the extension of ``path``."""
+    plt = pyplot()
     groups: dict = {}
     for name in result.dtype.names[1:]:
         groups.setdefault(name.partition(".")[0], []).append(name)
@@ -35,8 +44,7 @@ def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str]
         fig.suptitle(title)
     fig.tight_layout()
     try:
-        with replaced_when_complete(path) as partial:  # never a half-written figure under its name
-            fig.savefig(partial, dpi=110, format=Path(path).suffix.lstrip(".").lower() or None)
+        fig.savefig(path, dpi=110, format=file_format)
     finally:
         plt.close(fig)
     return Path(path)
