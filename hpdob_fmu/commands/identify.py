@@ -20,7 +20,9 @@ from ..core.ssv import ParameterValue, write_ssv
 from ..estimation.defaults import TIME_TOLERANCE
 from ..estimation.identification import Identification, ServoLog, identify, predict
 from ..estimation.logs import LogColumns, parse_column_mapping, parse_scales, read_log
-from .option_types import nonnegative, positive
+from ..plotting import PLOT_EXTENSIONS
+from . import inputs
+from .inputs import nonnegative, positive
 
 DEFAULT_MIN_SPEED = 0.1
 
@@ -133,6 +135,11 @@ def plot(result: Identification, logs, path: Path) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Identify, print the table and warnings, write the .ssv and the figure."""
+    for path in args.logs:
+        inputs.input_file("LOG", path)
+    output = args.output_file or Path(f"{args.logs[0].stem}_identified.ssv")
+    inputs.output_file("--output-file", output, (".ssv",), args.logs)
+    inputs.output_file("--plot", args.plot or output.with_suffix(".png"), PLOT_EXTENSIONS, args.logs + [output])
     columns = parse_column_mapping(args.columns)._asdict()
     columns.update({key: getattr(args, f"column_{key}") for key in LogColumns._fields
                     if getattr(args, f"column_{key}") is not None})
@@ -143,7 +150,6 @@ def run(args: argparse.Namespace) -> int:
           f"{result.residual_rms:.3g} rad/s, condition number {result.condition_number:.3g}")
     for warning in result.warnings:
         print(f"hpdob-fmu identify: warning: {warning}", file=sys.stderr)
-    output = args.output_file or Path(f"{args.logs[0].stem}_identified.ssv")
     write_ssv(output, ssv_values(result), name="identified",
               description=f"identified by hpdob-fmu identify from {', '.join(p.name for p in args.logs)}")
     figure = plot(result, logs, args.plot or output.with_suffix(".png"))

@@ -31,6 +31,7 @@ from typing import Callable, Iterable, List, Optional
 
 from ..atomic import take_completed
 from ..core.errors import UsageError
+from ..core.parameters import BOUNDS, bound_text, check
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -57,6 +58,46 @@ def positive(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be > 0")
     return value
+
+
+def nonnegative(text: str) -> float:
+    """A finite number >= 0."""
+    value = finite(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
+    return value
+
+
+def fraction(text: str) -> float:
+    """A number in ``[0, 1)``."""
+    value = finite(text)
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must satisfy 0 <= value < 1")
+    return value
+
+
+def parameter(name: str) -> Callable[[str], float]:
+    """A Real FMU parameter ``name`` inside its declared bound (:data:`~hpdob_fmu.core.parameters.BOUNDS`)."""
+    def convert(text: str) -> float:
+        value = finite(text)
+        if name in BOUNDS:
+            try:
+                check(name, value)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{text!r} must be {bound_text(name)}") from None
+        return value
+
+    return convert
+
+
+class OrderedPair(argparse.Action):
+    """Two numbers ``MIN MAX`` with ``MIN <= MAX``."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        low, high = values
+        if not low <= high:
+            parser.error(f"argument {option_string}: {low!r} {high!r} must satisfy MIN <= MAX")
+        setattr(namespace, self.dest, (low, high))
 
 
 def count(low: int, high: Optional[int] = None) -> Callable[[str], int]:

@@ -21,7 +21,8 @@ from ..loop.configurations import TS
 from ..core.parameters import DEFAULTS
 from ..core.ssv import ParameterValue, read_ssv, write_ssv
 from ..sweep.gain_check import by_observer, run_check
-from .option_types import OrderedPair, fraction, nonnegative, parameter, positive
+from . import inputs
+from .inputs import OrderedPair, fraction, nonnegative, parameter, positive
 
 EPILOG = """\
 Example, from the .ssv of identify and the noise measured by estimate --report:
@@ -99,6 +100,11 @@ def _qd_noise(args) -> float:
 
 def run(args: argparse.Namespace) -> int:
     """Tune, check, write the .ssv, the report and the figure."""
+    inputs.dest_folder("--dest", args.dest)
+    inputs.existing_folder("--fmu-dir", args.fmu_dir)
+    for option, path, suffix in (("--parameters", args.parameters, ".ssv"), ("--noise-report", args.noise_report, ".json")):
+        if path is not None:
+            inputs.input_file(option, path, (suffix,))
     nominal = _nominal(args)
     setup = tuning.check_setup(tuning.TuneSetup(
         nominal["Jn"], nominal["bn"], nominal["Ts"], args.Kp, args.Kd, args.ratio[0], args.ratio[1], b=args.b,

@@ -348,6 +348,40 @@ def verify_cases() -> List[Case]:
                Case(c, "unknown-choice", (c, "--checks", "bogus"), USAGE, "--checks")])
 
 
+def identify_cases() -> List[Case]:
+    c = "identify"
+    base = ("{w}/log.csv", "--output-file", "{w}/identified.ssv")
+    cases = numbers(c, base, "--Ts", positive=True)[:9] + numbers(c, base, "--time-tolerance", positive=True)[:6]
+    cases += [Case(c, "not-positive", (c, *base, "--min-speed", "-1"), USAGE, "--min-speed"),
+              Case(c, "not-finite", (c, *base, "--min-speed", "nan"), USAGE, "--min-speed")]
+    for kind, argv, culprit in (
+        ("log-missing", ("{w}/none.csv",), "no such file"), ("log-is-a-folder", ("{w}/folder.csv",), "is a folder"),
+        ("output-xyz", ("{w}/log.csv", "--output-file", "{w}/x.xyz"), "--output-file"),
+        ("output-the-log", ("{w}/log.csv", "--output-file", "{w}/log.csv"), "--output-file"),
+        ("output-folder-missing", ("{w}/log.csv", "--output-file", "{w}/nowhere/x.ssv"), "does not exist"),
+        ("plot-xyz", (*base, "--plot", "{w}/plot.xyz"), "--plot"),
+    ):
+        cases.append(Case(c, kind, (c, *argv), FAILED, culprit))
+    return cases
+
+
+def tune_cases() -> List[Case]:
+    c = "tune"
+    base = ("--dest", "{w}/tuned", "--no-check")
+    cases = []
+    for option in ("--Jn", "--bn", "--Ts", "--Kp", "--Kd", "--noise-budget", "--check-time", "--margin", "--qd-noise"):
+        cases += [Case(c, kind, (c, *base, option, value), USAGE, option)
+                  for kind, value in (("not-finite", "nan"), ("not-a-number", "abc"), ("not-positive", "-1"))]
+    cases += [Case(c, "out-of-bound", (c, *base, "--margin", "1.5"), USAGE, "--margin"),
+              Case(c, "not-finite", (c, *base, "--ratio", "1", "inf"), USAGE, "--ratio"),
+              Case(c, "out-of-range", (c, *base, "--ratio", "2", "1"), USAGE, "--ratio")]
+    cases += dests(c, ("--no-check",)) + fmu_dirs(c, base)
+    cases += [Case(c, "parameters-missing", (c, *base, "--parameters", "{w}/none.ssv"), FAILED, "--parameters"),
+              Case(c, "parameters-extension", (c, *base, "--parameters", "{w}/a_file.txt"), FAILED, "--parameters"),
+              Case(c, "noise-report-missing", (c, *base, "--noise-report", "{w}/none.json"), FAILED, "--noise-report")]
+    return cases
+
+
 def top_cases() -> List[Case]:
     return [Case("hpdob-fmu", "unknown-command", ("nope",), USAGE, "nope"),
             Case("hpdob-fmu", "no-command", (), USAGE, "COMMAND"),
@@ -365,7 +399,8 @@ def _ids(cases: Sequence[Case]) -> List[str]:
 
 
 CASES = (simulate_cases() + estimate_cases() + analyze_cases() + build_cases() + paper_cases() + sweep_cases()
-         + sweep_maps_cases() + check_cases() + cross_check_cases() + verify_cases() + top_cases())
+         + sweep_maps_cases() + check_cases() + cross_check_cases() + verify_cases() + identify_cases() + tune_cases()
+         + top_cases())
 
 
 # -- the prepared folder -----------------------------------------------------------------------------
@@ -498,7 +533,7 @@ FAMILIES = (  # family of docs/reliability.md's table: the kinds it holds (by pr
                 "too-large", "grid-", "off-grid-", "repeated", "bad-window")),
     ("Boolean", ("not-a-boolean",)),
     ("word", ("unknown-", "no-command", "native-option", "one-axis", "start-values-", "bad-start-value")),
-    ("input file", ("system-", "log-", "spec-missing", "spec-is-a-folder", "spec-extension", "fmu-missing",
+    ("input file", ("parameters-", "noise-report-", "system-", "log-", "spec-missing", "spec-is-a-folder", "spec-extension", "fmu-missing",
                     "fmu-is-a-folder", "fmu-not-a-zip", "fmu-zip-not-fmu", "fmu-dir-", "fmus-")),
     ("file contents", ("ssd-", "spec-", "renamed-fmu")),
     ("output path", ("output-", "plot-", "dest-", "no-table")),
