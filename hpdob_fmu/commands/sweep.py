@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+EXIT_FAILED = 1
+"""The exit status of a sweep with failed cells (as of any failed run)."""
 
 
 def register(subparsers) -> None:
@@ -20,7 +24,9 @@ def register(subparsers) -> None:
     parser.add_argument("--workers", type=int, default=None,
                         help="local worker processes (default: the core count; 0: serially in this process)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run on the Dask distributed cluster at this scheduler address instead")
+                        help="run on the Dask distributed cluster at this scheduler address (or scheduler "
+                             "file) instead; the workers need only this package, the FMUs are sent to them "
+                             "(needs the extra: pip install 'hpdob-fmu[dask]')")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: build into DIR/fmus)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar (default: when stderr is a terminal)")
@@ -28,7 +34,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the sweep; print the counts by status and where the table is."""
+    """Run the sweep; print the counts by status and where the table is.  Diverged and refused
+    cells are results; cells that failed are errors: their count and distinct reasons go to
+    stderr and the exit status is 1 (the table keeps what completed; the same command runs the rest)."""
     from ..sweep.driver import run_sweep
 
     out = run_sweep(args.spec, args.dest, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
@@ -36,4 +44,10 @@ def run(args: argparse.Namespace) -> int:
     counts = ", ".join(f"{n} {status}" for status, n in sorted(out.statuses.items())) or "nothing run"
     print(f"{out.cells} cells ({out.skipped} skipped, {counts}; {out.executor}, {out.flavour or '-'} FMUs, "
           f"{out.seconds:.1f} s) -> {out.csv}, {out.parquet}")
-    return 0
+    if not out.failures:
+        return 0
+    reasons = "; ".join(f"{reason} [{n} cell{'s' * (n > 1)}]" for reason, n in out.failure_reasons())
+    print(f"hpdob-fmu sweep: error: {len(out.failures)} of {out.cells - out.skipped} cells failed and have no row "
+          f"(each with its reason in {out.failed_csv}; the same command runs them again): {reasons}",
+          file=sys.stderr)
+    return EXIT_FAILED

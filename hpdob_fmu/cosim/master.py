@@ -75,6 +75,7 @@ class _Instance:
                  clock: Optional[clock_plan.InputClock] = None, scheduled: bool = False) -> None:
         self.name = plan.component.name
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
+        self.log.clear()  # a new instance after a failed one of this name: its messages, not the failed run's
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
         self.clock = clock
         self.mode = _fmi_mode(clock, scheduled)

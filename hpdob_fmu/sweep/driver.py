@@ -8,7 +8,14 @@
   with the FMUs of the folder);
 - ``sweep.csv``: one row per cell, appended as cells finish; a second run with the same file and
   folder skips the cells the table has (resume);
-- ``sweep.parquet``: the same table, written when the sweep ends.
+- ``sweep.parquet``: the same table, written when the sweep ends (also when it stops early);
+- ``failed.csv``: the cells of this run that could not be run (an exception, a worker that died on
+  them twice), with their reason; they are not in the table, so running the same command again
+  runs them again.  Removed by a run without failures.
+
+A worker that cannot run the sweep at all (:class:`~.run.WorkerMismatch`: another package
+version, no FMU binary for its platform) stops it: the error propagates after the rows that
+completed are written.
 """
 
 from __future__ import annotations
@@ -17,19 +24,22 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Optional, Union
+from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 from ..core.errors import UsageError
 from . import cells as cells_module
 from . import table
 from .executors import run_cells
-from .run import Context
+from .run import FAILED, Context, make_context
 from .spec import SweepSpec, load
+
+FAILED_CSV_NAME = "failed.csv"
 
 
 @dataclass(frozen=True)
 class SweepOutcome:
-    """What a sweep did: cells in the file, skipped (already in the table), run, by status."""
+    """What a sweep did: cells in the file, skipped (already in the table), run, by status
+    (``failed`` counts the cells without a row), and the reasons of the failures."""
 
     csv: Path
     parquet: Path
@@ -39,6 +49,15 @@ class SweepOutcome:
     skipped: int
     statuses: Dict[str, int]
     seconds: float
+    failures: Tuple[Tuple[str, str], ...] = ()  # (cell_id, reason) of each failed cell
+    failed_csv: Optional[Path] = None
+
+    def failure_reasons(self) -> List[Tuple[str, int]]:
+        """The distinct reasons of the failures and how many cells each, most frequent first."""
+        counts: Dict[str, int] = {}
+        for _, reason in self.failures:
+            counts[reason] = counts.get(reason, 0) + 1
+        return sorted(counts.items(), key=lambda item: -item[1])
 
 
 def prepare_fmus(dest: Path, fmu_dir: Optional[Path], log: Callable[[str], None]) -> tuple:
@@ -74,10 +93,13 @@ def system_file(spec: SweepSpec, dest: Path, fmu_dir: Path) -> Path:
 
 
 def context_of(spec: SweepSpec, dest: Path, fmu_dir: Path, flavour: str) -> Context:
-    """The workers' :class:`~.run.Context` of ``spec`` with the FMUs of ``fmu_dir``."""
-    return Context(system_file=system_file(spec, dest, fmu_dir), fmu_dir=fmu_dir, flavour=flavour,
-                   schedule=spec.schedule, stop_time=spec.stop_time, swept=spec.swept,
-                   observer_fmu=spec.components.get("observer"))
+    """The workers' :class:`~.run.Context` of ``spec`` with the FMUs of ``fmu_dir`` (the system is
+    read here: the workers get it, not the file)."""
+    from ..cosim.system import read_ssd
+
+    system = read_ssd(system_file(spec, dest, fmu_dir), fmu_dir=fmu_dir)
+    return make_context(system, fmu_dir, flavour, spec.schedule, spec.stop_time, spec.swept,
+                        spec.components.get("observer"))
 
 
 def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Optional[int] = None,
@@ -94,21 +116,34 @@ def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Opti
     cells = cells_module.expand(spec)
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    csv_path = dest / table.CSV_NAME
+    csv_path, failed_path = dest / table.CSV_NAME, dest / FAILED_CSV_NAME
+    failed_path.unlink(missing_ok=True)  # what failed before is run again (it has no row)
     done = table.done_ids(csv_path)
     todo = [c for c in cells if cells_module.cell_id(c) not in done]
     log(f"{len(cells)} cells, {len(cells) - len(todo)} already in {csv_path}, {len(todo)} to run")
     statuses: Dict[str, int] = {}
+    failures: List[Tuple[str, str]] = []
     executor, flavour = "none", ""
-    if todo:
-        folder, flavour = prepare_fmus(dest, fmu_dir, log)
-        context = context_of(spec, dest, folder, flavour)
-        with table.TableWriter(csv_path) as writer:
-            def on_row(row: Dict[str, Any]) -> None:
-                writer.append(row)
-                statuses[row["status"]] = statuses.get(row["status"], 0) + 1
+    try:
+        if todo:
+            folder, flavour = prepare_fmus(dest, fmu_dir, log)
+            context = context_of(spec, dest, folder, flavour)
+            with table.TableWriter(csv_path) as writer, table.TableWriter(failed_path) as failed:
+                def on_row(row: Dict[str, Any]) -> None:
+                    writer.append(row)
+                    statuses[row["status"]] = statuses.get(row["status"], 0) + 1
 
-            executor = run_cells(context, todo, on_row, workers=workers, scheduler=scheduler, progress=progress)
-    parquet = table.write_parquet(csv_path, dest / table.PARQUET_NAME) if csv_path.is_file() else dest / table.PARQUET_NAME
+                def on_failure(cell: Dict[str, Any], reason: str) -> None:
+                    identity = cells_module.cell_id(cell)
+                    failed.append({"cell_id": identity, "reason": reason, **cell})
+                    failures.append((identity, reason))
+                    statuses[FAILED] = statuses.get(FAILED, 0) + 1
+
+                executor = run_cells(context, todo, on_row, on_failure, workers=workers, scheduler=scheduler,
+                                     progress=progress)
+    finally:  # also when a worker mismatch stops the sweep: the Parquet table of what completed
+        parquet = dest / table.PARQUET_NAME
+        if csv_path.is_file():
+            table.write_parquet(csv_path, parquet)
     return SweepOutcome(csv_path, parquet, flavour, executor, len(cells), len(cells) - len(todo), statuses,
-                        time.perf_counter() - started)
+                        time.perf_counter() - started, tuple(failures), failed_path if failures else None)

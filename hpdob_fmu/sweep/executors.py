@@ -1,21 +1,23 @@
 """Run a sweep's cells: serially, on a local process pool, or on a Dask distributed cluster.
 
 All three call :func:`~.run.run_cell` on every cell and hand each row, as it arrives, to
-``on_row`` (the table writer); they differ only in where the cells run:
+``on_row`` (the table writer), and each cell that could not be run, with its reason, to
+``on_failure``; they differ only in where the cells run:
 
 ``serial`` (``--workers 0``)
-    in this process, in order.
+    in this process, in order; a cell whose run raises is a failure.
 local pool (``--workers N``, the default with ``N`` = the core count)
     ``N`` worker processes (started with ``spawn``), each running the cells it was sent in order
     (two at a time in its pipe), so the parent always knows which cell a worker runs.  A worker
     that dies (a crash in an FMU, the OOM killer) loses only that cell: the worker is replaced and
-    the cell run once more; a second death records it as ``failed`` with the reason.  A cell whose
+    the cell run once more; a second death makes it a failure with the reason.  A cell whose
     run raises is treated the same.
-Dask (``--scheduler ADDRESS``)
-    ``dask.distributed.Client(ADDRESS).submit`` per cell (``retries=1``); Dask itself moves the
-    cells of a dead worker elsewhere and gives up on a cell after its ``allowed-failures``
-    (``KilledWorker``), which is then recorded as ``failed``.  The workers need this package and
-    must see the sweep's folder (its system file and FMUs) at the same path.
+Dask (``--scheduler ADDRESS``, the ``dask`` extra)
+    :mod:`.dask_cluster`: the FMUs go to each worker once, as bytes, and the cells are tasks;
+    nothing depends on a shared disk.
+
+A :class:`~.run.WorkerMismatch` (a worker with another package version, or no FMU binary for its
+platform) is not a cell's failure: it stops the sweep, on every executor.
 
 Each worker process keeps one :class:`~.run.CellRunner` per sweep, so its FMU instances are
 loaded once and reset between cells.  A cell's row does not depend on where it ran: every cell
@@ -34,42 +36,54 @@ from multiprocessing.connection import wait
 from typing import Any, Callable, Deque, Dict, List, Optional, Sequence, Union
 
 from ..core.errors import UsageError
-from .cells import Cell, cell_id
-from .run import Context, close_runners, failed_row, run_cell
+from .cells import Cell
+from .run import Context, WorkerMismatch, close_runners, run_cell
 
 Row = Dict[str, Any]
 OnRow = Callable[[Row], None]
+OnFailure = Callable[[Cell, str], None]
 ATTEMPTS = 2
-"""Runs of a cell whose worker dies before it is recorded as failed (one retry)."""
+"""Runs of a cell whose worker dies before it is a failure (one retry)."""
 PREFETCH = 2
 """Cells sent to a pool worker ahead: the next one waits in its pipe while it runs one, so a worker
 does not wait for the parent to be scheduled between cells."""
+DASK_EXTRA = "pip install 'hpdob-fmu[dask]'"
+"""How to install what ``--scheduler`` needs."""
 
 
-def _progress(total: int, progress: Optional[bool], desc: str):
+def progress_bar(total: int, progress: Optional[bool], desc: str):
+    """The sweep's tqdm bar on stderr (``progress`` None: when stderr is a terminal)."""
     from tqdm import tqdm
 
     enabled = sys.stderr.isatty() if progress is None else progress
     return tqdm(total=total, unit="cell", desc=desc, file=sys.stderr, disable=not enabled or not total)
 
 
-def run_serial(context: Context, cells: Sequence[Cell], on_row: OnRow, progress: Optional[bool] = None) -> None:
+def error_text(error: BaseException) -> str:
+    """A failure's reason: the exception's type and message, on one line."""
+    return " ".join(f"{type(error).__name__}: {error}".split())
+
+
+def run_serial(context: Context, cells: Sequence[Cell], on_row: OnRow, on_failure: OnFailure,
+               progress: Optional[bool] = None) -> None:
     """Run ``cells`` one after the other in this process."""
     try:
-        with _progress(len(cells), progress, "sweep (serial)") as bar:
+        with progress_bar(len(cells), progress, "sweep (serial)") as bar:
             for cell in cells:
                 try:
-                    row = run_cell(context, cell)
-                except Exception as error:  # noqa: BLE001 - recorded, not raised: the sweep goes on
-                    row = failed_row(context, cell, f"{type(error).__name__}: {error}")
-                on_row(row)
+                    on_row(run_cell(context, cell))
+                except WorkerMismatch:
+                    raise
+                except Exception as error:  # noqa: BLE001 - a failure, not raised: the sweep goes on
+                    on_failure(cell, error_text(error))
                 bar.update(1)
     finally:
-        close_runners(context)
+        close_runners(context.key)
 
 
 def _worker(context: Context, connection) -> None:
-    """A pool worker: receive ``(index, cell)``, send ``(index, row or None, error text)``; None ends."""
+    """A pool worker: receive ``(index, cell)``, send ``(index, row or None, error text, mismatch)``;
+    None ends."""
     try:
         while True:
             message = connection.recv()
@@ -77,13 +91,15 @@ def _worker(context: Context, connection) -> None:
                 return
             index, cell = message
             try:
-                connection.send((index, run_cell(context, cell), ""))
+                connection.send((index, run_cell(context, cell), "", False))
+            except WorkerMismatch as error:  # the parent stops the sweep
+                connection.send((index, None, str(error), True))
             except Exception as error:  # noqa: BLE001 - reported to the parent, which retries the cell
-                connection.send((index, None, f"{type(error).__name__}: {error}"))
+                connection.send((index, None, error_text(error), False))
     except (KeyboardInterrupt, EOFError, BrokenPipeError):  # Ctrl-C reaches the whole group; the parent reports it
         return
     finally:
-        close_runners(context)
+        close_runners(context.key)
 
 
 @dataclass
@@ -100,6 +116,7 @@ class _Pool:
     context: Context
     cells: Sequence[Cell]
     on_row: OnRow
+    on_failure: OnFailure
     workers: int
     mp: Any = field(default_factory=lambda: multiprocessing.get_context("spawn"))
     slots: List[_Slot] = field(default_factory=list)
@@ -115,14 +132,13 @@ class _Pool:
         return _Slot(process, parent)
 
     def lost(self, index: int, reason: str, bar) -> None:
-        """Cell ``index`` did not complete: run it again, or record it as failed."""
+        """Cell ``index`` did not complete: run it again, or report it as a failure."""
         self.attempts[index] = self.attempts.get(index, 0) + 1
         self.reasons[index] = reason
         if self.attempts[index] < ATTEMPTS:
             self.queue.appendleft(index)
         else:
-            self.on_row(failed_row(self.context, self.cells[index],
-                                   f"{reason} (twice; cell {cell_id(self.cells[index])})"))
+            self.on_failure(self.cells[index], f"{reason} (twice)")
             bar.update(1)
 
     def died(self, i: int, bar) -> None:
@@ -137,7 +153,7 @@ class _Pool:
 
     def run(self, progress: Optional[bool]) -> None:
         self.queue.extend(range(len(self.cells)))
-        with _progress(len(self.cells), progress, f"sweep ({self.workers} workers)") as bar:
+        with progress_bar(len(self.cells), progress, f"sweep ({self.workers} workers)") as bar:
             self.slots = [self.start_worker() for _ in range(min(self.workers, len(self.cells)))]
             try:
                 while self.queue or any(s.held for s in self.slots):
@@ -155,11 +171,13 @@ class _Pool:
                         if not slot.held or not (slot.connection in ready or slot.process.sentinel in ready):
                             continue
                         try:
-                            index, row, error = slot.connection.recv()
+                            index, row, error, mismatch = slot.connection.recv()
                         except (EOFError, OSError):  # the worker died with its first cell
                             self.died(i, bar)
                             continue
                         slot.held.remove(index)
+                        if mismatch:
+                            raise WorkerMismatch(error)
                         if row is None:
                             self.lost(index, error, bar)
                             continue
@@ -177,55 +195,36 @@ class _Pool:
                         slot.process.kill()
 
 
-def run_pool(context: Context, cells: Sequence[Cell], on_row: OnRow, workers: int,
+def run_pool(context: Context, cells: Sequence[Cell], on_row: OnRow, on_failure: OnFailure, workers: int,
              progress: Optional[bool] = None) -> None:
     """Run ``cells`` on ``workers`` local worker processes (module docstring)."""
     if workers < 1:
         raise UsageError(f"--workers = {workers!r} must be >= 1 for the process pool (0 runs serially)")
     if cells:
-        _Pool(context, cells, on_row, workers).run(progress)
+        _Pool(context, cells, on_row, on_failure, workers).run(progress)
 
 
-def run_dask(context: Context, cells: Sequence[Cell], on_row: OnRow, scheduler: Union[str, Any],
-             progress: Optional[bool] = None) -> None:
-    """Run ``cells`` on the Dask cluster at ``scheduler`` (an address, or a cluster object)."""
-    try:
-        from dask.distributed import Client, as_completed
-    except ImportError as error:  # pragma: no cover - a dependency of the package
-        raise UsageError(f"--scheduler needs dask.distributed: {error}") from None
-    try:
-        client = Client(scheduler, timeout=30)
-    except (OSError, TimeoutError, ValueError) as error:
-        raise UsageError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler: {error}") from None
-    try:
-        futures = {client.submit(run_cell, context, cell, key=f"hpdob-sweep-{cell_id(cell)}", retries=1,
-                                 pure=False): cell for cell in cells}
-        with _progress(len(cells), progress, "sweep (dask)") as bar:
-            for future in as_completed(futures):
-                try:
-                    row = future.result()
-                except Exception as error:  # noqa: BLE001 - KilledWorker, or an error raised twice
-                    row = failed_row(context, futures[future], f"{type(error).__name__}: {error}")
-                on_row(row)
-                bar.update(1)
-    finally:
-        try:  # free the workers' FMU instances and delete their extracted FMUs (they outlive the sweep)
-            client.run(close_runners, context)
-        except Exception:  # noqa: BLE001 - a worker that is gone has nothing to free
-            pass
-        client.close()
+def run_dask(context: Context, cells: Sequence[Cell], on_row: OnRow, on_failure: OnFailure,
+             scheduler: Union[str, Any], progress: Optional[bool] = None) -> None:
+    """Run ``cells`` on the Dask cluster at ``scheduler`` (an address, a scheduler file or a cluster)."""
+    try:  # here, not at the top: Dask is an optional extra, needed only by this executor
+        from . import dask_cluster
+    except ImportError as error:
+        raise UsageError(f"--scheduler needs Dask, the 'dask' extra of hpdob-fmu ({error}): {DASK_EXTRA}") from None
+    dask_cluster.run(context, cells, on_row, on_failure, scheduler, progress)
 
 
-def run_cells(context: Context, cells: Sequence[Cell], on_row: OnRow, workers: Optional[int] = None,
-              scheduler: Optional[Union[str, Any]] = None, progress: Optional[bool] = None) -> str:
+def run_cells(context: Context, cells: Sequence[Cell], on_row: OnRow, on_failure: OnFailure,
+              workers: Optional[int] = None, scheduler: Optional[Union[str, Any]] = None,
+              progress: Optional[bool] = None) -> str:
     """Run ``cells`` on the executor the arguments choose; its name (``serial``, ``pool``, ``dask``)."""
     if scheduler is not None:
-        run_dask(context, cells, on_row, scheduler, progress)
+        run_dask(context, cells, on_row, on_failure, scheduler, progress)
         return "dask"
     if workers is None:
         workers = os.cpu_count() or 1
     if workers == 0:
-        run_serial(context, cells, on_row, progress)
+        run_serial(context, cells, on_row, on_failure, progress)
         return "serial"
-    run_pool(context, cells, on_row, workers, progress)
+    run_pool(context, cells, on_row, on_failure, workers, progress)
     return "pool"

@@ -1,13 +1,17 @@
 """Run one sweep cell: one closed-loop co-simulation through the FMUs, and its table row.
 
-A :class:`Context` is what every worker needs to run any cell of a sweep (picklable: paths,
-names, numbers): the system file written for the sweep, the FMU folder and its flavour, the
-schedule, the stop time, and which parameters the axes set.  :class:`CellRunner` holds one
-worker's :class:`~hpdob_fmu.cosim.master.Instances`: the FMUs are extracted and instantiated for
-the first cell and reset (``fmi2Reset``) for every later one, so a cell costs about one plain
-``Master.run`` of the same length minus the loading (``benchmarks/sweep.py`` measures both).
-:func:`run_cell` is the function the executors send to their workers; it keeps one runner per
-process and context.
+A :class:`Context` is what every worker needs to run any cell of a sweep (picklable, a few kB):
+the system itself (read on the client, not a file the worker must find), the names and SHA-256
+of its FMUs and the folder where this process finds them, their flavour, the schedule, the stop
+time, which parameters the axes set and the client's package version.  A Dask worker gets the
+FMUs as bytes and runs with its own folder (:mod:`.dask_cluster`); the local executors use the
+client's.  :class:`CellRunner` holds one worker's :class:`~hpdob_fmu.cosim.master.Instances`: the
+FMUs are extracted and instantiated for the first cell and reset (``fmi2Reset``) for every later
+one, so a cell costs about one plain ``Master.run`` of the same length minus the loading
+(``benchmarks/sweep.py`` measures both).  :func:`run_cell` is the function the executors call in
+their workers; it keeps one runner per process, thread and context, and before the first one
+checks that this worker can run the sweep at all (:func:`check_worker`: the client's package
+version, a binary of every FMU for this platform), raising :class:`WorkerMismatch` otherwise.
 
 A cell's numerical fate is a result, never an exception:
 
@@ -20,9 +24,8 @@ A cell's numerical fate is a result, never an exception:
 ``refused``
     an FMU refused a step or a parameter (non-finite values, a bound checked only at
     initialisation): ``reason`` holds the FMU's message, ``t_end`` the time;
-``failed``
-    recorded by the executors for a worker that died twice on the cell (or an error that is
-    not an FMU's).
+and a cell that could not be run (an exception, a worker that died on it twice) is a failure
+that the executors report (:data:`FAILED`), not a row: the table holds what completed.
 
 ``t_end`` is the time of the last recorded row.
 """
@@ -30,35 +33,116 @@ A cell's numerical fate is a result, never an exception:
 from __future__ import annotations
 
 import atexit
+import dataclasses
+import hashlib
 import math
 import os
+import socket
 import threading
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
+from .. import __version__
 from ..core.errors import CosimError, HpdobError
+from ..cosim.system import System
 from .cells import Cell, cell_id
 
 CRASH_ENV = "HPDOB_FMU_SWEEP_CRASH"
 """Test hook: a worker whose cell has one of these comma-separated ``cell_id`` (``*``: any) exits
 abruptly, as a worker killed by the system would; ``ID:N`` crashes only the first N attempts at
 that cell (counted by files in the folder named by ``HPDOB_FMU_SWEEP_CRASH_DIR``)."""
+FAILED = "failed"
+"""The status the summaries give a cell that could not be run (it has no row in the table)."""
 
 
-@dataclass(frozen=True)
+class WorkerMismatch(HpdobError, RuntimeError):
+    """This worker cannot run the sweep: another package version, or no FMU binary for its platform."""
+
+
+@dataclass(frozen=True, eq=False)
 class Context:
-    """What a worker needs to run any cell of one sweep."""
+    """What a worker needs to run any cell of one sweep (the module docstring); ``key`` identifies it."""
 
-    system_file: Path  # an .ssd/.ssp whose components point at the FMUs of fmu_dir
-    fmu_dir: Path
+    key: str  # a hash of everything below but fmu_dir: the same on every worker
+    system: System  # components named by FMU file name; where the files are: fmu_dir
+    fmus: Tuple[Tuple[str, str], ...]  # (file name, SHA-256) of each FMU the system uses
+    fmu_dir: Path  # where this process finds them
     flavour: str  # "native2", "pythonfmu", ...
     schedule: str
     stop_time: float
     swept: Tuple[str, ...]  # the "component.parameter" names the axes set
     observer_fmu: Optional[str]  # FMU of the "observer" component, for the metrics
+    version: str  # the client's package version
+
+    def at(self, fmu_dir: Path) -> "Context":
+        """This context with its FMUs in ``fmu_dir`` (a worker's own copy; same key)."""
+        return dataclasses.replace(self, fmu_dir=Path(fmu_dir))
+
+    def system_here(self) -> System:
+        """The system with each component's FMU in :attr:`fmu_dir`."""
+        return dataclasses.replace(self.system, components=tuple(
+            dataclasses.replace(c, fmu=self.fmu_dir / c.fmu.name) for c in self.system.components))
+
+
+def file_digest(path: Path) -> str:
+    """SHA-256 of a file, hex."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def make_context(system: System, fmu_dir: Path, flavour: str, schedule: str, stop_time: float,
+                 swept: Tuple[str, ...], observer_fmu: Optional[str]) -> Context:
+    """The :class:`Context` of a sweep of ``system`` whose FMUs are in ``fmu_dir`` (hashed here)."""
+    fmu_dir = Path(fmu_dir)
+    names = sorted({c.fmu.name for c in system.components})
+    fmus = tuple((name, file_digest(fmu_dir / name)) for name in names)
+    portable = dataclasses.replace(system, source=None, components=tuple(
+        dataclasses.replace(c, fmu=Path(c.fmu.name)) for c in system.components))
+    key = hashlib.sha256(repr((portable, fmus, flavour, schedule, stop_time, swept, observer_fmu,
+                               __version__)).encode()).hexdigest()[:16]
+    return Context(key, portable, fmus, fmu_dir, flavour, schedule, stop_time, tuple(swept), observer_fmu,
+                   __version__)
+
+
+def this_worker() -> str:
+    """How a local worker is named in messages: host and process id."""
+    return f"{socket.gethostname()} (pid {os.getpid()})"
+
+
+def fmu_platforms(path: Path) -> Tuple[str, ...]:
+    """The platform folders of an FMU's ``binaries/`` (``linux64``, ``x86_64-linux``, ...)."""
+    with zipfile.ZipFile(path) as archive:
+        return tuple(sorted({n.split("/")[1] for n in archive.namelist()
+                             if n.startswith("binaries/") and n.count("/") >= 2 and n.split("/")[1]}))
+
+
+def check_worker(context: Context, worker: str) -> None:
+    """Raise :class:`WorkerMismatch` (one line: the worker, what differs, the fix) unless this
+    process has the client's package version and a binary of each FMU for its platform."""
+    if context.version != __version__:
+        raise WorkerMismatch(f"worker {worker} has hpdob-fmu {__version__}, the client {context.version}: "
+                             f"install hpdob-fmu {context.version} on the workers (the client's version)")
+    import fmpy
+
+    here = (fmpy.platform, fmpy.platform_tuple)  # FMI 2.0 and FMI 3.0 names of this platform
+    for name, digest in context.fmus:
+        path = context.fmu_dir / name
+        if not path.is_file() or file_digest(path) != digest:
+            raise WorkerMismatch(f"worker {worker} has no copy of {name} (SHA-256 {digest[:12]}...) in "
+                                 f"{context.fmu_dir}: the client sends the FMUs to the workers; rerun the sweep")
+        platforms = fmu_platforms(path)
+        if not any(p in platforms for p in here):
+            raise WorkerMismatch(f"worker {worker} runs on {here[0]} ({here[1]}), and {name} has binaries for "
+                                 f"{', '.join(platforms) or 'no platform'} only: give FMUs built for {here[0]} "
+                                 "(hpdob-fmu build --native --platforms LIST; --fmu-dir) or run the workers on "
+                                 "one of those platforms")
 
 
 class CellRunner:
@@ -66,11 +150,11 @@ class CellRunner:
 
     def __init__(self, context: Context, reuse: bool = True) -> None:
         from ..cosim.master import Instances
-        from ..cosim.system import read_ssd
 
         self.context = context
-        self.system = read_ssd(context.system_file, fmu_dir=context.fmu_dir)
+        self.system = context.system_here()
         self.instances = Instances() if reuse else None
+        self.lock = threading.Lock()  # held while a cell runs: close_runners may come from another thread
 
     def simulate(self, cell: Mapping[str, Any]) -> Tuple[Optional[np.ndarray], str, str, float]:
         """``(result or None, status, reason, t_end)`` of one cell's co-simulation (module docstring)."""
@@ -120,38 +204,30 @@ class CellRunner:
             self.instances.close()
 
 
-_RUNNERS: Dict[Tuple[Context, int], CellRunner] = {}
+_RUNNERS: Dict[Tuple[str, int], CellRunner] = {}
 
 
-def run_cell(context: Context, cell: Cell) -> Dict[str, Any]:
-    """The table row of ``cell``, with this thread's runner of ``context`` (created on first use;
-    a Dask worker may run cells in several threads, and FMU instances are not shared between them)."""
-    key = (context, threading.get_ident())
+def run_cell(context: Context, cell: Cell, worker: Optional[str] = None) -> Dict[str, Any]:
+    """The table row of ``cell``, with this thread's runner of ``context`` (created on first use,
+    after :func:`check_worker`; a Dask worker may run cells in several threads, and FMU instances
+    are not shared between them).  ``worker`` names this process in a :class:`WorkerMismatch`."""
+    key = (context.key, threading.get_ident())
     runner = _RUNNERS.get(key)
     if runner is None:
+        check_worker(context, worker or this_worker())
         if not _RUNNERS:
             atexit.register(close_runners)  # the extracted FMUs are deleted when the process ends
         runner = _RUNNERS[key] = CellRunner(context)
-    return runner.run(cell)
+    with runner.lock:
+        return runner.run(cell)
 
 
-def close_runners(context: Optional[Context] = None) -> None:
-    """Free the FMU instances of this process's runners (of ``context``, or all)."""
-    for key in [k for k in _RUNNERS if context is None or k[0] == context]:
-        _RUNNERS.pop(key).close()
-
-
-def failed_row(context: Context, cell: Mapping[str, Any], reason: str) -> Dict[str, Any]:
-    """The row of a cell that could not be run (its worker died twice, or a non-FMU error)."""
-    from .metrics import cell_metrics
-
-    row: Dict[str, Any] = {"cell_id": cell_id(cell), **cell, "flavour": context.flavour, "status": "failed",
-                           "reason": reason, "t_end": float("nan")}
-    try:
-        row.update(cell_metrics(None, row, context.observer_fmu))
-    except HpdobError:  # pragma: no cover - the metrics need the cell's parameters, which it has
-        pass
-    return row
+def close_runners(key: Optional[str] = None) -> None:
+    """Free the FMU instances of this process's runners (of the context ``key``, or all)."""
+    for runner_key in [k for k in _RUNNERS if key is None or k[0] == key]:
+        runner = _RUNNERS.pop(runner_key)
+        with runner.lock:  # a Dask worker may still run a cancelled cell in its thread
+            runner.close()
 
 
 def _crash_hook(cell: Mapping[str, Any]) -> None:

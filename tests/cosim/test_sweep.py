@@ -1,17 +1,23 @@
 """Sweeps through the FMUs: a cell is the monolithic reference's run, reused FMU instances give the
-rows of fresh ones, the serial, pool and Dask executors write the same table bit for bit, a
-resumed sweep skips what it has, and a worker that dies loses only its cell.
+rows of fresh ones, the serial and pool executors write the same table bit for bit (each row's
+reason its own cell's FMU message, in any order of the cells), a resumed sweep skips what it has, a
+worker that dies loses only its cell, failed cells are errors and not rows, and a worker that
+cannot run the sweep stops it in one line.  The Dask executor on a cluster of separate processes:
+``test_sweep_cluster.py``.
 
-The session's PythonFMU FMUs (``fmu_dir``) run every cell; cells are short (0.02 s = 200 steps) so
-that the whole module stays within a few seconds of FMU time.
+The session's PythonFMU FMUs (``fmu_dir``) run every cell; cells are short (0.02 s = 200 steps, the
+refusing sweep 0.08 s) so that the whole module stays within a few seconds of FMU time.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import shutil
+import sys
 import textwrap
+import zipfile
 
 import numpy as np
 import pytest
@@ -23,8 +29,10 @@ from hpdob_fmu.cosim.reference import MASTER_COLUMNS, simulate
 from hpdob_fmu.sweep import metrics, table
 from hpdob_fmu.sweep.cells import cell_id, expand
 from hpdob_fmu.sweep.driver import context_of, run_sweep
-from hpdob_fmu.sweep.run import CRASH_ENV, CellRunner
+from hpdob_fmu.sweep.executors import run_cells
+from hpdob_fmu.sweep.run import CRASH_ENV, CellRunner, WorkerMismatch
 from hpdob_fmu.sweep.spec import load
+from sweep_helpers import REFUSING, assert_own_messages, assert_same_table, same, sorted_rows
 
 STOP = 0.02
 PLANE = f"""
@@ -52,22 +60,11 @@ def spec_file(tmp_path):
     return path
 
 
-def _sorted_rows(folder):
-    columns = table.read_columns(folder / table.CSV_NAME)
-    order = np.argsort(columns["cell_id"])
-    return {name: [values[i] for i in order] for name, values in columns.items()}
-
-
-def _same(a, b):
-    """Equal values, NaN equal to NaN (the tables are compared bit for bit otherwise)."""
-    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
-
-
-def _assert_same_table(first, second):
-    assert list(first) == list(second)
-    for name in first:
-        assert all(_same(a, b) for a, b in zip(first[name], second[name])), name
-        assert len(first[name]) == len(second[name])
+@pytest.fixture
+def refusing_file(tmp_path):
+    path = tmp_path / "refusing.toml"
+    path.write_text(REFUSING)
+    return path
 
 
 def test_a_cell_is_the_monolithic_reference_run_of_its_parameters(spec_file, fmu_dir, tmp_path):
@@ -133,21 +130,28 @@ def test_a_run_stops_at_a_divergence_bound(spec_file, fmu_dir, tmp_path, monkeyp
     assert len(result) == 4097
 
 
-def test_serial_pool_and_dask_write_the_same_table_bit_for_bit(spec_file, fmu_dir, tmp_path):
-    distributed = pytest.importorskip("dask.distributed")
-    quiet = lambda line: None  # noqa: E731
-    run_sweep(spec_file, tmp_path / "serial", workers=0, fmu_dir=fmu_dir, log=quiet)
-    pool = run_sweep(spec_file, tmp_path / "pool", workers=2, fmu_dir=fmu_dir, log=quiet)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        dask = run_sweep(spec_file, tmp_path / "dask", scheduler=cluster.scheduler_address, fmu_dir=fmu_dir, log=quiet)
-    assert (pool.executor, dask.executor) == ("pool", "dask")
-    serial = _sorted_rows(tmp_path / "serial")
-    assert len(serial["cell_id"]) == 4
-    _assert_same_table(serial, _sorted_rows(tmp_path / "pool"))
-    _assert_same_table(serial, _sorted_rows(tmp_path / "dask"))
-    parquet = table.read(tmp_path / "dask" / table.PARQUET_NAME).sort("cell_id")
-    assert parquet.columns == list(serial)
-    assert parquet["rms_tracking_error"].to_list() == serial["rms_tracking_error"]
+def _run_in_order(context, cells, dest, **executor):
+    """Run ``cells`` in the order given through ``run_cells``; the CSV table it wrote."""
+    dest.mkdir()
+    with table.TableWriter(dest / table.CSV_NAME) as writer:
+        run_cells(context, cells, writer.append, lambda cell, reason: pytest.fail(reason), progress=False, **executor)
+    return sorted_rows(dest)
+
+
+def test_serial_and_pool_give_the_same_table_with_each_cells_own_reason(refusing_file, fmu_dir, tmp_path):
+    """Reused FMU instances (a worker runs several cells, refused ones among them, in any order) do
+    not carry one cell's FMU messages into another's row: the whole table, ``reason`` included,
+    is the serial run's in the file's order, serially in the reverse order and on the pool in a
+    shuffled one."""
+    run_sweep(refusing_file, tmp_path / "serial", workers=0, fmu_dir=fmu_dir, log=lambda line: None)
+    reference = sorted_rows(tmp_path / "serial")
+    assert_own_messages(reference)
+    spec = load(refusing_file)
+    cells = expand(spec)
+    shuffled = [cells[i] for i in np.random.default_rng(7).permutation(len(cells))]
+    context = context_of(spec, tmp_path, fmu_dir, "pythonfmu")
+    assert_same_table(reference, _run_in_order(context, cells[::-1], tmp_path / "reversed", workers=0))
+    assert_same_table(reference, _run_in_order(context, shuffled, tmp_path / "shuffled", workers=2))
 
 
 def test_a_resumed_sweep_runs_only_the_cells_the_table_lacks(spec_file, fmu_dir, tmp_path):
@@ -160,7 +164,7 @@ def test_a_resumed_sweep_runs_only_the_cells_the_table_lacks(spec_file, fmu_dir,
     resumed = run_sweep(spec_file, part, workers=0, fmu_dir=fmu_dir, log=lines.append)
     assert (full.skipped, resumed.skipped, sum(resumed.statuses.values())) == (0, 2, 2)
     assert "4 cells, 2 already in" in lines[-1]
-    _assert_same_table(_sorted_rows(tmp_path / "full"), _sorted_rows(part))
+    assert_same_table(sorted_rows(tmp_path / "full"), sorted_rows(part))
     again = run_sweep(spec_file, part, workers=0, fmu_dir=fmu_dir, log=lines.append)
     assert (again.skipped, again.statuses, again.executor) == (4, {}, "none")
     assert len(table.read(part).rows()) == 4
@@ -176,14 +180,94 @@ def test_a_dying_worker_loses_only_its_cell_which_is_retried_once(spec_file, fmu
     out = run_sweep(spec_file, tmp_path / "crash", workers=2, fmu_dir=fmu_dir, log=lambda line: None)
     assert out.statuses.get("failed") == 1 and sum(out.statuses.values()) == 4, out.statuses
     assert len(list(tmp_path.glob(f"{once}.*"))) == 1  # it crashed once, then ran
+    assert out.failures == ((always, "worker process died (exit code 70) (twice)"),)
     rows = {r["cell_id"]: r for r in table.read(out.csv).to_dicts()}
-    assert rows[always]["status"] == "failed" and rows[always]["t_end"] != rows[always]["t_end"]  # NaN
-    assert "worker process died (exit code 70) (twice" in rows[always]["reason"]
-    assert math.isnan(rows[always]["rms_tracking_error"]) and isinstance(rows[always]["eig_stable"], bool)
+    assert always not in rows and len(rows) == 3  # a failure is not a result: no row
+    failed = table.read(out.failed_csv).to_dicts()
+    assert [(r["cell_id"], r["reason"]) for r in failed] == list(out.failures)
+    assert failed[0]["gain"] == cells[1]["gain"]  # with the cell's values
     serial = {r["cell_id"]: r for r in table.read(tmp_path / "serial" / table.CSV_NAME).to_dicts()}
     for identity, row in rows.items():  # the other cells, the retried one included, as run serially
-        if identity != always:
-            assert all(_same(row[k], serial[identity][k]) for k in row), identity
+        assert all(same(row[k], serial[identity][k]) for k in row), identity
+
+
+def test_failed_cells_make_the_command_fail_and_a_rerun_completes_the_table(spec_file, fmu_dir, tmp_path,
+                                                                            monkeypatch, capsys):
+    """Diverged and refused cells are results (exit 0, as the other tests show); a failed cell is an
+    error: exit 1, its count and reason on stderr, and the table of what completed, which the same
+    command then completes."""
+    cells = expand(load(spec_file))
+    broken = cell_id(cells[2])
+    monkeypatch.setenv(CRASH_ENV, broken)
+    command = ["sweep", str(spec_file), "--dest", str(tmp_path / "out"), "--workers", "1", "--fmu-dir", str(fmu_dir)]
+    assert cli.main(command) == 1
+    out, err = capsys.readouterr()
+    assert "1 failed, 3 ok" in out
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("hpdob-fmu sweep: error: 1 of 4 cells failed and have no row"), err
+    assert "worker process died (exit code 70) (twice) [1 cell]" in lines[0] and "failed.csv" in lines[0]
+    assert broken not in table.done_ids(tmp_path / "out" / table.CSV_NAME)
+    assert len(table.done_ids(tmp_path / "out" / table.CSV_NAME)) == 3
+    assert (tmp_path / "out" / table.PARQUET_NAME).is_file()
+    monkeypatch.delenv(CRASH_ENV)
+    assert cli.main(command[:-3] + ["0", *command[-2:]]) == 0  # the rerun (serially) runs the failed cell only
+    out, err = capsys.readouterr()
+    assert "4 cells, 3 already in" in out and "(3 skipped, 1 ok;" in out and not err
+    assert not (tmp_path / "out" / "failed.csv").exists()
+    run_sweep(spec_file, tmp_path / "serial", workers=0, fmu_dir=fmu_dir, log=lambda line: None)
+    assert_same_table(sorted_rows(tmp_path / "serial"), sorted_rows(tmp_path / "out"))
+
+
+def _without_binaries_for_this_platform(fmu_dir, dest, name):
+    """A copy of ``fmu_dir`` whose FMU ``name`` keeps only the binaries of other platforms."""
+    import fmpy
+
+    shutil.copytree(fmu_dir, dest)
+    source = zipfile.ZipFile(fmu_dir / name)
+    with source, zipfile.ZipFile(dest / name, "w", zipfile.ZIP_DEFLATED) as target:
+        for item in source.infolist():
+            if not item.filename.startswith((f"binaries/{fmpy.platform}/", f"binaries/{fmpy.platform_tuple}/")):
+                target.writestr(item, source.read(item))
+    return dest
+
+
+def test_fmus_without_a_binary_for_the_worker_stop_the_sweep_in_one_line(spec_file, fmu_dir, tmp_path, capsys):
+    fmus = _without_binaries_for_this_platform(fmu_dir, tmp_path / "fmus", "ServoPlant.fmu")
+    code = cli.main(["sweep", str(spec_file), "--dest", str(tmp_path / "out"), "--workers", "0",
+                     "--fmu-dir", str(fmus)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1, err
+    assert err[0].startswith("hpdob-fmu sweep: error: worker ") and f"(pid {os.getpid()})" in err[0]
+    assert "and ServoPlant.fmu has binaries for " in err[0]
+    assert "linux64" not in err[0].split("binaries for ")[1].split(" only")[0]
+    assert "give FMUs built for" in err[0]
+    assert table.done_ids(tmp_path / "out" / table.CSV_NAME) == set()  # stopped at its first cell
+
+
+def test_a_worker_with_another_package_version_stops_the_sweep_in_one_line(spec_file, fmu_dir, tmp_path,
+                                                                          monkeypatch):
+    """The pool's workers are new processes with this package; the client claims another version."""
+    from hpdob_fmu import __version__
+    from hpdob_fmu.sweep import run
+
+    monkeypatch.setattr(run, "__version__", "0.0.0.test")
+    with pytest.raises(WorkerMismatch) as caught:
+        run_sweep(spec_file, tmp_path / "out", workers=2, fmu_dir=fmu_dir, log=lambda line: None)
+    message = str(caught.value)
+    assert "\n" not in message and message.startswith("worker ") and " (pid " in message
+    assert f"has hpdob-fmu {__version__}, the client 0.0.0.test: install hpdob-fmu 0.0.0.test on the workers" in message
+    assert table.done_ids(tmp_path / "out" / table.CSV_NAME) == set()
+
+
+def test_scheduler_without_dask_names_the_extra(spec_file, fmu_dir, tmp_path, monkeypatch, capsys):
+    for module in ("distributed", "hpdob_fmu.sweep.dask_cluster"):  # as if the extra were not installed
+        monkeypatch.setitem(sys.modules, module, None)
+    code = cli.main(["sweep", str(spec_file), "--dest", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9",
+                     "--fmu-dir", str(fmu_dir)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1, err
+    assert "--scheduler needs Dask, the 'dask' extra of hpdob-fmu" in err[0]
+    assert err[0].endswith("pip install 'hpdob-fmu[dask]'")
 
 
 def test_the_command_runs_a_sweep_and_says_where_the_table_is(spec_file, fmu_dir, tmp_path, capsys):
