@@ -1,13 +1,18 @@
-"""Sweep throughput: cells/s on 1 and 2 local workers, one cell against one plain ``Master.run``,
-reused FMU instances against loading per cell, and Dask against the local pool on the same sweep.
+"""Sweep throughput: cells/s on 1 and 2 local workers and on 1 and 2 workers of a Dask cluster of
+separate processes, one cell against one plain ``Master.run``, reused FMU instances against loading
+per cell, and the client's peak memory over 500 and 5 000 short cells on the cluster.
 
 The sweep is the HPDOb2 loop of the paper's scenario over a stable part of the (gain x Jn/J) plane,
 every cell of the full stop time, through the native FMI 2.0 FMUs (built into a temporary folder
-unless ``--fmu-dir`` is given).  Results go to their own section of ``benchmarks/RESULTS.md``
-(between the markers below) and to ``benchmarks/sweep.json``.
+unless ``--fmu-dir`` is given).  The cluster is :class:`hpdob_fmu.sweep.process_cluster.ProcessCluster`:
+``dask scheduler`` and ``dask worker`` processes on 127.0.0.1, each in a folder of its own, the
+FMUs sent to them as bytes; the workers' CPU time is read from ``/proc`` (they are not children of
+the client).  The memory runs are ``hpdob-fmu sweep --scheduler`` in a subprocess each, whose peak
+RSS ``wait4`` reports.  Results go to their own section of ``benchmarks/RESULTS.md`` (between the
+markers below) and to ``benchmarks/sweep.json``.
 
-    python benchmarks/sweep.py              # 80 cells of 8 s (about 2 min on 2 quiet cores)
-    python benchmarks/sweep.py --smoke      # 4 cells of 0.1 s, results printed only (CI)
+    python benchmarks/sweep.py              # 80 cells of 8 s, then 500 and 5 000 cells of 1 ms (10 to 15 min)
+    python benchmarks/sweep.py --smoke      # 4 cells of 0.1 s, 20 and 200 of 1 ms, results printed only
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import json
 import os
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import textwrap
@@ -29,9 +35,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from estimate_io import update_results  # noqa: E402
 
 START, END = "<!-- sweep: start -->", "<!-- sweep: end -->"
-TARGETS = {"speedup_2_workers": 1.7, "cell_over_master_run": 1.1}
-FULL = dict(stop_time=8.0, gains=8, ratios=10, repeats=3)
-SMOKE = dict(stop_time=0.1, gains=2, ratios=2, repeats=1)
+TARGETS = {"speedup_2_workers": 1.7, "cell_over_master_run": 1.1, "rss_growth_10x_cells": 1.2}
+FULL = dict(stop_time=8.0, gains=8, ratios=10, repeats=3, scale=(500, 5000))
+SMOKE = dict(stop_time=0.1, gains=2, ratios=2, repeats=1, scale=(20, 200))
+SHORT_STOP = 0.001
+"""Stop time of the cells of the memory runs (10 steps): the client's work per cell dominates."""
 
 
 def spec_text(stop_time: float, gains: int, ratios: int) -> str:
@@ -65,27 +73,77 @@ def timed_sweep(spec: Path, dest: Path, fmu_dir: Path, **executor) -> dict:
     return {"seconds": seconds, "cells": out.cells, "cells_per_s": out.cells / seconds, "worker_cpu_seconds": cpu}
 
 
-def executors(spec: Path, work: Path, fmu_dir: Path, repeats: int) -> dict:
-    """1 and 2 pool workers and Dask (2 workers), interleaved, ``repeats`` times each; medians."""
-    from dask.distributed import LocalCluster
+def worker_cpu_seconds(cluster) -> float:
+    """User + system CPU time so far of the cluster's live worker processes (``/proc/PID/stat``)."""
+    ticks = os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for process in cluster.workers:
+        fields = Path(f"/proc/{process.pid}/stat").read_text().rpartition(")")[2].split()
+        total += (int(fields[11]) + int(fields[12])) / ticks  # utime, stime (fields 14, 15 of proc(5))
+    return total
 
-    runs = {"pool_1": [], "pool_2": [], "dask_2": []}
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+
+def executors(spec: Path, work: Path, fmu_dir: Path, repeats: int) -> dict:
+    """1 and 2 pool workers, and clusters of 1 and 2 separate worker processes, interleaved,
+    ``repeats`` times each; medians."""
+    from hpdob_fmu.sweep.process_cluster import ProcessCluster
+
+    runs = {"pool_1": [], "pool_2": [], "cluster_1": [], "cluster_2": []}
+    with ProcessCluster(work / "cluster1", workers=1) as one, ProcessCluster(work / "cluster2", workers=2) as two:
+        clusters = {"cluster_1": one, "cluster_2": two}
         for i in range(repeats):
             runs["pool_1"].append(timed_sweep(spec, work / f"p1_{i}", fmu_dir, workers=1))
             runs["pool_2"].append(timed_sweep(spec, work / f"p2_{i}", fmu_dir, workers=2))
-            runs["dask_2"].append(timed_sweep(spec, work / f"d2_{i}", fmu_dir, scheduler=cluster.scheduler_address))
+            for name, cluster in clusters.items():
+                before = worker_cpu_seconds(cluster)
+                run = timed_sweep(spec, work / f"{name}_{i}", fmu_dir, scheduler=str(cluster.scheduler_file))
+                run["worker_cpu_seconds"] = worker_cpu_seconds(cluster) - before
+                runs[name].append(run)
     out = {name: {"seconds": statistics.median(r["seconds"] for r in rs), "cells": rs[0]["cells"],
                   "worker_cpu_seconds": statistics.median(r["worker_cpu_seconds"] for r in rs),
                   "runs_seconds": [r["seconds"] for r in rs]}
            for name, rs in runs.items()}
     for r in out.values():
         r["cells_per_s"] = r["cells"] / r["seconds"]
-    out["speedup_2_workers"] = out["pool_1"]["seconds"] / out["pool_2"]["seconds"]
-    # what the speed-up would be with a core per worker: the work of each run over two cores
-    out["cpu_bound_speedup_2_workers"] = 2 * out["pool_1"]["worker_cpu_seconds"] / out["pool_2"]["worker_cpu_seconds"]
-    out["dask_over_pool"] = out["dask_2"]["seconds"] / out["pool_2"]["seconds"]
-    out["dask_overhead_per_cell_ms"] = 1e3 * (out["dask_2"]["seconds"] - out["pool_2"]["seconds"]) / out["pool_2"]["cells"]
+    for kind in ("pool", "cluster"):
+        one, two = out[f"{kind}_1"], out[f"{kind}_2"]
+        out[f"{kind}_speedup_2_workers"] = one["seconds"] / two["seconds"]
+        # what the speed-up would be with a core per worker: the work of each run over two cores
+        out[f"{kind}_cpu_bound_speedup_2_workers"] = 2 * one["worker_cpu_seconds"] / two["worker_cpu_seconds"]
+    out["cluster_over_pool"] = out["cluster_2"]["seconds"] / out["pool_2"]["seconds"]
+    out["cluster_overhead_per_cell_ms"] = (1e3 * (out["cluster_2"]["seconds"] - out["pool_2"]["seconds"])
+                                           / out["pool_2"]["cells"])
+    return out
+
+
+def scale(work: Path, fmu_dir: Path, sizes) -> dict:
+    """``hpdob-fmu sweep --scheduler`` (a subprocess each) over ``sizes`` cells of :data:`SHORT_STOP`
+    s on a 2-worker cluster: wall time, cells/s, the client's CPU time and peak RSS."""
+    from hpdob_fmu.sweep import table
+    from hpdob_fmu.sweep.process_cluster import ProcessCluster
+
+    out = {}
+    with ProcessCluster(work / "cluster_scale", workers=2) as cluster:
+        for cells in sizes:
+            spec = work / f"scale_{cells}.toml"
+            spec.write_text(spec_text(SHORT_STOP, 10, cells // 10))
+            dest = work / f"scale_{cells}"
+            command = [sys.executable, "-m", "hpdob_fmu", "sweep", str(spec), "--dest", str(dest), "--scheduler",
+                       str(cluster.scheduler_file), "--fmu-dir", str(fmu_dir), "--no-progress"]
+            started = time.perf_counter()
+            process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+            _, status, usage = os.wait4(process.pid, 0)
+            seconds = time.perf_counter() - started
+            if status:
+                raise SystemExit(f"{' '.join(command)} failed: {process.stderr.read().decode()[-2000:]}")
+            rows = len(table.done_ids(dest / table.CSV_NAME))
+            if rows != cells:
+                raise SystemExit(f"benchmark sweep of {cells} cells wrote {rows} rows")
+            out[str(cells)] = {"cells": cells, "seconds": seconds, "cells_per_s": cells / seconds,
+                               "client_cpu_seconds": usage.ru_utime + usage.ru_stime,
+                               "client_peak_rss_mb": usage.ru_maxrss / 1024}
+    small, large = (out[str(n)] for n in sizes)
+    out["rss_growth_10x_cells"] = large["client_peak_rss_mb"] / small["client_peak_rss_mb"]
     return out
 
 
@@ -142,16 +200,32 @@ def markdown(results: dict, command: str) -> str:
              "started, every cell run, the table written (CSV as cells finish, Parquet at the end).", "",
              "| executor | time [s] | cells/s | worker CPU [s] |", "|---|---|---|---|"]
     for name, label in (("pool_1", "local pool, 1 worker"), ("pool_2", "local pool, 2 workers"),
-                        ("dask_2", "Dask LocalCluster, 2 worker processes")):
-        cpu = f"{e[name]['worker_cpu_seconds']:.2f}" if name != "dask_2" else "-"
-        lines.append(f"| {label} | {e[name]['seconds']:.2f} | {e[name]['cells_per_s']:.2f} | {cpu} |")
-    lines += ["",
-              f"- 1 -> 2 workers: {e['speedup_2_workers']:.2f}x (target >= {TARGETS['speedup_2_workers']}: "
-              f"{verdict(e['speedup_2_workers'], TARGETS['speedup_2_workers'], True)}); from the workers' CPU "
-              f"time, with a free core per worker: {e['cpu_bound_speedup_2_workers']:.2f}x (2 x CPU of 1 worker / "
-              "CPU of 2 workers: the second worker's start-up is the only extra work).",
-              f"- Dask over the pool (2 workers each): {e['dask_over_pool']:.2f}x, "
-              f"{e['dask_overhead_per_cell_ms']:+.0f} ms per cell.",
+                        ("cluster_1", "Dask cluster of separate processes, 1 worker"),
+                        ("cluster_2", "Dask cluster of separate processes, 2 workers")):
+        lines.append(f"| {label} | {e[name]['seconds']:.2f} | {e[name]['cells_per_s']:.2f} | "
+                     f"{e[name]['worker_cpu_seconds']:.2f} |")
+    lines += [""]
+    for kind, label in (("pool", "local pool"), ("cluster", "Dask cluster")):
+        speedup, cpu = e[f"{kind}_speedup_2_workers"], e[f"{kind}_cpu_bound_speedup_2_workers"]
+        lines.append(f"- {label}, 1 -> 2 workers: {speedup:.2f}x in wall time (target >= "
+                     f"{TARGETS['speedup_2_workers']}: {verdict(speedup, TARGETS['speedup_2_workers'], True)}); from "
+                     f"the workers' CPU time, with a free core per worker: {cpu:.2f}x (2 x CPU of 1 worker / CPU of 2 "
+                     "workers).")
+    k = results["scale"]
+    small, large = (k[str(n)] for n in results["scale_sizes"])
+    lines += [f"- The cluster over the pool (2 workers each): {e['cluster_over_pool']:.2f}x, "
+              f"{e['cluster_overhead_per_cell_ms']:+.0f} ms per cell (the FMUs sent to each worker, a task and a "
+              "row over TCP per cell).", "",
+              f"Many short cells on the 2-worker cluster (cells of {SHORT_STOP * 1e3:g} ms, `hpdob-fmu sweep "
+              "--scheduler` in a subprocess, its peak RSS from `wait4`): the client keeps a bounded number of cells "
+              "in flight and writes each row as it arrives.", "",
+              "| cells | time [s] | cells/s | client CPU [s] | client peak RSS [MB] |", "|---|---|---|---|---|"]
+    for run in (small, large):
+        lines.append(f"| {run['cells']} | {run['seconds']:.1f} | {run['cells_per_s']:.1f} | "
+                     f"{run['client_cpu_seconds']:.1f} | {run['client_peak_rss_mb']:.0f} |")
+    lines += ["", f"- Peak RSS at {large['cells']} cells / at {small['cells']}: {k['rss_growth_10x_cells']:.3f}x "
+              f"(target <= {TARGETS['rss_growth_10x_cells']}: "
+              f"{verdict(k['rss_growth_10x_cells'], TARGETS['rss_growth_10x_cells'], False)}).",
               "", "Single cells (CPU time of this process, medians; the wall times move with the load):", "",
               f"- One cell in a warm worker (FMU instances reset, not reloaded): {1e3 * c['cell_simulate']:.0f} ms "
               f"against {1e3 * c['master_run']:.0f} ms for a plain `Master.run` of the same cell (which extracts and "
@@ -165,14 +239,14 @@ def markdown(results: dict, command: str) -> str:
               "not processes, so while other sessions keep the cores busy this benchmark's session (its parent and "
               "all its workers, the Dask ones included) gets its share whatever the number of workers, and the "
               "wall-time speed-up measures the other jobs; the CPU-time figure does not.  "
-              "Worker CPU: user + system time of the pool's worker processes (Dask's are not children of the "
-              "benchmark).  Raw numbers: `benchmarks/sweep.json`.", END]
+              "Worker CPU: user + system time of the worker processes (the pool's from `getrusage`, the "
+              "cluster's from `/proc`).  Raw numbers: `benchmarks/sweep.json`.", END]
     return "\n".join(lines)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--smoke", action="store_true", help="a tiny sweep, nothing written (CI)")
+    parser.add_argument("--smoke", action="store_true", help="tiny sweeps, nothing written")
     parser.add_argument("--fmu-dir", type=Path, help="native FMI 2.0 FMUs to use (default: built into a temp folder)")
     args = parser.parse_args(argv)
     sizes = SMOKE if args.smoke else FULL
@@ -189,7 +263,9 @@ def main(argv=None) -> int:
         results = {"load_start": load_start, "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
                    "stop_time": sizes["stop_time"], "repeats": sizes["repeats"], "targets": TARGETS,
                    "cell": one_cell(spec, work, Path(fmu_dir).resolve(), max(sizes["repeats"], 7)),
-                   "executors": executors(spec, work, Path(fmu_dir).resolve(), sizes["repeats"])}
+                   "executors": executors(spec, work, Path(fmu_dir).resolve(), sizes["repeats"]),
+                   "scale_sizes": list(sizes["scale"]),
+                   "scale": scale(work, Path(fmu_dir).resolve(), sizes["scale"])}
     results["load"] = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     try:
         results["autogroup"] = "on" if Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() == "1" else "off"

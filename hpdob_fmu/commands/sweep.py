@@ -46,8 +46,5 @@ def run(args: argparse.Namespace) -> int:
           f"{out.seconds:.1f} s) -> {out.csv}, {out.parquet}")
     if not out.failures:
         return 0
-    reasons = "; ".join(f"{reason} [{n} cell{'s' * (n > 1)}]" for reason, n in out.failure_reasons())
-    print(f"hpdob-fmu sweep: error: {len(out.failures)} of {out.cells - out.skipped} cells failed and have no row "
-          f"(each with its reason in {out.failed_csv}; the same command runs them again): {reasons}",
-          file=sys.stderr)
+    print(f"hpdob-fmu sweep: error: {out.failure_summary()}", file=sys.stderr)
     return EXIT_FAILED

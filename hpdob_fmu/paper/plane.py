@@ -130,7 +130,7 @@ def run_plane(dest: Path, fmu_dir: Optional[Path], stop_time: Optional[float] = 
     Cells already in a table are skipped (the sweep's resume).
     """
     from ..sweep import table
-    from ..sweep.driver import run_sweep
+    from ..sweep.driver import CellsFailed, run_sweep
 
     started = time.perf_counter()
     dest = Path(dest)
@@ -143,6 +143,8 @@ def run_plane(dest: Path, fmu_dir: Optional[Path], stop_time: Optional[float] = 
         name = path.stem
         log(f"reference plane: {name}")
         outcome = run_sweep(path, dest / name, workers=workers, fmu_dir=folder, progress=False, log=log)
+        if outcome.failures:  # a plane with holes is no result; the tables keep what completed
+            raise CellsFailed(f"reference plane {name}: {outcome.failure_summary()}")
         tables[name] = table.read(outcome.csv)
         cells += outcome.cells
     return PlaneRun(tables, cells, time.perf_counter() - started, "native2", workers, None)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
-from ..core.errors import UsageError
+from ..core.errors import HpdobError, UsageError
 from . import cells as cells_module
 from . import table
 from .executors import run_cells
@@ -34,6 +34,13 @@ from .run import FAILED, Context, make_context
 from .spec import SweepSpec, load
 
 FAILED_CSV_NAME = "failed.csv"
+SHOWN_REASONS = 5
+"""Distinct failure reasons that a summary line quotes (``failed.csv`` has every one)."""
+
+
+class CellsFailed(HpdobError, RuntimeError):
+    """Cells of a sweep could not be run (:meth:`SweepOutcome.failure_summary`), for callers that
+    need every cell (the paper's plane)."""
 
 
 @dataclass(frozen=True)
@@ -58,6 +65,15 @@ class SweepOutcome:
         for _, reason in self.failures:
             counts[reason] = counts.get(reason, 0) + 1
         return sorted(counts.items(), key=lambda item: -item[1])
+
+    def failure_summary(self) -> str:
+        """One line: how many cells failed, where they are listed, their distinct reasons."""
+        distinct = self.failure_reasons()
+        reasons = "; ".join(f"{reason} [{n} cell{'s' * (n > 1)}]" for reason, n in distinct[:SHOWN_REASONS])
+        if len(distinct) > SHOWN_REASONS:
+            reasons += f"; and {len(distinct) - SHOWN_REASONS} other reasons"
+        return (f"{len(self.failures)} of {self.cells - self.skipped} cells failed and have no row (each with its "
+                f"reason in {self.failed_csv}; the same command runs them again): {reasons}")
 
 
 def prepare_fmus(dest: Path, fmu_dir: Optional[Path], log: Callable[[str], None]) -> tuple:

@@ -23,7 +23,8 @@ A cell's numerical fate is a result, never an exception:
     checked every :data:`~hpdob_fmu.cosim.kernel.CHUNK` macro steps) and the run was stopped there;
 ``refused``
     an FMU refused a step or a parameter (non-finite values, a bound checked only at
-    initialisation): ``reason`` holds the FMU's message, ``t_end`` the time;
+    initialisation): ``reason`` holds the FMU's message (its own: a reused instance starts each
+    cell with an empty log), ``t_end`` the time;
 and a cell that could not be run (an exception, a worker that died on it twice) is a failure
 that the executors report (:data:`FAILED`), not a row: the table holds what completed.
 

@@ -260,8 +260,11 @@ def test_a_worker_with_another_package_version_stops_the_sweep_in_one_line(spec_
 
 
 def test_scheduler_without_dask_names_the_extra(spec_file, fmu_dir, tmp_path, monkeypatch, capsys):
+    import hpdob_fmu.sweep
+
     for module in ("distributed", "hpdob_fmu.sweep.dask_cluster"):  # as if the extra were not installed
         monkeypatch.setitem(sys.modules, module, None)
+    monkeypatch.delattr(hpdob_fmu.sweep, "dask_cluster", raising=False)  # imported by an earlier test
     code = cli.main(["sweep", str(spec_file), "--dest", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9",
                      "--fmu-dir", str(fmu_dir)])
     err = capsys.readouterr().err.strip().splitlines()
