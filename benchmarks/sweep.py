@@ -237,8 +237,10 @@ def markdown(results: dict, command: str) -> str:
               f"Load average (1, 5, 15 min) at the start: {results['load_start']}, at the end: {results['load']}.  "
               f"Linux autogroup scheduling: {results['autogroup']}; with it on, the CPU is shared between sessions, "
               "not processes, so while other sessions keep the cores busy this benchmark's session (its parent and "
-              "all its workers, the Dask ones included) gets its share whatever the number of workers, and the "
-              "wall-time speed-up measures the other jobs; the CPU-time figure does not.  "
+              "the pool's workers) gets its share whatever the number of workers, and the wall-time speed-up "
+              "measures the other jobs; the CPU-time figure does not.  Each process of the cluster is a session of "
+              "its own (as on a real cluster), so on a loaded machine each cluster worker gets a share of its own "
+              "(and escapes a `nice` of the benchmark): there, compare the cluster and the pool by CPU time.  "
               "Worker CPU: user + system time of the worker processes (the pool's from `getrusage`, the "
               "cluster's from `/proc`).  Raw numbers: `benchmarks/sweep.json`.", END]
     return "\n".join(lines)
