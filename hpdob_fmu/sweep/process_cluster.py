@@ -15,6 +15,7 @@ timeout, and the processes stop by themselves if left behind (the scheduler afte
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shlex
@@ -22,6 +23,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import List, Optional, Sequence
@@ -34,9 +36,18 @@ IDLE_TIMEOUT = 900
 DEATH_TIMEOUT = 60
 
 
+@functools.lru_cache(maxsize=None)
 def can_hide() -> bool:
-    """Whether workers can run in a mount namespace of their own (root and ``unshare``)."""
-    return sys.platform.startswith("linux") and os.geteuid() == 0 and shutil.which("unshare") is not None
+    """Whether workers can run in a mount namespace of their own (tried once: root, ``unshare`` and
+    the right to mount, which a container may withhold)."""
+    if not (sys.platform.startswith("linux") and os.geteuid() == 0 and shutil.which("unshare")):
+        return False
+    with tempfile.TemporaryDirectory(prefix="hpdob-hide-probe-") as folder:
+        try:
+            return subprocess.run(_hidden(["true"], [Path(folder)]), stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, timeout=30).returncode == 0
+        except (OSError, subprocess.TimeoutExpired):
+            return False
 
 
 def _hidden(command: List[str], hide: Sequence[Path]) -> List[str]:
