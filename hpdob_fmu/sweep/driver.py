@@ -176,18 +176,19 @@ def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Opti
     table.check_belongs(csv_path, spec.source, expected, advice=RESUME_ADVICE)
     if not table.column(csv_path, "cell_id"):
         (dest / table.OWNER_NAME).write_text(json.dumps({"spec": str(Path(spec_path).resolve()), "spec_hash": expected}))
-    failed_path.unlink(missing_ok=True)  # what failed before is run again (it has no row)
     done = table.done_ids(csv_path)
     todo = [c for c in cells if cells_module.cell_id(c) not in done]
     log(f"{len(cells)} cells, {len(cells) - len(todo)} already in {csv_path}, {len(todo)} to run")
     statuses: Dict[str, int] = {}
     failures: List[Tuple[str, str]] = []
     executor, flavour = "none", ""
+    if todo:  # refused before anything is written
+        folder, flavour = prepare_fmus(dest, fmu_dir, log)
+        fmus = fmus_hash(spec, folder)
+        table.check_belongs(csv_path, "these FMUs", fmus, "fmus_hash", RESUME_ADVICE)
+    failed_path.unlink(missing_ok=True)  # what failed before is run again (it has no row)
     try:
         if todo:
-            folder, flavour = prepare_fmus(dest, fmu_dir, log)
-            fmus = fmus_hash(spec, folder)
-            table.check_belongs(csv_path, "these FMUs", fmus, "fmus_hash", RESUME_ADVICE)
             context = context_of(spec, dest, folder, flavour)
             with table.TableWriter(csv_path) as writer, table.TableWriter(failed_path) as failed:
                 def on_row(row: Dict[str, Any]) -> None:
