@@ -192,7 +192,7 @@ def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Opti
             context = context_of(spec, dest, folder, flavour)
             with table.TableWriter(csv_path) as writer, table.TableWriter(failed_path) as failed:
                 def on_row(row: Dict[str, Any]) -> None:
-                    row = {**row, "spec_hash": expected, "fmus_hash": fmus}
+                    row = {**row, **dict(zip(table.IDENTITY_COLUMNS, (expected, fmus)))}
                     writer.append(row)
                     statuses[row["status"]] = statuses.get(row["status"], 0) + 1
 

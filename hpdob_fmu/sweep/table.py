@@ -25,6 +25,8 @@ from ..core.errors import UsageError
 
 CSV_NAME = "sweep.csv"
 PARQUET_NAME = "sweep.parquet"
+IDENTITY_COLUMNS = ("spec_hash", "fmus_hash")
+"""The last two columns, written by the sweep (not by the cells): which sweep file and FMUs the row is of."""
 OWNER_NAME = "sweep.spec.json"
 """Beside the table: which sweep file wrote it and its hash, to name it when another one is refused."""
 

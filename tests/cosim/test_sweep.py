@@ -146,6 +146,8 @@ def test_serial_and_pool_give_the_same_table_with_each_cells_own_reason(refusing
     run_sweep(refusing_file, tmp_path / "serial", workers=0, fmu_dir=fmu_dir, log=lambda line: None)
     reference = sorted_rows(tmp_path / "serial")
     assert_own_messages(reference)
+    for name in table.IDENTITY_COLUMNS:  # the sweep's, not the cells': run_cells alone does not write them
+        del reference[name]
     spec = load(refusing_file)
     cells = expand(spec)
     shuffled = [cells[i] for i in np.random.default_rng(7).permutation(len(cells))]
