@@ -13,6 +13,7 @@ import sys
 from typing import Optional, Sequence
 
 from .core.errors import HpdobError
+from .core.formatting import printable
 
 # One list of command modules; each defines register(subparsers) -> None.
 COMMAND_MODULES = (
@@ -54,11 +55,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser.parse_args(list(argv) if argv is not None else None)
     try:
         return int(args.run(args) or 0)
-    except HpdobError as error:
-        print(f"hpdob-fmu {args.command}: error: {error}", file=sys.stderr)
-        return EXIT_ERROR
-    except OSError as error:
-        print(f"hpdob-fmu {args.command}: error: {error}", file=sys.stderr)
+    except (HpdobError, OSError) as error:  # a message may quote a file: no raw bytes to the terminal
+        print(f"hpdob-fmu {args.command}: error: {printable(error)}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         print(f"hpdob-fmu {args.command}: interrupted", file=sys.stderr)

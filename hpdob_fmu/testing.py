@@ -27,10 +27,16 @@ from typing import Dict, List, Mapping, NamedTuple, Optional, Sequence, Union
 import numpy as np
 
 from .core.errors import SystemDefinitionError
+from .core.formatting import distinct, seconds
 from .core.fmu_variables import OBSERVER_ORDERS
 
 SystemLike = Union[str, Path, object]  # a configuration key, an .ssd/.ssp path, or a Configuration
 ROLE_OF_FMU = dict({"ServoPlant": "plant", "PDController": "controller"}, **{n: "observer" for n in OBSERVER_ORDERS})
+
+
+def _seconds(t: Optional[float]) -> str:
+    """A time in a message, or ``-`` where there is none."""
+    return "-" if t is None else seconds(t)
 
 
 def load_system(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None):
@@ -161,7 +167,7 @@ def mismatches(result: np.ndarray, expected: np.ndarray, rtol: float = 0.0, atol
     deviation, both values and the deviation; the same number of rows is required."""
     if len(result) != len(expected):
         ends = [float(r["time"][-1]) if len(r) else None for r in (result, expected)]
-        return [f"{len(result)} rows, expected {len(expected)} (ending at t = {ends[0]!r} s, expected {ends[1]!r} s)"]
+        return [f"{len(result)} rows, expected {len(expected)} (ending at t = {_seconds(ends[0])}, expected {_seconds(ends[1])})"]
     lines = []
     for column in ["time"] + _common_columns(result, expected, columns):
         a, b = np.asarray(result[column], float), np.asarray(expected[column], float)
@@ -171,8 +177,9 @@ def mismatches(result: np.ndarray, expected: np.ndarray, rtol: float = 0.0, atol
         bad = excess > 0
         if bad.any():
             k = int(np.argmax(np.where(bad, np.abs(a - b), -1.0)))
-            lines.append(f"{column}: {int(bad.sum())} of {len(a)} rows differ; worst at t = {float(expected['time'][k])!r} s "
-                         f"(row {k}): {float(a[k])!r} vs expected {float(b[k])!r}, deviation {abs(a[k] - b[k]):.3g} > "
+            got, want = distinct(a[k], b[k])
+            lines.append(f"{column}: {int(bad.sum())} of {len(a)} rows differ; worst at t = {seconds(expected['time'][k])} "
+                         f"(row {k}): {got} vs expected {want}, deviation {abs(a[k] - b[k]):.3g} > "
                          f"atol {atol:g} + rtol {rtol:g} * |expected|")
     return lines
 
@@ -202,8 +209,8 @@ class BandRow(NamedTuple):
         return self.outside == 0 and math.isfinite(self.worst)
 
     def line(self) -> str:
-        where = f"; first outside at t = {self.first_outside!r} s" if self.first_outside is not None else ""
-        return (f"{self.column}: worst deviation {self.worst:.3g} at t = {self.worst_time!r} s, {self.outside} of "
+        where = f"; first outside at t = {seconds(self.first_outside)}" if self.first_outside is not None else ""
+        return (f"{self.column}: worst deviation {self.worst:.3g} at t = {_seconds(self.worst_time)}, {self.outside} of "
                 f"{self.samples} samples outside the band{where}: {'ok' if self.ok else 'FAIL'}")
 
 
@@ -237,7 +244,7 @@ def assert_within_band(result: np.ndarray, recorded: Union[np.ndarray, str, Path
     recorded = read_result(recorded)
     if len(result) < 2 or result["time"][-1] < recorded["time"][-1]:
         end = float(result["time"][-1]) if len(result) else None
-        raise AssertionError(f"result ends at t = {end!r} s, the recorded one at {float(recorded['time'][-1])!r} s")
+        raise AssertionError(f"result ends at t = {_seconds(end)}, the recorded one at {seconds(recorded['time'][-1])}")
     failed = [row.line() for row in band_rows(result, recorded, columns) if not row.ok]
     if failed:
         raise AssertionError("co-simulation leaves the cross-check band of the recorded result:\n  " + "\n  ".join(failed))

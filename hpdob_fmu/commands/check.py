@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..core.formatting import printable
 from ..verification.embedded import IMPORTERS
 
 
@@ -33,11 +34,12 @@ def run(args: argparse.Namespace) -> int:
     for fmu in args.fmus:
         try:
             if not fmu.is_file():
-                raise FileNotFoundError(f"no such file: {fmu}")
+                raise FileNotFoundError("no such file")
             runs = check_fmu(fmu, args.importer)
             problems = validation_problems(fmu)
         except Exception as error:  # one clear line per unusable FMU (damaged, foreign, unloadable), no traceback
-            print(f"{fmu}: error: {error}")
+            text = printable(error)  # most messages start with the file's name: do not repeat it
+            print(f"{fmu}: error: {text[len(f'{fmu}: '):] if text.startswith(f'{fmu}: ') else text}", flush=True)
             failed = True
             continue
         print(f"{fmu}: model description: " + ("valid" if not problems else "INVALID: " + "; ".join(problems)))

@@ -47,6 +47,7 @@ from typing import Mapping, Optional, Sequence, Union
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
+from ..core.formatting import seconds
 from .ssd_writer import PARAMETER_SET
 from .fmi_calls import ssp_type
 from .system import NAMESPACES, Value, model_description
@@ -181,7 +182,7 @@ def _replay_libcosim(fmu: Path, inputs, n: int, step_size: float, parameters, na
         for k in range(n):
             override.slave_real_values(index, input_vrs, [float(x) for x in rows[k]])
             if not execution.step():
-                raise CosimError(f"libcosim: {fmu.stem}: doStep from t = {k * step_size!r} s failed: "
+                raise CosimError(f"libcosim: {fmu.stem}: doStep from t = {seconds(k * step_size)} failed: "
                                  f"{_libcosim_error()}", component=fmu.stem, time=k * step_size)
         return _collect(series, {name: (index, variables[name].reference) for name in names}, n)
     finally:

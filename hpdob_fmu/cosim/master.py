@@ -54,6 +54,7 @@ from typing import Callable, Deque, Dict, List, Mapping, Optional, Sequence, Tup
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
+from ..core.formatting import seconds
 from .reference import MASTER_SCHEDULES
 from . import clocks as clock_plan
 from . import fmi_logging
@@ -119,7 +120,7 @@ class _Instance:
         label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
         log = "; ".join(self.log) or "no log message"
         raise CosimError(
-            f"component {self.name!r}: {function} returned {label} at t = {time!r}: {log}",
+            f"component {self.name!r}: {function} returned {label} at t = {seconds(time)}: {log}",
             component=self.name, time=time,
         )
 
@@ -357,7 +358,7 @@ class Master:
         n_steps = len(steps) if steps is not None else _whole(stop_time - t0, h, "stop time - start time", "step")
         decimation = 1 if output_interval is None else _whole(output_interval, h, "output interval", "step")
         if n_steps < 1:
-            raise SystemDefinitionError(f"stop time {stop_time!r} must be after the start time {t0!r}")
+            raise SystemDefinitionError(f"stop time {seconds(stop_time)} must be after the start time {seconds(t0)}")
         columns = list(plan.output_names) if record is None else list(record)
         unknown = [c for c in columns if c not in plan.output_names]
         if unknown:
@@ -615,7 +616,7 @@ def _clocked(kernels: tuple, buffer, t: float, h: float) -> None:
         if flags[0].value or flags[1].value:
             inst.failed = True
             asked = "another event iteration (discreteStatesNeedUpdate)" if flags[0].value else "to terminate"
-            raise CosimError(f"component {inst.name!r}: fmi3UpdateDiscreteStates asked for {asked} at t = {t!r}, "
+            raise CosimError(f"component {inst.name!r}: fmi3UpdateDiscreteStates asked for {asked} at t = {seconds(t)}, "
                              "which the clocked master does not implement", component=inst.name, time=t)
         status = enter_step(inst.c)
         if status > 1:

@@ -14,10 +14,13 @@ to its root inside the archive).
 
 from __future__ import annotations
 
+import os
+import shutil
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from functools import lru_cache
+from multiprocessing.util import Finalize
 from pathlib import Path
 from typing import Dict, Mapping, Optional, Tuple, Union
 
@@ -95,6 +98,33 @@ def _float_attribute(element, name: str, where: str) -> Optional[float]:
         raise SystemDefinitionError(f"{where}/@{name} = {element.get(name)!r} is not a number") from None
 
 
+_UNPACKED: Dict[tuple, Path] = {}
+
+
+def unpacked(package: Path) -> Path:
+    """The folder an ``.ssp`` package is unpacked into, once per process and version of the file.
+
+    The component FMUs of the package are read from there for as long as the process runs; the
+    folder is deleted when it ends (also a worker process of a pool, also after an error or Ctrl-C:
+    ``multiprocessing.util.Finalize`` runs in the process that made it, at its exit).
+    """
+    stat = package.stat()
+    key = (str(package.resolve()), stat.st_mtime_ns, stat.st_size, os.getpid())
+    base = _UNPACKED.get(key)
+    if base is not None and base.is_dir():
+        return base
+    base = Path(tempfile.mkdtemp(prefix="hpdob-ssp-"))
+    Finalize(None, shutil.rmtree, args=(str(base),), kwargs={"ignore_errors": True}, exitpriority=0)
+    try:
+        with zipfile.ZipFile(package) as archive:
+            archive.extractall(base)
+    except (zipfile.BadZipFile, OSError) as error:
+        shutil.rmtree(base, ignore_errors=True)
+        raise SystemDefinitionError(f"{package}: not a readable SSP package (zip archive): {error}") from None
+    _UNPACKED[key] = base
+    return base
+
+
 def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None) -> System:
     """Read a system from an ``.ssd`` file or an ``.ssp`` package.
 
@@ -117,9 +147,7 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
     if not path.is_file():
         raise SystemDefinitionError(f"system file {str(path)!r} does not exist")
     if path.suffix == ".ssp":
-        base = Path(tempfile.mkdtemp(prefix="hpdob-ssp-"))
-        with zipfile.ZipFile(path) as archive:
-            archive.extractall(base)
+        base = unpacked(path)
         ssd_file = base / "SystemStructure.ssd"
     else:
         base, ssd_file = path.parent, path
@@ -180,7 +208,9 @@ def model_description(fmu: Path):
     """The FMU's model description (cached per file and modification time)."""
     fmu = Path(fmu)
     if not fmu.is_file():
-        raise SystemDefinitionError(f"FMU file {str(fmu)!r} does not exist (build the FMUs: hpdob-fmu build)")
+        raise SystemDefinitionError(
+            f"FMU file {str(fmu)!r} does not exist: build the FMUs with `hpdob-fmu build --dest DIR` and "
+            f"pass `--fmu-dir DIR` (or build them where the system file points)")
     try:
         return _model_description(fmu, fmu.stat().st_mtime)
     except Exception as error:

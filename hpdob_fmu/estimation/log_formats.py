@@ -43,6 +43,7 @@ import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
 from ..core.errors import HpdobError
+from ..core.formatting import printable
 
 # Bytes of CSV text pyarrow parses at a time (one block per thread); rows of a Parquet batch.
 CSV_BLOCK_BYTES = 1 << 20
@@ -126,7 +127,7 @@ class CsvSource(_Source):
                 f"{len(names)} columns, indices 0-{len(names) - 1}"
             )
         raise LogFormatError(
-            f"{self.path}: column {spec!r} ({key}) is missing; columns found (line 1): {', '.join(names) or 'none'}"
+            f"{self.path}: column {spec!r} ({key}) is missing; columns found (line 1): {printable(', '.join(names), 200) or 'none'}"
         )
 
     def blocks(self) -> Iterator[np.ndarray]:

@@ -36,6 +36,7 @@ import numpy as np
 
 from ..atomic import replaced_when_complete
 from ..core.errors import ParameterError, require_positive
+from ..core.formatting import seconds
 from ..core.observers import ObserverParams, make_observer_params
 from ..core.parameters import DEFAULTS
 from .defaults import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
@@ -171,8 +172,8 @@ def _grid_for(values: np.ndarray, Ts: Optional[float], tolerance: float, source)
     if bad.size:
         i = int(bad[0]) + 1
         raise LogFormatError(
-            f"{path}: {source.where(i)}: time = {float(time[i])!r} is {float(spacing[i - 1])!r} s after the "
-            f"previous row; the time column must be uniform, with the sample time {step!r} s of rows 1-2"
+            f"{path}: {source.where(i)}: time = {seconds(time[i])} is {seconds(spacing[i - 1])} after the "
+            f"previous row; the time column must be uniform, with the sample time {seconds(step)} of rows 1-2"
         )
     if Ts is None:
         return _TimeGrid(float(time[0]), infer_sample_time(time))

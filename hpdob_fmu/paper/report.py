@@ -17,6 +17,8 @@ from typing import Callable, Dict, List, NamedTuple, Optional
 
 import numpy as np
 
+from ..core.errors import SystemDefinitionError
+from ..core.fmu_variables import FMU_NAMES
 from ..core.parameters import DEFAULTS
 from ..cosim.configurations import BY_KEY
 from .figures import write_figures
@@ -158,6 +160,12 @@ def make_paper(
     from ..cosim.ssd_writer import write_models
 
     started = time.perf_counter()
+    if backend == "fmu" and fmu_dir is not None:  # before anything is written into dest
+        missing = [f"{name}.fmu" for name in FMU_NAMES if not (Path(fmu_dir) / f"{name}.fmu").is_file()]
+        if missing:
+            raise SystemDefinitionError(
+                f"--fmu-dir {fmu_dir}: {', '.join(missing)} not found there; build them with "
+                f"`hpdob-fmu build --dest {fmu_dir}`, or leave out --fmu-dir to build them into the destination")
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     files: List[Path] = []

@@ -23,6 +23,7 @@ from typing import Dict, List, NamedTuple, Optional, Sequence
 import numpy as np
 
 from ..core.errors import SystemDefinitionError
+from ..core.formatting import seconds
 from ..testing import BandRow, band_rows
 
 IMPORTERS = ("fmpy", "libcosim", "ecos")
@@ -130,8 +131,8 @@ def check_fmu(fmu: Path, importers: Sequence[str] = ("fmpy",)) -> List[ImporterR
         got = run_importer(Path(fmu), experiment, importer)
         expected_end = float(experiment.result["time"][-1])
         short = None if len(got) == len(experiment.result) else (
-            f"{len(got)} rows up to t = {float(got['time'][-1])!r} s, the result file {len(experiment.result)} rows "
-            f"up to {expected_end!r} s")
+            f"{len(got)} rows up to t = {seconds(got['time'][-1])}, the result file {len(experiment.result)} rows "
+            f"up to {seconds(expected_end)}")
         runs.append(ImporterRun(importer, band_rows(got, experiment.result), short=short))
     return runs
 

@@ -53,6 +53,9 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     try:  # fmpy stays in the binary's folder when the load fails (see cosim.fmi_calls.load_binary)
         slave = Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=md.modelName)
+    except Exception:  # e.g. no binary for this platform: the extracted copy goes too
+        shutil.rmtree(unzip, ignore_errors=True)
+        raise
     finally:
         os.chdir(cwd)
     t = 0.0
@@ -91,7 +94,7 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
         slave.terminate()
     except Exception as error:  # args: message, FMU, time (run_fmu makes a CosimError of them)
         log = "; ".join(m.decode(errors="replace") if isinstance(m, bytes) else str(m) for m in messages[-3:])
-        raise RuntimeError(f"fmpy: {md.modelName}: failed at t = {t!r} s: {error}" + (f" ({log})" if log else ""),
+        raise RuntimeError(f"fmpy: {md.modelName}: failed at t = {t:.10g} s: {error}" + (f" ({log})" if log else ""),
                            md.modelName, t) from None
     finally:
         try:
