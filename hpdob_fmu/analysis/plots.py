@@ -29,7 +29,8 @@ def stability_map_figure(
 
     The colour is the fast-mode (observer-loop) radius, which shows the damping of the observer
     loop; the black line is the contour ``spectral radius = 1`` (the PD poles near ``z = 1`` keep
-    the spectral radius of every stable loop near 0.9995, so it does not colour well).
+    the spectral radius of every stable loop near 0.9995, so it does not colour well).  A legend
+    below the panels names every mark.
 
     Parameters
     ----------
@@ -57,21 +58,31 @@ def stability_map_figure(
             fast = np.asarray(fast_radii[schedule][order], dtype=float)
             colour = np.ma.masked_less(np.clip(fast, 0.0, 2.0), 1e-9)  # grey: no fast mode (g Jn/J tiny)
             mesh = ax.pcolormesh(gains, ratios, colour, cmap="RdBu_r", norm=norm, shading="nearest")
+            if np.any(colour.mask):
+                ax.fill_between([], [], color="0.8", label="no fast mode (g Jn/J near 0)")
             ax.contour(gains, ratios, radii[schedule][order], levels=[1.0], colors="k", linewidths=0.8)
+            ax.plot([], [], "-", color="k", linewidth=0.8, label="spectral radius = 1 (stability boundary)")
             g_crit = np.asarray(boundaries[schedule][order], dtype=float)
             finite = np.isfinite(g_crit)
-            ax.plot(g_crit[finite], np.asarray(boundary_ratios)[finite], "o", ms=2.5, color="gold", label="bisection")
-            for g in marked_gains:
-                ax.axvline(g, color="0.3", ls=":", lw=0.8)
-            ax.axhline(1.0, color="0.3", ls="--", lw=0.6)
+            ax.plot(g_crit[finite], np.asarray(boundary_ratios)[finite], "o", ms=2.5, color="gold",
+                    linestyle="none", label="critical gain (bisection)")
+            for k, g in enumerate(marked_gains):
+                ax.axvline(g, color="0.3", ls=":", lw=0.8,
+                           label=f"the paper's gains g = {', '.join(f'{m:g}' for m in marked_gains)}" if not k else None)
+            ax.axhline(1.0, color="0.3", ls="--", lw=0.6, label="Jn = J (exact nominal inertia)")
             ax.set_yscale("log")
-            ax.set_title(f"{OBSERVER_TITLES.get(order, f'order {order}')}, {schedule}", fontsize=10)
+            ax.set_title(f"{OBSERVER_TITLES.get(order, f'order {order}')}, {schedule} schedule", fontsize=10)
             if row == len(schedules) - 1:
-                ax.set_xlabel("observer gain g (g_p = g_o = g)")
+                ax.set_xlabel("observer gain g (g_p = g_o = g) [1]")
             if col == 0:
-                ax.set_ylabel("Jn / J")
-    axes[0][0].legend(loc="lower left", fontsize=8)
-    fig.colorbar(mesh, ax=axes, label="fast-mode radius |z| (observer loop; > 1 unstable)", shrink=0.8)
+                ax.set_ylabel("Jn / J (nominal / real inertia) [1]")
+    fig.colorbar(mesh, ax=axes, label="fast-mode radius |z| (observer loop; > 1 unstable) [1]", shrink=0.8)
+    handles: dict = {}
+    for ax in np.ravel(axes):
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=3, fontsize=8)
+    fig.suptitle("Closed-loop stability over the observer gain and the inertia ratio (eigenvalues)", fontsize=11)
     return fig
 
 

@@ -12,7 +12,7 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -49,6 +49,9 @@ class AnalysisSetup(NamedTuple):
     Kp: float = DEFAULTS["Kp"]
     Kd: float = DEFAULTS["Kd"]
 
+
+def _quiet(line: str) -> None:
+    """The default ``log``: say nothing."""
 
 def _observer_specs(setup: AnalysisSetup) -> tuple[LoopSpec, ...]:
     return tuple(s for s in paper_configurations(setup.Kp, setup.Kd) if s.order is not None)
@@ -120,8 +123,12 @@ def ratio_window(critical: dict) -> dict:
     return out
 
 
-def compute_report(setup: AnalysisSetup = AnalysisSetup(), resolution: int = 80) -> dict:
-    """All numbers and arrays of the report; ``resolution`` = number of gains in the map (>= 4)."""
+def compute_report(setup: AnalysisSetup = AnalysisSetup(), resolution: int = 80,
+                   log: Callable[[str], None] = _quiet) -> dict:
+    """All numbers and arrays of the report; ``resolution`` = number of gains in the map (>= 4).
+
+    ``log`` receives one line per stage (the whole takes 10-60 s at the default resolution).
+    """
     if isinstance(resolution, bool) or not isinstance(resolution, int) or resolution < 4:
         raise ParameterError(f"resolution = {resolution!r} must be an integer >= 4")
     kwargs = _plant_kwargs(setup)
@@ -129,8 +136,12 @@ def compute_report(setup: AnalysisSetup = AnalysisSetup(), resolution: int = 80)
     ratios = np.geomspace(0.1, 10.0, max(4, (3 * resolution) // 4))
     boundary_ratios = np.geomspace(0.1, 10.0, max(4, resolution // 2))
     orders = (0, 1, 2)
+    log(f"stability maps: {gains.size} gains x {ratios.size} ratios Jn/J, {len(orders)} observers x "
+        f"{len(SCHEDULES)} schedules")
     maps = {s: {o: radius_maps(o, gains, ratios, schedule=s, **kwargs) for o in orders} for s in SCHEDULES}
+    log(f"stability boundaries: critical gains at {boundary_ratios.size} ratios by bisection")
     bounds = {s: {o: stability_boundary(o, boundary_ratios, schedule=s, **kwargs) for o in orders} for s in SCHEDULES}
+    log("margins and critical ratios of the paper's five observers")
     numbers = {"parameters": setup._asdict()} | observer_gains(setup) | loop_margins(setup)
     numbers["inertia_ratio_window"] = ratio_window(numbers["critical_ratio"])
     names = {0: "DOb", 1: "HPDOb1", 2: "HPDOb2"}
@@ -153,11 +164,16 @@ def _save(fig, path: Path) -> None:
     fig.savefig(path, dpi=120)
 
 
-def write_report(dest: Path, setup: AnalysisSetup = AnalysisSetup(), resolution: int = 80) -> list[Path]:
-    """Compute the report and write :data:`FILES` into ``dest`` (created if needed); return the paths."""
+def write_report(dest: Path, setup: AnalysisSetup = AnalysisSetup(), resolution: int = 80,
+                 log: Callable[[str], None] = _quiet) -> list[Path]:
+    """Compute the report and write :data:`FILES` into ``dest`` (created if needed); return the paths.
+
+    ``log`` receives one line per stage (:func:`compute_report`'s, then the figures').
+    """
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    report = compute_report(setup, resolution)
+    report = compute_report(setup, resolution, log)
+    log("figures and files")
     numbers = report["numbers"]
     maps = report["maps"]
     radii = {s: {o: m.radius for o, m in by_order.items()} for s, by_order in maps.items()}

@@ -9,6 +9,7 @@ sweeps the map.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ..core.parameters import DEFAULTS
@@ -34,10 +35,14 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Write the report; print one line per file."""
+    """Write the report; print one line per stage (stderr) and per file (stdout)."""
     from ..analysis.report import AnalysisSetup, write_report
 
     setup = AnalysisSetup(J=args.J, b=args.b, bn=args.bn, Ts=args.Ts, Kp=args.Kp, Kd=args.Kd)
-    for path in write_report(args.dest, setup, args.resolution):
+
+    def stage(line: str) -> None:  # the maps take 10-60 s: say what is being computed
+        print(f"analyze: {line}", file=sys.stderr, flush=True)
+
+    for path in write_report(args.dest, setup, args.resolution, log=stage):
         print(path)
     return 0

@@ -83,8 +83,9 @@ def run(args: argparse.Namespace) -> int:
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
-        from ..cosim.plotting import plot_result
+        from ..cosim.plotting import plot_result, system_units
 
-        plot_result(result, args.plot, title=system.name)
+        plot_result(result, args.plot, title=f"Co-simulation of {system.name} ({args.schedule} schedule)",
+                    units=system_units(system))
         print(f"plot -> {args.plot}")
     return 0

@@ -1,34 +1,75 @@
-"""Plots of co-simulation results (matplotlib, Agg backend: no display needed)."""
+"""Plots of co-simulation results (matplotlib's Agg canvas, no display and no pyplot state).
+
+One panel per unit, so that each axis carries one kind of quantity: positions in rad, velocities
+in rad/s and torques in N.m would otherwise share an axis, and a 1 rad/s velocity flattens a
+1 mrad position error to a line.  Each curve is labelled ``component.variable`` in a legend beside
+the panels, drawn solid, dashed, dotted, dash-dotted in turn so that curves that coincide stay
+visible.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional, Union
+from typing import Dict, List, Mapping, Optional, Union
 
 import numpy as np
+from matplotlib.figure import Figure
+
+QUANTITIES = {"rad": "position", "rad/s": "velocity", "rad/s2": "acceleration", "N.m": "torque", "s": "time"}
+"""Words for the quantity of a unit, for the axis labels (any other unit is labelled by itself)."""
+LINE_STYLES = ("-", "--", ":", "-.")
 
 
-def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str] = None) -> Path:
-    """One panel per component of a structured result array (columns ``<component>.<variable>``)."""
-    import matplotlib
+def axis_label(unit: str) -> str:
+    """``"rad"`` -> ``"position [rad]"``; no unit -> ``"value [1]"``."""
+    if not unit:
+        return "value [1]"
+    return f"{QUANTITIES.get(unit, 'value')} [{unit}]"
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    groups: dict = {}
-    for name in result.dtype.names[1:]:
-        groups.setdefault(name.partition(".")[0], []).append(name)
-    fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.4 * len(groups)), sharex=True, squeeze=False)
-    for ax, (component, names) in zip(axes[:, 0], groups.items()):
-        for name in names:
-            ax.plot(result["time"], result[name], label=name.partition(".")[2], linewidth=1)
-        ax.set_ylabel(component)
+def panels_by_unit(names, units: Mapping[str, str]) -> Dict[str, List[str]]:
+    """The result columns grouped by unit, in the order their units first appear."""
+    groups: Dict[str, List[str]] = {}
+    for name in names:
+        groups.setdefault(units.get(name, ""), []).append(name)
+    return groups
+
+
+def result_figure(result: np.ndarray, units: Mapping[str, str], title: Optional[str] = None) -> Figure:
+    """One panel per unit of a structured result array (``time`` first, then ``<component>.<variable>``).
+
+    ``units`` maps a column to its unit (``""`` or absent: dimensionless or unknown).
+    """
+    groups = panels_by_unit(result.dtype.names[1:], units)
+    fig = Figure(figsize=(10, 1.2 + 2.3 * len(groups)), layout="constrained")
+    axes = fig.subplots(len(groups), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (unit, names) in zip(axes, groups.items()):
+        for i, name in enumerate(names):  # line styles keep coinciding curves (q and q_true) visible
+            ax.plot(result["time"], result[name], LINE_STYLES[i % len(LINE_STYLES)], label=name, linewidth=1.1)
+        ax.set_ylabel(axis_label(unit))
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8, ncol=4)
-    axes[-1, 0].set_xlabel("time [s]")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
+    axes[-1].set_xlabel("time [s]")
+    axes[-1].set_xlim(float(result["time"][0]), float(result["time"][-1]))
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
+
+
+def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str] = None,
+                units: Optional[Mapping[str, str]] = None) -> Path:
+    """:func:`result_figure` saved as a PNG at ``path``."""
+    result_figure(result, units or {}, title).savefig(path, dpi=110)
     return Path(path)
+
+
+def system_units(system) -> Dict[str, str]:
+    """``{"component.variable": unit}`` of every variable of a system's FMUs (their model descriptions)."""
+    from .system import model_description
+
+    units: Dict[str, str] = {}
+    for component in system.components:
+        for variable in model_description(component.fmu).modelVariables:
+            unit = variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
+            units[f"{component.name}.{variable.name}"] = unit or ""
+    return units

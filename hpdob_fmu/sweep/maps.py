@@ -9,7 +9,8 @@ of the aliases :data:`AXIS_ALIASES`: ``"gain"`` (the observer's ``g``, or ``g_o`
 A map shows one metric on the grid of the distinct values of the two axes.  Cells that share a point
 of the plane (other axes: seeds, friction, ...) are reduced to their worst case: the largest error,
 the earliest divergence, stable only if every one is.  Cells that diverged or were refused in the
-co-simulation are greyed out and marked with a cross, points without a result get a dot.  Where the
+co-simulation are greyed out and marked with a cross (on the ``t_divergence`` map they carry their
+time and the bounded ones are white), points without a result are dark grey with a dot.  Where the
 two verdicts differ a red ring marks a point the eigenvalues call unstable but the co-simulation
 kept bounded, a red square the reverse.
 
@@ -263,65 +264,145 @@ def disagreement_markdown(table: Any, axes: Sequence[str] = (), title: str = "Si
     return "\n".join(lines) + "\n"
 
 
-def _label(axis: str) -> str:
-    return {"observer.Jn/plant.J": "Jn/J", "controller.Jn/plant.J": "Jn/J"}.get(axis, axis)
+METRIC_TITLES = {
+    "rms_tracking_error": "RMS tracking error", "max_tracking_error": "largest tracking error",
+    "rms_estimation_error_sampled": "RMS estimation error (against sampled tau_dn)",
+    "rms_estimation_error_mean": "RMS estimation error (against the interval mean)",
+    "t_divergence": "time of divergence", "eig_spectral_radius": "spectral radius (eigenvalues)",
+    "eig_fast_radius": "fast-mode radius |z| (eigenvalues)", "eig_stable": "stable by the eigenvalues (1 = yes)",
+}
+"""Words for the metric columns, for titles and colour bars."""
+
+NO_VALUE = "0.85"
+"""Cell colour where a map has no value because the co-simulation diverged or was refused (every map)."""
+BOUNDED = "white"
+"""Cell colour of the ``t_divergence`` map where the co-simulation stayed bounded to the end."""
+NO_RESULT = "0.55"
+"""Cell colour where no cell at a point has a result (failed, or not run), with a black dot (every map)."""
+MARKS = "tab:red"
+"""Colour of the marks of the verdicts: crosses, rings, squares, the boundary."""
+
+
+def metric_label(metric: str) -> str:
+    """``"rms_tracking_error"`` -> ``"RMS tracking error [rad]"`` (dimensionless: ``[1]``)."""
+    return f"{METRIC_TITLES.get(metric, metric)} [{UNITS.get(metric, '') or '1'}]"
+
+
+def axis_label(axis: str) -> str:
+    """An axis in words with its unit: ``"observer.Jn/plant.J"`` -> ``"Jn/J (nominal / real inertia) [1]"``."""
+    if axis in ("observer.Jn/plant.J", "controller.Jn/plant.J"):
+        return "Jn/J (nominal / real inertia) [1]"
+    if axis in GAIN_COLUMNS:
+        return f"observer gain {axis.partition('.')[2]} [1]"
+    units = [_declared_unit(part) for part in axis.split("/")]
+    if None in units:
+        return axis
+    unit = units[0] if len(units) == 1 else ("1" if units[0] == units[1] else f"{units[0]}/({units[1]})")
+    return f"{axis} [{unit or '1'}]"
+
+
+def _declared_unit(column: str) -> Optional[str]:
+    """The unit the FMU declaration gives a ``component.variable`` column (the first FMU that has it)."""
+    from ..core.fmu_variables import FMUS
+
+    name = column.partition(".")[2]
+    for declaration in FMUS.values():
+        for v in declaration.variables:
+            if v.name == name:
+                return v.unit
+    return None
 
 
 def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.ndarray]] = None,
          eig_radius: Optional[Plane] = None, colorbar: bool = True, norm=None):
-    """Draw one plane on a matplotlib axis: the heat map, crosses on simulated-unstable points, the boundary.
+    """Draw one plane on a matplotlib axis: the heat map, the verdicts' marks, the boundary.
 
-    ``boundary`` is :func:`eigen_boundary`'s curve; without it the level 1 of ``eig_radius`` is drawn.
-    ``norm`` (a matplotlib norm) fixes the colour scale, e.g. to share it between maps.
+    The colours mean the same on every map: the metric's colour scale; grey (:data:`NO_VALUE`)
+    where the co-simulation diverged or was refused, so that the metric has no value there (on the
+    ``t_divergence`` map those cells carry their time, and the cells that stayed bounded to the end
+    are white); a red cross marks every diverged point; a dark grey cell with a black dot is a
+    point without a result.
+    ``boundary`` is :func:`eigen_boundary`'s curve; without it the level 1 of ``eig_radius`` is
+    drawn.  ``norm`` (a matplotlib norm) fixes the colour scale, e.g. to share it between maps.
+    Every mark carries a legend label: :func:`legend` lists them.
     """
     from matplotlib import colormaps, colors
 
-    shown = np.where(pl.unstable & (metric != "t_divergence"), np.nan, pl.values)
+    divergence = metric == "t_divergence"
+    shown = np.where(pl.unstable & (not divergence), np.nan, pl.values)
     finite = shown[np.isfinite(shown)]
     if norm is None and metric in LOG_SCALE and finite.size and finite.min() > 0:
         norm = colors.LogNorm(vmin=finite.min(), vmax=finite.max())
-    cmap = colormaps["viridis"].with_extremes(bad="0.85")
-    mesh = ax.pcolormesh(_edges(pl.x), _edges(pl.y), np.ma.masked_invalid(shown), cmap=cmap, norm=norm,
-                         shading="flat")
+    cmap = colormaps["viridis"].with_extremes(bad=BOUNDED if divergence else NO_VALUE)
+    x_edges, y_edges = _edges(pl.x), _edges(pl.y)
+    mesh = ax.pcolormesh(x_edges, y_edges, np.ma.masked_invalid(shown), cmap=cmap, norm=norm, shading="flat")
+    if np.any(pl.empty):
+        ax.pcolormesh(x_edges, y_edges, np.ma.masked_where(~pl.empty, np.zeros(pl.empty.shape)),
+                      cmap=colors.ListedColormap([NO_RESULT]), shading="flat")
+    if divergence and np.any(~pl.unstable & ~pl.empty):
+        ax.fill_between([], [], color=BOUNDED, edgecolor="0.5", label="bounded to the end (no divergence)")
+    elif not divergence and np.any(pl.unstable):
+        ax.fill_between([], [], color=NO_VALUE, label="no value: diverged or refused")
     ii, jj = np.nonzero(pl.unstable)
     if ii.size:
-        ax.plot(pl.x[jj], pl.y[ii], "x", color="tab:red", markersize=4, label="diverged (co-simulation)")
+        ax.plot(pl.x[jj], pl.y[ii], "x", color=MARKS, markersize=4, linestyle="none",
+                label="diverged (co-simulation)")
     ii, jj = np.nonzero(pl.empty)
     if ii.size:
-        ax.plot(pl.x[jj], pl.y[ii], ".", color="k", markersize=2)
+        ax.plot(pl.x[jj], pl.y[ii], ".", color="k", markersize=2, linestyle="none", label="no result (cell failed or not run)")
     if eig_radius is not None:  # where the two verdicts differ
         with np.errstate(invalid="ignore"):
             eig_unstable = eig_radius.values >= 1.0
-        for where, marker in ((eig_unstable & ~pl.unstable & ~pl.empty, "o"), (~eig_unstable & pl.unstable, "s")):
+        for where, marker, label in (
+                (eig_unstable & ~pl.unstable & ~pl.empty, "o", "unstable by the eigenvalues, bounded in co-simulation"),
+                (~eig_unstable & pl.unstable, "s", "stable by the eigenvalues, diverged in co-simulation")):
             ii, jj = np.nonzero(where)
             if ii.size:
-                ax.plot(pl.x[jj], pl.y[ii], marker, markerfacecolor="none", markeredgecolor="tab:red", markersize=7)
+                ax.plot(pl.x[jj], pl.y[ii], marker, markerfacecolor="none", markeredgecolor=MARKS, markersize=7,
+                        linestyle="none", label=label)
     if boundary is not None:
         bx, by = boundary
         keep = np.isfinite(bx) & np.isfinite(by)
         ax.plot(bx[keep], by[keep], "-", color="white", linewidth=2.2)
-        ax.plot(bx[keep], by[keep], "--", color="tab:red", linewidth=1.2, label="eigenvalue boundary")
+        ax.plot(bx[keep], by[keep], "--", color=MARKS, linewidth=1.2, label="eigenvalue boundary (|z| = 1)")
     elif eig_radius is not None and eig_radius.x.size > 1 and eig_radius.y.size > 1:
-        ax.contour(eig_radius.x, eig_radius.y, eig_radius.values, levels=[1.0], colors="tab:red",
+        ax.contour(eig_radius.x, eig_radius.y, eig_radius.values, levels=[1.0], colors=MARKS,
                    linestyles="--", linewidths=1.2)
-    ax.set_xlim(_edges(pl.x)[[0, -1]])
-    ax.set_ylim(_edges(pl.y)[[0, -1]])
-    ax.set_xlabel(_label(pl.x_axis))
-    ax.set_ylabel(_label(pl.y_axis))
+        ax.plot([], [], "--", color=MARKS, linewidth=1.2, label="eigenvalue boundary (|z| = 1, between cells)")
+    ax.set_xlim(x_edges[[0, -1]])
+    ax.set_ylim(y_edges[[0, -1]])
+    ax.set_xlabel(axis_label(pl.x_axis))
+    ax.set_ylabel(axis_label(pl.y_axis))
     if colorbar:
-        unit = UNITS.get(metric, "")
-        ax.figure.colorbar(mesh, ax=ax, label=f"{metric} [{unit}]" if unit else metric)
+        ax.figure.colorbar(mesh, ax=ax, label=metric_label(metric))
     return mesh
 
 
+def legend(fig, axes: Sequence[Any], columns: int = 2) -> None:
+    """One legend below the figure with every distinct mark of ``axes`` (the labels :func:`draw` gives)."""
+    handles: Dict[str, Any] = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(label, handle)
+    if handles:
+        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=columns, fontsize=8)
+
+
 def _edges(centres: np.ndarray) -> np.ndarray:
-    """Cell edges around sorted centres (half-way between neighbours; a single centre gets +-5 %)."""
+    """Cell edges around sorted centres (half-way between neighbours; a single centre gets +-5 %).
+
+    Positive centres keep positive edges: an outer half-cell that would reach zero or below (two
+    values far apart) stops at half its centre.
+    """
     c = np.asarray(centres, dtype=float)
     if c.size == 1:
         half = 0.05 * abs(c[0]) or 0.5
         return np.array([c[0] - half, c[0] + half])
     middle = 0.5 * (c[1:] + c[:-1])
-    return np.concatenate([[c[0] - (middle[0] - c[0])], middle, [c[-1] + (c[-1] - middle[-1])]])
+    first = c[0] - (middle[0] - c[0])
+    if c[0] > 0 and first <= 0:
+        first = 0.5 * c[0]
+    return np.concatenate([[first], middle, [c[-1] + (c[-1] - middle[-1])]])
 
 
 def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Sequence[str]] = None,
@@ -348,10 +429,10 @@ def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Se
     written = []
     for metric in metrics or [m for m in MAP_METRICS if m in columns]:
         pl = plane(columns, axes[0], axes[1], metric)
-        fig, ax = plt.subplots(figsize=(6.0, 4.5))
+        fig, ax = plt.subplots(figsize=(6.4, 5.6), layout="constrained")
         draw(ax, pl, metric, boundary, radius)
-        ax.set_title(metric + (f" ({observer_fmu})" if observer_fmu else ""))
-        fig.tight_layout()
+        ax.set_title(METRIC_TITLES.get(metric, metric) + (f", {observer_fmu}" if observer_fmu else ""), fontsize=10)
+        legend(fig, [ax])
         path = dest / f"map_{metric}.png"
         fig.savefig(path, dpi=120)
         plt.close(fig)
