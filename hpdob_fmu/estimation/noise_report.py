@@ -199,6 +199,7 @@ def _figure(time, estimates, labels, path: Path, title: str, span=None) -> None:
     fig = Figure(figsize=(9, 3.6))
     ax = fig.add_subplot()
     i0, i1 = span or (0, time.size)
+    shaded = False
     for e, label in zip(estimates, labels):
         t, y = time[i0:i1], e[i0:i1]
         stride = max(1, t.size // PLOT_POINTS)
@@ -207,7 +208,9 @@ def _figure(time, estimates, labels, path: Path, title: str, span=None) -> None:
             buckets = y[:m].reshape(-1, stride)
             line = ax.plot(t[:m:stride], buckets.mean(axis=1), linewidth=0.8, label=label)[0]
             ax.fill_between(t[:m:stride], buckets.min(axis=1), buckets.max(axis=1), alpha=0.25,
-                            color=line.get_color(), linewidth=0)
+                            color=line.get_color(), linewidth=0,
+                            label=None if shaded else "shaded: smallest to largest sample behind each point")
+            shaded = True
         else:
             ax.plot(t, y, linewidth=0.9, label=label)
     ax.set_xlabel("time [s]")

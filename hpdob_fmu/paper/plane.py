@@ -163,7 +163,7 @@ def plane_figure(plane: PlaneRun, path: Path) -> Path:
     plt = _pyplot()
     names = [n for n in SWEEPS if n in plane.tables]
     columns = {n: maps.columns_of(plane.tables[n]) for n in names}
-    fig, axes = plt.subplots(len(PLANE_METRICS), len(names), figsize=(4.0 * len(names) + 1.0, 3.3 * len(PLANE_METRICS)),
+    fig, axes = plt.subplots(len(PLANE_METRICS), len(names), figsize=(4.0 * len(names) + 1.0, 3.9 * len(PLANE_METRICS) + 0.6),
                              squeeze=False, sharex=True, sharey=True, layout="constrained")
     radii = {n: maps.plane(columns[n], *AXES, "eig_spectral_radius") for n in names}
     boundaries = {n: maps.eigen_boundary(columns[n], radii[n], OBSERVER_FMUS[n]) for n in names}
@@ -176,15 +176,15 @@ def plane_figure(plane: PlaneRun, path: Path) -> Path:
         for col, n in enumerate(names):
             ax = axes[row, col]
             mesh = maps.draw(ax, planes[n], metric, boundaries[n], radii[n], colorbar=False, norm=norm)
-            ax.set_title(f"{SWEEPS[n][1]}: {metric}", fontsize=9)
+            ax.set_title(f"{SWEEPS[n][1]}: {maps.METRIC_TITLES[metric]}", fontsize=9)
             if row < len(PLANE_METRICS) - 1:
                 ax.set_xlabel("")
             if col:
                 ax.set_ylabel("")
         if mesh is not None:
-            fig.colorbar(mesh, ax=list(axes[row]), label=f"{metric} [{maps.UNITS[metric]}]")
-    fig.suptitle(f"Reference plane: {plane.cells} co-simulated cells, eigenvalue boundary dashed, "
-                 f"diverged cells crossed", fontsize=10)
+            fig.colorbar(mesh, ax=list(axes[row]), label=maps.metric_label(metric))
+    maps.legend(fig, list(axes.ravel()), columns=3)
+    fig.suptitle(f"Robustness over the (gain, Jn/J) plane: {plane.cells} co-simulated cells", fontsize=10)
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)

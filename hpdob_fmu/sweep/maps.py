@@ -266,8 +266,8 @@ def disagreement_markdown(table: Any, axes: Sequence[str] = (), title: str = "Si
 
 METRIC_TITLES = {
     "rms_tracking_error": "RMS tracking error", "max_tracking_error": "largest tracking error",
-    "rms_estimation_error_sampled": "RMS estimation error (against sampled tau_dn)",
-    "rms_estimation_error_mean": "RMS estimation error (against the interval mean)",
+    "rms_estimation_error_sampled": "RMS estimation error (sampled tau_dn)",
+    "rms_estimation_error_mean": "RMS estimation error (interval mean)",
     "t_divergence": "time of divergence", "eig_spectral_radius": "spectral radius (eigenvalues)",
     "eig_fast_radius": "fast-mode radius |z| (eigenvalues)", "eig_stable": "stable by the eigenvalues (1 = yes)",
 }
@@ -290,8 +290,10 @@ def metric_label(metric: str) -> str:
 
 def axis_label(axis: str) -> str:
     """An axis in words with its unit: ``"observer.Jn/plant.J"`` -> ``"Jn/J (nominal / real inertia) [1]"``."""
-    if axis in ("observer.Jn/plant.J", "controller.Jn/plant.J"):
+    if axis in ("Jn/J", "observer.Jn/plant.J", "controller.Jn/plant.J"):
         return "Jn/J (nominal / real inertia) [1]"
+    if axis == "gain":
+        return "observer gain [1]"
     if axis in GAIN_COLUMNS:
         return f"observer gain {axis.partition('.')[2]} [1]"
     units = [_declared_unit(part) for part in axis.split("/")]
@@ -363,7 +365,7 @@ def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.nda
     if boundary is not None:
         bx, by = boundary
         keep = np.isfinite(bx) & np.isfinite(by)
-        ax.plot(bx[keep], by[keep], "-", color="white", linewidth=2.2)
+        ax.plot(bx[keep], by[keep], "-", color="white", linewidth=2.2, gid="decoration")  # a halo on dark cells
         ax.plot(bx[keep], by[keep], "--", color=MARKS, linewidth=1.2, label="eigenvalue boundary (|z| = 1)")
     elif eig_radius is not None and eig_radius.x.size > 1 and eig_radius.y.size > 1:
         ax.contour(eig_radius.x, eig_radius.y, eig_radius.values, levels=[1.0], colors=MARKS,

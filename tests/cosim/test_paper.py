@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,9 @@ from hpdob_fmu.paper.run import run_all, variants
 from hpdob_fmu.paper.scenario import LOAD_STEP_EXCLUSION, SENSOR_ON, loop_config, stability_margins
 from hpdob_fmu.cosim.reference import MASTER_COLUMNS, simulate
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "unit"))
+from figure_checks import assert_clean, saved_figures  # noqa: E402
+
 SHORT = 1.1  # s: regulation with the load step at 1 s and its 20 ms window
 KEYS = [c.key for c in CONFIGURATIONS]
 OBSERVER_KEYS = [c.key for c in CONFIGURATIONS if c.observer_order is not None]
@@ -34,8 +38,19 @@ REQUIRED = ("rms_estimation_error", "max_estimation_error", "rms_tracking_error"
 def short_run(tmp_path_factory):
     """``hpdob-fmu paper`` through the FMUs (built by the command) on a 1.1 s horizon."""
     dest = tmp_path_factory.mktemp("paper")
-    assert main(["paper", "--dest", str(dest), "--stop-time", str(SHORT), "--no-progress", "--no-plane"]) == 0
+    with pytest.MonkeyPatch.context() as patch, saved_figures(patch) as found:
+        assert main(["paper", "--dest", str(dest), "--stop-time", str(SHORT), "--no-progress", "--no-plane"]) == 0
+    FIGURE_PROBLEMS.update(found)
     return dest
+
+
+FIGURE_PROBLEMS: dict = {}
+"""``{figure: problems}`` of the short run's figures (``figure_checks.layout_problems``)."""
+
+
+def test_figures_are_readable(short_run):
+    """Units on every axis, no clipped text, a legend entry for every kind of mark."""
+    assert_clean(FIGURE_PROBLEMS, FIGURES)
 
 
 @pytest.fixture(scope="module")

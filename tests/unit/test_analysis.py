@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from figure_checks import assert_clean, saved_figures
 
 from hpdob_fmu.analysis import (
     SCHEDULES,
@@ -246,9 +247,11 @@ def test_bad_arguments_raise_parameter_error(call):
         call()
 
 
-def test_analyze_command_writes_files(tmp_path, capsys):
+def test_analyze_command_writes_files(tmp_path, capsys, monkeypatch):
     dest = tmp_path / "out"
-    assert main(["analyze", "--dest", str(dest), "--resolution", "6"]) == 0
+    with saved_figures(monkeypatch) as figures:
+        assert main(["analyze", "--dest", str(dest), "--resolution", "6"]) == 0
+    assert_clean(figures, ["stability_map.png", "error_magnitude.png", "noise_gain.png"])
     for name in FILES:
         assert (dest / name).stat().st_size > 0, name
     numbers = json.loads((dest / "analysis.json").read_text())
@@ -262,7 +265,10 @@ def test_analyze_command_writes_files(tmp_path, capsys):
     assert numbers["critical_ratio"]["gauss-seidel"]["DOb g=0.35"] == pytest.approx(5.7009, rel=1e-4)
     header = (dest / "stability_boundary.csv").read_text().splitlines()[0]
     assert header == "schedule,observer,Jn_over_J,g_critical,status"
-    assert "analysis.json" in capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert "analysis.json" in out
+    assert [line.split(":")[1].split()[0] for line in err.splitlines()] == ["stability", "stability", "margins",
+                                                                            "figures"]  # a line per stage
 
 
 def test_analyze_command_reports_bad_parameters(tmp_path, capsys):
