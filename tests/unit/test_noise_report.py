@@ -102,7 +102,7 @@ def test_lag_of_the_dob_at_a_noise_free_step(tmp_path, g):
 
 
 @pytest.mark.parametrize("steady, message", [
-    (["5:6"], "steady window '5:6' must be START:STOP with at least 2 samples of the log, which spans 0.0 to 3.999 s"),
+    (["5:6"], "steady window '5:6' must be START:STOP with at least 2 samples of the log, which spans 0 s to 3.999 s"),
     (["a:b"], "steady window 'a:b' must be START:STOP in seconds"),
 ])
 def test_bad_steady_window_is_refused(tmp_path, capsys, steady, message):
