@@ -23,6 +23,7 @@ import math
 from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
+import scipy.ndimage
 import scipy.signal
 
 from ..analysis.transfer import DiscreteTF, rms_gain
@@ -66,6 +67,27 @@ def white_noise_std(x: np.ndarray, order: int = 1) -> float:
     The ``m``-th difference of white noise of variance ``s^2`` has the variance ``C(2m, m) s^2``.
     """
     return robust_std(np.diff(x, n=order)) / math.sqrt(math.comb(2 * order, order))
+
+
+def looks_white(x: np.ndarray, order: int) -> bool:
+    """Whether the ``order``-th differences of ``x`` correlate with their neighbours as white noise's do.
+
+    Those of white noise have the lag-1 correlation ``-C(2m, m+1) / C(2m, m)`` (-2/3 for ``m = 2``);
+    those of a smooth motion without noise, close to +1.  The differences beyond five robust
+    standard deviations (a step) are left out.  True when the correlation is nearer the white value.
+    """
+    d = np.diff(np.asarray(x, dtype=float), n=order)
+    spread = robust_std(d)
+    if not spread > 0:
+        return False
+    keep = np.abs(d - np.median(d)) <= 5 * spread
+    pairs = keep[1:] & keep[:-1]
+    a, b = d[1:][pairs], d[:-1][pairs]
+    if a.size < 10:
+        return False
+    white = -math.comb(2 * order, order + 1) / math.comb(2 * order, order)
+    correlation = float(np.corrcoef(a, b)[0, 1])
+    return abs(correlation - white) < abs(correlation - 1.0)
 
 
 def differenced(tf: DiscreteTF, order: int) -> DiscreteTF:
@@ -164,13 +186,26 @@ class Step(NamedTuple):
     lag90: List[Optional[float]]
 
 
+def local_slope(estimate: np.ndarray, span: int) -> np.ndarray:
+    """Per sample, the median first difference over about ``5 span`` samples around it: the slope of a
+    smooth disturbance, which the few large differences of a step do not move."""
+    d = np.diff(estimate)
+    n_blocks = max(1, d.size // span)
+    medians = np.median(d[: n_blocks * span].reshape(n_blocks, span), axis=1)
+    smooth = scipy.ndimage.median_filter(medians, size=5, mode="nearest")
+    slope = np.repeat(smooth, span)
+    return np.concatenate([slope, np.full(estimate.size - slope.size, smooth[-1])])
+
+
 def mean_jumps(estimate: np.ndarray, width: int, gap: int, skip: int = 0) -> np.ndarray:
-    """``J[k]``: the mean over ``[k + gap, k + gap + width)`` minus the one over ``[k - width, k)`` (NaN where a
-    window leaves the log, and over the first ``skip`` samples: the observer's start)."""
+    """``J[k]``: the mean over ``[k + gap, k + gap + width)`` minus the one over ``[k - width, k)``, less what
+    the local slope (:func:`local_slope`) adds over that distance; NaN where a window leaves the log and
+    over the first ``skip`` samples (the observer's start)."""
     kernel = np.concatenate([-np.ones(width), np.zeros(gap), np.ones(width)]) / width
     jumps = np.full(estimate.size, np.nan)
     valid = np.correlate(estimate, kernel, mode="valid")
     jumps[width:width + valid.size] = valid
+    jumps -= (gap + width) * local_slope(estimate, gap + 2 * width)
     jumps[:width + skip] = np.nan
     return jumps
 
@@ -189,11 +224,12 @@ def find_steps(estimates: Sequence[np.ndarray], settle: int, Ts: float, width: O
     observer's); the line after a sample starts that many samples later.
     """
     n = estimates[0].size
-    width = width or max(2, block_size(n))
     gap = settle + 5
+    width = width or max(3, gap // 2)
+    fit = max(width, block_size(n))  # samples of the lines before and after a step
     if n < 2 * width + gap + 2:
         return []
-    jumps = [mean_jumps(e, width, gap, skip=settle) for e in estimates]
+    jumps = [mean_jumps(e, width, gap, skip=settle + gap + 2 * width) for e in estimates]  # past the start-up
     significant = np.zeros(n, dtype=bool)
     for e, j in zip(estimates, jumps):
         finite = j[np.isfinite(j)]
@@ -213,7 +249,7 @@ def find_steps(estimates: Sequence[np.ndarray], settle: int, Ts: float, width: O
             size = np.abs(j[group] - np.median(j[np.isfinite(j)]))
             rising.append(int(group[np.flatnonzero(size >= 0.9 * size.max())[0]]))
         first = min(rising)
-        before = slice(max(0, first - width), first)
+        before = slice(max(0, first - fit), first)
         if before.stop - before.start < 3:
             continue
         lines = [_line(e, before) for e in estimates]
@@ -226,7 +262,7 @@ def find_steps(estimates: Sequence[np.ndarray], settle: int, Ts: float, width: O
                                   max(ONSET_NOISE_RATIO * noise, ONSET_FRACTION * abs(c)))
             onsets.append(first + int(left[0]) if left.size else end)
         onset = min(onsets)
-        after = slice(onset + gap, min(n, onset + gap + width))
+        after = slice(onset + gap, min(n, onset + gap + fit))
         if after.stop - after.start < 3:
             continue
         changes = [float(_line(e, after)(onset) - line(onset)) for e, line in zip(estimates, lines)]

@@ -37,7 +37,7 @@ from ..core.errors import ParameterError
 from ..core.formatting import seconds, value
 from ..core.observers import ObserverParams
 from .log_statistics import (BLOCK_SAMPLES, Window, estimate_noise_std, find_steps, response_lags,
-                             settling_samples, steady_windows, white_noise_std)
+                             looks_white, settling_samples, steady_windows, white_noise_std)
 
 # Points drawn per curve of the whole-log figure (min/max envelope beyond).
 PLOT_POINTS = 4000
@@ -142,8 +142,8 @@ def _fmt(x: Optional[float], scale: float = 1.0) -> str:
 
 
 NOT_APPLICABLE_RATIO = 3.0
-"""The noise measured on an estimate is "not applicable" when it exceeds the prediction from the
-sensor's noise this many times: its differences then follow the disturbance, not noise."""
+"""The noise measured on an estimate is "not applicable" when it is this many times off the prediction
+from the sensor's noise (or there is none): its differences then follow the disturbance, not noise."""
 
 
 def _noise_tf(p: ObserverParams, qd_from_q: bool) -> DiscreteTF:
@@ -166,11 +166,15 @@ def analyse(arrays: Sequence[np.ndarray], params: Sequence[ObserverParams], qd_f
     if windows:  # given: the sensor's noise where the user says the motion is steady
         sizes = [w.stop - w.start for w in windows]
         sensor_std = _pooled([white_noise_std(signal[w.start:w.stop], order) for w in windows], sizes)
+        white = all(looks_white(signal[w.start:w.stop], order) for w in windows)
     else:
-        sensor_std = white_noise_std(signal, order)
+        sensor_std, white = white_noise_std(signal, order), looks_white(signal, order)
+    if not white:  # the differences are the motion's: no noise to measure or to predict from
+        sensor_std = None
     noise = [estimate_noise_std(e, tf) for e, tf in zip(estimates, tfs)]
-    predicted = [rms_gain(tf) * sensor_std for tf in tfs]
-    applicable = [bool(m <= NOT_APPLICABLE_RATIO * max(pr, 1e-300)) for m, pr in zip(noise, predicted)]
+    predicted = [None if sensor_std is None else rms_gain(tf) * sensor_std for tf in tfs]
+    applicable = [pr is not None and pr / NOT_APPLICABLE_RATIO <= m <= NOT_APPLICABLE_RATIO * pr
+                  for m, pr in zip(noise, predicted)]
     if found:
         windows = steady_windows(estimates, [m if ok else 0.0 for m, ok in zip(noise, applicable)])
     windows = list(windows)
@@ -233,9 +237,11 @@ def write_report(
     unit = "rad" if qd_from_q else "rad/s"
     lines = [f"# Disturbance estimates over {log_name}", "",
              f"{time.size} rows, Ts = {seconds(Ts)}. Figures: [estimates.png](estimates.png), [zoom.png](zoom.png).", "",
-             f"White noise on {sensor} measured from its {'third' if qd_from_q else 'second'} differences "
-             f"({'over the given windows' if not found and windows else 'over the whole log'}): standard deviation "
-             f"{value(float(f'{sensor_std:.3g}'))} {unit}.", ""]
+             (f"White noise on {sensor} measured from its {'third' if qd_from_q else 'second'} differences "
+              f"({'over the given windows' if not found and windows else 'over the whole log'}): standard deviation "
+              f"{_fmt(sensor_std)} {unit}." if sensor_std is not None else
+              f"White noise on {sensor}: not measurable (its {'third' if qd_from_q else 'second'} differences follow "
+              "the motion, not white noise: a noise-free log?), so no predicted std."), ""]
     how = "found automatically: runs of blocks constant to the estimates' noise" if found else "given"
     if windows:
         lines += [f"Steady windows ({how}): " + ", ".join(f"{value(float(time[w.start]))}-{value(float(time[w.stop - 1]))} s"
@@ -272,8 +278,8 @@ def write_report(
     lines += ["Predicted std: the analysis's noise gain (H2 norm of the noise-to-estimate transfer function, "
               "hpdob_fmu.analysis.transfer) times the measured white sensor noise. Noise measured on the estimate: "
               "from its second differences through the same transfer function's shape (valid under a constant, "
-              "stepped, periodic or ramping disturbance; \"not applicable\" when it exceeds the prediction "
-              f"{NOT_APPLICABLE_RATIO:g} times: the differences then follow the disturbance, not noise). Lags run "
+              "stepped, periodic or ramping disturbance; \"not applicable\" when there is no prediction or it is "
+              f"more than {NOT_APPLICABLE_RATIO:g} times off: the differences then follow the disturbance, not noise). Lags run "
               "from the step's onset, the first sample where an estimate leaves the straight line before it; "
               "in brackets the analysis's, from the step response of the estimate's transfer function.", ""]
     report = dest / "report.md"

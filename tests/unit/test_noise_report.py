@@ -113,3 +113,86 @@ def test_bad_steady_window_is_refused(tmp_path, capsys, steady, message):
     assert message in capsys.readouterr().err
     assert not (tmp_path / "report").exists()
     assert (tmp_path / "out.csv").exists() == (steady == ["5:6"])  # the span is known after the pass only
+
+
+# Accuracy on the four kinds of disturbance: the noise injected on qd is known, so the sensor's
+# measured noise, and each estimate's noise against H2 gain x injected noise, must be within 10 %;
+# a step must be found within one sample of where the analysis's step response says the estimate
+# starts to move, with the analysis's lags; windows and steps must be absent where there are none.
+QD_NOISE = 3e-4  # rad/s
+KINDS = {
+    "constant": lambda t: np.full(t.size, BEFORE),
+    "step": lambda t: np.where(t >= STEP_AT, AFTER, BEFORE),
+    "periodic": lambda t: BEFORE + 0.3 * np.sin(2 * np.pi * 0.5 * t),
+    "ramp": lambda t: BEFORE + 0.25 * t,
+    "periodic-and-step": lambda t: BEFORE + 0.3 * np.sin(2 * np.pi * 0.5 * t) + np.where(t >= STEP_AT, 0.3, 0.0),
+}
+
+
+def _analysed(kind, qd_noise, seed=11):
+    """The report's numbers for DOb g = 0.15 and HPDOb2 over the exact servo under the disturbance ``kind``."""
+    from hpdob_fmu.core.observers import make_observer_params
+    from hpdob_fmu.estimation.noise_report import analyse
+    from hpdob_fmu.estimation.offline import estimate
+
+    rng = np.random.default_rng(seed)
+    m = zoh_servo(J, B, TS)
+    t = np.arange(N) * TS
+    tau, u = KINDS[kind](t), np.full(N, 0.3)
+    q, qd = np.zeros(N), np.zeros(N)
+    for k in range(N - 1):
+        q[k + 1] = m.a11 * q[k] + m.a12 * qd[k] + m.b1 * (u[k] - tau[k])
+        qd[k + 1] = m.a21 * q[k] + m.a22 * qd[k] + m.b2 * (u[k] - tau[k])
+    qd = qd + qd_noise * rng.standard_normal(N)
+    params = [make_observer_params(J, B, TS, 0.15, 0.15, order=order) for order in (0, 2)]
+    u_prev = np.concatenate([[0.0], u[:-1]])
+    estimates = [estimate(p, q, qd, u_prev)[0].tau_hat for p in params]
+    return analyse([t, q, qd, *estimates], params), params
+
+
+def _analysis_onset_and_lags(p):
+    """Samples from the disturbance step to the estimate's first move past 5 %, then to 50 % and 90 %."""
+    from scipy.signal import dstep
+
+    from hpdob_fmu.analysis.transfer import estimate_tf
+
+    tf = estimate_tf(p)
+    y = np.ravel(dstep((tf.num, tf.den, TS), n=400)[1][0])
+    start = int(np.flatnonzero(y > 0.05)[0])
+    return start, int(np.flatnonzero(y[start:] >= 0.5)[0]), int(np.flatnonzero(y[start:] >= 0.9)[0])
+
+
+@pytest.mark.parametrize("kind", list(KINDS)[:4])
+def test_noise_measured_on_every_kind_of_disturbance(kind):
+    numbers, params = _analysed(kind, QD_NOISE)
+    assert numbers["sensor_noise_std"] == pytest.approx(QD_NOISE, rel=0.10)
+    for o, p in zip(numbers["observers"], params):
+        from hpdob_fmu.analysis.transfer import noise_tf, rms_gain
+
+        assert o["noise_applicable"]
+        assert o["noise_std"] == pytest.approx(rms_gain(noise_tf(p, "qd")) * QD_NOISE, rel=0.10), p.order
+    if kind in ("constant", "step"):
+        assert sum(w.stop - w.start for w in numbers["windows"]) > 0.8 * N
+        assert kind == "constant" or not any(w.start <= round(STEP_AT / TS) < w.stop for w in numbers["windows"])
+    else:
+        assert numbers["windows"] == []  # the report says "no steady window"
+    if kind != "step":
+        assert numbers["steps"] == []
+
+
+@pytest.mark.parametrize("kind, qd_noise", [("step", QD_NOISE), ("periodic-and-step", QD_NOISE),
+                                            ("periodic-and-step", 0.0)],
+                         ids=["step", "periodic-and-step", "periodic-and-step-noise-free"])
+def test_step_found_within_a_sample_with_the_analysis_lags(kind, qd_noise):
+    numbers, params = _analysed(kind, qd_noise)
+    [step] = numbers["steps"]
+    dob_start, dob_lag50, dob_lag90 = _analysis_onset_and_lags(params[0])
+    assert abs(step.onset - (round(STEP_AT / TS) + dob_start)) <= 1  # the DOb moves first
+    assert abs(step.lag50[0] / TS - dob_lag50) <= 1 and abs(step.lag90[0] / TS - dob_lag90) <= 1
+    assert numbers["observers"][0]["lag50_analysis"] == pytest.approx(dob_lag50 * TS)
+    change = AFTER - BEFORE
+    assert step.change == pytest.approx([change, change], rel=0.05)
+    assert step.lag90[1] < step.lag90[0]  # the HPDOb2 follows faster
+    if qd_noise == 0.0:  # the differences follow the sinusoid: no noise figure, no steady window
+        assert [o["noise_applicable"] for o in numbers["observers"]] == [False, False]
+        assert numbers["windows"] == []
