@@ -108,31 +108,39 @@ def _pooled(values: Sequence[float], weights: Sequence[int]) -> float:
     return float(math.sqrt(np.average(np.square(values), weights=weights)))
 
 
-def _figure(time, estimates, labels, path: Path, title: str, span=None) -> None:
+def _figure(time, estimates, labels, path: Path, title: str, span=None, onsets: Sequence[float] = ()) -> None:
+    """The estimates over ``span`` (all: min/max-enveloped), noisiest first so the smoother stay visible."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(9, 3.6))
     ax = fig.add_subplot()
     i0, i1 = span or (0, time.size)
     shaded = False
-    for e, label in zip(estimates, labels):
+    colours = {label: f"C{j}" for j, label in enumerate(labels)}  # the legend keeps the observers' order
+    order = sorted(range(len(estimates)), key=lambda j: -float(np.std(np.diff(estimates[j][i0:i1]))))
+    for e, label in [(estimates[j], labels[j]) for j in order]:
         t, y = time[i0:i1], e[i0:i1]
         stride = max(1, t.size // PLOT_POINTS)
         if stride > 1:  # min/max envelope of each bucket: no peak hidden by the decimation
             m = t.size // stride * stride
             buckets = y[:m].reshape(-1, stride)
-            line = ax.plot(t[:m:stride], buckets.mean(axis=1), linewidth=0.8, label=label)[0]
+            line = ax.plot(t[:m:stride], buckets.mean(axis=1), linewidth=0.8, label=label, color=colours[label])[0]
             ax.fill_between(t[:m:stride], buckets.min(axis=1), buckets.max(axis=1), alpha=0.25,
                             color=line.get_color(), linewidth=0,
                             label=None if shaded else "shaded: smallest to largest sample behind each point")
             shaded = True
         else:
-            ax.plot(t, y, linewidth=0.9, label=label)
+            ax.plot(t, y, linewidth=0.9, label=label, color=colours[label])
+    shown = [t for t in onsets if time[i0] <= t <= time[i1 - 1]]
+    for k, t in enumerate(shown):
+        ax.axvline(t, color="k", linestyle=":", linewidth=0.9, label=None if k else "step onset found")
+    handles, names = ax.get_legend_handles_labels()
+    ranked = sorted(zip(handles, names), key=lambda hn: labels.index(hn[1]) if hn[1] in labels else len(labels))
     ax.set_xlabel("time [s]")
     ax.set_ylabel("estimate tau_hat [N.m]")
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    ax.legend([h for h, _ in ranked], [n for _, n in ranked], loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -222,7 +230,8 @@ def write_report(
                                                            for o in observers], steps=step_rows)
     (dest / "report.json").write_text(json.dumps(summary, indent=2) + "\n")
 
-    _figure(time, estimates, labels, dest / "estimates.png", f"Disturbance estimates over {log_name}")
+    onsets = [float(time[s.onset]) for s in steps]
+    _figure(time, estimates, labels, dest / "estimates.png", f"Disturbance estimates over {log_name}", onsets=onsets)
     largest = max(steps, key=lambda s: abs(s.change[0])) if steps else None
     if largest is not None:
         slowest = max([lag for lag in largest.lag90 if lag is not None], default=20 * Ts)
@@ -232,7 +241,7 @@ def write_report(
         centre = int(np.argmax(np.abs(np.diff(estimates[0])))) if time.size > 1 else 0
         span = (max(0, centre - 5 * BLOCK_SAMPLES), min(time.size, centre + 5 * BLOCK_SAMPLES))
         zoom_title = f"Largest sample-to-sample change, at t = {seconds(time[centre])} (no step found)"
-    _figure(time, estimates, labels, dest / "zoom.png", zoom_title, span)
+    _figure(time, estimates, labels, dest / "zoom.png", zoom_title, span, onsets)
 
     unit = "rad" if qd_from_q else "rad/s"
     lines = [f"# Disturbance estimates over {log_name}", "",
