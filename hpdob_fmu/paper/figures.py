@@ -43,7 +43,7 @@ def _finish(fig, axes, path: Path, title: str) -> Path:
     for ax in np.ravel(axes):
         ax.grid(True, alpha=0.3)
         if ax.get_legend() is None and ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=7, ncol=2)
+            ax.legend(loc="best", fontsize=7, ncol=2)  # where it covers the fewest points
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

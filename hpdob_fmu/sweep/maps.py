@@ -279,6 +279,7 @@ BOUNDED = "white"
 """Cell colour of the ``t_divergence`` map where the co-simulation stayed bounded to the end."""
 NO_RESULT = "0.55"
 """Cell colour where no cell at a point has a result (failed, or not run), with a black dot (every map)."""
+NO_RESULT_LABEL = "no result (cell failed or not run)"
 MARKS = "tab:red"
 """Colour of the marks of the verdicts: crosses, rings, squares, the boundary."""
 
@@ -341,6 +342,7 @@ def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.nda
     if np.any(pl.empty):
         ax.pcolormesh(x_edges, y_edges, np.ma.masked_where(~pl.empty, np.zeros(pl.empty.shape)),
                       cmap=colors.ListedColormap([NO_RESULT]), shading="flat")
+        ax.fill_between([], [], color=NO_RESULT, label=NO_RESULT_LABEL)  # with the dot below: one legend entry
     if divergence and np.any(~pl.unstable & ~pl.empty):
         ax.fill_between([], [], color=BOUNDED, edgecolor="0.5", label="bounded to the end (no divergence)")
     elif not divergence and np.any(pl.unstable):
@@ -351,7 +353,7 @@ def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.nda
                 label="diverged (co-simulation)")
     ii, jj = np.nonzero(pl.empty)
     if ii.size:
-        ax.plot(pl.x[jj], pl.y[ii], ".", color="k", markersize=2, linestyle="none", label="no result (cell failed or not run)")
+        ax.plot(pl.x[jj], pl.y[ii], ".", color="k", markersize=2, linestyle="none", label=NO_RESULT_LABEL)
     if eig_radius is not None:  # where the two verdicts differ
         with np.errstate(invalid="ignore"):
             eig_unstable = eig_radius.values >= 1.0
@@ -382,12 +384,15 @@ def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.nda
 
 def legend(fig, axes: Sequence[Any], columns: int = 2) -> None:
     """One legend below the figure with every distinct mark of ``axes`` (the labels :func:`draw` gives)."""
-    handles: Dict[str, Any] = {}
+    handles: Dict[str, List[Any]] = {}
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels()):
-            handles.setdefault(label, handle)
+            kinds = handles.setdefault(label, [])
+            if type(handle) not in map(type, kinds):  # a cell colour and its dot: drawn as one entry
+                kinds.append(handle)
     if handles:
-        fig.legend(list(handles.values()), list(handles), loc="outside lower center", ncol=columns, fontsize=8)
+        fig.legend([h[0] if len(h) == 1 else tuple(h) for h in handles.values()], list(handles),
+                   loc="outside lower center", ncol=columns, fontsize=8)
 
 
 def _edges(centres: np.ndarray) -> np.ndarray:
