@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ..core.errors import UsageError
@@ -38,7 +39,14 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build and print the path of each FMU."""
+    """Build and print the path of each FMU (a line first on stderr: building takes seconds per FMU)."""
+    if not args.native and (args.fmi_version != 2 or args.cc is not None or args.platforms or args.all_platforms
+                            or args.clocked):
+        raise UsageError("--fmi-version 3, --cc, --platforms, --all-platforms and --clocked apply to the native "
+                         "flavour only: add --native")
+    flavour = "native" if args.native else "PythonFMU"
+    print(f"hpdob-fmu build: building {', '.join(args.names) if args.names else 'the FMUs'} ({flavour}) into "
+          f"{args.dest} ...", file=sys.stderr, flush=True)
     if args.native:
         from ..fmus.native.fmu import build_native
 
@@ -47,9 +55,6 @@ def run(args: argparse.Namespace) -> int:
         paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
                              targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version),
                              clocked=args.clocked)
-    elif args.fmi_version != 2 or args.cc is not None or args.platforms or args.all_platforms or args.clocked:
-        raise UsageError("--fmi-version 3, --cc, --platforms, --all-platforms and --clocked apply to the native "
-                         "flavour only: add --native")
     else:
         from ..fmus.pythonfmu import build_all
 

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from pathlib import Path
 
@@ -30,11 +31,18 @@ def run(args: argparse.Namespace) -> int:
     from ..fmus.flavours import build
     from ..verification.cross_check import write_bundle
 
+    def stage(line: str) -> None:  # building and running the FMUs takes tens of seconds
+        print(f"hpdob-fmu cross-check: {line}", file=sys.stderr, flush=True)
+
     if args.fmu_dir is not None:
+        stage(f"writing the bundle from the FMUs in {args.fmu_dir} (each run on its default experiment) ...")
         folders = write_bundle(args.fmu_dir, args.dest)
     else:
         with tempfile.TemporaryDirectory(prefix="hpdob_fmu_cross_check_") as tmp:
-            folders = write_bundle(build(args.flavour, Path(tmp)), args.dest)
+            stage(f"building the {args.flavour} FMUs ...")
+            fmus = build(args.flavour, Path(tmp))
+            stage("writing the bundle (each FMU run on its default experiment) ...")
+            folders = write_bundle(fmus, args.dest)
     for folder in folders:
         print(folder)
     return 0

@@ -38,6 +38,6 @@ def run(args: argparse.Namespace) -> int:
     """Write the maps; print one line per file."""
     from ..sweep.maps import write_sweep_maps
 
-    for path in write_sweep_maps(args.spec, args.dest, args.axes, args.metrics):
-        print(path)
+    written = write_sweep_maps(args.spec, args.dest, args.axes, args.metrics, log=lambda p: print(p, flush=True))
+    print(written[-1])  # disagreement.md
     return 0

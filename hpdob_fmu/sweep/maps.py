@@ -413,12 +413,13 @@ def _edges(centres: np.ndarray) -> np.ndarray:
 
 
 def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Sequence[str]] = None,
-               observer_fmu: Optional[str] = None) -> List[Path]:
+               observer_fmu: Optional[str] = None, log: Optional[Any] = None) -> List[Path]:
     """One heat map per metric over ``axes`` with the eigenvalue boundary, and ``disagreement.md``.
 
     ``dest`` receives ``map_<metric>.png`` for each metric (default :data:`MAP_METRICS`, those the
     table has) and ``disagreement.md``; returns the written paths.  ``observer_fmu`` (or the
-    table's ``observer_fmu`` column) selects the analytic boundary of that observer.
+    table's ``observer_fmu`` column) selects the analytic boundary of that observer; ``log`` (a
+    callable) receives each map's path as it is written.
     """
     from ..paper.figures import _pyplot
 
@@ -444,6 +445,8 @@ def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Se
         fig.savefig(path, dpi=120)
         plt.close(fig)
         written.append(path)
+        if log is not None:  # a map takes a second or two: say each as it is written
+            log(str(path))
     path = dest / "disagreement.md"
     path.write_text(disagreement_markdown(columns, axes), encoding="utf-8")
     written.append(path)
@@ -457,7 +460,7 @@ def spec_axes(spec) -> List[str]:
 
 
 def write_sweep_maps(spec_path: Path, dest: Path, axes: Optional[Sequence[str]] = None,
-                     metrics: Optional[Sequence[str]] = None) -> List[Path]:
+                     metrics: Optional[Sequence[str]] = None, log: Optional[Any] = None) -> List[Path]:
     """The maps of the sweep run from ``spec_path`` into ``dest`` (its table), into ``dest/maps``.
 
     ``axes`` default to :func:`spec_axes`; the observer's FMU, for the analytic boundary, is the
@@ -473,4 +476,4 @@ def write_sweep_maps(spec_path: Path, dest: Path, axes: Optional[Sequence[str]] 
     unknown = [m for m in metrics or () if m not in METRIC_COLUMNS]
     if unknown:
         raise ParameterError(f"metrics = {unknown!r} are not metric columns; they are {list(METRIC_COLUMNS)}")
-    return write_maps(table.read(dest), Path(dest) / "maps", axes, metrics, spec.components.get("observer"))
+    return write_maps(table.read(dest), Path(dest) / "maps", axes, metrics, spec.components.get("observer"), log)

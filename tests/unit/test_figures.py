@@ -80,12 +80,14 @@ def sweep_table(gains, ratios, observer: str = "ConventionalDOb") -> dict:
     return {k: np.array([row[k] for row in rows]) for k in rows[0]}
 
 
-@pytest.mark.parametrize("ratios, observer", [((1.0, 2.0, 4.0, 8.0), "ConventionalDOb"), ((0.5, 8.0), None)],
-                         ids=["four-ratios-analytic-boundary", "two-ratios-contour-boundary"])
-def test_sweep_maps(saved, tmp_path, ratios, observer):
+@pytest.mark.parametrize("ratios, observer, metrics", [
+    ((1.0, 2.0, 4.0, 8.0), "ConventionalDOb", maps.MAP_METRICS),
+    ((0.5, 8.0), None, ("rms_tracking_error", "t_divergence")),
+], ids=["four-ratios-analytic-boundary", "two-ratios-contour-boundary"])
+def test_sweep_maps(saved, tmp_path, ratios, observer, metrics):
     table = sweep_table((0.1, 0.25, 0.45, 0.6), ratios, observer or "")
-    maps.write_maps(table, tmp_path, ["gain", "Jn/J"], observer_fmu=observer)
-    assert_clean(saved, [f"map_{m}.png" for m in maps.MAP_METRICS])
+    maps.write_maps(table, tmp_path, ["gain", "Jn/J"], list(metrics), observer_fmu=observer)
+    assert_clean(saved, [f"map_{m}.png" for m in metrics])
 
 
 def test_sweep_map_range_stays_on_the_data():
