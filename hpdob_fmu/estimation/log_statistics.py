@@ -231,13 +231,14 @@ def find_steps(estimates: Sequence[np.ndarray], settle: int, Ts: float, width: O
         return []
     jumps = [mean_jumps(e, width, gap, skip=settle + gap + 2 * width) for e in estimates]  # past the start-up
     significant = np.zeros(n, dtype=bool)
+    thresholds = []
     for e, j in zip(estimates, jumps):
         finite = j[np.isfinite(j)]
         if not finite.size:
             return []
-        spread = max(robust_std(finite), MIN_STEP_FRACTION * float(np.ptp(e)) / STEP_NOISE_RATIO)
+        thresholds.append(STEP_NOISE_RATIO * max(robust_std(finite), MIN_STEP_FRACTION * float(np.ptp(e)) / STEP_NOISE_RATIO))
         with np.errstate(invalid="ignore"):
-            significant |= np.abs(j - np.median(finite)) > STEP_NOISE_RATIO * spread  # a ramp's jump is the median
+            significant |= np.abs(j - np.median(finite)) > thresholds[-1]  # a ramp's jump is the median
     candidates = np.flatnonzero(significant)
     groups = np.split(candidates, np.flatnonzero(np.diff(candidates) > gap) + 1) if candidates.size else []
     steps = []
@@ -266,11 +267,15 @@ def find_steps(estimates: Sequence[np.ndarray], settle: int, Ts: float, width: O
         if after.stop - after.start < 3:
             continue
         changes = [float(_line(e, after)(onset) - line(onset)) for e, line in zip(estimates, lines)]
+        if not any(abs(c) > threshold for c, threshold in zip(changes, thresholds)):
+            continue  # the jump was a fast change of the disturbance's slope, not a step of its value
         lags = {0.5: [], 0.9: []}
         for e, line, c in zip(estimates, lines, changes):
             progress = (e[onset:after.stop] - line(np.arange(onset, after.stop))) / c
             for fraction, out in lags.items():
                 reached = np.flatnonzero(progress >= fraction)
                 out.append(float(reached[0] * Ts) if reached.size else None)
+        if None in lags[0.5]:
+            continue  # an estimate never got half-way: a bend of the disturbance, not a step the estimates follow
         steps.append(Step(onset, changes, lags[0.5], lags[0.9]))
     return steps
