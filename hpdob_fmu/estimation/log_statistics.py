@@ -187,12 +187,13 @@ class Step(NamedTuple):
 
 
 def local_slope(estimate: np.ndarray, span: int) -> np.ndarray:
-    """Per sample, the median first difference over about ``5 span`` samples around it: the slope of a
-    smooth disturbance, which the few large differences of a step do not move."""
-    d = np.diff(estimate)
-    n_blocks = max(1, d.size // span)
-    medians = np.median(d[: n_blocks * span].reshape(n_blocks, span), axis=1)
-    smooth = scipy.ndimage.median_filter(medians, size=5, mode="nearest")
+    """Per sample, the slope of a smooth disturbance: the median of the least-squares slopes of the five
+    ``span``-sample blocks around it (a step moves one block's slope; noise averages out in each)."""
+    n_blocks = max(1, estimate.size // span)
+    blocks = estimate[: n_blocks * span].reshape(n_blocks, span)
+    i = np.arange(span) - (span - 1) / 2
+    slopes = blocks @ i / np.sum(i * i)
+    smooth = scipy.ndimage.median_filter(slopes, size=5, mode="nearest")
     slope = np.repeat(smooth, span)
     return np.concatenate([slope, np.full(estimate.size - slope.size, smooth[-1])])
 
