@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..core.errors import CosimError, SystemDefinitionError, UsageError
-from ..cosim.reference import MASTER_SCHEDULES
+from ..core.schedules import MASTER_SCHEDULES
 
 
 def register(subparsers) -> None:
@@ -27,6 +27,10 @@ def register(subparsers) -> None:
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")
+    parser.add_argument("--parameters", type=Path, action="append", metavar="FILE.ssv",
+                        help="SSP parameter values (e.g. from identify or tune): NAME sets that parameter of every "
+                        "component whose FMU has it, COMPONENT.NAME or FMU.NAME one; repeated, a later file wins; "
+                        "--start-values override them")
     parser.add_argument("--output-interval", type=float, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
     parser.add_argument("--output-file", type=Path, help="CSV result file (default: <system>_out.csv)")
@@ -53,6 +57,16 @@ def parse_start_values(pairs) -> dict:
     return values
 
 
+def parameter_file_values(system, path: Path) -> dict:
+    """``{"component.variable": value}`` that the ``.ssv`` at ``path`` sets on the components of ``system``."""
+    from ..core.ssv import bind, read_ssv
+    from ..cosim.system import model_description
+
+    models = {c.name: model_description(c.fmu).modelName for c in system.components}
+    bound = bind(read_ssv(path), models, str(path))
+    return {f"{component}.{name}": value for component, values in bound.items() for name, value in values.items()}
+
+
 def run(args: argparse.Namespace) -> int:
     """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
     from ..cosim.master import Master
@@ -64,7 +78,11 @@ def run(args: argparse.Namespace) -> int:
     folder = output.resolve().parent
     if not folder.is_dir():  # before a run that may be long
         raise UsageError(f"--output-file {output}: the folder {folder} does not exist or is not a folder")
-    master = Master(system, schedule=args.schedule, order=args.order, start_values=parse_start_values(args.start_values))
+    start_values = {}
+    for path in args.parameters or ():
+        start_values.update(parameter_file_values(system, path))
+    start_values.update(parse_start_values(args.start_values))
+    master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values)
     try:
         result = master.run(stop_time=args.stop_time, output_interval=args.output_interval,
                             record=args.output_variables, progress=args.progress)
@@ -83,7 +101,8 @@ def run(args: argparse.Namespace) -> int:
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
-        from ..cosim.plotting import plot_result, system_units
+        from ..cosim.system import system_units
+        from ..plotting import plot_result
 
         plot_result(result, args.plot, title=f"Co-simulation of {system.name} ({args.schedule} schedule)",
                     units=system_units(system))

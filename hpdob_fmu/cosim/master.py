@@ -55,7 +55,7 @@ import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
 from ..core.formatting import seconds
-from .reference import MASTER_SCHEDULES
+from ..core.schedules import CLOCK_SCHEDULES, MASTER_SCHEDULES
 from . import clocks as clock_plan
 from . import fmi_logging
 from . import kernel
@@ -65,8 +65,6 @@ from .plan import ComponentPlan, Plan, make_plan
 from .system import System, Value
 
 LOG_LINES = 8
-CLOCK_SCHEDULES = ("clocked", "scheduled")
-"""The schedules that tick FMI 3.0 input clocks (:mod:`.clocks`)."""
 
 
 class _Instance:
@@ -76,6 +74,7 @@ class _Instance:
                  clock: Optional[clock_plan.InputClock] = None, scheduled: bool = False) -> None:
         self.name = plan.component.name
         self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
+        self.log.clear()  # a new instance after a failed one of this name: its messages, not the failed run's
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
         self.clock = clock
         self.mode = _fmi_mode(clock, scheduled)

@@ -215,3 +215,13 @@ def model_description(fmu: Path):
         return _model_description(fmu, fmu.stat().st_mtime)
     except Exception as error:
         raise SystemDefinitionError(f"cannot read the model description of {str(fmu)!r}: {error}") from None
+
+
+def system_units(system: System) -> Dict[str, str]:
+    """``{"component.variable": unit}`` of every variable of a system's FMUs (their model descriptions)."""
+    units: Dict[str, str] = {}
+    for component in system.components:
+        for variable in model_description(component.fmu).modelVariables:
+            unit = variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
+            units[f"{component.name}.{variable.name}"] = unit or ""
+    return units

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from conftest import MODELS
-from hpdob_fmu.cosim.configurations import BY_KEY
+from hpdob_fmu.loop.configurations import BY_KEY
 from hpdob_fmu.cosim.ssd_writer import ssd_text
 
 KERNEL_CACHE = "hpdob-fmu-kernel-"

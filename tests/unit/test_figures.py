@@ -17,9 +17,9 @@ import pytest
 from figure_checks import assert_clean, saved_figures
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.core.observers import make_observer_params
-from hpdob_fmu.cosim.configurations import BY_KEY, loop_config
-from hpdob_fmu.cosim.plotting import plot_result
-from hpdob_fmu.cosim.reference import simulate
+from hpdob_fmu.loop.configurations import BY_KEY, loop_config
+from hpdob_fmu.plotting import plot_result
+from hpdob_fmu.loop.monolithic import simulate
 from hpdob_fmu.estimation import noise_report
 from hpdob_fmu.paper.plane import OBSERVER_FMUS, PlaneRun, plane_figure
 from hpdob_fmu.sweep import maps

@@ -1,6 +1,8 @@
-"""Plots of co-simulation results (matplotlib's Agg canvas, no display and no pyplot state).
+"""Figures without a display: matplotlib's pyplot on the Agg backend (:func:`pyplot`, for every
+figure of the package) and the plot of a co-simulation result (:func:`result_figure`, on a bare
+Agg-backed figure, no pyplot state).
 
-One panel per unit, so that each axis carries one kind of quantity: positions in rad, velocities
+The result plot has one panel per unit, so that each axis carries one kind of quantity: positions in rad, velocities
 in rad/s and torques in N.m would otherwise share an axis, and a 1 rad/s velocity flattens a
 1 mrad position error to a line.  Each curve is labelled ``component.variable`` in a legend beside
 the panels, drawn solid, dashed, dotted, dash-dotted in turn so that curves that coincide stay
@@ -13,11 +15,22 @@ from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Union
 
 import numpy as np
-from matplotlib.figure import Figure
 
 QUANTITIES = {"rad": "position", "rad/s": "velocity", "rad/s2": "acceleration", "N.m": "torque", "s": "time"}
 """Words for the quantity of a unit, for the axis labels (any other unit is labelled by itself)."""
 LINE_STYLES = ("-", "--", ":", "-.")
+
+
+def pyplot():
+    """``matplotlib.pyplot`` with the Agg backend selected (no display needed)."""
+    # matplotlib loads on the first figure, not with the modules that draw one: the sweep maps and
+    # the paper's modules are imported by sweeps and checks that draw nothing.
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def axis_label(unit: str) -> str:
@@ -35,11 +48,14 @@ def panels_by_unit(names, units: Mapping[str, str]) -> Dict[str, List[str]]:
     return groups
 
 
-def result_figure(result: np.ndarray, units: Mapping[str, str], title: Optional[str] = None) -> Figure:
+def result_figure(result: np.ndarray, units: Mapping[str, str], title: Optional[str] = None):
     """One panel per unit of a structured result array (``time`` first, then ``<component>.<variable>``).
 
-    ``units`` maps a column to its unit (``""`` or absent: dimensionless or unknown).
+    ``units`` maps a column to its unit (``""`` or absent: dimensionless or unknown); returns the
+    :class:`matplotlib.figure.Figure`.
     """
+    from matplotlib.figure import Figure  # loaded on the first figure, as in pyplot()
+
     groups = panels_by_unit(result.dtype.names[1:], units)
     fig = Figure(figsize=(10, 1.2 + 2.3 * len(groups)), layout="constrained")
     axes = fig.subplots(len(groups), 1, sharex=True, squeeze=False)[:, 0]
@@ -62,14 +78,3 @@ def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str]
     result_figure(result, units or {}, title).savefig(path, dpi=110)
     return Path(path)
 
-
-def system_units(system) -> Dict[str, str]:
-    """``{"component.variable": unit}`` of every variable of a system's FMUs (their model descriptions)."""
-    from .system import model_description
-
-    units: Dict[str, str] = {}
-    for component in system.components:
-        for variable in model_description(component.fmu).modelVariables:
-            unit = variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
-            units[f"{component.name}.{variable.name}"] = unit or ""
-    return units
