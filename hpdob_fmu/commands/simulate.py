@@ -101,8 +101,10 @@ def run(args: argparse.Namespace) -> int:
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
+        from ..cosim.system import system_units
         from ..plotting import plot_result
 
-        plot_result(result, args.plot, title=system.name)
+        plot_result(result, args.plot, title=f"Co-simulation of {system.name} ({args.schedule} schedule)",
+                    units=system_units(system))
         print(f"plot -> {args.plot}")
     return 0

@@ -35,7 +35,7 @@ def _finish(fig, axes, path: Path, title: str) -> Path:
     for ax in np.ravel(axes):
         ax.grid(True, alpha=0.3)
         if ax.get_legend() is None and ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize=7, ncol=2)
+            ax.legend(loc="best", fontsize=7, ncol=2)  # where it covers the fewest points
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -185,6 +185,7 @@ def _bars(ax, groups: Sequence[str], series: List[Tuple[str, Sequence[float]]]) 
                label=label)
     ax.set_xticks(x, [LABELS[g] for g in groups], fontsize=7)
     ax.set_yscale("log")
+    ax.set_xlabel("configuration (observer and gain)")
     ax.legend(loc="upper left", fontsize=7, ncol=2, framealpha=0.9)
     ax.margins(y=0.25)
     ax.set_ylabel("RMS error [N.m]")
