@@ -14,6 +14,6 @@ FMU_SRC_PACKAGE = "hpdob_fmu.fmu_src"
 setup(
     packages=find_packages(include=["hpdob_fmu", "hpdob_fmu.*"]) + [FMU_SRC_PACKAGE],
     package_dir={FMU_SRC_PACKAGE: "fmu_src"},
-    package_data={FMU_SRC_PACKAGE: ["**/*"], "hpdob_fmu.cosim": ["kernel.c"]},  # the master's C loop
+    package_data={FMU_SRC_PACKAGE: ["**/*"], "hpdob_fmu.cosim": ["c_loop.c"]},  # the master's C loop
     exclude_package_data={FMU_SRC_PACKAGE: ["**/__pycache__/*", "**/*.pyc"]},
 )

@@ -63,7 +63,7 @@ def _floor_run(system, schedule: str, n_steps: int, start_values, in_c: bool = F
     inputs, one fmi2DoStep and one fmi2GetReal of its outputs (fmi3SetFloat64, fmi3DoStep,
     fmi3GetFloat64 for FMI 3.0), with values moved between ctypes arrays by index; no checks of the
     returned status, no recording, no progress.  ``in_c``: the loop is the master's C loop
-    (``hpdob_fmu/cosim/kernel.c``) called once for all steps, with nothing recorded: the floor of a
+    (``hpdob_fmu/cosim/c_loop.c``) called once for all steps, with nothing recorded: the floor of a
     master whose loop is in C (it tests each status, a compare per call).
     """
     from fmpy import extract
@@ -139,15 +139,19 @@ def _c_loop(plan, calls, out, schedule: str, n_steps: int, h: float) -> None:
     """All macro steps through the master's C loop, over the floor's bound functions and arrays."""
     from types import SimpleNamespace
 
-    from hpdob_fmu.cosim import kernel
+    from hpdob_fmu.cosim import c_loop
+    from hpdob_fmu.cosim.bound_instances import BoundInstance
     from hpdob_fmu.cosim.fmi_calls import calls_for
+    from hpdob_fmu.cosim.recorder import Recorder
 
-    instances = [SimpleNamespace(plan=cp, api=calls_for(cp.model), c=call[3], _set_real=call[0], _do_step=call[1],
-                                 _get_real=call[2], in_vrs=call[4], n_in=call[5], in_values=call[6], out_vrs=call[8],
-                                 n_out=call[9]) for cp, call in zip(plan.components, calls)]
-    loop = kernel.Loop(kernel.library(), instances, out, schedule == "jacobi")
-    loop.run(0, n_steps, 0.0, h, None, None, np.zeros(0, dtype=np.int64), n_steps + 1, np.zeros((1, 0)),
-             np.zeros(1), 0)
+    bound = [BoundInstance(SimpleNamespace(plan=cp, api=calls_for(cp.model), c=call[3], set_real=call[0],
+                                           do_step=call[1], get_real=call[2], in_vrs=call[4], n_in=call[5],
+                                           in_values=call[6], out_vrs=call[8], n_out=call[9], set_tail=call[12],
+                                           step_tail=call[13], get_tail=call[14]), out)
+             for cp, call in zip(plan.components, calls)]
+    loop = c_loop.Loop(c_loop.library(), bound, out, schedule == "jacobi")
+    nothing = Recorder(plan.output_names, np.ctypeslib.as_array(out), [], n_steps, n_steps + 1)  # records no row
+    loop.run(0, n_steps, 0.0, h, None, None, nothing)
 
 
 def cosim_throughput(fmu_dir: Path, sizes: dict, n: int = None, c_floor: bool = False) -> dict:
@@ -463,7 +467,7 @@ def native_markdown(results: dict) -> list:
                              f"| {r['speedup_over_pythonfmu']:.1f}x |")
         worst_speedup = min(r["speedup_over_pythonfmu"] for run in native.values() for r in run.values())
         worst_overhead = max(r["over_c_floor_pairs_median"] for run in native.values() for r in run.values())
-        lines += ["", "With native FMUs the master runs its macro-step loop in C (`hpdob_fmu/cosim/kernel.c`: the same "
+        lines += ["", "With native FMUs the master runs its macro-step loop in C (`hpdob_fmu/cosim/c_loop.c`: the same "
                   "calls, bit for bit); the floor in C is that loop called once for all steps with nothing recorded, "
                   "the floor in Python the bare ctypes calls of the table above. The speed-up divides the master's "
                   "steps/s by the PythonFMU flavour's master steps/s of the same schedule, measured above in this run.",

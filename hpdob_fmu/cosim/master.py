@@ -31,235 +31,94 @@ Schedules
 FMI 2.0 forbids ``fmi2Get*`` after ``fmi2Set*`` without an ``fmi2DoStep`` between them (FMI 3.0 alike): the loop
 sets a component's inputs, steps it and only then reads its outputs.  Time is ``t0 + k * h``.
 
-The loop calls the FMUs' C functions directly with value-reference arrays built once; every call
-goes through :meth:`_Instance.check`, which turns a status above ``fmi2Warning`` into a
-:class:`~hpdob_fmu.core.errors.CosimError` naming the component, the time and the FMU's last log
-messages.  Result rows are the outputs as read at each communication point (``time`` first,
-columns ``<component>.<variable>``), kept in a structured NumPy array; on a failure the rows
-recorded so far travel with the error.
+Parts of a run
+--------------
+- :class:`Timeline`: the time grid (start, step, number of macro steps, recording interval),
+  checked before any FMU is loaded;
+- :class:`~.instances.Instances`: the FMU instances (extracted, instantiated or reset, freed);
+- :class:`~.bound_instances.BoundInstance`: per instance, what a macro step calls on it (C entry
+  points, value-reference arrays, the buffer indexes of its inputs), bound once; every call's
+  status is tested inline and a failure becomes a :class:`~hpdob_fmu.core.errors.CosimError`
+  naming the component, the function, the time and the FMU's last log messages;
+- the loop: Python (:func:`_python_loop`, one macro-step function per schedule) or, for native
+  FMUs under ``gauss-seidel`` and ``jacobi``, C (:mod:`.c_loop`), reading the same records;
+- :class:`~.recorder.Recorder`: the outputs as read at each communication point (``time`` first,
+  columns ``<component>.<variable>``), a structured NumPy array; on a failure the rows recorded
+  so far travel with the error;
+- :class:`_Interrupt` (Ctrl-C between macro steps) and :class:`_QuietFmuLogger` (one copy of
+  each FMU message).
 """
 
 from __future__ import annotations
 
 import ctypes
+import logging
 import math
 import os
-import shutil
 import signal
 import sys
 import threading
-from collections import deque
-from typing import Callable, Deque, Dict, List, Mapping, Optional, Sequence, Tuple
+from dataclasses import dataclass
+from typing import Callable, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
 from .reference import MASTER_SCHEDULES
+from . import c_loop
 from . import clocks as clock_plan
-from . import fmi_logging
-from . import kernel
-from .fmi_calls import calls_for
-from .fmi_logging import STATUS
-from .plan import ComponentPlan, Plan, make_plan
+from .bound_instances import BoundClockedInstance, BoundInstance, BoundScheduledInstance
+from .instances import Instance, Instances
+from .plan import Plan, make_plan
+from .recorder import Recorder
 from .system import System, Value
 
-LOG_LINES = 8
 CLOCK_SCHEDULES = ("clocked", "scheduled")
 """The schedules that tick FMI 3.0 input clocks (:mod:`.clocks`)."""
 
-
-class _Instance:
-    """One instantiated FMU with its value-reference arrays and raw C entry points."""
-
-    def __init__(self, plan: ComponentPlan, unzip_dir: str, callbacks, messages: Dict[str, Deque[str]],
-                 clock: Optional[clock_plan.InputClock] = None, scheduled: bool = False) -> None:
-        self.name = plan.component.name
-        self.log: Deque[str] = messages.setdefault(self.name, deque(maxlen=LOG_LINES))
-        self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
-        self.clock = clock
-        self.mode = _fmi_mode(clock, scheduled)
-        try:
-            self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages,
-                                     event_mode=self.mode == "event", scheduled=self.mode == "scheduled")
-        except CosimError:
-            raise
-        except Exception as error:  # fmpy raises a bare Exception when the FMU returns no instance
-            log = "; ".join(self.log) or "no log message"
-            raise CosimError(f"component {self.name!r}: cannot load or instantiate {plan.component.fmu}: "
-                             f"{error}: {log}", component=self.name, time=None) from None
-        functions = self.fmu._functions  # fmpy's table of the FMU's C functions
-        self._do_step = functions[self.api.do_step]
-        self._set_real = functions[self.api.set_real]
-        self._get_real = functions[self.api.get_real]
-        self.c = self.fmu.component
-        self.bind(plan)
-
-    def bind(self, plan: ComponentPlan) -> None:
-        """Take the value references, parameters and input sources of ``plan`` (same FMU and name)."""
-        self.plan = plan
-        self.initialized = False
-        self.failed = False
-        n_in, n_out = len(plan.input_vrs), len(plan.output_vrs)
-        self.n_in, self.n_out = n_in, n_out
-        self.in_vrs = (ctypes.c_uint * max(n_in, 1))(*plan.input_vrs)
-        self.in_values = (ctypes.c_double * max(n_in, 1))()
-        self.out_vrs = (ctypes.c_uint * max(n_out, 1))(*plan.output_vrs)
-        # what FMI 3.0 adds after FMI 2.0's arguments (nothing for FMI 2.0), bound once
-        self.set_tail, self.get_tail = self.api.set_tail(n_in), self.api.set_tail(n_out)
-        self.step_tail = self.api.step_tail(self.fmu)
-
-    def check(self, status: int, function: str, time: float) -> None:
-        """The choke point of every FMI call: raise on a status above ``fmi2Warning``."""
-        if status > 1:
-            self.fail(status, function, time)
-
-    def fail(self, status: int, function: str, time: float) -> None:
-        """Raise the :class:`CosimError` of a failed call (the loop tests ``status > 1`` inline)."""
-        self.failed = True
-        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-        log = "; ".join(self.log) or "no log message"
-        raise CosimError(
-            f"component {self.name!r}: {function} returned {label} at t = {time!r}: {log}",
-            component=self.name, time=time,
-        )
-
-    def outputs_in(self, buffer):
-        """A pointer to this instance's outputs in the system's output buffer."""
-        return ctypes.cast(ctypes.addressof(buffer) + 8 * self.plan.output_offset, ctypes.POINTER(ctypes.c_double))
-
-    def kernel(self, buffer) -> tuple:
-        """Everything one macro step needs from this instance, bound once (see :func:`_gauss_seidel`)."""
-        pairs = tuple(enumerate(self.plan.input_sources))
-        return (self._set_real, self._do_step, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
-                pairs, self.out_vrs, self.n_out, self.outputs_in(buffer), self.set_tail, self.step_tail, self.get_tail,
-                self)
-
-    def tick_kernel(self, buffer) -> tuple:
-        """What one tick of this clocked instance needs, bound once (see :func:`_clocked`)."""
-        functions = self.fmu._functions
-        flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(),
-                 ctypes.c_double())  # fmi3UpdateDiscreteStates' six outputs
-        return (self._set_real, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
-                tuple(enumerate(self.plan.input_sources)), self.out_vrs, self.n_out, self.outputs_in(buffer),
-                self.set_tail, self.get_tail, functions["fmi3EnterEventMode"], functions["fmi3SetClock"],
-                (ctypes.c_uint * 1)(self.clock.value_reference), (ctypes.c_bool * 1)(True),
-                functions["fmi3UpdateDiscreteStates"], flags, tuple(ctypes.byref(f) for f in flags),
-                functions["fmi3EnterStepMode"], self._do_step, self.step_tail, self)
-
-    def activation_kernel(self, buffer) -> tuple:
-        """What one activation of this Scheduled Execution instance needs, bound once (see :func:`_scheduled`)."""
-        return (self._set_real, self._get_real, self.c, self.in_vrs, self.n_in, self.in_values,
-                tuple(enumerate(self.plan.input_sources)), self.out_vrs, self.n_out, self.outputs_in(buffer),
-                self.set_tail, self.get_tail, self.fmu._functions["fmi3ActivateModelPartition"],
-                self.clock.value_reference, self)
-
-    def call(self, function: str, time: float, *args) -> None:
-        """Call an ``fmi2*``/``fmi3*`` function by name through :meth:`check` (set-up and tear-down only)."""
-        self.check(self.fmu._functions[function](self.c, *args), function, time)
-
-    def set_parameters(self) -> None:
-        for name, vr, kind, value in self.plan.parameters:
-            function, ctype, convert = self.api.setter(kind)
-            try:
-                converted = convert(value)
-            except (TypeError, ValueError):
-                raise SystemDefinitionError(f"{self.name}.{name} = {value!r} is not a valid {kind}") from None
-            self.call(function, 0.0, (ctypes.c_uint * 1)(vr), 1, (ctype * 1)(converted), *self.api.set_tail(1))
-
-    def terminate(self, time: float) -> None:
-        self.call(self.api.terminate, time)
+__all__ = ["CLOCK_SCHEDULES", "Instances", "Master", "Timeline"]
 
 
-def _fmi_mode(clock: Optional["clock_plan.InputClock"], scheduled: bool) -> str:
-    """How an instance runs: ``"step"`` (no clock), ``"event"`` (Event Mode) or ``"scheduled"``."""
-    return ("scheduled" if scheduled else "event") if clock is not None else "step"
+@dataclass(frozen=True)
+class Timeline:
+    """The time grid of one run: macro step ``k`` goes from ``t0 + k h`` by ``h`` (or from
+    ``points[k]`` by ``steps[k]``), ``k = 0 .. n_steps - 1``; a row is recorded at the start and
+    after every ``decimation``-th step."""
+
+    t0: float
+    h: float
+    stop_time: float
+    n_steps: int
+    decimation: int
+    points: Optional[List[float]] = None
+    steps: Optional[List[float]] = None
+
+    @classmethod
+    def of(cls, system: System, stop_time: Optional[float], output_interval: Optional[float],
+           timing: Optional[Tuple[Sequence[float], Sequence[float]]]) -> "Timeline":
+        """The grid of :meth:`Master.run`'s arguments, checked (see there)."""
+        h, t0 = system.step_size, system.start_time
+        points = steps = None
+        if timing is not None:
+            points, steps = (list(map(float, timing[0])), list(map(float, timing[1])))
+            if len(points) != len(steps) + 1 or not steps:
+                raise SystemDefinitionError(f"timing: {len(points)} points need {len(points) - 1} steps, got {len(steps)}")
+            t0, stop_time = points[0], points[-1]
+        stop_time = system.stop_time if stop_time is None else float(stop_time)
+        if stop_time is None:
+            raise SystemDefinitionError(f"system {system.name!r} has no stop time: give one")
+        n_steps = len(steps) if steps is not None else _whole(stop_time - t0, h, "stop time - start time", "step")
+        decimation = 1 if output_interval is None else _whole(output_interval, h, "output interval", "step")
+        if n_steps < 1:
+            raise SystemDefinitionError(f"stop time {stop_time!r} must be after the start time {t0!r}")
+        return cls(t0, h, stop_time, n_steps, decimation, points, steps)
 
 
-class Instances:
-    """FMU instances for one or many runs: each FMU extracted once, each component instantiated once.
+class _Bound(NamedTuple):
+    """A run's bound instances: the clocked ones (ticked or activated) in tick order, then the others."""
 
-    A run given no ``Instances`` makes its own and closes it at its end (extract, instantiate, run,
-    free: what a single run needs).  A caller that runs the same system many times (a sweep
-    worker) keeps one: a later run resets each instance (``fmi2Reset`` / ``fmi3Reset``, which the
-    FMUs of this package turn into a freshly instantiated FMU, docs/design.md section 3.3) instead
-    of extracting and loading it again.  An instance whose run failed is freed and instantiated
-    anew by the next run.  Instance names are the component names, so a run with another
-    system that has a component of the same name and FMU reuses that instance too.
-    """
-
-    def __init__(self) -> None:
-        self.messages: Dict[str, Deque[str]] = {}
-        self.callbacks, self.log_key = _callbacks(self.messages)
-        self.unzip_dirs: Dict[str, str] = {}
-        self.kept: Dict[Tuple[str, str, str], _Instance] = {}
-
-    def open(self, plan: Plan, t0: float, clocks: Optional[Dict[str, "clock_plan.InputClock"]] = None,
-             scheduled: bool = False) -> List[_Instance]:
-        """The instances of ``plan``'s components, each fresh (new or reset) and bound to the plan.
-
-        ``clocks`` maps the clocked components to their input clock and ``scheduled`` chooses
-        Scheduled Execution for them (else Event Mode); an instance is reused only in the mode it
-        was instantiated in.
-        """
-        from fmpy import extract
-
-        clocks = clocks or {}
-        instances = []
-        for cp in plan.components:
-            fmu = str(cp.component.fmu)
-            clock = clocks.get(cp.component.name)
-            key = (cp.component.name, fmu, _fmi_mode(clock, scheduled))
-            inst = self.kept.get(key)
-            if inst is not None:
-                inst.log.clear()
-                try:
-                    inst.call(inst.api.reset, t0)
-                    inst.bind(cp)
-                except CosimError:  # an FMU that cannot reset is loaded anew
-                    self._free(inst)
-                    inst = None
-            if inst is None:
-                if fmu not in self.unzip_dirs:
-                    self.unzip_dirs[fmu] = extract(fmu)
-                inst = _Instance(cp, self.unzip_dirs[fmu], self.callbacks, self.messages, clock, scheduled)
-                self.kept[key] = inst
-            inst.clock = clock
-            instances.append(inst)
-        return instances
-
-    def finish(self, instances: Sequence[_Instance]) -> None:
-        """After a run: terminate what is still initialised; free the instances that failed."""
-        for inst in instances:
-            try:
-                if inst.initialized and not inst.failed:
-                    getattr(inst.fmu, inst.api.terminate)(inst.c)  # fmpy's fmi2Terminate / fmi3Terminate
-                    inst.initialized = False
-                if inst.failed:
-                    self._free(inst)
-            except Exception:  # freeing must not hide the original error
-                self._free(inst)
-
-    def _free(self, inst: _Instance) -> None:
-        self.kept.pop((inst.name, str(inst.plan.component.fmu), inst.mode), None)
-        try:
-            inst.fmu.freeInstance()
-        except Exception:  # noqa: BLE001 - as above
-            pass
-
-    def close(self) -> None:
-        """Free every instance and delete the extracted FMUs."""
-        for inst in list(self.kept.values()):
-            self._free(inst)
-        fmi_logging.release(self.log_key)
-        for directory in self.unzip_dirs.values():
-            shutil.rmtree(directory, ignore_errors=True)
-        self.unzip_dirs.clear()
-
-    def __enter__(self) -> "Instances":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+    clocked: Tuple[BoundInstance, ...]
+    others: Tuple[BoundInstance, ...]
 
 
 class Master:
@@ -334,7 +193,7 @@ class Master:
             FMU instances to reuse (reset) instead of extracting and instantiating the FMUs for
             this run alone; the caller closes them.
         stop_when : callable, optional
-            ``stop_when(values, rows)`` is called every :data:`~.kernel.CHUNK` macro steps with
+            ``stop_when(values, rows)`` is called every :data:`~.c_loop.CHUNK` macro steps with
             the recorded values (one row per recorded point, columns as recorded) and the number
             of rows recorded; when it returns true the run ends there and returns those rows.
 
@@ -343,127 +202,60 @@ class Master:
         CosimError
             An FMU failed; ``error.result`` holds the rows recorded before.
         """
-        plan, system = self.plan, self.plan.system
-        h, t0 = system.step_size, system.start_time
-        points = steps = None
-        if timing is not None:
-            points, steps = (list(map(float, timing[0])), list(map(float, timing[1])))
-            if len(points) != len(steps) + 1 or not steps:
-                raise SystemDefinitionError(f"timing: {len(points)} points need {len(points) - 1} steps, got {len(steps)}")
-            t0, stop_time = points[0], points[-1]
-        stop_time = system.stop_time if stop_time is None else float(stop_time)
-        if stop_time is None:
-            raise SystemDefinitionError(f"system {system.name!r} has no stop time: give one")
-        n_steps = len(steps) if steps is not None else _whole(stop_time - t0, h, "stop time - start time", "step")
-        decimation = 1 if output_interval is None else _whole(output_interval, h, "output interval", "step")
-        if n_steps < 1:
-            raise SystemDefinitionError(f"stop time {stop_time!r} must be after the start time {t0!r}")
-        columns = list(plan.output_names) if record is None else list(record)
-        unknown = [c for c in columns if c not in plan.output_names]
-        if unknown:
-            raise SystemDefinitionError(f"cannot record {unknown}: not outputs of the system ({list(plan.output_names)})")
-        record_index = np.array([plan.output_names.index(c) for c in columns], dtype=np.intp)
-        n_rows = n_steps // decimation + 1
-        values = np.zeros((n_rows, len(columns)))
-        times = np.zeros(n_rows)
-        rows_done = 0
-
-        def result() -> np.ndarray:
-            out = np.zeros(rows_done, dtype=[("time", float)] + [(c, float) for c in columns])
-            out["time"] = times[:rows_done]
-            for j, c in enumerate(columns):
-                out[c] = values[:rows_done, j]
-            return out
-
+        timeline = Timeline.of(self.plan.system, stop_time, output_interval, timing)
+        buffer = (ctypes.c_double * max(self.plan.n_outputs, 1))()  # every output of the system, see plan
+        recorder = Recorder(self.plan.output_names, np.ctypeslib.as_array(buffer)[: self.plan.n_outputs], record,
+                            timeline.n_steps, timeline.decimation)
         own = instances is None  # a run of its own: extract, instantiate and free here
         pool = Instances() if own else instances
-        instances = []
+        opened: List[Instance] = []
         quiet = _QuietFmuLogger()  # their messages arrive through the FMI logger of the pool
-        buffer = (ctypes.c_double * max(plan.n_outputs, 1))()
-        outputs = np.ctypeslib.as_array(buffer)[: plan.n_outputs]
         interrupt = _Interrupt()
-        requested = interrupt.requested
         try:
-            instances = pool.open(plan, t0, self.clocks, self.schedule == "scheduled")
-            for inst in instances:
-                inst.api.enter_initialization(inst.call, inst.set_parameters, t0, stop_time)
-            for inst in instances:
-                inst.call(inst.api.exit_initialization, t0)
-                inst.initialized = True
-            if self.schedule == "clocked":
-                kernels = ([inst.tick_kernel(buffer) for inst in instances if inst.clock],
-                           [inst.kernel(buffer) for inst in instances if not inst.clock], [False])
-            elif self.schedule == "scheduled":
-                kernels = ([inst.activation_kernel(buffer) for inst in instances if inst.clock],
-                           [inst.kernel(buffer) for inst in instances if not inst.clock])
-            else:
-                kernels = [inst.kernel(buffer) for inst in instances]
-            for inst in instances:
-                if inst.n_out:
-                    inst.check(inst._get_real(inst.c, inst.out_vrs, inst.n_out, inst.outputs_in(buffer), *inst.get_tail),
-                               inst.api.get_real, t0)
-            times[0] = t0
-            np.take(outputs, record_index, out=values[0])
-            rows_done = 1
-            step_all = {"gauss-seidel": _gauss_seidel, "jacobi": _jacobi, "clocked": _clocked,
-                        "scheduled": _scheduled}[self.schedule]
-            bar = _progress_bar(progress, n_steps)
-            eligible = self.schedule not in CLOCK_SCHEDULES and kernel.eligible(instances)  # the C loop has no clocks
-            c_loop = kernel.library() if eligible else None
-            try:
-                if c_loop is not None:  # native FMUs: the same calls from C (see kernel.py)
-                    loop = kernel.Loop(c_loop, instances, buffer, self.schedule == "jacobi")
-                    arrays = (None, None) if points is None else (np.array(points), np.array(steps))
-                    for k in range(0, n_steps, kernel.CHUNK):
-                        k1 = min(k + kernel.CHUNK, n_steps)
-                        try:
-                            loop.run(k, k1, t0, h, *arrays, record_index, decimation, values, times, rows_done)
-                        finally:
-                            rows_done = loop.rows_done
-                        if requested:
-                            raise KeyboardInterrupt
-                        if bar is not None:
-                            bar.update(k1 - k)
-                        if stop_when is not None and stop_when(values, rows_done):
-                            break
-                for k in range(n_steps if c_loop is None else 0):
-                    if points is None:
-                        step_all(kernels, buffer, t0 + k * h, h)
-                    else:
-                        step_all(kernels, buffer, points[k], steps[k])
-                    if (k + 1) % decimation == 0:
-                        times[rows_done] = t0 + (k + 1) * h if points is None else points[k + 1]
-                        np.take(outputs, record_index, out=values[rows_done])
-                        rows_done += 1
-                    if requested:  # Ctrl-C, deferred to the end of a macro step (see _Interrupt)
-                        raise KeyboardInterrupt
-                    if bar is not None and (k + 1) % 1000 == 0:
-                        bar.update(1000)
-                    if stop_when is not None and (k + 1) % kernel.CHUNK == 0 and stop_when(values, rows_done):
-                        break
-            finally:
-                if bar is not None:
-                    bar.close()
-            for inst in instances:
-                inst.terminate(stop_time)
-                inst.initialized = False
+            opened = pool.open(self.plan, timeline.t0, self.clocks, self.schedule == "scheduled")
+            self._simulate(opened, buffer, timeline, recorder, interrupt.requested, progress, stop_when)
         except CosimError as error:
-            error.result = result()
-            if requested:  # a second Ctrl-C reached an FMU, which refused its call
+            error.result = recorder.result()
+            if interrupt.requested:  # a second Ctrl-C reached an FMU, which refused its call
                 interrupted = KeyboardInterrupt()
                 interrupted.result = error.result  # type: ignore[attr-defined]
                 raise interrupted from error
             raise
         except BaseException as error:  # KeyboardInterrupt and friends: keep what was recorded
-            error.result = result()  # type: ignore[attr-defined]
+            error.result = recorder.result()  # type: ignore[attr-defined]
             raise
         finally:
             interrupt.restore()
             quiet.restore()
-            pool.finish(instances)
+            pool.finish(opened)
             if own:
                 pool.close()
-        return result()
+        return recorder.result()
+
+    def _simulate(self, instances: Sequence[Instance], buffer, timeline: Timeline, recorder: Recorder,
+                  requested: List[bool], progress: Optional[bool], stop_when) -> None:
+        """Initialise the instances, record the first row, run every macro step, terminate."""
+        for inst in instances:
+            inst.initialize(timeline.t0, timeline.stop_time)
+        for inst in instances:
+            inst.exit_initialization(timeline.t0)
+        bound = _bind(self.schedule, instances, buffer)
+        for b in bound.clocked + bound.others:  # the instances' order
+            b.get_outputs(timeline.t0)
+        recorder.sample(timeline.t0)
+        bar = _progress_bar(progress, timeline.n_steps)
+        try:
+            loop = _c_loop_for(self.schedule, instances, bound, buffer)
+            if loop is not None:  # native FMUs: the same calls from C (see c_loop.py)
+                _run_c_loop(loop, timeline, recorder, requested, bar, stop_when)
+            else:
+                _python_loop(MACRO_STEPS[self.schedule], bound, buffer, timeline, recorder, requested, bar,
+                             stop_when)
+        finally:
+            if bar is not None:
+                bar.close()
+        for inst in instances:
+            inst.terminate(timeline.stop_time)
 
 
 class _Interrupt:
@@ -507,8 +299,6 @@ class _QuietFmuLogger:
     _saved: tuple = ()
 
     def __init__(self) -> None:
-        import logging
-
         self.logger = logging.getLogger("hpdob_fmu.fmu")
         with _QuietFmuLogger._lock:
             if _QuietFmuLogger._active == 0:
@@ -531,135 +321,111 @@ def _whole(span: float, h: float, what: str, unit: str) -> int:
     return int(n)
 
 
-def _gauss_seidel(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
-    """One macro step, components in order: set inputs from the latest outputs, step, read outputs.
+def _bind(schedule: str, instances: Sequence[Instance], buffer) -> _Bound:
+    """Each instance's calls, bound once for the run (:mod:`.bound_instances`)."""
+    if schedule not in CLOCK_SCHEDULES:
+        return _Bound((), tuple(BoundInstance(inst, buffer) for inst in instances))
+    clocked = BoundClockedInstance if schedule == "clocked" else BoundScheduledInstance
+    return _Bound(tuple(clocked(inst, buffer) for inst in instances if inst.clock),
+                  tuple(BoundInstance(inst, buffer) for inst in instances if not inst.clock))
 
-    The hot path of the master: every value reference, array and C entry point is bound in the
-    kernel tuples (:meth:`_Instance.kernel`); inputs are gathered from the output buffer by index
-    (faster than a NumPy call for a handful of values) and the status is tested inline.
-    """
+
+# -- the Python loop: one macro step per schedule, over the bound instances ----------------------
+
+
+def _gauss_seidel(bound: _Bound, buffer, t: float, h: float) -> None:
+    """One macro step, components in order: set inputs from the latest outputs, step, read outputs."""
     t_end = t + h
-    for (set_real, do_step, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr,
-         set_tail, step_tail, get_tail, inst) in kernels:
-        if n_in:
-            for i, source in pairs:
-                in_values[i] = buffer[source]
-            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
-            if status > 1:
-                inst.fail(status, inst.api.set_real, t)
-        status = do_step(c, t, h, 1, *step_tail)
-        if status > 1:
-            inst.fail(status, inst.api.do_step, t)
-        if n_out:
-            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
-            if status > 1:
-                inst.fail(status, inst.api.get_real, t_end)
+    for b in bound.others:
+        b.set_inputs(buffer, t)
+        b.step(t, h)
+        b.get_outputs(t_end)
 
 
-def _jacobi(kernels: Sequence[tuple], buffer, t: float, h: float) -> None:
+def _jacobi(bound: _Bound, buffer, t: float, h: float) -> None:
     """One macro step: every component's inputs from the outputs at ``t``, then all step, then read."""
     t_end = t + h
-    for set_real, _, _, c, in_vrs, n_in, in_values, pairs, _, _, _, set_tail, _, _, inst in kernels:
-        if n_in:
-            for i, source in pairs:
-                in_values[i] = buffer[source]
-            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
-            if status > 1:
-                inst.fail(status, inst.api.set_real, t)
-    for _, do_step, _, c, *_, step_tail, _, inst in kernels:
-        status = do_step(c, t, h, 1, *step_tail)
-        if status > 1:
-            inst.fail(status, inst.api.do_step, t)
-    for _, _, get_real, c, _, _, _, _, out_vrs, n_out, out_ptr, _, _, get_tail, inst in kernels:
-        if n_out:
-            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
-            if status > 1:
-                inst.fail(status, inst.api.get_real, t_end)
+    for b in bound.others:
+        b.set_inputs(buffer, t)
+    for b in bound.others:
+        b.step(t, h)
+    for b in bound.others:
+        b.get_outputs(t_end)
 
 
-def _clocked(kernels: tuple, buffer, t: float, h: float) -> None:
-    """One macro step of the ``clocked`` schedule (module docstring): the tick at ``t``, then the
-    components without a clock as in :func:`_gauss_seidel`.
-
-    ``kernels`` is ``(ticks, others, entered)``: the clocked instances' tick kernels
-    (:meth:`_Instance.tick_kernel`) in dependency order, the others' step kernels, and a flag
-    that is false until the first tick (after initialisation the clocked FMUs are in Event Mode
-    already).  Event iteration (``discreteStatesNeedUpdate``) is refused: the FMUs of this
-    package settle in one ``fmi3UpdateDiscreteStates``.
-    """
-    ticks, others, entered = kernels
-    for (set_real, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr, set_tail, get_tail,
-         enter_event, set_clock, clock_vr, clock_on, *_, inst) in ticks:
-        if entered[0]:
-            status = enter_event(c)
-            if status > 1:
-                inst.fail(status, "fmi3EnterEventMode", t)
-        if n_in:
-            for i, source in pairs:
-                in_values[i] = buffer[source]
-            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
-            if status > 1:
-                inst.fail(status, inst.api.set_real, t)
-        status = set_clock(c, clock_vr, 1, clock_on)
-        if status > 1:
-            inst.fail(status, "fmi3SetClock", t)
-        if n_out:
-            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
-            if status > 1:
-                inst.fail(status, inst.api.get_real, t)
-    entered[0] = True
-    for *_, update, flags, flag_refs, enter_step, do_step, step_tail, inst in ticks:
-        status = update(inst.c, *flag_refs)
-        if status > 1:
-            inst.fail(status, "fmi3UpdateDiscreteStates", t)
-        if flags[0].value or flags[1].value:
-            inst.failed = True
-            asked = "another event iteration (discreteStatesNeedUpdate)" if flags[0].value else "to terminate"
-            raise CosimError(f"component {inst.name!r}: fmi3UpdateDiscreteStates asked for {asked} at t = {t!r}, "
-                             "which the clocked master does not implement", component=inst.name, time=t)
-        status = enter_step(inst.c)
-        if status > 1:
-            inst.fail(status, "fmi3EnterStepMode", t)
-        status = do_step(inst.c, t, h, 1, *step_tail)
-        if status > 1:
-            inst.fail(status, inst.api.do_step, t)
-    _gauss_seidel(others, buffer, t, h)
+def _clocked(bound: _Bound, buffer, t: float, h: float) -> None:
+    """One macro step of the ``clocked`` schedule (module docstring): the tick at ``t`` of each clocked
+    instance in dependency order, each back to Step Mode and stepped to ``t + h``, then the
+    components without a clock as in :func:`_gauss_seidel`."""
+    for b in bound.clocked:
+        b.tick(buffer, t)
+    for b in bound.clocked:
+        b.advance(t, h)
+    _gauss_seidel(bound, buffer, t, h)
 
 
-def _scheduled(kernels: tuple, buffer, t: float, h: float) -> None:
+def _scheduled(bound: _Bound, buffer, t: float, h: float) -> None:
     """One macro step of the ``scheduled`` schedule (module docstring): each clocked instance's
     activation at ``t`` in dependency order, then the components without a clock as in
-    :func:`_gauss_seidel`.  ``kernels`` is ``(activations, others)`` (:meth:`_Instance.activation_kernel`)."""
-    activations, others = kernels
-    for (set_real, get_real, c, in_vrs, n_in, in_values, pairs, out_vrs, n_out, out_ptr, set_tail, get_tail,
-         activate, clock_vr, inst) in activations:
-        if n_in:
-            for i, source in pairs:
-                in_values[i] = buffer[source]
-            status = set_real(c, in_vrs, n_in, in_values, *set_tail)
-            if status > 1:
-                inst.fail(status, inst.api.set_real, t)
-        status = activate(c, clock_vr, ctypes.c_double(t))
-        if status > 1:
-            inst.fail(status, "fmi3ActivateModelPartition", t)
-        if n_out:
-            status = get_real(c, out_vrs, n_out, out_ptr, *get_tail)
-            if status > 1:
-                inst.fail(status, inst.api.get_real, t)
-    _gauss_seidel(others, buffer, t, h)
+    :func:`_gauss_seidel`."""
+    for b in bound.clocked:
+        b.activate(buffer, t)
+    _gauss_seidel(bound, buffer, t, h)
 
 
-def _callbacks(messages: Dict[str, Deque[str]]):
-    """``(callbacks, key)`` of a run: the last :data:`LOG_LINES` messages of each instance go to
-    ``messages`` (the process's one FMI logger, :mod:`.fmi_logging`, until the run releases ``key``)."""
+MACRO_STEPS: Mapping[str, Callable[[_Bound, object, float, float], None]] = {
+    "gauss-seidel": _gauss_seidel, "jacobi": _jacobi, "clocked": _clocked, "scheduled": _scheduled}
+"""One macro step of each schedule, in Python."""
 
-    def keep(instance_name, status, category, message) -> None:
-        name = instance_name.decode(errors="replace") if instance_name else "?"
-        text = " ".join((message.decode(errors="replace") if message else "").split())  # one line
-        label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-        messages.setdefault(name, deque(maxlen=LOG_LINES)).append(f"[{label}] {text}")
 
-    return fmi_logging.callbacks(keep)
+def _python_loop(macro_step, bound: _Bound, buffer, timeline: Timeline, recorder: Recorder,
+                 requested: List[bool], bar, stop_when) -> None:
+    """Every macro step of ``timeline`` in Python; Ctrl-C, the progress bar and ``stop_when``
+    between them."""
+    t0, h, points, steps = timeline.t0, timeline.h, timeline.points, timeline.steps
+    decimation = recorder.decimation
+    for k in range(timeline.n_steps):
+        if points is None:
+            macro_step(bound, buffer, t0 + k * h, h)
+        else:
+            macro_step(bound, buffer, points[k], steps[k])
+        if (k + 1) % decimation == 0:
+            recorder.sample(t0 + (k + 1) * h if points is None else points[k + 1])
+        if requested:  # Ctrl-C, deferred to the end of a macro step (see _Interrupt)
+            raise KeyboardInterrupt
+        if bar is not None and (k + 1) % 1000 == 0:
+            bar.update(1000)
+        if stop_when is not None and (k + 1) % c_loop.CHUNK == 0 and stop_when(recorder.values, recorder.rows):
+            break
+
+
+# -- the C loop --------------------------------------------------------------------------------------
+
+
+def _c_loop_for(schedule: str, instances: Sequence[Instance], bound: _Bound, buffer) -> Optional[c_loop.Loop]:
+    """The C loop over ``bound``, or None: it has no clocks, and runs only FMUs that run no Python."""
+    if schedule in CLOCK_SCHEDULES or not c_loop.eligible(instances):
+        return None
+    library = c_loop.library()
+    return None if library is None else c_loop.Loop(library, bound.others, buffer, schedule == "jacobi")
+
+
+def _run_c_loop(loop: c_loop.Loop, timeline: Timeline, recorder: Recorder, requested: List[bool], bar,
+                stop_when) -> None:
+    """Every macro step of ``timeline`` in C, :data:`~.c_loop.CHUNK` at a time; Ctrl-C, the progress
+    bar and ``stop_when`` between the chunks."""
+    points = steps = None
+    if timeline.points is not None:
+        points, steps = np.array(timeline.points), np.array(timeline.steps)
+    for k in range(0, timeline.n_steps, c_loop.CHUNK):
+        k1 = min(k + c_loop.CHUNK, timeline.n_steps)
+        loop.run(k, k1, timeline.t0, timeline.h, points, steps, recorder)
+        if requested:
+            raise KeyboardInterrupt
+        if bar is not None:
+            bar.update(k1 - k)
+        if stop_when is not None and stop_when(recorder.values, recorder.rows):
+            break
 
 
 def _progress_bar(progress: Optional[bool], n_steps: int):

@@ -16,7 +16,7 @@ A cell's numerical fate is a result, never an exception:
 ``diverged``
     the tracking error or the estimate crossed a divergence bound
     (:data:`~hpdob_fmu.sweep.metrics.TRACKING_BOUND`, :data:`~hpdob_fmu.sweep.metrics.ESTIMATE_BOUND`;
-    checked every :data:`~hpdob_fmu.cosim.kernel.CHUNK` macro steps) and the run was stopped there;
+    checked every :data:`~hpdob_fmu.cosim.c_loop.CHUNK` macro steps) and the run was stopped there;
 ``refused``
     an FMU refused a step or a parameter (non-finite values, a bound checked only at
     initialisation): ``reason`` holds the FMU's message, ``t_end`` the time;

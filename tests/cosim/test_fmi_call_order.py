@@ -2,19 +2,19 @@
 
 import pytest
 
-from hpdob_fmu.cosim import master as master_module
+from hpdob_fmu.cosim import instances as instances_module
 from hpdob_fmu.cosim.master import Master
 
 
 @pytest.mark.parametrize("schedule", ["gauss-seidel", "jacobi"])
 def test_no_get_after_set_without_do_step(system, monkeypatch, schedule):
     calls = {}
-    original = master_module._Instance.__init__
+    original = instances_module.Instance.__init__
 
     def recording_init(self, *args, **kwargs):
         original(self, *args, **kwargs)
         log = calls.setdefault(self.name, [])
-        for attribute, label in (("_set_real", "set"), ("_get_real", "get"), ("_do_step", "step")):
+        for attribute, label in (("set_real", "set"), ("get_real", "get"), ("do_step", "step")):
             function = getattr(self, attribute)
 
             def wrapped(*a, _f=function, _label=label):
@@ -23,7 +23,7 @@ def test_no_get_after_set_without_do_step(system, monkeypatch, schedule):
 
             setattr(self, attribute, wrapped)
 
-    monkeypatch.setattr(master_module._Instance, "__init__", recording_init)
+    monkeypatch.setattr(instances_module.Instance, "__init__", recording_init)
     Master(system("hpdob2_g0.15"), schedule=schedule).run(stop_time=0.01)
     assert set(calls) == {"observer", "controller", "plant"}
     for name, log in calls.items():

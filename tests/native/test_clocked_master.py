@@ -166,10 +166,10 @@ def test_the_clocked_fmus_own_dependencies_make_a_controller_to_observer_wire_an
 
 def test_each_tick_makes_the_event_mode_calls_in_dependency_order(clocked_dir, monkeypatch):
     """The call sequence of the master written from the protocol of docs/clocks.md, for three ticks."""
-    from hpdob_fmu.cosim import master as master_module
+    from hpdob_fmu.cosim import instances as instances_module
 
     calls = []
-    original = master_module._Instance.__init__
+    original = instances_module.Instance.__init__
     event_functions = ("fmi3EnterEventMode", "fmi3SetClock", "fmi3UpdateDiscreteStates", "fmi3EnterStepMode")
 
     def recording_init(self, *args, **kwargs):
@@ -181,12 +181,12 @@ def test_each_tick_makes_the_event_mode_calls_in_dependency_order(clocked_dir, m
                 return function(*a)
             return wrapped
 
-        for attribute, label in (("_set_real", "set"), ("_get_real", "get"), ("_do_step", "step")):
+        for attribute, label in (("set_real", "set"), ("get_real", "get"), ("do_step", "step")):
             setattr(self, attribute, recorder(getattr(self, attribute), label))
         for name in event_functions:
             self.fmu._functions[name] = recorder(self.fmu._functions[name], name[4:])
 
-    monkeypatch.setattr(master_module._Instance, "__init__", recording_init)
+    monkeypatch.setattr(instances_module.Instance, "__init__", recording_init)
     Master(_system("dob_g0.15", clocked_dir), "clocked").run(stop_time=3 * TS)
 
     def tick(first: bool):
@@ -203,10 +203,10 @@ def test_each_tick_makes_the_event_mode_calls_in_dependency_order(clocked_dir, m
 
 def test_each_scheduled_activation_sets_activates_and_gets_in_dependency_order(clocked_dir, monkeypatch):
     """Scheduled Execution: no doStep for the clocked FMUs, one fmi3ActivateModelPartition per tick at t_k."""
-    from hpdob_fmu.cosim import master as master_module
+    from hpdob_fmu.cosim import instances as instances_module
 
     calls = []
-    original = master_module._Instance.__init__
+    original = instances_module.Instance.__init__
 
     def recording_init(self, *args, **kwargs):
         original(self, *args, **kwargs)
@@ -217,12 +217,12 @@ def test_each_scheduled_activation_sets_activates_and_gets_in_dependency_order(c
                 return function(*a)
             return wrapped
 
-        for attribute, label in (("_set_real", "set"), ("_get_real", "get"), ("_do_step", "step")):
+        for attribute, label in (("set_real", "set"), ("get_real", "get"), ("do_step", "step")):
             setattr(self, attribute, recorder(getattr(self, attribute), label))
         self.fmu._functions["fmi3ActivateModelPartition"] = recorder(
             self.fmu._functions["fmi3ActivateModelPartition"], "activate")
 
-    monkeypatch.setattr(master_module._Instance, "__init__", recording_init)
+    monkeypatch.setattr(instances_module.Instance, "__init__", recording_init)
     Master(_system("dob_g0.15", clocked_dir), "scheduled").run(stop_time=3 * TS)
     expected = [("observer", "get", None), ("controller", "get", None), ("plant", "get", None)]
     for k in range(3):

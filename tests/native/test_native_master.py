@@ -99,24 +99,24 @@ def test_an_fmi3_refusal_names_the_component_and_carries_the_fmu_message(native_
 
 @pytest.fixture
 def python_loop(monkeypatch):
-    """The master's Python loop instead of the C one (kernel.py), for this test."""
-    from hpdob_fmu.cosim import kernel
+    """The master's Python loop instead of the C one (c_loop.py), for this test."""
+    from hpdob_fmu.cosim import c_loop
 
-    monkeypatch.setattr(kernel, "_LIBRARY", [None])
+    monkeypatch.setattr(c_loop, "_LIBRARY", [None])
 
 
 @pytest.mark.parametrize("flavour", NATIVE)
 @pytest.mark.parametrize("schedule", ["gauss-seidel", "jacobi"])
 def test_the_c_loop_gives_the_python_loops_rows(native_dirs, flavour, schedule, monkeypatch):
-    from hpdob_fmu.cosim import kernel
+    from hpdob_fmu.cosim import c_loop
 
-    assert kernel.library() is not None, "the C loop was not compiled: nothing to compare"
+    assert c_loop.library() is not None, "the C loop was not compiled: nothing to compare"
     system = read_ssd(MODELS / "hpdob2_g0.15.ssd", fmu_dir=native_dirs[flavour])
     overrides = {"controller.Jn": JACOBI_JN, "observer.Jn": JACOBI_JN} if schedule == "jacobi" else None
     record = ["plant.q", "observer.tau_hat", "controller.u"]
     kwargs = dict(stop_time=1.0, output_interval=3e-4, record=record)  # 10 000 steps: chunks and a remainder
     in_c = Master(system, schedule, start_values=overrides).run(**kwargs)
-    monkeypatch.setattr(kernel, "_LIBRARY", [None])
+    monkeypatch.setattr(c_loop, "_LIBRARY", [None])
     in_python = Master(system, schedule, start_values=overrides).run(**kwargs)
     assert in_c.dtype.names == ("time", *record) and len(in_c) == 3_334
     for column in in_c.dtype.names:

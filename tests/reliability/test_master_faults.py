@@ -25,7 +25,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from hpdob_fmu import cli
 from hpdob_fmu.core.errors import CosimError
-from hpdob_fmu.cosim import master as master_module
+from hpdob_fmu.cosim import instances as instances_module
 from hpdob_fmu.cosim.master import Master
 from .reliability_helpers import MODELS, command_output, hpdob_fmu, hpdob_fmu_command, read_csv
 
@@ -81,20 +81,20 @@ def test_fmu_failing_mid_run_frees_every_instance_and_keeps_the_rows(system, cal
 
 def _failing_do_step(monkeypatch, component: str, at_step: int, status: int):
     """Make ``component``'s fmi2DoStep return ``status`` from macro step ``at_step`` on."""
-    original = master_module._Instance.__init__
+    original = instances_module.Instance.__init__
 
     def init(self, *args, **kwargs):
         original(self, *args, **kwargs)
         if self.name == component:
-            do_step, count = self._do_step, [0]
+            do_step, count = self.do_step, [0]
 
             def failing(*a):
                 count[0] += 1
                 return status if count[0] > at_step else do_step(*a)
 
-            self._do_step = failing
+            self.do_step = failing
 
-    monkeypatch.setattr(master_module._Instance, "__init__", init)
+    monkeypatch.setattr(instances_module.Instance, "__init__", init)
 
 
 def test_fmu_fatal_mid_run_is_freed_without_other_calls(system, calls, monkeypatch):
@@ -193,7 +193,7 @@ def test_output_to_a_device_is_written_in_place(tmp_path, fmu_dir):
 def test_ctrl_c_inside_an_fmu_interrupts_the_run_between_macro_steps(system, calls, monkeypatch):
     """A SIGINT that arrives while an FMU runs its Python code: the master stops after that macro step
     (before, PythonFMU turned the KeyboardInterrupt into fmi2Fatal: a misleading FMU error)."""
-    original = master_module._Instance.__init__
+    original = instances_module.Instance.__init__
 
     def init(self, *args, **kwargs):
         original(self, *args, **kwargs)
@@ -209,7 +209,7 @@ def test_ctrl_c_inside_an_fmu_interrupts_the_run_between_macro_steps(system, cal
 
             monkeypatch.setattr(slave, "advance", advance_then_ctrl_c)
 
-    monkeypatch.setattr(master_module._Instance, "__init__", init)
+    monkeypatch.setattr(instances_module.Instance, "__init__", init)
     with pytest.raises(KeyboardInterrupt) as info:
         Master(system("hpdob2_g0.15")).run(stop_time=0.1)
     assert len(info.value.result) == 251  # rows of t = 0 .. 0.025: the interrupted step completed

@@ -1,18 +1,19 @@
-"""The master's macro-step loop in C (``kernel.c``), for systems whose FMUs run no Python.
+"""The master's macro-step loop in C (``c_loop.c``), for systems whose FMUs run no Python.
 
 A ctypes call costs about a microsecond, and a macro step of the paper's loop is nine of them
 (set, step and get of three FMUs): with native FMUs the Python loop of :mod:`.master`, not the
-FMUs, is then the cost of a co-simulation.  ``kernel.c`` makes the same calls, in the same order,
+FMUs, is then the cost of a co-simulation.  ``c_loop.c`` makes the same calls, in the same order,
 with the same arguments and times (``t0 + k h`` in double, no fused multiply-add), through the same
-function pointers that fmpy loaded and the master bound (:mod:`.fmi_calls`), so its results are the
-Python loop's bit for bit; the master calls it for chunks of :data:`CHUNK` macro steps and handles
-Ctrl-C, the progress bar and errors between them exactly as between macro steps.
+function pointers that fmpy loaded, read from the same records as the Python loop
+(:class:`~.bound_instances.BoundInstance`), so its results are the Python loop's bit for bit; the
+master calls it for chunks of :data:`CHUNK` macro steps and handles Ctrl-C, the progress bar and
+errors between them exactly as between macro steps.
 
 It is used when every component declares ``needsExecutionTool="false"`` (the native flavour) and
 the native flavour's C compiler (:mod:`hpdob_fmu.fmus.native.toolchain`) can compile it; it is compiled
 once per machine into the temporary folder, named by the hash of its source and compiler.
 Otherwise — PythonFMU FMUs, whose Python code must see Ctrl-C and run in the calling thread's
-interpreter, or no compiler — the master runs its Python loop.  ``HPDOB_FMU_KERNEL=python`` forces
+interpreter, or no compiler — the master runs its Python loop.  ``HPDOB_FMU_LOOP=python`` forces
 the Python loop.
 """
 
@@ -28,13 +29,16 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-SOURCE = Path(__file__).with_name("kernel.c")
+SOURCE = Path(__file__).with_name("c_loop.c")
 CHUNK = 4096
+"""Macro steps per call of the C loop; the master also tests ``stop_when`` every CHUNK steps."""
 _LOCK = threading.Lock()
 _LIBRARY: list = []  # [library or None], once per process
 
 
 class Component(ctypes.Structure):
+    """``HpdobLoopComponent`` of ``c_loop.c``: the fields of one :class:`~.bound_instances.BoundInstance`."""
+
     _fields_ = [("version", ctypes.c_int), ("instance", ctypes.c_void_p), ("set", ctypes.c_void_p),
                 ("step", ctypes.c_void_p), ("get", ctypes.c_void_p), ("in_vrs", ctypes.c_void_p),
                 ("n_in", ctypes.c_size_t), ("in_values", ctypes.c_void_p), ("sources", ctypes.c_void_p),
@@ -42,6 +46,8 @@ class Component(ctypes.Structure):
 
 
 class Failure(ctypes.Structure):
+    """``HpdobLoopFailure`` of ``c_loop.c``: which component, which call (0 set, 1 doStep, 2 get), when."""
+
     _fields_ = [("component", ctypes.c_int), ("function", ctypes.c_int), ("status", ctypes.c_int),
                 ("k", ctypes.c_int64), ("t", ctypes.c_double)]
 
@@ -53,7 +59,7 @@ def _compile() -> Optional[ctypes.CDLL]:
         command = find_cc()
         key = hashlib.sha256(SOURCE.read_bytes() + " ".join(command).encode()).hexdigest()[:16]
         suffix = ".dll" if os.name == "nt" else ".dylib" if os.uname().sysname == "Darwin" else ".so"
-        path = Path(tempfile.gettempdir()) / f"hpdob-fmu-kernel-{key}-{os.getuid() if hasattr(os, 'getuid') else 0}{suffix}"
+        path = Path(tempfile.gettempdir()) / f"hpdob-fmu-c-loop-{key}-{os.getuid() if hasattr(os, 'getuid') else 0}{suffix}"
         if not path.is_file():
             partial = path.with_name(f"{path.stem}.{os.getpid()}.{threading.get_ident()}{suffix}")
             compile_binary([SOURCE], host_target(), partial)
@@ -61,7 +67,7 @@ def _compile() -> Optional[ctypes.CDLL]:
         library = ctypes.CDLL(str(path))
     except Exception:  # noqa: BLE001 - no compiler, or it failed: the master's Python loop runs instead
         return None
-    run = library.hpdob_kernel_run
+    run = library.hpdob_loop_run
     run.restype = ctypes.c_int
     run.argtypes = [ctypes.POINTER(Component), ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64,
                     ctypes.c_double, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
@@ -71,10 +77,10 @@ def _compile() -> Optional[ctypes.CDLL]:
 
 
 def library() -> Optional[ctypes.CDLL]:
-    """The compiled kernel, or None (compiled on first use, once per process)."""
+    """The compiled C loop, or None (compiled on first use, once per process)."""
     with _LOCK:
         if not _LIBRARY:
-            _LIBRARY.append(None if os.environ.get("HPDOB_FMU_KERNEL") == "python" else _compile())
+            _LIBRARY.append(None if os.environ.get("HPDOB_FMU_LOOP") == "python" else _compile())
         return _LIBRARY[0]
 
 
@@ -84,45 +90,46 @@ def eligible(instances) -> bool:
 
 
 class Loop:
-    """The C loop over one run's instances (see :meth:`run`)."""
+    """The C loop over one run's bound instances (see :meth:`run`)."""
 
-    def __init__(self, lib: ctypes.CDLL, instances: Sequence, buffer, jacobi: bool) -> None:
-        self.lib, self.instances, self.jacobi = lib, list(instances), jacobi
+    def __init__(self, lib: ctypes.CDLL, bound: Sequence, buffer, jacobi: bool) -> None:
+        self.lib, self.bound, self.jacobi = lib, list(bound), jacobi
         self.buffer = buffer
-        self.rows_done = 0
+        self.components = (Component * len(self.bound))()
         self.keep = []  # the arrays the structs point into
-        self.components = (Component * len(self.instances))()
-        for component, inst in zip(self.components, self.instances):
-            sources = (ctypes.c_int64 * max(inst.n_in, 1))(*inst.plan.input_sources)
+        for component, b in zip(self.components, self.bound):
+            sources = (ctypes.c_int64 * max(b.n_in, 1))(*(source for _, source in b.inputs))
             self.keep.append(sources)
-            component.version = inst.api.version
-            component.instance = inst.c
-            component.set = ctypes.cast(inst._set_real, ctypes.c_void_p).value
-            component.step = ctypes.cast(inst._do_step, ctypes.c_void_p).value
-            component.get = ctypes.cast(inst._get_real, ctypes.c_void_p).value
-            component.in_vrs = ctypes.addressof(inst.in_vrs)
-            component.n_in = inst.n_in
-            component.in_values = ctypes.addressof(inst.in_values)
+            component.version = b.version
+            component.instance = b.c
+            component.set = ctypes.cast(b.set_real, ctypes.c_void_p).value
+            component.step = ctypes.cast(b.do_step, ctypes.c_void_p).value
+            component.get = ctypes.cast(b.get_real, ctypes.c_void_p).value
+            component.in_vrs = ctypes.addressof(b.in_vrs)
+            component.n_in = b.n_in
+            component.in_values = ctypes.addressof(b.in_values)
             component.sources = ctypes.addressof(sources)
-            component.out_vrs = ctypes.addressof(inst.out_vrs)
-            component.n_out = inst.n_out
-            component.output_offset = inst.plan.output_offset
+            component.out_vrs = ctypes.addressof(b.out_vrs)
+            component.n_out = b.n_out
+            component.output_offset = b.output_offset
 
-    def run(self, k0: int, k1: int, t0: float, h: float, points, steps, record_index: np.ndarray, decimation: int,
-            values: np.ndarray, times: np.ndarray, rows_done: int) -> int:
-        """Macro steps ``k0 .. k1 - 1``, rows recorded into ``values``/``times`` from ``rows_done``;
-        the new ``rows_done``.  On a status above Warning the instance's ``fail`` raises."""
-        record = np.ascontiguousarray(record_index, dtype=np.int64)
-        done = ctypes.c_int64(rows_done)
+    def run(self, k0: int, k1: int, t0: float, h: float, points: Optional[np.ndarray], steps: Optional[np.ndarray],
+            recorder) -> None:
+        """Macro steps ``k0 .. k1 - 1`` (at ``points[k]`` by ``steps[k]`` if given, else ``t0 + k h``
+        by ``h``), their rows recorded into ``recorder`` (:class:`~.recorder.Recorder`), whose
+        ``rows`` also counts the rows of a chunk that failed.  On a status above Warning the
+        instance's ``fail`` raises."""
+        done = ctypes.c_int64(recorder.rows)
         failure = Failure()
-        status = self.lib.hpdob_kernel_run(
-            self.components, len(self.instances), int(self.jacobi), k0, k1, t0, h,
-            None if points is None else points.ctypes.data, None if steps is None else steps.ctypes.data,
-            ctypes.addressof(self.buffer), record.ctypes.data, len(record), decimation,
-            values.ctypes.data, times.ctypes.data, ctypes.byref(done), ctypes.byref(failure))
-        self.rows_done = done.value
+        try:
+            status = self.lib.hpdob_loop_run(
+                self.components, len(self.bound), int(self.jacobi), k0, k1, t0, h,
+                None if points is None else points.ctypes.data, None if steps is None else steps.ctypes.data,
+                ctypes.addressof(self.buffer), recorder.index.ctypes.data, len(recorder.index), recorder.decimation,
+                recorder.values.ctypes.data, recorder.times.ctypes.data, ctypes.byref(done), ctypes.byref(failure))
+        finally:
+            recorder.rows = done.value
         if status:
-            inst = self.instances[failure.component]
+            inst = self.bound[failure.component].instance
             inst.fail(failure.status, (inst.api.set_real, inst.api.do_step, inst.api.get_real)[failure.function],
                       failure.t)
-        return done.value

@@ -1,8 +1,8 @@
-/* The master's macro-step loop in C, for systems of FMUs that run no Python (see kernel.py).
+/* The master's macro-step loop in C, for systems of FMUs that run no Python (see c_loop.py).
  *
- * The same calls, in the same order, with the same arguments as the Python loop of master.py
- * (_gauss_seidel / _jacobi): per component set the inputs from the system's output buffer, doStep,
- * get the outputs into the buffer; FMI 2.0 and FMI 3.0 through one table of function pointers per
+ * The same calls, in the same order, with the same arguments as the master's Python loop for the
+ * gauss-seidel and jacobi schedules: per component set the inputs from the system's output buffer,
+ * doStep, get the outputs into the buffer; FMI 2.0 and FMI 3.0 through one table of function pointers per
  * component.  Times are t0 + k * h in double (or the given points and steps), as in Python; compile
  * with -ffp-contract=off so that no multiply-add is fused.  Each recorded row gets the time and the
  * recorded outputs.  The first status above Warning stops the loop and is reported to Python,
@@ -12,9 +12,9 @@
 #include <stdint.h>
 
 #if defined(_WIN32)
-#define HPDOB_KERNEL_EXPORT __declspec(dllexport)
+#define HPDOB_LOOP_EXPORT __declspec(dllexport)
 #else
-#define HPDOB_KERNEL_EXPORT __attribute__((visibility("default")))
+#define HPDOB_LOOP_EXPORT __attribute__((visibility("default")))
 #endif
 
 typedef void (*AnyFunction)(void); /* a function pointer of any type, cast back before the call */
@@ -36,15 +36,15 @@ typedef struct {
     const unsigned int *out_vrs;
     size_t n_out;
     int64_t output_offset;       /* index of the first output in the buffer */
-} HpdobComponent;
+} HpdobLoopComponent;
 
 typedef struct {
     int component, function, status; /* function: 0 set, 1 doStep, 2 get */
     int64_t k;
     double t;
-} HpdobFailure;
+} HpdobLoopFailure;
 
-static int set_inputs(const HpdobComponent *c, const double *buffer)
+static int set_inputs(const HpdobLoopComponent *c, const double *buffer)
 {
     size_t i;
     if (!c->n_in) return 0;
@@ -53,7 +53,7 @@ static int set_inputs(const HpdobComponent *c, const double *buffer)
                            : ((Set3)c->set)(c->instance, c->in_vrs, c->n_in, c->in_values, c->n_in);
 }
 
-static int do_step(const HpdobComponent *c, double t, double h)
+static int do_step(const HpdobLoopComponent *c, double t, double h)
 {
     _Bool event = 0, terminate = 0, early = 0;
     double last = 0.0;
@@ -61,14 +61,14 @@ static int do_step(const HpdobComponent *c, double t, double h)
                            : ((Step3)c->step)(c->instance, t, h, 1, &event, &terminate, &early, &last);
 }
 
-static int get_outputs(const HpdobComponent *c, double *buffer)
+static int get_outputs(const HpdobLoopComponent *c, double *buffer)
 {
     if (!c->n_out) return 0;
     return c->version == 2 ? ((Get2)c->get)(c->instance, c->out_vrs, c->n_out, buffer + c->output_offset)
                            : ((Get3)c->get)(c->instance, c->out_vrs, c->n_out, buffer + c->output_offset, c->n_out);
 }
 
-static int failed(HpdobFailure *f, int component, int function, int status, int64_t k, double t)
+static int failed(HpdobLoopFailure *f, int component, int function, int status, int64_t k, double t)
 {
     f->component = component;
     f->function = function;
@@ -81,10 +81,10 @@ static int failed(HpdobFailure *f, int component, int function, int status, int6
 /* Macro steps k0 .. k1 - 1; returns 0, or 1 with *failure filled.  points/steps: NULL for
  * t0 + k h and h.  A row is recorded after step k when (k + 1) % decimation == 0, at
  * rows[*rows_done] (n_record values from buffer[record[j]]) and times[*rows_done]. */
-HPDOB_KERNEL_EXPORT int hpdob_kernel_run(const HpdobComponent *components, int n, int jacobi, int64_t k0, int64_t k1,
+HPDOB_LOOP_EXPORT int hpdob_loop_run(const HpdobLoopComponent *components, int n, int jacobi, int64_t k0, int64_t k1,
                                          double t0, double h, const double *points, const double *steps,
                                          double *buffer, const int64_t *record, int64_t n_record, int64_t decimation,
-                                         double *rows, double *times, int64_t *rows_done, HpdobFailure *failure)
+                                         double *rows, double *times, int64_t *rows_done, HpdobLoopFailure *failure)
 {
     int64_t k, j;
     int i, status;
