@@ -119,15 +119,53 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
     components = {c.name: c for c in system.components}
     if len(components) != len(system.components):
         raise SystemDefinitionError(f"system {system.name!r}: two components have the same name")
-    overrides: Dict[str, Dict[str, Value]] = {n: {} for n in components}
+    overrides = _overrides(system, start_values)
+    configured = {n: Component(n, c.fmu, dict(c.parameters, **overrides[n]), c.parameter_types)
+             for n, c in components.items()}  # the system's parameter values with the start values over them
+    models = {n: model_description(c.fmu) for n, c in components.items()}
+    variables = {n: _variables(m) for n, m in models.items()}
+    sources = _connection_sources(system, variables)
+    discrete = {n: _is_discrete(configured[n], models[n], variables[n], system.step_size) for n in components}
+    order = list(order) if order is not None else _gauss_seidel_order(system, discrete)
+    if sorted(order) != sorted(components):
+        raise SystemDefinitionError(f"order {order} must name every component once: {sorted(components)}")
+    layout = _output_layout(order, models)
+    names = [f"{name}.{v.name}" for name in order for v in layout[name][1]]
+    index = {n: i for i, n in enumerate(names)}
+    plans = []
+    for name in order:
+        offset, outs = layout[name]
+        parameters = _parameters(configured[name], variables[name], overrides[name])
+        input_vrs, input_sources = _inputs(name, models[name], configured[name].parameters, sources, index)
+        plans.append(ComponentPlan(
+            component=configured[name],
+            model=models[name],
+            output_names=tuple(v.name for v in outs),
+            output_vrs=tuple(v.valueReference for v in outs),
+            output_offset=offset,
+            input_vrs=input_vrs,
+            input_sources=input_sources,
+            parameters=parameters,
+            discrete=discrete[name],
+        ))
+    return Plan(system=system, components=tuple(plans), output_names=tuple(names))
+
+
+def _overrides(system: System, start_values: Optional[Mapping[str, Value]]) -> Dict[str, Dict[str, Value]]:
+    """``{component: {variable: value}}`` of the ``"<component>.<variable>"`` start values."""
+    overrides: Dict[str, Dict[str, Value]] = {c.name: {} for c in system.components}
     for key, value in (start_values or {}).items():
         comp, _, var = key.partition(".")
         if not var:
             raise SystemDefinitionError(f"start value {key!r}: expected '<component>.<variable>'")
         overrides[system.component(comp).name][var] = value
-    models = {n: model_description(c.fmu) for n, c in components.items()}
-    variables = {n: _variables(m) for n, m in models.items()}
+    return overrides
 
+
+def _connection_sources(system: System, variables: Mapping[str, Mapping[str, object]]
+                        ) -> Dict[Tuple[str, str], Tuple[str, str]]:
+    """``{(component, input): (component, output)}`` of the connections, each checked: an output
+    to an input, both Real, no input connected twice."""
     sources: Dict[Tuple[str, str], Tuple[str, str]] = {}
     for connection in system.connections:
         (src, src_var), (dst, dst_var) = connection.source, connection.target
@@ -151,74 +189,69 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
         if (dst, dst_var) in sources:
             raise SystemDefinitionError(f"input {dst}.{dst_var} is connected twice")
         sources[(dst, dst_var)] = (src, src_var)
+    return sources
 
-    discrete, steps = {}, {}
-    for name, component in components.items():
-        merged = dict(component.parameters, **overrides[name])
-        steps[name] = _fixed_step(models[name], variables[name], Component(name, component.fmu, merged))
-        discrete[name] = steps[name] is not None
-        if discrete[name] and not math.isclose(steps[name], system.step_size, rel_tol=STEP_TOLERANCE, abs_tol=0):
-            raise SystemDefinitionError(
-                f"component {name!r} ({component.fmu.name}) is a fixed-step discrete FMU with Ts = "
-                f"{steps[name]!r} s, but the system step is {system.step_size!r} s: use a step of "
-                f"{steps[name]!r} s or set {name}.Ts = {system.step_size!r}"
-            )
 
-    order = list(order) if order is not None else _gauss_seidel_order(system, discrete)
-    if sorted(order) != sorted(components):
-        raise SystemDefinitionError(f"order {order} must name every component once: {sorted(components)}")
+def _is_discrete(component: Component, model, variables: Mapping[str, object], step_size: float) -> bool:
+    """Whether ``component`` is a fixed-step discrete FMU; if so, its ``Ts`` must be the system step."""
+    ts = _fixed_step(model, variables, component)
+    if ts is not None and not math.isclose(ts, step_size, rel_tol=STEP_TOLERANCE, abs_tol=0):
+        raise SystemDefinitionError(
+            f"component {component.name!r} ({component.fmu.name}) is a fixed-step discrete FMU with Ts = "
+            f"{ts!r} s, but the system step is {step_size!r} s: use a step of "
+            f"{ts!r} s or set {component.name}.Ts = {step_size!r}"
+        )
+    return ts is not None
 
-    offsets, names, offset = {}, [], 0
+
+def _output_layout(order: Sequence[str], models: Mapping[str, object]) -> Dict[str, Tuple[int, list]]:
+    """``{component: (offset, outputs)}``: the outputs of all components in one array, in ``order``."""
+    layout, offset = {}, 0
     for name in order:
         outs = [v for v in models[name].modelVariables if v.causality == "output"]
         for v in outs:
             if ssp_type(v.type) != "Real":
                 raise SystemDefinitionError(f"output {name}.{v.name} has type {v.type}; only Real outputs are supported")
-        offsets[name] = (offset, outs)
-        names.extend(f"{name}.{v.name}" for v in outs)
+        layout[name] = (offset, outs)
         offset += len(outs)
-    index = {n: i for i, n in enumerate(names)}
+    return layout
 
-    plans = []
-    for name in order:
-        component = components[name]
-        merged = dict(component.parameters, **overrides[name])
-        params = []
-        for var_name, value in merged.items():
-            var = _variable(component, variables[name], var_name, "parameter binding")
-            if var.causality not in ("parameter", "input") or var.variability == "constant":
-                raise SystemDefinitionError(
-                    f"{name}.{var_name} has causality {var.causality!r} and variability {var.variability!r}: "
-                    "only parameters and inputs can be given values"
-                )
-            declared = component.parameter_types.get(var_name)
-            if declared is not None and var_name not in overrides[name] and declared != ssp_type(var.type):
-                raise SystemDefinitionError(
-                    f"parameter binding {name}.{var_name} has type {declared}, but the FMU's variable is {var.type}"
-                )
-            params.append((var_name, var.valueReference, var.type, value))
-        input_vrs, input_sources = [], []
-        for var in models[name].modelVariables:
-            if var.causality != "input" or var.type == "Clock":  # input clocks are the master's (clocks.py)
-                continue
-            if (name, var.name) in sources:
-                input_vrs.append(var.valueReference)
-                input_sources.append(index["%s.%s" % sources[(name, var.name)]])
-            elif var.name not in merged:
-                raise SystemDefinitionError(
-                    f"input {name}.{var.name} is not connected: connect it, or give it a value in the "
-                    f"component's parameter bindings (or --start-values {name}.{var.name} VALUE)"
-                )
-        offset, outs = offsets[name]
-        plans.append(ComponentPlan(
-            component=Component(name, component.fmu, merged, component.parameter_types),
-            model=models[name],
-            output_names=tuple(v.name for v in outs),
-            output_vrs=tuple(v.valueReference for v in outs),
-            output_offset=offset,
-            input_vrs=tuple(input_vrs),
-            input_sources=tuple(input_sources),
-            parameters=tuple(params),
-            discrete=discrete[name],
-        ))
-    return Plan(system=system, components=tuple(plans), output_names=tuple(names))
+
+def _parameters(component: Component, variables: Mapping[str, object],
+                overridden: Mapping[str, Value]) -> Tuple[Tuple[str, int, str, Value], ...]:
+    """``(name, vr, type, value)`` of every value given to ``component``, each checked settable; a
+    binding's SSP type is checked against the FMU's unless a start value (``overridden``) replaced it."""
+    name, params = component.name, []
+    for var_name, value in component.parameters.items():
+        var = _variable(component, variables, var_name, "parameter binding")
+        if var.causality not in ("parameter", "input") or var.variability == "constant":
+            raise SystemDefinitionError(
+                f"{name}.{var_name} has causality {var.causality!r} and variability {var.variability!r}: "
+                "only parameters and inputs can be given values"
+            )
+        declared = component.parameter_types.get(var_name)
+        if declared is not None and var_name not in overridden and declared != ssp_type(var.type):
+            raise SystemDefinitionError(
+                f"parameter binding {name}.{var_name} has type {declared}, but the FMU's variable is {var.type}"
+            )
+        params.append((var_name, var.valueReference, var.type, value))
+    return tuple(params)
+
+
+def _inputs(name: str, model, values: Mapping[str, Value], sources: Mapping[Tuple[str, str], Tuple[str, str]],
+            index: Mapping[str, int]) -> Tuple[Tuple[int, ...], Tuple[int, ...]]:
+    """``(input_vrs, input_sources)`` of component ``name``: its connected inputs and the index of
+    each one's source in the output array; an unconnected input must have a value in ``values``."""
+    input_vrs, input_sources = [], []
+    for var in model.modelVariables:
+        if var.causality != "input" or var.type == "Clock":  # input clocks are the master's (clocks.py)
+            continue
+        if (name, var.name) in sources:
+            input_vrs.append(var.valueReference)
+            input_sources.append(index["%s.%s" % sources[(name, var.name)]])
+        elif var.name not in values:
+            raise SystemDefinitionError(
+                f"input {name}.{var.name} is not connected: connect it, or give it a value in the "
+                f"component's parameter bindings (or --start-values {name}.{var.name} VALUE)"
+            )
+    return tuple(input_vrs), tuple(input_sources)
