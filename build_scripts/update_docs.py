@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from another directory
     sys.path.insert(0, str(ROOT))
 
-from hpdob_fmu.fmus.pythonfmu import runtime_constant  # noqa: E402
+from hpdob_fmu.fmus.runtime import runtime_constant  # noqa: E402
 from hpdob_fmu.core import fmu_variables  # noqa: E402
 
 
@@ -35,7 +35,7 @@ class Block(NamedTuple):
 
 
 class Constant(NamedTuple):
-    source: str  # "package.module:NAME" (imported) or "fmu_src:NAME" (read from the FMU runtime's source)
+    source: str  # "package.module:NAME" or "fmu_src:NAME" (the FMU runtime's fmu_src/timing.py), imported
     meaning: str
 
 

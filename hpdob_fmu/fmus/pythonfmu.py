@@ -51,7 +51,9 @@ from .. import __version__
 from ..atomic import replaced_when_complete
 from ..core import fmu_variables
 from ..core.errors import UsageError
+from .documentation import page as documentation_page
 from .references import add_references
+from .runtime import FMU_SRC
 
 FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
@@ -60,18 +62,6 @@ ROOT = Path(__file__).resolve().parents[2]
 CORE_DIR = Path(__file__).resolve().parents[1] / "core"
 
 
-def _fmu_src_dir() -> Path:
-    """The folder of the FMU sources: the package ``hpdob_fmu.fmu_src`` (``fmu_src/`` mapped into the
-    package by ``setup.py``: the checkout's folder in an editable install, a copy in a wheel), or
-    the checkout's ``fmu_src/`` when this package runs uninstalled from a source tree."""
-    try:
-        from .. import fmu_src
-    except ImportError:
-        return ROOT / "fmu_src"
-    return Path(fmu_src.__file__).resolve().parent
-
-
-FMU_SRC = _fmu_src_dir()
 DEFAULT_DEST = Path("fmus")
 PLACEHOLDER = "_hpdob_bundle"
 _PLACEHOLDER_IMPORT = re.compile(rf"^(\s*(?:from|import)\s+){PLACEHOLDER}\b", re.MULTILINE)
@@ -320,69 +310,20 @@ def model_description(xml: bytes, declaration: fmu_variables.FmuDeclaration, bun
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode").encode() + b"\n"
 
 
-def runtime_constant(name: str):
-    """The literal assigned to module-level ``name`` in the FMU runtime's sources (``fmu_src/``;
-    the tolerances are in ``fmu_src/timing.py``).
-
-    Read from the source (exactly one assignment must exist) rather than imported, so that it works
-    from an uninstalled checkout too; the documentation quotes the value the FMUs use, not a copy.
-    """
-    found = []
-    for path in sorted(FMU_SRC.rglob("*.py")):
-        for node in ast.parse(path.read_text()).body:
-            if isinstance(node, (ast.Assign, ast.AnnAssign)):
-                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-                if any(isinstance(t, ast.Name) and t.id == name for t in targets):
-                    found.append(node.value)
-    if len(found) != 1:
-        raise LookupError(f"{name} is assigned {len(found)} times under fmu_src/, expected once")
-    return ast.literal_eval(found[0])
-
-
-def _timing(fixed_step: bool) -> str:
-    if not fixed_step:
-        return "Continuous: any positive communication step, contiguous in time; outputs change only in doStep."
-    return ("Fixed-step discrete: one doStep is one sample; the communication step must be Ts (within "
-            f"a relative {runtime_constant('STEP_RTOL'):g}) and the communication points t_start + k Ts, "
-            "k = 0, 1, 2, ... in order (with fmpy: <code>--output-interval Ts</code>; a bare "
-            "<code>fmpy simulate</code> runs at Ts). Outputs change only in doStep.")
-
-
-def documentation_html(declaration: fmu_variables.FmuDeclaration) -> str:
-    """``documentation/index.html``: summary, variables table, equations, timing and errors."""
-    esc = html.escape
-    rows = "\n".join(
-        f"<tr><td><code>{esc(v.name)}</code></td><td>{v.causality}</td><td>{v.type}</td>"
-        f"<td>{'' if v.causality == 'output' else esc(str(v.start))}</td><td>{esc(v.unit)}</td>"
-        f"<td>{esc(fmu_variables.bound_text(v))}</td><td>{esc(v.description)}</td></tr>"
-        for v in declaration.variables
-    )
-    return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{esc(declaration.name)}</title>
-<style>body{{font-family:sans-serif;max-width:60em;margin:auto}}td,th{{border:1px solid #ccc;padding:2px 6px}}
-table{{border-collapse:collapse}}</style></head><body>
-<h1>{esc(declaration.name)}</h1>
-<p>{esc(declaration.description)}. hpdob-fmu {esc(__version__)}, FMI 2.0 Co-Simulation built with
-PythonFMU; runs on any Python 3 interpreter with the standard library only.</p>
-<h2>Variables</h2>
-<table><tr><th>name</th><th>causality</th><th>type</th><th>start</th><th>unit</th><th>bounds</th>
-<th>description</th></tr>
-{rows}
-</table>
-<h2>Equations</h2>
-<pre>{esc(declaration.equations)}</pre>
-<h2>Timing and errors</h2>
-<p>{_timing(declaration.fixed_step)}</p>
-<p>Parameters are checked at fmi2ExitInitializationMode; a violation returns fmi2Fatal (PythonFMU maps
+_INTRO = ("<p>{summary}. hpdob-fmu {version}, FMI 2.0 Co-Simulation built with\n"
+          "PythonFMU; runs on any Python 3 interpreter with the standard library only.</p>")
+_ERRORS = """<p>Parameters are checked at fmi2ExitInitializationMode; a violation returns fmi2Fatal (PythonFMU maps
 every Python exception to it) with a message naming the parameter, its value and the bound. A refused
 doStep (wrong step, skipped or repeated sample, NaN/Inf input) returns fmi2Discard, leaves the state
 unchanged and logs the reason with status fmi2Error. PythonFMU forwards log messages only with debug
 logging on (<code>fmpy simulate --debug-logging</code>); they also go to the Python logger
-<code>hpdob_fmu.fmu</code>.</p>
-<p>FMU state (get/set/serialize) covers every variable and all internal state; fmi2Reset is supported;
-instances in one process are independent.</p>
-</body></html>
-"""
+<code>hpdob_fmu.fmu</code>.</p>"""
+
+
+def documentation_html(declaration: fmu_variables.FmuDeclaration) -> str:
+    """``documentation/index.html`` (:mod:`.documentation`) with this flavour's intro and errors."""
+    intro = _INTRO.format(summary=html.escape(declaration.description), version=html.escape(__version__))
+    return documentation_page(declaration, intro, _ERRORS)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -3,7 +3,7 @@ variables, value references, units, bounds, starts, documentation and structure 
 XML element for element; FMI 3.0: the same facts in its vocabulary), from the one declaration."""
 
 import re
-import shutil
+import types
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -11,7 +11,9 @@ import pytest
 
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS
+from hpdob_fmu.core.errors import UsageError
 from hpdob_fmu.fmus.native import codegen
+from hpdob_fmu.fmus.runtime import FMU_SRC
 
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
@@ -115,7 +117,7 @@ def test_token_changes_with_any_source(tmp_path):
 
 
 def test_timing_header_carries_the_pythonfmu_flavour_s_constants(native_paths):
-    text = "\n".join(p.read_text() for p in sorted(codegen.PYTHON_FMU_SRC.rglob("*.py")))
+    text = "\n".join(p.read_text() for p in sorted(FMU_SRC.rglob("*.py")))
     with zipfile.ZipFile(native_paths[2]["ServoPlant"]) as fmu:
         header = fmu.read("sources/hpdob_timing.h").decode()
     for name in ("STEP_RTOL", "GRID_TOLERANCE", "TIME_RTOL"):
@@ -136,9 +138,8 @@ def test_variable_table_has_every_declared_variable_in_order(native_paths):
     assert (messages["n_substeps"], messages["J"], messages["q0"]) == ("must satisfy 1 <= n_substeps <= 10000", "must be > 0", "")
 
 
-def test_missing_timing_constant_is_reported(tmp_path):
-    source = tmp_path / "plumbing.py"
-    shutil.copyfile(codegen.PYTHON_FMU_SRC / "plumbing.py", source)
-    source.write_text(re.sub(r"^TIME_RTOL = .*$", "", source.read_text(), flags=re.M))
-    with pytest.raises(Exception, match="TIME_RTOL"):
-        codegen.timing_constants([source])
+def test_missing_timing_constant_is_reported():
+    timing = types.ModuleType("timing_without_time_rtol")
+    timing.STEP_RTOL, timing.GRID_TOLERANCE = 1e-6, 1e-3
+    with pytest.raises(UsageError, match=r"\['TIME_RTOL'\] not defined by timing_without_time_rtol"):
+        codegen.timing_constants(timing)

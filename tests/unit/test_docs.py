@@ -97,7 +97,7 @@ def test_an_edited_block_is_seen_as_stale():
 
 
 def test_a_missing_runtime_constant_is_an_error():
-    with pytest.raises(LookupError, match="NO_SUCH_CONSTANT is assigned 0 times"):
+    with pytest.raises(LookupError, match="defines no constant NO_SUCH_CONSTANT"):
         update_docs.runtime_constant("NO_SUCH_CONSTANT")
 
 

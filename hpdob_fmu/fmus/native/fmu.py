@@ -9,16 +9,16 @@ For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
 2. **Binaries.** :func:`.toolchain.compile_binary` for each target triple (default: this machine's;
    zig cross-compiles the others), against fmpy's headers, into ``binaries/<platform>/``.
 3. **Description.** ``modelDescription.xml`` (:mod:`.model_description`), FMI 3.0 also
-   ``sources/buildDescription.xml``; ``documentation/index.html`` from the PythonFMU flavour's
-   generator with the native flavour's facts.
+   ``sources/buildDescription.xml``; ``documentation/index.html`` (:mod:`..documentation`, from the
+   declaration and the timing constants) with the native flavour's paragraphs.
 4. **References**: ``extra/org.fmi-standard.fmi-ls-ref/`` (:func:`..references.add_references`,
    the step every flavour shares).
 """
 
 from __future__ import annotations
 
+import html
 import os
-import re
 import shutil
 import tempfile
 import zipfile
@@ -26,15 +26,16 @@ from pathlib import Path
 from typing import Iterable, List, Optional, Sequence
 
 from ... import __version__
-from ..pythonfmu import documentation_html
+from ..documentation import page as documentation_page
 from ..references import add_references
+from ..runtime import FMU_SRC
 from ...core import fmu_variables
 from ...core.errors import UsageError
 from . import codegen
 from . import model_description
 from . import toolchain
 
-NATIVE_SRC = codegen.PYTHON_FMU_SRC / "native"
+NATIVE_SRC = FMU_SRC / "native"
 MODEL_LIBRARY_DIR = NATIVE_SRC / "model_library"
 FMI_DIR = NATIVE_SRC / "fmi"
 FMU_GLUE_DIR = NATIVE_SRC / "fmus"
@@ -47,7 +48,7 @@ def source_files(name: str, fmi_version: int) -> List[Path]:
         raise UsageError(f"--fmi-version must be one of {FMI_VERSIONS}, not {fmi_version!r}")
     glue = FMU_GLUE_DIR / f"{name}.c"
     if not glue.is_file():
-        raise UsageError(f"no native glue {glue.relative_to(codegen.PYTHON_FMU_SRC)} for FMU {name!r}")
+        raise UsageError(f"no native glue {glue.relative_to(FMU_SRC)} for FMU {name!r}")
     files = sorted(MODEL_LIBRARY_DIR.glob("*.[ch]"))
     files += [FMI_DIR / "hpdob_instance.h", FMI_DIR / "hpdob_instance.c", FMI_DIR / f"hpdob_fmi{fmi_version}.c"]
     files += sorted(FMU_GLUE_DIR.glob("*.h")) + [glue]
@@ -91,19 +92,12 @@ _CLOCKED_INTRO = (
 
 
 def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int, clocked: bool = False) -> str:
-    """``documentation/index.html``: the PythonFMU flavour's page with the native flavour's facts."""
-    page = documentation_html(declaration)
-    intro = _NATIVE_INTRO.format(summary=declaration.description, version=__version__, fmi=f"{fmi_version}.0")
+    """``documentation/index.html`` (:mod:`..documentation`) with the native flavour's intro and errors."""
+    intro = _NATIVE_INTRO.format(summary=html.escape(declaration.description), version=html.escape(__version__),
+                                 fmi=f"{fmi_version}.0")
     if clocked:
         intro = intro[:-len("</p>")] + _CLOCKED_INTRO
-    page, found_intro = re.subn(r"<p>[^<]*hpdob-fmu [^<]*PythonFMU.*?</p>", lambda _: intro, page, count=1,
-                                flags=re.S)
-    page, found_errors = re.subn(r"<p>Parameters are checked.*?</p>\s*<p>PythonFMU[^<]*.*?</p>"
-                                 r"|<p>Parameters are checked.*?</p>",
-                                 lambda _: _NATIVE_ERRORS.format(v=fmi_version), page, count=1, flags=re.S)
-    if not (found_intro and found_errors):
-        raise UsageError("hpdob_fmu.fmus.pythonfmu.documentation_html changed: update hpdob_fmu.fmus.native.fmu.documentation")
-    return page
+    return documentation_page(declaration, intro, _NATIVE_ERRORS.format(v=fmi_version))
 
 
 def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional[str],
