@@ -101,19 +101,19 @@ static HpdobInstance *enter(fmi2Component c, Function f, const char *name) {
     HpdobInstance *instance = (HpdobInstance *)c;
     char states[128];
     if (!instance) return NULL;
-    if (!(allowed[f] & instance->clock.state)) {
+    if (!(allowed[f] & instance->progress.state)) {
         allowed_states(allowed[f], states, sizeof states);
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is not allowed in state %s (FMI 2.0 Co-Simulation state "
                   "machine: only in %s)", instance->model->name, instance->instance_name, name,
-                  state_name(instance->clock.state), states);
-        instance->clock.state = HPDOB_ERROR;
+                  state_name(instance->progress.state), states);
+        instance->progress.state = HPDOB_ERROR;
         return NULL;
     }
     return instance;
 }
 
 static fmi2Status fail(HpdobInstance *instance) {
-    instance->clock.state = HPDOB_ERROR;
+    instance->progress.state = HPDOB_ERROR;
     return fmi2Error;
 }
 
@@ -183,20 +183,20 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     ENTER(EnterInitializationMode);
-    instance->clock.state = HPDOB_INITIALIZATION_MODE;
+    instance->progress.state = HPDOB_INITIALIZATION_MODE;
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     ENTER(ExitInitializationMode);
     if (hpdob_exit_initialization(instance, "fmi2ExitInitializationMode")) return fail(instance);
-    instance->clock.state = HPDOB_STEP_COMPLETE;
+    instance->progress.state = HPDOB_STEP_COMPLETE;
     return fmi2OK;
 }
 
 fmi2Status fmi2Terminate(fmi2Component c) {
     ENTER(Terminate);
-    instance->clock.state = HPDOB_TERMINATED;
+    instance->progress.state = HPDOB_TERMINATED;
     return fmi2OK;
 }
 
@@ -369,7 +369,7 @@ fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *
         return fail(instance);
     }
     if (s != fmi2LastSuccessfulTime) return no_status(instance, "fmi2GetRealStatus", (int)s);
-    *value = instance->clock.last_successful_time;
+    *value = instance->progress.last_successful_time;
     return fmi2OK;
 }
 

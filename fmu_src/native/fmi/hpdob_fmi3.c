@@ -86,17 +86,17 @@ static void log_to_importer(HpdobInstance *instance, HpdobLogLevel level, const 
 }
 
 static fmi3Status fail(HpdobInstance *instance) {
-    instance->clock.state = HPDOB_ERROR;
+    instance->progress.state = HPDOB_ERROR;
     return fmi3Error;
 }
 
 static HpdobInstance *enter(fmi3Instance c, Function f, const char *name) {
     HpdobInstance *instance = (HpdobInstance *)c;
     if (!instance) return NULL;
-    if (!(allowed[f] & instance->clock.state)) {
+    if (!(allowed[f] & instance->progress.state)) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is not allowed in state %s (FMI 3.0 Co-Simulation state "
-                  "machine)", instance->model->name, instance->instance_name, name, state_name(instance->clock.state));
-        instance->clock.state = HPDOB_ERROR;
+                  "machine)", instance->model->name, instance->instance_name, name, state_name(instance->progress.state));
+        instance->progress.state = HPDOB_ERROR;
         return NULL;
     }
     return instance;
@@ -211,8 +211,8 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
     (void)toleranceDefined, (void)tolerance;
     if (hpdob_setup_experiment(instance, "fmi3EnterInitializationMode", startTime, stopTimeDefined, stopTime))
         return fail(instance);
-    instance->clock.last_successful_time = startTime;
-    instance->clock.state = HPDOB_INITIALIZATION_MODE;
+    instance->progress.last_successful_time = startTime;
+    instance->progress.state = HPDOB_INITIALIZATION_MODE;
     return fmi3OK;
 }
 
@@ -220,7 +220,7 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     ENTER(ExitInitializationMode, "fmi3ExitInitializationMode");
     if (hpdob_exit_initialization(instance, "fmi3ExitInitializationMode")) return fail(instance);
     /* clocked (eventModeUsed): Event Mode at the start time, where the tick of sample 0 is due */
-    instance->clock.state = instance->scheduled ? HPDOB_CLOCK_ACTIVATION_MODE
+    instance->progress.state = instance->scheduled ? HPDOB_CLOCK_ACTIVATION_MODE
                             : instance->model->clocked ? HPDOB_EVENT_MODE : HPDOB_STEP_COMPLETE;
     return fmi3OK;
 }
@@ -234,14 +234,14 @@ fmi3Status fmi3EnterEventMode(fmi3Instance c) {
     CLOCKED_ONLY("fmi3EnterEventMode");
     {
         ENTER(EnterEventMode, "fmi3EnterEventMode");
-        instance->clock.state = HPDOB_EVENT_MODE;
+        instance->progress.state = HPDOB_EVENT_MODE;
         return fmi3OK;
     }
 }
 
 fmi3Status fmi3Terminate(fmi3Instance c) {
     ENTER(Terminate, "fmi3Terminate");
-    instance->clock.state = HPDOB_TERMINATED;
+    instance->progress.state = HPDOB_TERMINATED;
     return fmi3OK;
 }
 
@@ -296,7 +296,7 @@ static fmi3Status no_such_type(fmi3Instance c, Function f, const char *name, con
 /* Clocked: a get of an output while the tick is active takes the sample first (once per input set). */
 static int take_active_tick(HpdobInstance *instance, const char *name, const fmi3ValueReference vr[], size_t nvr) {
     size_t i;
-    if (!instance->clock.tick_active || instance->clock.tick_computed) return 0;
+    if (!instance->progress.tick_active || instance->progress.tick_computed) return 0;
     for (i = 0; i < nvr; i++) {
         const HpdobVariable *v = hpdob_variable(instance, vr[i]);
         if (v && v->causality == HPDOB_OUTPUT) return hpdob_tick_compute(instance, name);
@@ -314,7 +314,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
         return fail(instance);
     current = hpdob_visible_values(instance);
     for (i = 0; i < nvr; i++)
-        values[i] = vr[i] == instance->model->n_variables ? instance->clock.last_successful_time : current[vr[i]];
+        values[i] = vr[i] == instance->model->n_variables ? instance->progress.last_successful_time : current[vr[i]];
     return fmi3OK;
 }
 
@@ -342,7 +342,7 @@ fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     ENTER(Set, "fmi3SetFloat64");
     if (check_values(instance, "fmi3SetFloat64", HPDOB_REAL, vr, nvr, values, nValues, 1)) return fail(instance);
     for (i = 0; i < nvr; i++) instance->values[vr[i]] = values[i];
-    if (nvr > 0) instance->clock.tick_computed = 0;  /* an active tick is taken again with these inputs */
+    if (nvr > 0) instance->progress.tick_computed = 0;  /* an active tick is taken again with these inputs */
     return fmi3OK;
 }
 
@@ -444,12 +444,12 @@ fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nv
         if (check_clock_references(instance, "fmi3SetClock", vr, nvr, values)) return fail(instance);
         for (i = 0; i < nvr; i++) {
             if (!values[i]) {  /* deactivated before fmi3UpdateDiscreteStates: the sample is not taken */
-                instance->clock.tick_active = 0;
-                instance->clock.tick_computed = 0;
-            } else if (!instance->clock.tick_active) {
+                instance->progress.tick_active = 0;
+                instance->progress.tick_computed = 0;
+            } else if (!instance->progress.tick_active) {
                 if (hpdob_tick_check(instance, "fmi3SetClock")) return fail(instance);
-                instance->clock.tick_active = 1;
-                instance->clock.tick_computed = 0;
+                instance->progress.tick_active = 1;
+                instance->progress.tick_computed = 0;
             }
         }
         return fmi3OK;
@@ -522,7 +522,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
     *eventHandlingNeeded = fmi3False;
     *terminateSimulation = fmi3False;  /* the FMU never ends the simulation by itself */
     *earlyReturn = fmi3False;
-    *lastSuccessfulTime = instance->clock.last_successful_time;
+    *lastSuccessfulTime = instance->progress.last_successful_time;
     return refused ? fail(instance) : fmi3OK;
 }
 
@@ -531,15 +531,15 @@ fmi3Status fmi3EnterStepMode(fmi3Instance c) {
         return not_provided(c, "fmi3EnterStepMode", "no Event Mode: fmi3ExitInitializationMode enters Step Mode");
     {
         ENTER(EnterStepMode, "fmi3EnterStepMode");
-        if (instance->clock.tick_active) {
+        if (instance->progress.tick_active) {
             char t[32];
             hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': fmi3EnterStepMode with the clock tick of t = %s s (sample "
                       "%lld) active: call fmi3UpdateDiscreteStates first, which commits it", instance->model->name,
-                      instance->instance_name, hpdob_repr(instance->clock.time, t),
-                      (long long)instance->clock.next_sample);
+                      instance->instance_name, hpdob_repr(instance->progress.time, t),
+                      (long long)instance->progress.next_sample);
             return fail(instance);
         }
-        instance->clock.state = HPDOB_STEP_COMPLETE;
+        instance->progress.state = HPDOB_STEP_COMPLETE;
         return fmi3OK;
     }
 }
@@ -636,7 +636,7 @@ fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) {
     CLOCKED_ONLY("fmi3EvaluateDiscreteStates");
     {
         ENTER(EvaluateDiscreteStates, "fmi3EvaluateDiscreteStates");  /* takes an active tick, commits nothing */
-        if (instance->clock.tick_active && hpdob_tick_compute(instance, "fmi3EvaluateDiscreteStates"))
+        if (instance->progress.tick_active && hpdob_tick_compute(instance, "fmi3EvaluateDiscreteStates"))
             return fail(instance);
         return fmi3OK;
     }
@@ -653,7 +653,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
             hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3UpdateDiscreteStates: no output argument may be NULL");
             return fail(instance);
         }
-        if (instance->clock.tick_active) {  /* commit the tick: sample counter, observer/controller state */
+        if (instance->progress.tick_active) {  /* commit the tick: sample counter, observer/controller state */
             if (hpdob_tick_compute(instance, "fmi3UpdateDiscreteStates")) return fail(instance);
             hpdob_tick_commit(instance);
         }
@@ -712,20 +712,20 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockRe
         ENTER(ActivateModelPartition, "fmi3ActivateModelPartition");
         if (check_clock_references(instance, "fmi3ActivateModelPartition", &clockReference, 1, &activationTime))
             return fail(instance);
-        before = instance->clock.time;  /* the activation time is the time: the tick due there, or refused */
-        instance->clock.time = activationTime;
+        before = instance->progress.time;  /* the activation time is the time: the tick due there, or refused */
+        instance->progress.time = activationTime;
         if (hpdob_tick_check(instance, "fmi3ActivateModelPartition")) {
-            instance->clock.time = before;
+            instance->progress.time = before;
             return fail(instance);
         }
-        instance->clock.tick_active = 1;
+        instance->progress.tick_active = 1;
         if (hpdob_tick_compute(instance, "fmi3ActivateModelPartition")) {
-            instance->clock.tick_active = 0;
-            instance->clock.time = before;
+            instance->progress.tick_active = 0;
+            instance->progress.time = before;
             return fail(instance);
         }
         hpdob_tick_commit(instance);
-        instance->clock.last_successful_time = activationTime;
+        instance->progress.last_successful_time = activationTime;
         return fmi3OK;
     }
 }

@@ -1,9 +1,12 @@
 /* The instance core: variables, parameter checks, timing policies, commit-or-refuse stepping and
  * FMU state blobs, shared by the FMI 2.0 and 3.0 layers (see hpdob_instance.h).
  *
- * The timing checks and every message mirror the PythonFMU flavour (fmu_src/plumbing.py:
- * FixedStepSlave / ContinuousSlave.check_communication, HpdobSlave.do_step), with the tolerances
- * generated from its Python constants into hpdob_timing.h.
+ * Timing: a fixed-step FMU takes one sample of period Ts per doStep, at t_start + k Ts, k counted
+ * as an integer; a continuous FMU takes any positive step that continues the last one.  The
+ * tolerances (HPDOB_STEP_RTOL, HPDOB_GRID_TOLERANCE, HPDOB_TIME_RTOL) are generated into
+ * hpdob_timing.h from the project's one copy of them (fmu_src/timing.py), and every message has
+ * the wording of the Python flavour's (fmu_src/plumbing.py, fmu_src/timing.py), so both flavours
+ * accept, refuse and explain the same steps.
  */
 #include "hpdob_instance.h"
 
@@ -21,7 +24,8 @@ const char *const hpdob_log_categories[HPDOB_N_CATEGORIES] = {
 
 #define HPDOB_MESSAGE_SIZE 1024
 
-/* The value of variable v in Python's wording: repr of a float, an int, true/false. */
+/* The value of variable v as the messages write it: a Real in shortest round-trip form, an Integer
+ * as a whole number, a Boolean as True/False. */
 static const char *value_text(const HpdobVariable *v, double x, char buffer[32]) {
     if (v->type == HPDOB_INTEGER && isfinite(x)) {
         snprintf(buffer, 32, "%.0f", x);
@@ -37,8 +41,8 @@ static void set_start_values(HpdobInstance *instance) {
     size_t i;
     for (i = 0; i < instance->model->n_variables; i++) instance->values[i] = instance->model->variables[i].start;
     memset(instance->data, 0, instance->model->data_size);
-    memset(&instance->clock, 0, sizeof instance->clock);
-    instance->clock.state = HPDOB_INSTANTIATED;
+    memset(&instance->progress, 0, sizeof instance->progress);
+    instance->progress.state = HPDOB_INSTANTIATED;
 }
 
 HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on) {
@@ -162,15 +166,15 @@ int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType 
         if (check_reference(instance, function, type, vr[i])) return 1;
         v = hpdob_variable(instance, vr[i]);
         if (setting && (v->causality == HPDOB_OUTPUT ||
-                        (v->causality == HPDOB_PARAMETER && instance->clock.state != HPDOB_INSTANTIATED &&
-                         instance->clock.state != HPDOB_INITIALIZATION_MODE))) {
+                        (v->causality == HPDOB_PARAMETER && instance->progress.state != HPDOB_INSTANTIATED &&
+                         instance->progress.state != HPDOB_INITIALIZATION_MODE))) {
             hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s (%s) cannot be set now%s", function, v->name,
                       causality_names[v->causality],
                       v->causality == HPDOB_OUTPUT ? "" : " (a fixed parameter: only before ExitInitializationMode)");
             return 1;
         }
         if (setting && instance->model->clocked && v->causality == HPDOB_INPUT &&
-            instance->clock.state == HPDOB_STEP_COMPLETE) {
+            instance->progress.state == HPDOB_STEP_COMPLETE) {
             hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s (input, clocked by tick) cannot be set in Step Mode: set "
                       "it in Event Mode before or while the clock tick is active", function, v->name);
             return 1;
@@ -211,7 +215,7 @@ static int check_parameters(HpdobInstance *instance, const char *function) {
     return 0;
 }
 
-/* The first non-finite input or output, in plumbing's wording ("input q = nan is not finite"). */
+/* The first non-finite input or output, as "input q = nan is not finite". */
 static int check_finite(HpdobInstance *instance, const double *values, HpdobCausality causality, char *text,
                         size_t size) {
     size_t i;
@@ -241,9 +245,9 @@ int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double
                   has_stop_time ? hpdob_repr(stop_time, stop) : "None");
         return 1;
     }
-    instance->clock.start_time = start_time;
-    instance->clock.has_stop_time = has_stop_time != 0;
-    instance->clock.stop_time = has_stop_time ? stop_time : 0.0;
+    instance->progress.start_time = start_time;
+    instance->progress.has_stop_time = has_stop_time != 0;
+    instance->progress.stop_time = has_stop_time ? stop_time : 0.0;
     return 0;
 }
 
@@ -268,7 +272,7 @@ int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
     memset(data, 0, model->data_size);
     if (model->setup(values, data, &why) != HPDOB_OK ||
         check_inputs(instance, values, why.text, sizeof why.text) ||
-        model->initial(values, instance->clock.start_time, data, &why) != HPDOB_OK ||
+        model->initial(values, instance->progress.start_time, data, &why) != HPDOB_OK ||
         check_outputs(instance, values, why.text, sizeof why.text)) {
         snprintf(text, sizeof text, "%s", why.text);
         log_prefixed(instance, function, text);
@@ -278,17 +282,17 @@ int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
     instance->next_data = instance->data;
     instance->values = values;
     instance->data = data;
-    instance->clock.initialized = 1;
-    instance->clock.next_sample = 0;
-    instance->clock.time = instance->clock.start_time;
-    instance->clock.last_successful_time = instance->clock.start_time;
+    instance->progress.initialized = 1;
+    instance->progress.next_sample = 0;
+    instance->progress.time = instance->progress.start_time;
+    instance->progress.last_successful_time = instance->progress.start_time;
     return 0;
 }
 
-/* ---- timing policies (plumbing.FixedStepSlave / ContinuousSlave.check_communication) -------------- */
+/* ---- timing policies: the sample grid of a fixed-step FMU, contiguous steps of a continuous one ----- */
 
 static int check_fixed_step(const HpdobInstance *instance, double t, double h, char *text, size_t size) {
-    const HpdobClock *c = &instance->clock;
+    const HpdobProgress *c = &instance->progress;
     double Ts = instance->values[instance->model->ts_vr];
     double elapsed = t - c->start_time, samples = elapsed / Ts, n;
     int64_t k = c->next_sample;
@@ -299,7 +303,7 @@ static int check_fixed_step(const HpdobInstance *instance, double t, double h, c
                  hpdob_repr(Ts, b), instance->model->name, b);
         return 1;
     }
-    n = isfinite(samples) ? nearbyint(samples) : NAN;  /* round half to even, as Python's round() */
+    n = isfinite(samples) ? nearbyint(samples) : NAN;  /* nearest sample, ties to even */
     if (!(n == (double)k) || fabs(elapsed - n * Ts) > HPDOB_GRID_TOLERANCE * Ts) {
         char start[32], expected[32];
         snprintf(text, size, "communication point t = %s s is not the next sample: expected sample %lld at t = %s s "
@@ -324,7 +328,7 @@ static int check_fixed_step(const HpdobInstance *instance, double t, double h, c
 }
 
 static int check_continuous(const HpdobInstance *instance, double t, double h, char *text, size_t size) {
-    const HpdobClock *c = &instance->clock;
+    const HpdobProgress *c = &instance->progress;
     char a[32], b[32];
     if (!(isfinite(h) && h > 0.0)) {
         snprintf(text, size, "step size h = %s s must be finite and > 0", hpdob_repr(h, a));
@@ -366,12 +370,12 @@ static void commit_step(HpdobInstance *instance) {  /* swap the buffers */
     instance->next_data = instance->data;
     instance->values = values;
     instance->data = data;
-    instance->clock.next_sample += 1;
+    instance->progress.next_sample += 1;
 }
 
 /* A clocked FMU's doStep: contiguous, and not past the next tick that is due. */
 static int check_clocked_step(const HpdobInstance *instance, double t, double h, char *text, size_t size) {
-    const HpdobClock *c = &instance->clock;
+    const HpdobProgress *c = &instance->progress;
     double Ts = instance->values[instance->model->ts_vr];
     double next_tick = c->start_time + (double)c->next_sample * Ts;
     char a[32], b[32];
@@ -392,18 +396,18 @@ int hpdob_do_step(HpdobInstance *instance, double t, double h) {
     why.text[0] = '\0';
     if (model->clocked) {  /* time only: the samples are taken at the ticks */
         if (check_clocked_step(instance, t, h, why.text, sizeof why.text)) goto refuse;
-        instance->clock.time = t + h;
-        instance->clock.last_successful_time = t + h;
+        instance->progress.time = t + h;
+        instance->progress.last_successful_time = t + h;
         return 0;
     }
     if ((model->fixed_step ? check_fixed_step(instance, t, h, why.text, sizeof why.text)
                            : check_continuous(instance, t, h, why.text, sizeof why.text)) ||
-        compute_step(instance, instance->clock.next_sample, t, h, &why)) {
+        compute_step(instance, instance->progress.next_sample, t, h, &why)) {
         goto refuse;
     }
     commit_step(instance);
-    instance->clock.time = t + h;
-    instance->clock.last_successful_time = t + h;
+    instance->progress.time = t + h;
+    instance->progress.last_successful_time = t + h;
     return 0;
 refuse:
     hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': doStep(t = %s s, h = %s s) refused, state unchanged: %s",
@@ -414,7 +418,7 @@ refuse:
 /* ---- clock ticks (clocked FMUs, FMI 3.0 Event Mode) ----------------------------------------------- */
 
 int hpdob_tick_check(HpdobInstance *instance, const char *function) {
-    const HpdobClock *c = &instance->clock;
+    const HpdobProgress *c = &instance->progress;
     double Ts = instance->values[instance->model->ts_vr];
     double elapsed = c->time - c->start_time, samples = elapsed / Ts, n;
     int64_t k = c->next_sample;
@@ -439,33 +443,33 @@ int hpdob_tick_check(HpdobInstance *instance, const char *function) {
 int hpdob_tick_compute(HpdobInstance *instance, const char *function) {
     HpdobReason why;
     char t[32];
-    if (instance->clock.tick_computed) return 0;
+    if (instance->progress.tick_computed) return 0;
     why.text[0] = '\0';
-    if (compute_step(instance, instance->clock.next_sample, instance->clock.time,
+    if (compute_step(instance, instance->progress.next_sample, instance->progress.time,
                      instance->values[instance->model->ts_vr], &why)) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': the tick at t = %s s (sample %lld) refused in %s, state "
-                  "unchanged: %s", instance->model->name, instance->instance_name, hpdob_repr(instance->clock.time, t),
-                  (long long)instance->clock.next_sample, function, why.text);
+                  "unchanged: %s", instance->model->name, instance->instance_name, hpdob_repr(instance->progress.time, t),
+                  (long long)instance->progress.next_sample, function, why.text);
         return 1;
     }
-    instance->clock.tick_computed = 1;
+    instance->progress.tick_computed = 1;
     return 0;
 }
 
 void hpdob_tick_commit(HpdobInstance *instance) {
     commit_step(instance);
-    instance->clock.tick_active = 0;
-    instance->clock.tick_computed = 0;
+    instance->progress.tick_active = 0;
+    instance->progress.tick_computed = 0;
 }
 
 const double *hpdob_visible_values(const HpdobInstance *instance) {
-    return instance->clock.tick_active && instance->clock.tick_computed ? instance->next_values : instance->values;
+    return instance->progress.tick_active && instance->progress.tick_computed ? instance->next_values : instance->values;
 }
 
 /* ---- FMU state ---------------------------------------------------------------------------------- */
 
 #define HPDOB_STATE_MAGIC "hpdob-fmu state"
-#define HPDOB_STATE_FORMAT 2u  /* 2: the clock holds the tick state */
+#define HPDOB_STATE_FORMAT 2u  /* 2: the progress record holds the tick state */
 
 typedef struct {
     char magic[16];
@@ -477,7 +481,7 @@ typedef struct {
 } HpdobStateHeader;
 
 size_t hpdob_state_size(const HpdobInstance *instance) {
-    return sizeof(HpdobStateHeader) + sizeof(HpdobClock) + instance->model->n_variables * sizeof(double) +
+    return sizeof(HpdobStateHeader) + sizeof(HpdobProgress) + instance->model->n_variables * sizeof(double) +
            instance->model->data_size;
 }
 
@@ -493,8 +497,8 @@ void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob) {
     strncpy(header.token, instance->model->token, sizeof header.token - 1);
     memcpy(blob, &header, sizeof header);
     blob += sizeof header;
-    memcpy(blob, &instance->clock, sizeof instance->clock);
-    blob += sizeof instance->clock;
+    memcpy(blob, &instance->progress, sizeof instance->progress);
+    blob += sizeof instance->progress;
     memcpy(blob, instance->values, n);
     memcpy(blob + n, instance->data, instance->model->data_size);
 }
@@ -533,11 +537,11 @@ int hpdob_state_check(HpdobInstance *instance, const char *function, const unsig
 void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
     size_t n = instance->model->n_variables * sizeof(double);
     blob += sizeof(HpdobStateHeader);
-    memcpy(&instance->clock, blob, sizeof instance->clock);
-    blob += sizeof instance->clock;
+    memcpy(&instance->progress, blob, sizeof instance->progress);
+    blob += sizeof instance->progress;
     memcpy(instance->values, blob, n);
     memcpy(instance->data, blob + n, instance->model->data_size);
-    instance->clock.tick_computed = 0;  /* an active tick is recomputed from the restored inputs */
+    instance->progress.tick_computed = 0;  /* an active tick is recomputed from the restored inputs */
 }
 
 /* ---- FMU state objects: the bookkeeping both layers share (a state is a malloc'd blob) ------------ */

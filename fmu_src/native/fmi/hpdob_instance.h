@@ -22,7 +22,8 @@
 typedef enum { HPDOB_REAL = 0, HPDOB_INTEGER = 1, HPDOB_BOOLEAN = 2 } HpdobType;
 typedef enum { HPDOB_PARAMETER = 0, HPDOB_INPUT = 1, HPDOB_OUTPUT = 2 } HpdobCausality;
 
-/* One row of the variable table that hpdob_fmu.native.codegen writes from the Python declaration. */
+/* One row of the variable table, generated into hpdob_variables.h (by hpdob_fmu.fmus.native.codegen
+ * from the FMU's declaration in hpdob_fmu/core/fmu_variables.py). */
 typedef struct {
     const char *name;
     unsigned int vr;            /* value reference = index into the values array */
@@ -31,7 +32,7 @@ typedef struct {
     double start;               /* parameters and inputs: the start value; outputs: value before init */
     int has_low, has_high, low_open, high_open;
     double low, high;
-    const char *bound_message;  /* "must satisfy 0 < g < 2" / "must be > 0", Python's wording */
+    const char *bound_message;  /* "must satisfy 0 < g < 2" / "must be > 0": the tail of a bound error */
 } HpdobVariable;
 
 /* States of the co-simulation state machine; each FMI layer maps its standard's states onto these. */
@@ -75,7 +76,9 @@ enum { HPDOB_CATEGORY_WARNING, HPDOB_CATEGORY_DISCARD, HPDOB_CATEGORY_ERROR, HPD
        HPDOB_CATEGORY_ALL, HPDOB_N_CATEGORIES };
 extern const char *const hpdob_log_categories[HPDOB_N_CATEGORIES];
 
-/* What an FMU state holds besides the header: all of it, memcpy'd. */
+/* Where an instance is in its life: its state-machine state, the experiment's times, the next
+ * sample and the end of the last accepted step.  An FMU state holds it besides the values and
+ * the model data: all of it, memcpy'd. */
 typedef struct {
     int state;
     int initialized;
@@ -86,7 +89,7 @@ typedef struct {
     double last_successful_time;
     int tick_active;              /* clocked: the input clock ticked at `time`, sample next_sample not committed */
     int tick_computed;            /* clocked: next_values/next_data hold that sample (cleared by input changes) */
-} HpdobClock;
+} HpdobProgress;
 
 typedef struct HpdobInstance {
     const HpdobModel *model;
@@ -98,7 +101,7 @@ typedef struct HpdobInstance {
     int logging_on;
     int scheduled;                /* FMI 3.0: instantiated for Scheduled Execution */
     int log_category[HPDOB_N_CATEGORIES];
-    HpdobClock clock;
+    HpdobProgress progress;
     double *values;               /* current values, n_variables */
     unsigned char *data;          /* current model data, data_size bytes */
     double *next_values;          /* scratch copies a doStep works on */
@@ -113,7 +116,7 @@ HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_
 void hpdob_instance_free(HpdobInstance *instance);
 void hpdob_instance_reset(HpdobInstance *instance);   /* back to Instantiated with the start values */
 
-/* Logging: printf-style message, prefixed "<model> '<instance>': " for errors as the Python flavour. */
+/* Logging: printf-style message; errors are prefixed "<model> '<instance>': ". */
 void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))
@@ -135,7 +138,7 @@ int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double
 int hpdob_exit_initialization(HpdobInstance *instance, const char *function);
 int hpdob_do_step(HpdobInstance *instance, double t, double h);   /* clocked: advances time only */
 
-/* Clocked FMUs (model->clocked), FMI 3.0 Event Mode at time clock.time.  A tick is the sample
+/* Clocked FMUs (model->clocked), FMI 3.0 Event Mode at time progress.time.  A tick is the sample
  * next_sample, taken by the same model->step as a doStep of the unclocked FMU at that time:
  * hpdob_tick_check refuses a tick off the grid t_start + k Ts, a skipped or a repeated one;
  * hpdob_tick_compute takes the sample from the current inputs into next_values/next_data (once

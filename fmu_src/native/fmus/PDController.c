@@ -1,4 +1,4 @@
-/* PDController FMU: the glue of fmu_src/PDController.py over hpdob_controller.h.
+/* PDController FMU: the hooks of HpdobModel over hpdob_controller.h (variables: hpdob_variables.h).
  *
  * Before the first doStep u = 0 (no sample taken yet) and the reference of sample 0; the doStep
  * at t_k computes u(k), q_ref(k), qd_ref(k) from the inputs set at t_k (hpdob_control).

@@ -1,4 +1,4 @@
-/* ServoPlant FMU: the glue of fmu_src/ServoPlant.py over hpdob_sampled_plant.h.
+/* ServoPlant FMU: the hooks of HpdobModel over hpdob_sampled_plant.h (variables: hpdob_variables.h).
  *
  * Continuous time: any positive, contiguous communication step [t, t + h] with u and tau_in held;
  * the noise generator is part of the data, so a refused step (which the core discards) and a

@@ -1,6 +1,6 @@
-/* The glue of the three observer FMUs (ConventionalDOb, HPDOb1, HPDOb2), the twin of
- * fmu_src/plumbing.py's ObserverSlave: included once by fmus/<Name>.c after it defined
- * HPDOB_OBSERVER_ORDER and included its generated hpdob_variables.h.
+/* The glue of the three observer FMUs (ConventionalDOb, HPDOb1, HPDOb2): the hooks of HpdobModel over
+ * hpdob_observers.h, included once by fmus/<Name>.c after it defined HPDOB_OBSERVER_ORDER and
+ * included its generated hpdob_variables.h.
  *
  * Sample 0 (the preview before the first doStep, and the first doStep itself) is
  * hpdob_observer_start with q(0), qd(0); sample k > 0 is hpdob_observer_step with q(k), qd(k) and
@@ -22,12 +22,14 @@ typedef struct {
 } ObserverData;
 
 #if HPDOB_OBSERVER_ORDER == 0
-#define OBSERVER_GAINS(values) (values)[HPDOB_VR_g], (values)[HPDOB_VR_g] /* g_p unused: Python's None */
+#define OBSERVER_GAINS(values) (values)[HPDOB_VR_g], (values)[HPDOB_VR_g] /* no predictor: g_p = g, unused */
 #else
 #define OBSERVER_GAINS(values) (values)[HPDOB_VR_g_o], (values)[HPDOB_VR_g_p]
 #endif
 
-/* plumbing._non_finite_fields: each parameter within its bounds, but e.g. Ts = 1e300 overflows. */
+/* Refuse coefficients that overflowed: each parameter within its bounds, but e.g. Ts = 1e300 overflows
+ * the discretisation.  The message names the Real parameters and the first four non-finite fields, as
+ * hpdob_fmu/core/fmu_records.py does for the Python flavour. */
 static HpdobStatus check_coefficients(const double *values, const HpdobObserverParams *p, HpdobReason *why) {
     const struct { const char *name; double value; } fields[] = {
         {"model.a11", p->model.a11}, {"model.a12", p->model.a12}, {"model.a21", p->model.a21},
@@ -67,7 +69,7 @@ static void observer_outputs(double *values, const HpdobObserverState *s) {
 #endif
 }
 
-/* Sample k of the observer (ObserverSlave.sample). */
+/* Sample k of the observer: start at k = 0, else one step with u = u(k-1). */
 static HpdobStatus observer_sample(double *values, int64_t k, ObserverData *d, HpdobReason *why) {
     HpdobStatus status;
     double q = values[HPDOB_VR_q], qd = values[HPDOB_VR_qd];

@@ -70,7 +70,7 @@ HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_r
     if (tau < T) {
         double x = tau / T;
         double x2 = x * x;
-        if (T * T == 0.0) { /* ZeroDivisionError in Python */
+        if (T * T == 0.0) { /* the blend divides by T^2, which underflowed to 0 */
             return hpdob_fail(why, HPDOB_NONFINITE_ERROR, "float division by zero");
         }
         /* s = 10x^3 - 15x^4 + 6x^5 and its derivatives with respect to tau */

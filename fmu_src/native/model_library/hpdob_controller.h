@@ -12,7 +12,7 @@ typedef struct {
     double q_set, t_track, track_amplitude, track_frequency, blend_time;
 } HpdobReferenceParams;
 
-/* Initialiser with the Python defaults of ReferenceParams() (hpdob_bounds.h). */
+/* Initialiser with the default trajectory parameters (HPDOB_DEFAULT_* of hpdob_bounds.h). */
 #define HPDOB_REFERENCE_DEFAULTS                                                                   \
     { HPDOB_DEFAULT_q_set, HPDOB_DEFAULT_t_track, HPDOB_DEFAULT_track_amplitude,                   \
       HPDOB_DEFAULT_track_frequency, HPDOB_DEFAULT_blend_time }
@@ -32,9 +32,9 @@ HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double
                                          const HpdobReferenceParams *reference, HpdobControllerParams *out,
                                          HpdobReason *why);
 
-/* reference(r, t) -> (q_ref, qd_ref, qdd_ref).  Refuses (HPDOB_NONFINITE_ERROR) where Python raises:
- * an infinite sine argument ("math domain error"), a blend_time whose square underflows to 0
- * ("float division by zero"). */
+/* reference(r, t) -> (q_ref, qd_ref, qdd_ref).  Refuses with HPDOB_NONFINITE_ERROR an infinite sine
+ * argument ("math domain error") and a blend_time whose square underflows to 0 ("float division
+ * by zero"), where no finite trajectory exists. */
 HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_ref, double *qd_ref,
                             double *qdd_ref, HpdobReason *why);
 

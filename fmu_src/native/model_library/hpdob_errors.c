@@ -11,8 +11,8 @@
 /* Shortest decimal digits of a finite x > 0 that read back to x, and its exponent: x ~ 0.DIGITS x
  * 10^decpt.  For each precision p, the correctly rounded p digits (printf) are tried, then their
  * neighbours one unit up and down: at a power of two the interval of values that read back to x is
- * wider above x than below, so the nearest p digits can miss it while the next ones hit it (Python's
- * dtoa finds those too). */
+ * wider above x than below, so the nearest p digits can miss it while the next ones hit it (a
+ * shortest-digits dtoa finds those too). */
 static void shortest_digits(double x, char digits[20], int *decpt)
 {
     char buf[48];
@@ -81,7 +81,7 @@ char *hpdob_repr(double x, char buf[HPDOB_REPR_SIZE])
     }
     shortest_digits(x, digits, &decpt);
     n = (int)strlen(digits);
-    if (decpt <= -4 || decpt > 16) { /* Python's repr: exponent form, no ".0" */
+    if (decpt <= -4 || decpt > 16) { /* exponent form, no ".0" */
         *out++ = digits[0];
         if (n > 1) {
             *out++ = '.';
@@ -213,7 +213,7 @@ HpdobStatus hpdob_check_integer(const char *name, int64_t value, HpdobBound boun
 
 HpdobStatus hpdob_check_boolean(const char *name, int value, HpdobReason *why)
 {
-    if (value != 0 && value != 1) { /* Python accepts True/False and 0/1 */
+    if (value != 0 && value != 1) { /* a Boolean is 0 or 1, nothing else */
         return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %d must be a Boolean", name, value);
     }
     return HPDOB_OK;

@@ -51,9 +51,9 @@ static HpdobStatus check_order(int order, HpdobReason *why)
 
 HpdobStatus hpdob_change_weights(int order, double weights[HPDOB_MAX_ORDER + 1], HpdobReason *why)
 {
-    /* w_j = sum_{m=1..N} (-1)^j C(m, j) / m!  (eq. 13-14).  Python sums Fractions and rounds once;
-     * here every term is an integer over N!, summed exactly (|numerator| < 2^53), then divided once:
-     * a correctly rounded quotient of the same rational, hence the same double. */
+    /* w_j = sum_{m=1..N} (-1)^j C(m, j) / m!  (eq. 13-14), rounded once: every term is an integer
+     * over N!, summed exactly (|numerator| < 2^53), then divided once, so w_j is the correctly
+     * rounded double of the exact rational sum. */
     int64_t numerators[HPDOB_MAX_ORDER + 1];
     int64_t factorial = 1; /* N! */
     int m, j;
@@ -98,14 +98,14 @@ HpdobStatus hpdob_make_observer_params(double Jn, double bn, double Ts, double g
         return status;
     }
     if (order == 0) {
-        status = hpdob_require_finite("g_p", g_p, why); /* Python's g_p=None is g_p = g_o */
+        status = hpdob_require_finite("g_p", g_p, why); /* order 0 has no predictor: g_p is not bounded */
     } else {
         status = HPDOB_CHECK_REAL(g_p, g_p, why);
     }
     if (status != HPDOB_OK) {
         return status;
     }
-    if (fabs(p.model.b1) + fabs(p.model.b2) == 0.0) { /* gain_vector: ZeroDivisionError in Python */
+    if (fabs(p.model.b1) + fabs(p.model.b2) == 0.0) { /* the gain vector divides by |b1| + |b2| */
         return hpdob_fail(why, HPDOB_NONFINITE_ERROR, "float division by zero");
     }
     p.order = order;

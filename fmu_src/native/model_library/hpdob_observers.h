@@ -25,7 +25,7 @@ typedef struct {
 } HpdobObserverParams;
 
 /* State after sample k; history[0..order-1] = tau_hat_p(k-1), ..., tau_hat_p(k-order), the rest 0.
- * For order 0, z_p, tau_hat_p, delta_hat and history are 0 (as the Python core's empty tuple). */
+ * For order 0 there is no predictor: z_p, tau_hat_p, delta_hat and history stay 0. */
 typedef struct {
     int64_t k;
     double z, z_p, tau_hat, tau_hat_p, delta_hat;
@@ -39,14 +39,13 @@ void hpdob_gain_vector(const HpdobDiscreteServo *model, double g, double *l1, do
 /* loop_coefficients: the recursion eq. (7) for gain g on model. */
 void hpdob_loop_coefficients(const HpdobDiscreteServo *model, double g, HpdobLoopCoefficients *out);
 
-/* change_weights(order), 0 <= order <= HPDOB_MAX_ORDER: the same doubles as the Python core's exact
- * Fraction sum rounded once.  Writes order + 1 weights (none for order 0) and zeros up to
+/* change_weights(order), 0 <= order <= HPDOB_MAX_ORDER: each weight the correctly rounded double of
+ * its exact rational value (eq. 13-14).  Writes order + 1 weights (none for order 0) and zeros up to
  * HPDOB_MAX_ORDER; HPDOB_PARAMETER_ERROR for an order out of range. */
 HpdobStatus hpdob_change_weights(int order, double weights[HPDOB_MAX_ORDER + 1], HpdobReason *why);
 
-/* make_observer_params(Jn, bn, Ts, g_o, g_p, order).  The Python g_p=None has no C twin: pass the
- * value; for order 0 it must be finite and is stored as is (the ConventionalDOb passes g_p = g,
- * which gives the same params as Python's None). */
+/* make_observer_params(Jn, bn, Ts, g_o, g_p, order).  g_p is always given: for order 0 (no
+ * predictor) it must only be finite and is stored as is; the ConventionalDOb passes g_p = g_o. */
 HpdobStatus hpdob_make_observer_params(double Jn, double bn, double Ts, double g_o, double g_p, int order,
                                        HpdobObserverParams *out, HpdobReason *why);
 

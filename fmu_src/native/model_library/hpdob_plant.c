@@ -13,11 +13,11 @@
 
 #include "hpdob_errors.h"
 
-#define TWO_PI (2.0 * 3.141592653589793) /* _TWO_PI = 2.0 * math.pi */
+#define TWO_PI (2.0 * 3.141592653589793) /* twice the double nearest pi (exact), the core's 2 pi */
 
 static double max_one(double x)
 {
-    return x > 1.0 ? x : 1.0; /* Python's max(1.0, x) */
+    return x > 1.0 ? x : 1.0; /* the larger of x and 1; 1 when x is NaN */
 }
 
 HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, HpdobDisturbanceParams *out,
@@ -80,8 +80,8 @@ void hpdob_make_rng(const HpdobSensorParams *s, HpdobRng *out)
     hpdob_rng_seed(out, s->seed < 0 ? (uint64_t)0 - (uint64_t)s->seed : (uint64_t)s->seed);
 }
 
-/* Coulomb + gravity + periodic part of tau_d (the terms smooth in t).  *domain_error is set where
- * Python's math.sin raises ValueError (an infinite argument); the sum is then meaningless. */
+/* Coulomb + gravity + periodic part of tau_d (the terms smooth in t).  *domain_error is set for an
+ * infinite sine argument, which has no sine; the sum is then meaningless. */
 static double smooth_terms(double coulomb, double inv_width, double gravity, double amplitude, double omega,
                            double phase, double t, double q, double qd, int *domain_error)
 {
@@ -112,7 +112,7 @@ HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, 
 }
 
 /* n_substeps RK4 sub-steps of J q'' = force - b q' - tau_smooth(t, q, q') over [t0, t0 + h].
- * Returns 0 where Python's _rk4 raises ValueError (an infinite sine argument). */
+ * Returns 0 on an infinite sine argument (the sub-step has no value), else 1. */
 static int rk4(const HpdobPlantParams *p, double t0, double h, double *q_io, double *qd_io, double force)
 {
     const HpdobDisturbanceParams *d = &p->disturbance;

@@ -20,7 +20,7 @@ typedef struct {
         step_load, step_time;
 } HpdobDisturbanceParams;
 
-/* Initialiser with the Python defaults of DisturbanceParams() (every term off; hpdob_bounds.h). */
+/* Initialiser with the default disturbance parameters (every term off; HPDOB_DEFAULT_* of hpdob_bounds.h). */
 #define HPDOB_DISTURBANCE_DEFAULTS                                                                          \
     { HPDOB_DEFAULT_coulomb, HPDOB_DEFAULT_coulomb_velocity, HPDOB_DEFAULT_gravity,                         \
       HPDOB_DEFAULT_periodic_amplitude, HPDOB_DEFAULT_periodic_frequency, HPDOB_DEFAULT_periodic_phase,     \
@@ -53,8 +53,8 @@ HpdobStatus hpdob_make_sensor_params(int64_t encoder_counts, double velocity_noi
 /* make_rng(s): random.Random(s->seed). */
 void hpdob_make_rng(const HpdobSensorParams *s, HpdobRng *out);
 
-/* disturbance_torque(d, t, q, qd, tau_in).  An infinite sine argument (q = +-inf) is refused as
- * Python's math.sin refuses it: HPDOB_NONFINITE_ERROR, "math domain error". */
+/* disturbance_torque(d, t, q, qd, tau_in).  An infinite sine argument (q = +-inf) has no sine: it is
+ * refused with HPDOB_NONFINITE_ERROR, "math domain error". */
 HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, double q, double qd,
                                      double tau_in, double *out, HpdobReason *why);
 
@@ -63,8 +63,8 @@ HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, 
 HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double q, double qd, double u,
                           double tau_in, double *q_out, double *qd_out, HpdobReason *why);
 
-/* measure(s, q, qd, rng): encoder quantisation (round half even, as Python's round(x, 0)) and
- * Gaussian velocity noise (one gauss() draw, none when velocity_noise == 0). */
+/* measure(s, q, qd, rng): encoder quantisation (to the nearest count, ties to even) and Gaussian
+ * velocity noise (one hpdob_rng_gauss draw, none when velocity_noise == 0). */
 void hpdob_measure(const HpdobSensorParams *s, double q, double qd, HpdobRng *rng, double *q_m, double *qd_m);
 
 /* nominal_disturbance: tau_dn = (Jn/J)(tau_d + b qd - u) + u - bn qd, eq. (2) corrected. */

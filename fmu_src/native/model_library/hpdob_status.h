@@ -1,7 +1,8 @@
 /* Status and reason of every model function that can refuse (mirrors hpdob_fmu/core/errors.py).
  *
- * A function that refuses returns a status other than HPDOB_OK and writes the Python core's message
- * (same wording, floats formatted as Python's repr) into why->text; why may be NULL.  On a refusal
+ * A function that refuses returns a status other than HPDOB_OK and writes a one-line message
+ * naming the quantity, its value and what was expected into why->text (floats in their shortest
+ * round-trip form, hpdob_repr: the same text as the Python core's); why may be NULL.  On a refusal
  * the outputs are untouched unless the function's comment says otherwise.
  */
 #ifndef HPDOB_STATUS_H
