@@ -23,7 +23,8 @@ class BoundInstance:
     """One instance's set-inputs, doStep and get-outputs calls, bound to the system's output buffer."""
 
     __slots__ = ("instance", "version", "c", "set_real", "do_step", "get_real", "in_vrs", "n_in", "in_values",
-                 "inputs", "out_vrs", "n_out", "output_offset", "outputs", "set_tail", "step_tail", "get_tail")
+                 "inputs", "out_vrs", "n_out", "output_offset", "outputs", "set_tail", "step_tail", "get_tail",
+                 "set_args", "get_args")
 
     def __init__(self, instance, buffer) -> None:
         plan = instance.plan
@@ -37,6 +38,10 @@ class BoundInstance:
         self.output_offset = plan.output_offset  # index of the first output in the buffer
         self.outputs = ctypes.cast(ctypes.addressof(buffer) + 8 * plan.output_offset, ctypes.POINTER(ctypes.c_double))
         self.set_tail, self.step_tail, self.get_tail = instance.set_tail, instance.step_tail, instance.get_tail
+        # the whole argument lists of the set and get calls, built once: one attribute load per call
+        # instead of five keeps the Python loop as fast as over plain tuples
+        self.set_args = (self.c, self.in_vrs, self.n_in, self.in_values, *self.set_tail)
+        self.get_args = (self.c, self.out_vrs, self.n_out, self.outputs, *self.get_tail)
 
     def set_inputs(self, buffer, t: float) -> None:
         """Gather the inputs from the output buffer and set them (``fmi2SetReal`` / ``fmi3SetFloat64``)."""
@@ -44,7 +49,7 @@ class BoundInstance:
             values = self.in_values
             for i, source in self.inputs:
                 values[i] = buffer[source]
-            status = self.set_real(self.c, self.in_vrs, self.n_in, values, *self.set_tail)
+            status = self.set_real(*self.set_args)  # (c, in_vrs, n_in, in_values, *set_tail)
             if status > 1:
                 self.instance.fail(status, self.instance.api.set_real, t)
 
@@ -57,7 +62,7 @@ class BoundInstance:
     def get_outputs(self, t: float) -> None:
         """Read the outputs into the output buffer (``fmi2GetReal`` / ``fmi3GetFloat64``); ``t``: their time."""
         if self.n_out:
-            status = self.get_real(self.c, self.out_vrs, self.n_out, self.outputs, *self.get_tail)
+            status = self.get_real(*self.get_args)  # (c, out_vrs, n_out, outputs, *get_tail)
             if status > 1:
                 self.instance.fail(status, self.instance.api.get_real, t)
 

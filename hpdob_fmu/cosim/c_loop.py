@@ -116,8 +116,8 @@ class Loop:
     def run(self, k0: int, k1: int, t0: float, h: float, points: Optional[np.ndarray], steps: Optional[np.ndarray],
             recorder) -> None:
         """Macro steps ``k0 .. k1 - 1`` (at ``points[k]`` by ``steps[k]`` if given, else ``t0 + k h``
-        by ``h``), their rows recorded into ``recorder`` (:class:`~.recorder.Recorder`), whose
-        ``rows`` also counts the rows of a chunk that failed.  On a status above Warning the
+        by ``h``), their rows written into ``recorder``'s arrays (:class:`~.recorder.Recorder`) and
+        reported to it, also those of a chunk that failed.  On a status above Warning the
         instance's ``fail`` raises."""
         done = ctypes.c_int64(recorder.rows)
         failure = Failure()
@@ -128,7 +128,7 @@ class Loop:
                 ctypes.addressof(self.buffer), recorder.index.ctypes.data, len(recorder.index), recorder.decimation,
                 recorder.values.ctypes.data, recorder.times.ctypes.data, ctypes.byref(done), ctypes.byref(failure))
         finally:
-            recorder.rows = done.value
+            recorder.filled_to(done.value)
         if status:
             inst = self.bound[failure.component].instance
             inst.fail(failure.status, (inst.api.set_real, inst.api.do_step, inst.api.get_real)[failure.function],

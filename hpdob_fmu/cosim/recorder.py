@@ -2,8 +2,9 @@
 
 A :class:`Recorder` samples the system's output buffer (component by component, as the plan lays
 it out) into preallocated arrays: ``times`` and ``values`` (one row per recorded point, the
-recorded columns in order).  The Python loop calls :meth:`Recorder.sample`; the C loop writes
-the same arrays and advances :attr:`Recorder.rows`.  :meth:`Recorder.result` is the structured
+recorded columns in order).  The Python loop calls :meth:`Recorder.sample` for each row; the C
+loop writes rows into the same arrays and reports them with :meth:`Recorder.filled_to` after each
+chunk of macro steps.  :meth:`Recorder.result` is the structured
 NumPy array of the rows so far (``time`` first, columns ``<component>.<variable>``), also on a
 failure, so that nothing computed is lost.
 """
@@ -53,6 +54,10 @@ class Recorder:
         self.times[self.rows] = time
         np.take(self.outputs, self.index, out=self.values[self.rows])
         self.rows += 1
+
+    def filled_to(self, rows: int) -> None:
+        """The C loop wrote rows ``self.rows .. rows - 1`` into :attr:`times` and :attr:`values`."""
+        self.rows = rows
 
     def result(self) -> np.ndarray:
         """The rows recorded so far as a structured array (``time`` first)."""
