@@ -10,7 +10,7 @@ master calls it for chunks of :data:`CHUNK` macro steps and handles Ctrl-C, the 
 errors between them exactly as between macro steps.
 
 It is used when every component declares ``needsExecutionTool="false"`` (the native flavour) and
-the native flavour's C compiler (:mod:`hpdob_fmu.fmus.native.toolchain`) can compile it; it is compiled
+the native flavour's C compiler (:mod:`hpdob_fmu.toolchain`) can compile it; it is compiled
 once per machine into the temporary folder, named by the hash of its source and compiler.
 Otherwise — PythonFMU FMUs, whose Python code must see Ctrl-C and run in the calling thread's
 interpreter, or no compiler — the master runs its Python loop.  ``HPDOB_FMU_LOOP=python`` forces
@@ -54,7 +54,7 @@ class Failure(ctypes.Structure):
 
 def _compile() -> Optional[ctypes.CDLL]:
     try:
-        from ..fmus.native.toolchain import compile_binary, find_cc, host_target
+        from ..toolchain import compile_binary, find_cc, host_target
 
         command = find_cc()
         key = hashlib.sha256(SOURCE.read_bytes() + " ".join(command).encode()).hexdigest()[:16]

@@ -64,7 +64,7 @@ from typing import Callable, List, Mapping, NamedTuple, Optional, Sequence, Tupl
 import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
-from .reference import MASTER_SCHEDULES
+from ..core.schedules import CLOCK_SCHEDULES, MASTER_SCHEDULES
 from . import c_loop
 from . import clocks as clock_plan
 from .bound_instances import BoundClockedInstance, BoundInstance, BoundScheduledInstance
@@ -72,9 +72,6 @@ from .instances import Instance, Instances
 from .plan import Plan, make_plan
 from .recorder import Recorder
 from .system import System, Value
-
-CLOCK_SCHEDULES = ("clocked", "scheduled")
-"""The schedules that tick FMI 3.0 input clocks (:mod:`.clocks`)."""
 
 __all__ = ["CLOCK_SCHEDULES", "Instances", "Master", "Timeline"]
 
