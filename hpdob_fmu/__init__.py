@@ -2,8 +2,9 @@
 
 The conventional DOb and the high-performance DOb (HPDOb) of first and second order, as a pure
 core (:mod:`hpdob_fmu.core`), vectorised offline estimators (:mod:`hpdob_fmu.estimation.offline`), analysis
-(:mod:`hpdob_fmu.analysis`), a monolithic reference simulator (:mod:`hpdob_fmu.loop.monolithic`), FMI 2.0
-Co-Simulation FMUs built with PythonFMU, and a co-simulation master on FMPy.
+(:mod:`hpdob_fmu.analysis`), the monolithic loop (:mod:`hpdob_fmu.loop.monolithic`), FMI 2.0 and 3.0
+Co-Simulation FMUs of two flavours (PythonFMU, native C), a co-simulation master on FMPy, sweeps,
+checks and offline estimation; docs/development.md gives the layers.
 """
 
 __version__ = "0.1.0"

@@ -12,6 +12,7 @@ import importlib
 import sys
 from typing import Optional, Sequence
 
+from . import __version__
 from .core.errors import HpdobError
 
 # One list of command modules; each defines register(subparsers) -> None.
@@ -36,9 +37,9 @@ def make_parser() -> argparse.ArgumentParser:
     """Build the argument parser with every available command."""
     parser = argparse.ArgumentParser(
         prog="hpdob-fmu",
-        description="Disturbance observers (DOb, HPDOb1, HPDOb2) as FMI 2.0 Co-Simulation FMUs.",
+        description="Disturbance observers (DOb, HPDOb1, HPDOb2) as FMI 2.0 and 3.0 Co-Simulation FMUs (PythonFMU or "
+        "native C), a co-simulation master on fmpy, sweeps, checks and offline estimation.",
     )
-    from . import __version__
 
     parser.add_argument("--version", action="version", version=f"hpdob-fmu {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")

@@ -1,29 +1,20 @@
-"""Figures without a display: matplotlib's pyplot on the Agg backend (:func:`pyplot`, for every
-figure of the package) and the plot of a co-simulation result (:func:`plot_result`)."""
+"""Figures without a display: matplotlib's ``pyplot`` on the Agg backend (``plt``, for every figure
+of the package drawn with pyplot) and the plot of a co-simulation result (:func:`plot_result`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Optional, Union
 
+import matplotlib
 import numpy as np
 
-
-def pyplot():
-    """``matplotlib.pyplot`` with the Agg backend selected (no display needed)."""
-    # matplotlib loads on the first figure, not with the modules that draw one: the sweep maps and
-    # the paper's modules are imported by sweeps and checks that draw nothing.
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+matplotlib.use("Agg")  # before pyplot is imported: figures are written to files, no display needed
+import matplotlib.pyplot as plt  # noqa: E402
 
 
 def plot_result(result: np.ndarray, path: Union[str, Path], title: Optional[str] = None) -> Path:
     """One panel per component of a structured result array (columns ``<component>.<variable>``)."""
-    plt = pyplot()
     groups: dict = {}
     for name in result.dtype.names[1:]:
         groups.setdefault(name.partition(".")[0], []).append(name)

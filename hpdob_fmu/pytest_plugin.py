@@ -23,8 +23,10 @@ Fixtures:
     ``run(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None)``:
     :func:`hpdob_fmu.testing.cosimulate` with the session's FMUs (``system``: a configuration key
     such as ``"hpdob2_g0.15"``, a ``Configuration`` or an ``.ssd``/``.ssp`` path).
+``hpdob_monolithic``
+    The same arguments: the monolithic loop's result (:func:`hpdob_fmu.testing.monolithic`).
 ``hpdob_reference``
-    The same arguments: the matching monolithic reference (:func:`hpdob_fmu.testing.reference`).
+    The former name of ``hpdob_monolithic``.
 
 Assertions: :func:`hpdob_fmu.testing.assert_matches` (bit for bit, or ``rtol``/``atol``) and
 :func:`hpdob_fmu.testing.assert_within_band` (a recorded result, the FMI cross-check band).
@@ -35,6 +37,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
+from .core.errors import HpdobError
+from .core.fmu_variables import FMU_NAMES
 
 DEFAULT_FLAVOUR = "pythonfmu"
 
@@ -57,8 +62,7 @@ def hpdob_fmu_build(tmp_path_factory):
     built = {}
 
     def build(flavour: str) -> Path:
-        from .core.errors import HpdobError
-        from .fmus import flavours
+        from .fmus import flavours  # a fixture's own imports: the plugin loads in every pytest session
 
         if flavour not in built:
             try:
@@ -77,9 +81,7 @@ def hpdob_fmu_dir(pytestconfig, hpdob_fmu_build) -> Path:
     flavour = pytestconfig.getoption("hpdob_fmu_flavour") or pytestconfig.getini("hpdob_fmu_flavour")
     if given is None:
         return hpdob_fmu_build(flavour)
-    from .core.errors import HpdobError
-    from .core.fmu_variables import FMU_NAMES
-    from .fmus.flavours import detect
+    from .fmus.flavours import detect  # a fixture's own imports: the plugin loads in every pytest session
 
     folder = Path(given)
     missing = [n for n in FMU_NAMES if not (folder / f"{n}.fmu").is_file()]
@@ -97,7 +99,7 @@ def hpdob_fmu_dir(pytestconfig, hpdob_fmu_build) -> Path:
 def hpdob_cosim(hpdob_fmu_dir):
     """``run(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None)``:
     the fmpy master's result with the session's FMUs."""
-    from .testing import cosimulate
+    from .testing import cosimulate  # a fixture's own imports: the plugin loads in every pytest session
 
     def run(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None):
         return cosimulate(system, fmu_dir or hpdob_fmu_dir, start_values, schedule, stop_time)
@@ -106,12 +108,18 @@ def hpdob_cosim(hpdob_fmu_dir):
 
 
 @pytest.fixture
-def hpdob_reference(hpdob_fmu_dir):
-    """``reference(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None)``:
-    the monolithic reference of the same system and values, in the master's column names."""
-    from .testing import reference
+def hpdob_monolithic(hpdob_fmu_dir):
+    """``monolithic(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None)``:
+    the monolithic loop's result for the same system and values, in the master's column names."""
+    from .testing import monolithic  # a fixture's own imports: the plugin loads in every pytest session
 
     def run(system, start_values=None, schedule="gauss-seidel", stop_time=None, fmu_dir=None):
-        return reference(system, fmu_dir or hpdob_fmu_dir, start_values, schedule, stop_time)
+        return monolithic(system, fmu_dir or hpdob_fmu_dir, start_values, schedule, stop_time)
 
     return run
+
+
+@pytest.fixture
+def hpdob_reference(hpdob_monolithic):
+    """The former name of :func:`hpdob_monolithic`, kept for existing tests."""
+    return hpdob_monolithic

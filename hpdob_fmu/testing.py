@@ -1,4 +1,4 @@
-"""Co-simulation checks for users' own tests: run a closed loop, build its monolithic reference, compare.
+"""Co-simulation checks for users' own tests: run a closed loop, run it in the monolithic loop, compare.
 
 The pytest plugin (:mod:`hpdob_fmu.pytest_plugin`) binds these functions to fixtures; they also
 work without pytest.  A *system* is one of
@@ -9,7 +9,7 @@ work without pytest.  A *system* is one of
   ``ServoPlant``, a ``PDController`` and at most one observer, any component names).
 
 ``start_values`` maps ``"<component>.<variable>"`` to a value, as ``hpdob-fmu simulate
---start-values`` does.  :func:`cosimulate` runs the fmpy master; :func:`reference` the monolithic
+--start-values`` does.  :func:`cosimulate` runs the fmpy master; :func:`monolithic` the monolithic
 loop of the same parameter values (:func:`hpdob_fmu.loop.monolithic.simulate`), with the master's
 column names, so :func:`assert_matches` can compare them bit for bit (``rtol = atol = 0``) or
 within a stated tolerance.  :func:`assert_within_band` compares with a recorded result under the
@@ -25,9 +25,15 @@ from pathlib import Path
 from typing import Dict, List, Mapping, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
+from fmpy.util import read_csv, validate_signal
 
 from .core.errors import SystemDefinitionError
 from .core.fmu_variables import OBSERVER_ORDERS
+from .cosim.master import Master
+from .cosim.ssd_writer import ssd_text
+from .cosim.system import model_description, read_ssd
+from .loop import configurations as cfg
+from .loop.monolithic import MASTER_COLUMNS, in_master_columns, simulate
 
 SystemLike = Union[str, Path, object]  # a configuration key, an .ssd/.ssp path, or a Configuration
 ROLE_OF_FMU = dict({"ServoPlant": "plant", "PDController": "controller"}, **{n: "observer" for n in OBSERVER_ORDERS})
@@ -36,10 +42,6 @@ ROLE_OF_FMU = dict({"ServoPlant": "plant", "PDController": "controller"}, **{n: 
 def load_system(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None):
     """A :class:`~hpdob_fmu.cosim.system.System` from a configuration (key or object) or an SSP file;
     ``fmu_dir``: the folder of the five FMUs (required for a configuration)."""
-    from .loop import configurations as cfg
-    from .cosim.ssd_writer import ssd_text
-    from .cosim.system import read_ssd
-
     if isinstance(system, cfg.Configuration) or (isinstance(system, str) and system in cfg.BY_KEY):
         configuration = cfg.BY_KEY[system] if isinstance(system, str) else system
         if fmu_dir is None:
@@ -59,17 +61,12 @@ def cosimulate(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None,
                start_values: Optional[Mapping[str, object]] = None, schedule: str = "gauss-seidel",
                stop_time: Optional[float] = None) -> np.ndarray:
     """The fmpy master's result of ``system`` (every output, every communication point)."""
-    from .cosim.master import Master
-
     loaded = load_system(system, fmu_dir)
     return Master(loaded, schedule=schedule, start_values=start_values).run(stop_time=stop_time)
 
 
 def _roles(system) -> Dict[str, str]:
     """``{role: component name}`` from the FMUs' model names; refuses a system not wired as ours."""
-    from .loop import configurations as cfg
-    from .cosim.system import model_description
-
     roles: Dict[str, str] = {}
     observer_fmu = None
     for component in system.components:
@@ -77,7 +74,7 @@ def _roles(system) -> Dict[str, str]:
         role = ROLE_OF_FMU.get(model)
         if role is None or role in roles:
             raise SystemDefinitionError(f"system {system.name!r}: component {component.name!r} ({model}) has no "
-                                        "monolithic reference: it needs one ServoPlant, one PDController and at most "
+                                        "monolithic loop: it needs one ServoPlant, one PDController and at most "
                                         f"one of {', '.join(OBSERVER_ORDERS)}")
         roles[role] = component.name
         observer_fmu = model if role == "observer" else observer_fmu
@@ -92,14 +89,10 @@ def _roles(system) -> Dict[str, str]:
     return roles
 
 
-def reference(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None,
+def monolithic(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None,
               start_values: Optional[Mapping[str, object]] = None, schedule: str = "gauss-seidel",
               stop_time: Optional[float] = None) -> np.ndarray:
-    """The monolithic reference of ``system`` with the same parameter values, in the master's columns."""
-    from .loop.configurations import loop_config_from_values
-    from .loop.monolithic import MASTER_COLUMNS, simulate
-    from .cosim.system import model_description
-
+    """The monolithic loop's result for ``system`` with the same parameter values, in the master's columns."""
     loaded = load_system(system, fmu_dir)
     roles = _roles(loaded)
     names = {component_name: role for role, component_name in roles.items()}
@@ -111,23 +104,22 @@ def reference(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None,
                                         f"{', '.join(names)}")
         values[names[component]][variable] = value
     observer_fmu = model_description(loaded.component(roles["observer"]).fmu).modelName if "observer" in roles else None
-    config = loop_config_from_values(values, observer_fmu)
+    config = cfg.loop_config_from_values(values, observer_fmu)
     stop = loaded.stop_time if stop_time is None else stop_time
     if stop is None:
         raise SystemDefinitionError(f"system {loaded.name!r} has no stop time: give stop_time")
     if loaded.start_time != 0.0 or loaded.step_size != config.controller.Ts:
-        raise SystemDefinitionError(f"system {loaded.name!r}: the reference starts at 0 with the step Ts = "
+        raise SystemDefinitionError(f"system {loaded.name!r}: the monolithic loop starts at 0 with the step Ts = "
                                     f"{config.controller.Ts!r}; the system starts at {loaded.start_time!r} "
                                     f"with the step {loaded.step_size!r}")
     n = int(round((stop - loaded.start_time) / loaded.step_size))
-    rows = simulate(config, n, schedule)
-    columns = [("time", "time")] + [(f"{roles[c.split('.')[0]]}.{c.split('.')[1]}", field)
-                                    for c, field in MASTER_COLUMNS.items() if c.split(".")[0] in roles]
-    out = np.zeros(len(rows), dtype=[(name, float) for name, _ in columns])
-    for name, field in columns:
-        out[name] = rows[field]
-    return out
+    return in_master_columns(simulate(config, n, schedule), [c for c in MASTER_COLUMNS if c.partition(".")[0] in roles],
+                             roles)
 
+
+
+reference = monolithic
+"""The former name of :func:`monolithic`, kept for existing tests."""
 
 # -- comparisons --------------------------------------------------------------------------------------
 
@@ -136,7 +128,6 @@ def read_result(result: Union[np.ndarray, str, Path]) -> np.ndarray:
     """A result as a structured array: as given, or read from a CSV (FMPy's / the cross-check format)."""
     if isinstance(result, np.ndarray):
         return result
-    from fmpy.util import read_csv
 
     path = Path(result)
     if not path.is_file():
@@ -179,7 +170,7 @@ def mismatches(result: np.ndarray, expected: np.ndarray, rtol: float = 0.0, atol
 
 def assert_matches(result: np.ndarray, expected: np.ndarray, rtol: float = 0.0, atol: float = 0.0,
                    columns: Optional[Sequence[str]] = None) -> None:
-    """Assert that ``result`` equals ``expected`` (e.g. :func:`reference`) bit for bit (the default)
+    """Assert that ``result`` equals ``expected`` (e.g. :func:`monolithic`) bit for bit (the default)
     or within ``atol + rtol * |expected|``, in every column both have (or ``columns``)."""
     __tracebackhide__ = True  # pytest shows the caller's line, not this helper's
     lines = mismatches(result, expected, rtol, atol, columns)
@@ -209,8 +200,6 @@ class BandRow(NamedTuple):
 
 def band_rows(result: np.ndarray, recorded: np.ndarray, columns: Optional[Sequence[str]] = None) -> List[BandRow]:
     """Each common column of ``result`` against ``recorded`` under the FMI cross-check band."""
-    from fmpy.util import validate_signal
-
     t, t_ref = np.asarray(result["time"], float), np.array(recorded["time"], dtype=float)
     rows = []
     for column in _common_columns(result, recorded, columns):

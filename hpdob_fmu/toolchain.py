@@ -13,6 +13,7 @@ into the repository.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import platform
 import shlex
@@ -21,6 +22,8 @@ import subprocess
 import sys
 from pathlib import Path
 from typing import Dict, List, NamedTuple, Optional, Sequence
+
+import fmpy
 
 from .core.errors import UsageError
 
@@ -56,10 +59,6 @@ def host_target() -> str:
 
 def fmi_headers() -> Path:
     """The FMI 2.0 and 3.0 headers of the installed fmpy (``<fmpy>/c-code``)."""
-    try:
-        import fmpy
-    except ImportError:
-        raise UsageError("fmpy is not installed: the native build compiles against its FMI headers") from None
     headers = Path(fmpy.__file__).parent / "c-code"
     if not (headers / "fmi2Functions.h").is_file() or not (headers / "fmi3Functions.h").is_file():
         raise UsageError(f"fmpy's FMI headers not found in {headers}")
@@ -68,9 +67,7 @@ def fmi_headers() -> Path:
 
 def zig_cc() -> Optional[List[str]]:
     """``python -m ziglang cc`` if the ``ziglang`` package is installed, else None."""
-    try:
-        import ziglang  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("ziglang") is None:  # an optional package (the test extra)
         return None
     return [sys.executable, "-m", "ziglang", "cc"]
 

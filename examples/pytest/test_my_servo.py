@@ -1,7 +1,7 @@
 """Co-simulation checks a user writes for HPDOb2 in front of their own servo (the hpdob-fmu pytest plugin).
 
 The plugin builds the FMUs once per session (or takes ``--hpdob-fmu-dir DIR``); ``hpdob_cosim``
-runs a configuration or an SSP system with the FMPy master, ``hpdob_reference`` the monolithic
+runs a configuration or an SSP system with the FMPy master, ``hpdob_monolithic`` the monolithic
 loop with the same parameter values.
 """
 
@@ -14,20 +14,20 @@ MY_SERVO = {"plant.J": 0.2, "plant.b": 0.06, "controller.Jn": 0.9, "observer.Jn"
 STOP = 0.2  # s: 2000 steps of Ts = 0.1 ms
 
 
-def test_hpdob2_cosimulation_equals_the_monolithic_reference(hpdob_cosim, hpdob_reference):
+def test_hpdob2_cosimulation_equals_the_monolithic_loop(hpdob_cosim, hpdob_monolithic):
     result = hpdob_cosim("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP)
-    assert_matches(result, hpdob_reference("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP))
+    assert_matches(result, hpdob_monolithic("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP))
 
 
-def test_jacobi_schedule_within_a_tolerance_of_its_reference(hpdob_cosim, hpdob_reference):
+def test_jacobi_schedule_within_a_tolerance_of_the_monolithic_loop(hpdob_cosim, hpdob_monolithic):
     result = hpdob_cosim("hpdob2_g0.15", start_values=MY_SERVO, schedule="jacobi", stop_time=STOP)
-    expected = hpdob_reference("hpdob2_g0.15", start_values=MY_SERVO, schedule="jacobi", stop_time=STOP)
+    expected = hpdob_monolithic("hpdob2_g0.15", start_values=MY_SERVO, schedule="jacobi", stop_time=STOP)
     assert_matches(result, expected, rtol=1e-12, atol=1e-15, columns=["plant.q", "observer.tau_hat", "controller.u"])
 
 
-def test_cosimulation_stays_in_the_cross_check_band_of_a_recorded_result(hpdob_cosim, hpdob_reference, tmp_path):
+def test_cosimulation_stays_in_the_cross_check_band_of_a_recorded_result(hpdob_cosim, hpdob_monolithic, tmp_path):
     recorded = tmp_path / "recorded.csv"  # e.g. a result recorded from another tool, kept in the repository
-    write_csv(recorded, hpdob_reference("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP))
+    write_csv(recorded, hpdob_monolithic("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP))
     assert_within_band(hpdob_cosim("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP), recorded)
 
 

@@ -35,6 +35,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the report; print one line per file."""
+    # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..analysis.report import AnalysisSetup, write_report
 
     setup = AnalysisSetup(J=args.J, b=args.b, bn=args.bn, Ts=args.Ts, Kp=args.Kp, Kd=args.Kd)

@@ -1,4 +1,5 @@
-"""``hpdob-fmu build --dest DIR``: build the five FMUs (see :mod:`hpdob_fmu.fmus.pythonfmu`)."""
+"""``hpdob-fmu build --dest DIR``: build the five FMUs, PythonFMU (:mod:`hpdob_fmu.fmus.pythonfmu`) or native C
+(:mod:`hpdob_fmu.fmus.native`)."""
 
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "build",
         help="build the FMUs (ConventionalDOb, HPDOb1, HPDOb2, ServoPlant, PDController)",
-        description="Build the FMI 2.0 Co-Simulation FMUs with PythonFMU and post-process them "
-        "so that fmpy validate finds no problem.",
+        description="Build the five Co-Simulation FMUs into --dest: by default the PythonFMU flavour (FMI 2.0, "
+        "the Python core inside), with --native the C flavour (FMI 2.0 or, with --fmi-version 3, FMI 3.0; no Python "
+        "needed by the importer). Each carries the results of its default experiment and validates in fmpy.",
     )
     parser.add_argument("--dest", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     parser.add_argument("names", nargs="*", metavar="NAME", help="FMUs to build (default: all)")
@@ -39,11 +41,11 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build and print the path of each FMU."""
+    from ..fmus.native.fmu import build_native  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..fmus.native.platforms import parse_platforms
+    from ..fmus.pythonfmu import build_all
+
     if args.native:
-        from ..fmus.native.fmu import build_native
-
-        from ..fmus.native.platforms import parse_platforms
-
         paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
                              targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version),
                              clocked=args.clocked)
@@ -51,8 +53,6 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--fmi-version 3, --cc, --platforms, --all-platforms and --clocked apply to the native "
                          "flavour only: add --native")
     else:
-        from ..fmus.pythonfmu import build_all
-
         paths = build_all(args.dest, names=args.names or None)
     for path in paths:
         print(path)

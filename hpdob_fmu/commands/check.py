@@ -6,20 +6,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..verification.embedded import IMPORTERS
+from ..importers import TOOLS
 
 
 def register(subparsers) -> None:
     """Add the ``check`` command."""
     parser = subparsers.add_parser(
         "check",
-        help="check FMUs against the reference results they carry (extra/org.fmi-standard.fmi-ls-ref)",
+        help="check FMUs against the results embedded in them (extra/org.fmi-standard.fmi-ls-ref)",
         description="Validate each FMU's model description, run its default experiment on its embedded input "
         "in fmpy (and in libcosim or ecos with --importer) and compare every output with its embedded result "
         "under the FMI cross-check band. Exit 0 only if every output of every FMU lies inside the band.",
     )
     parser.add_argument("fmus", nargs="+", type=Path, metavar="FMU", help="FMU files to check")
-    parser.add_argument("--importer", action="append", choices=IMPORTERS, default=[],
+    parser.add_argument("--importer", action="append", choices=("fmpy",) + TOOLS, default=[],
                         help="also run in this importer (repeatable): libcosim (FMI 2.0) or ecos (FMI 2.0 and 3.0); "
                         "fmpy always runs")
     parser.set_defaults(run=run)
@@ -27,6 +27,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print one line per output and importer (worst deviation, samples outside the band); 1 if any fails."""
+    # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..verification.embedded import check_fmu, validation_problems
 
     failed = False

@@ -27,7 +27,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the bundle and print each model folder."""
-    from ..fmus.flavours import build
+    from ..fmus.flavours import build  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..verification.cross_check import write_bundle
 
     if args.fmu_dir is not None:

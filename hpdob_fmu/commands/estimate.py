@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ..core.errors import ParameterError
 from ..core.parameters import DEFAULTS
+from ..estimation.defaults import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
 
 OBSERVERS = {"dob": 0, "hpdob1": 1, "hpdob2": 2}
 
@@ -61,8 +62,6 @@ def _floats(text: str) -> list:
 
 def register(subparsers) -> None:
     """Add the ``estimate`` command."""
-    from ..estimation.defaults import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
-
     parser = subparsers.add_parser(
         "estimate",
         help="run DObs/HPDObs over a recorded servo log (CSV, .mat, Parquet)",
@@ -128,7 +127,7 @@ def observer_orders(observers, order) -> list:
 
 def observer_specs(orders, g, g_p, g_o) -> list:
     """One :class:`~hpdob_fmu.estimation.logs.ObserverSpec` per observer and gain: the DOb takes ``--g``, an HPDOb ``--g-p``, ``--g-o``."""
-    from ..estimation.logs import ObserverSpec
+    from ..estimation.logs import ObserverSpec  # loaded when the command runs: `hpdob-fmu --help` stays fast
 
     if all(order == 0 for order in orders) and (g_p is not None or g_o is not None):
         raise ParameterError("--g-p/--g-o are the HPDOb's gains; the DOb takes --g")
@@ -150,6 +149,7 @@ def observer_specs(orders, g, g_p, g_o) -> list:
 
 def run(args: argparse.Namespace) -> int:
     """Estimate, write the report if asked, and print one summary line."""
+    # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..estimation.logs import LogColumns, estimate_log, parse_column_mapping, parse_scales
 
     specs = observer_specs(observer_orders(args.observer, args.order), args.g, args.g_p, args.g_o)
@@ -163,7 +163,8 @@ def run(args: argparse.Namespace) -> int:
     if args.steady and args.report is None:
         raise ParameterError("--steady sets the report's windows: give --report DIR too")
     if args.report is not None:
-        from ..estimation.noise_report import Collector, parse_window_times
+        # the report draws with matplotlib: loaded only with --report
+        from ..estimation.noise_report import Collector, parse_window_times, parse_windows, write_report
 
         parse_window_times(args.steady or [])  # refuse bad syntax before the pass over the log
         collector = Collector()
@@ -176,8 +177,6 @@ def run(args: argparse.Namespace) -> int:
     names = ",".join(spec.label for spec in specs)
     print(f"{result.rows} rows, Ts = {result.Ts!r} s, {names} -> {result.output}")
     if collector is not None:
-        from ..estimation.noise_report import parse_windows, write_report
-
         arrays = collector.arrays()
         windows = None if args.steady is None else parse_windows(args.steady, arrays[0])
         params = [spec.params(args.Jn, args.bn, result.Ts) for spec in specs]

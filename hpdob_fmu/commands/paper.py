@@ -12,11 +12,12 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..loop.configurations import STOP_TIME
+from ..paper import BACKEND_ALIASES, BACKENDS
+
 
 def register(subparsers) -> None:
     """Add the ``paper`` command."""
-    from ..paper.scenario import STOP_TIME
-
     parser = subparsers.add_parser(
         "paper",
         help="reproduce the paper's simulations (Figs. 1-4) through the FMUs: figures, metrics, report",
@@ -28,9 +29,10 @@ def register(subparsers) -> None:
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder instead of building them into DIR/fmus")
     parser.add_argument("--stop-time", type=float, default=STOP_TIME,
                         help=f"simulated time of every run in s (default: {STOP_TIME:g})")
-    parser.add_argument("--backend", choices=("fmu", "reference"), default="fmu",
-                        help="fmu: FMUs + master, checked against the monolithic reference (default); "
-                             "reference: the monolithic reference only (the same numbers, faster)")
+    parser.add_argument("--backend", choices=BACKENDS + tuple(BACKEND_ALIASES), default="fmu",
+                        help="fmu: FMUs + master, checked against the monolithic loop (default); "
+                             "monolithic: the monolithic loop only (the same numbers, faster; 'reference' is its "
+                             "former name)")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar of each co-simulation run (default: when stderr is a terminal)")
     parser.add_argument("--plane", action=argparse.BooleanOptionalAction, default=True,
@@ -42,7 +44,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the pipeline; print one line per run and the report's location."""
-    from ..paper import make_paper
+    from ..paper import make_paper  # loaded when the command runs: `hpdob-fmu --help` stays fast
 
     progress = sys.stderr.isatty() if args.progress is None else args.progress
 

@@ -15,7 +15,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "simulate",
         help="co-simulate an SSP system (.ssd or .ssp)",
-        description="Co-simulate an SSP system with the fixed-step master (FMPy's FMU2Slave).",
+        description="Co-simulate an SSP system with the fixed-step master on fmpy (FMI 2.0 and 3.0 Co-Simulation "
+        "FMUs; its loop runs in C when no FMU runs Python) and write the outputs at every communication point to a CSV file.",
     )
     parser.add_argument("system", type=Path, help="SystemStructure .ssd file or .ssp package")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: the paths in the file)")
@@ -55,7 +56,7 @@ def parse_start_values(pairs) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
-    from ..cosim.master import Master
+    from ..cosim.master import Master  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..cosim.results import write_csv
     from ..cosim.system import read_ssd
 
@@ -83,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
-        from ..plotting import plot_result
+        from ..plotting import plot_result  # matplotlib: only with --plot
 
         plot_result(result, args.plot, title=system.name)
         print(f"plot -> {args.plot}")

@@ -29,7 +29,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep; print the counts by status and where the table is."""
-    from ..sweep.driver import run_sweep
+    from ..sweep.driver import run_sweep  # loaded when the command runs: `hpdob-fmu --help` stays fast
 
     out = run_sweep(args.spec, args.dest, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
                     progress=args.progress, log=lambda line: print(line, flush=True))

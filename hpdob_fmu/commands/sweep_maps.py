@@ -36,7 +36,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the maps; print one line per file."""
-    from ..sweep.maps import write_sweep_maps
+    from ..sweep.maps import write_sweep_maps  # loaded when the command runs: `hpdob-fmu --help` stays fast
 
     for path in write_sweep_maps(args.spec, args.dest, args.axes, args.metrics):
         print(path)

@@ -8,13 +8,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..core.errors import UsageError
+from ..verification.groups import GROUPS
+
 EXIT_FAILED = 1
 
 
 def register(subparsers) -> None:
     """Add the ``verify`` command."""
-    from ..verification.matrix import GROUPS
-
     parser = subparsers.add_parser(
         "verify",
         help="run the verification matrix (validate, replay, closed loops, isolation, oracles)",
@@ -46,8 +47,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build or find the FMUs of every flavour, run the matrix, print the table; 1 if a check failed."""
-    from ..fmus import flavours
-    from ..core.errors import UsageError
+    from ..fmus import flavours  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..verification.matrix import FAIL, SKIPPED, failed, format_table, run_flavours
 
     started = time.perf_counter()

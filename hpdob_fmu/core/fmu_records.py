@@ -2,7 +2,7 @@
 
 :func:`params_from_values` is the one adapter between the interface declaration
 (:mod:`.fmu_variables`, FMU variable names) and the core's validated records (``make_*``): the
-slaves in ``fmu_src/`` build their parameters with it, and so do the monolithic reference
+slaves in ``fmu_src/`` build their parameters with it, and so do the monolithic loop
 (:func:`hpdob_fmu.loop.configurations.loop_config`), ``hpdob-fmu verify`` and the tests.
 :func:`run_core` runs the core for one FMU over a sequence of inputs, with the FMU's timing
 (docs/design.md section 2), which the verification and the FMU tests use to drive the core beside an FMU.

@@ -21,11 +21,11 @@ Examples
 
 from __future__ import annotations
 
-from typing import Dict, NamedTuple, Optional, Tuple, Union
+from typing import Dict, Iterable, NamedTuple, Optional, Tuple, Union
 
 from . import parameters
 from .controller import ReferenceParams
-from .errors import format_number
+from .errors import UsageError, format_number
 from .observers import gain_names
 from .plant import DisturbanceParams
 
@@ -81,8 +81,7 @@ class FmuDeclaration(NamedTuple):
 def parameter(name: str, start: Value, unit: str, description: str, low=None, high=None,
               low_open: bool = False, high_open: bool = False) -> Variable:
     """A fixed parameter; its type follows ``start`` (``bool`` -> Boolean, ``int`` -> Integer)."""
-    kind = "Boolean" if isinstance(start, bool) else "Integer" if isinstance(start, int) else "Real"
-    return Variable(name, "parameter", "fixed", kind, start, unit, description, low, high, low_open, high_open)
+    return Variable(name, "parameter", "fixed", parameters.fmi_type(start), start, unit, description, low, high, low_open, high_open)
 
 
 def declared(name: str, unit: str, description: str) -> Variable:
@@ -277,6 +276,16 @@ FMUS: Dict[str, FmuDeclaration] = {
 
 FMU_NAMES: Tuple[str, ...] = tuple(FMUS)
 
+
+def fmu_names(names: Optional[Iterable[str]] = None) -> Tuple[str, ...]:
+    """``names`` as a tuple (default: every FMU, :data:`FMU_NAMES`), the builders' one check of them:
+    :class:`~.errors.UsageError` naming the unknown ones."""
+    names = FMU_NAMES if names is None else tuple(names)
+    unknown = [n for n in names if n not in FMUS]
+    if unknown:
+        raise UsageError(f"unknown FMU name(s) {unknown}; expected some of {list(FMU_NAMES)}")
+    return names
+
 OBSERVER_ORDERS: Dict[str, int] = {"ConventionalDOb": 0, "HPDOb1": 1, "HPDOb2": 2}
 
 
@@ -291,6 +300,12 @@ def variable(fmu: str, name: str) -> Variable:
 def bound_text(v: Variable) -> str:
     """Human-readable bound of a variable, e.g. ``'0 < g < 2'``, ``'>= 0'``; ``''`` if unbounded."""
     return parameters.bound_text(v.name, _bound(v))
+
+
+def bound_requirement(v: Variable) -> str:
+    """The tail of :func:`check_parameter`'s message for ``v``: ``'must satisfy 0 < g < 2'``, ``'must be > 0'``
+    (``''`` if unbounded)."""
+    return parameters.requirement(v.name, _bound(v))
 
 
 def _bound(v: Variable) -> parameters.Bound:

@@ -86,10 +86,14 @@ BOUNDS: Dict[str, Bound] = {
 """Bound of every bounded FMU parameter; the others need only be finite (Real) or integral."""
 
 
+def fmi_type(value: Value) -> str:
+    """The FMI type a start value declares: ``bool`` -> ``"Boolean"``, ``int`` -> ``"Integer"``, else ``"Real"``."""
+    return "Boolean" if isinstance(value, bool) else "Integer" if isinstance(value, int) else "Real"
+
+
 def kind(name: str) -> str:
-    """FMI type of parameter ``name``, from its default: ``"Boolean"``, ``"Integer"`` or ``"Real"``."""
-    start = DEFAULTS[name]
-    return "Boolean" if isinstance(start, bool) else "Integer" if isinstance(start, int) else "Real"
+    """FMI type of parameter ``name``, from its default (:func:`fmi_type`)."""
+    return fmi_type(DEFAULTS[name])
 
 
 def bound_text(name: str, bound: Optional[Bound] = None) -> str:
@@ -106,10 +110,17 @@ def bound_text(name: str, bound: Optional[Bound] = None) -> str:
     return ""
 
 
+def requirement(name: str, bound: Bound) -> str:
+    """What ``bound`` asks of ``name``: ``'must satisfy 0 < g < 2'``, ``'must be > 0'``; ``''`` if unbounded."""
+    text = bound_text(name, bound)
+    if not text:
+        return ""
+    return f"must {'satisfy' if bound.low is not None and bound.high is not None else 'be'} {text}"
+
+
 def violation(name: str, value: Value, bound: Bound) -> str:
     """The one message of a bound violation: ``'g = 2.5 must satisfy 0 < g < 2'``, ``'Jn = 0.0 must be > 0'``."""
-    verb = "satisfy" if bound.low is not None and bound.high is not None else "be"
-    return f"{name} = {value!r} must {verb} {bound_text(name, bound)}"
+    return f"{name} = {value!r} {requirement(name, bound)}"
 
 
 def check(name: str, value: object, bound: Optional[Bound] = None, type_: Optional[str] = None) -> Value:

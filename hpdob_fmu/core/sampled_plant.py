@@ -1,6 +1,6 @@
 """The ``ServoPlant`` as seen at communication points: what it outputs, and one step of it.
 
-The FMU slave and the monolithic reference (:mod:`hpdob_fmu.loop.monolithic`) both call these two
+The FMU slave and the monolithic loop (:mod:`hpdob_fmu.loop.monolithic`) both call these two
 functions, so the co-simulation and the reference make the same floating-point operations in the
 same order and agree bit for bit.
 

@@ -35,7 +35,11 @@ import ctypes
 import os
 from typing import Callable, Deque, Dict, Mapping, Tuple
 
-from .fmi_logging import STATUS
+from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Integer, fmi2Real
+from fmpy.fmi3 import FMU3ScheduledExecution, FMU3Slave
+
+from ..core.errors import SystemDefinitionError
+from .fmi_logging import message_line
 
 
 INTEGER_TYPES = {  # FMI 3.0 integer types -> ctypes
@@ -54,13 +58,6 @@ def ssp_type(fmi_type: str) -> str:
 def fmi_major(model) -> int:
     """2 or 3: the major FMI version of an fmpy ``ModelDescription``."""
     return int(str(model.fmiVersion).split(".")[0])
-
-
-def message_line(status: int, message) -> str:
-    """``[Label] text`` on one line, as the master keeps its FMUs' messages."""
-    text = " ".join((message.decode(errors="replace") if isinstance(message, bytes) else str(message or "")).split())
-    label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-    return f"[{label}] {text}"
 
 
 class Calls:
@@ -115,8 +112,6 @@ class Fmi2Calls(Calls):
     exit_initialization = "fmi2ExitInitializationMode"
 
     def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False, scheduled=False):
-        from fmpy.fmi2 import FMU2Slave
-
         fmu = load_binary(FMU2Slave, guid=model.guid, unzipDirectory=unzip_dir,
                           modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
         fmu.instantiate(callbacks=fmi2_callbacks, loggingOn=True)
@@ -128,8 +123,6 @@ class Fmi2Calls(Calls):
         call("fmi2EnterInitializationMode", t0)
 
     def setter(self, kind):
-        from fmpy.fmi2 import fmi2Boolean, fmi2Integer, fmi2Real
-
         return {"Real": ("fmi2SetReal", fmi2Real, float), "Integer": ("fmi2SetInteger", fmi2Integer, int),
                 "Boolean": ("fmi2SetBoolean", fmi2Boolean, bool),
                 "String": ("fmi2SetString", ctypes.c_char_p, lambda v: str(v).encode())}[kind]
@@ -142,8 +135,6 @@ class Fmi3Calls(Calls):
     exit_initialization = "fmi3ExitInitializationMode"
 
     def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False, scheduled=False):
-        from fmpy.fmi3 import FMU3ScheduledExecution, FMU3Slave
-
         log: Deque[str] = messages[name]  # the master's store of this instance's last messages
 
         def log_message(environment, status, category, message) -> None:
@@ -186,8 +177,6 @@ def calls_for(model) -> Calls:
     """The call table of an fmpy ``ModelDescription`` (FMI 2.0 or 3.0 Co-Simulation)."""
     major = fmi_major(model)
     if major not in CALLS:
-        from ..core.errors import SystemDefinitionError
-
         raise SystemDefinitionError(f"FMI version {model.fmiVersion!r} of {model.modelName!r} is not supported: "
                                     "use FMI 2.0 or 3.0 Co-Simulation FMUs")
     return CALLS[major]

@@ -17,6 +17,10 @@ import itertools
 import logging
 from typing import Callable, Dict, List, Optional
 
+from fmpy import calloc, free
+from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                       fmi2CallbackLoggerTYPE)
+
 Sink = Callable[[Optional[bytes], int, Optional[bytes], Optional[bytes]], None]
 """``sink(instance_name, status, category, message)``, the FMI logger's arguments (bytes or None)."""
 
@@ -34,18 +38,20 @@ def _route(environment, instance_name, status, category, message) -> None:
         sink(instance_name, status, category, message)
         return
     name = instance_name.decode(errors="replace") if instance_name else "?"
-    text = " ".join((message.decode(errors="replace") if message else "").split())
+    logging.getLogger("hpdob_fmu.fmu").info("%s: %s", name, message_line(status, message))
+
+
+def message_line(status: int, message) -> str:
+    """An FMU's log message as one line, ``[Label] text``: how the master keeps its FMUs' messages and how
+    they reach the ``hpdob_fmu.fmu`` logger."""
+    text = " ".join((message.decode(errors="replace") if isinstance(message, bytes) else str(message or "")).split())
     label = STATUS[status] if 0 <= status < len(STATUS) else str(status)
-    logging.getLogger("hpdob_fmu.fmu").info("%s: [%s] %s", name, label, text)
+    return f"[{label}] {text}"
 
 
 def callbacks(sink: Sink):
     """``(fmi2CallbackFunctions, key)``: callbacks whose log messages reach ``sink`` until
     :func:`release` ``(key)``; fmpy's proxy formats them (messages arrive unformatted without it)."""
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                           fmi2CallbackLoggerTYPE)
-
     if not _LOGGER:
         _LOGGER.append(fmi2CallbackLoggerTYPE(_route))
     key = next(_KEYS)
@@ -55,7 +61,7 @@ def callbacks(sink: Sink):
     result.componentEnvironment = key
     result.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
     result.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-    try:
+    try:  # fmpy.logging loads a native library of its own: imported here, where its absence is handled
         from fmpy.logging import addLoggerProxy
 
         addLoggerProxy(ctypes.byref(result))  # formats the variadic message in C

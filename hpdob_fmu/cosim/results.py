@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Union
 
 import numpy as np
+from fmpy.util import write_csv as fmpy_write_csv
 
 from ..atomic import replaced_when_complete
 
@@ -26,8 +27,6 @@ def write_csv(path: Union[str, Path], result: np.ndarray) -> Path:
         If it cannot be written (no space left, no such folder, ...): a regular file is then left
         as it was, with no ``.partial`` file beside it.
     """
-    from fmpy.util import write_csv as fmpy_write_csv
-
     path = Path(path)
     if path.exists() and not path.is_file() and not path.is_dir():  # a device or a pipe
         try:

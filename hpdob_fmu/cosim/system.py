@@ -21,6 +21,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Dict, Mapping, Optional, Tuple, Union
 
+from fmpy import read_model_description
+from fmpy.ssp import ssd as fmpy_ssd
+from lxml import etree
+
 from ..core.errors import SystemDefinitionError
 
 Value = Union[float, int, bool, str]
@@ -110,9 +114,6 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
     SystemDefinitionError
         If the file is missing, not valid SSP 1.0, or lacks a step size.
     """
-    from lxml import etree
-    from fmpy.ssp import ssd as fmpy_ssd
-
     path = Path(path)
     if not path.is_file():
         raise SystemDefinitionError(f"system file {str(path)!r} does not exist")
@@ -171,8 +172,6 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
 
 @lru_cache(maxsize=32)
 def _model_description(fmu: Path, mtime: float):
-    from fmpy import read_model_description
-
     return read_model_description(str(fmu))
 
 

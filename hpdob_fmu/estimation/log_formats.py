@@ -208,7 +208,7 @@ class MatSource(_Source):
     """MATLAB v4-v7 file read by :func:`scipy.io.loadmat`: vectors or columns of matrices."""
 
     def __init__(self, path: Path, keys: Sequence[str], specs: Sequence[str]):
-        import scipy.io
+        import scipy.io  # only MATLAB logs need it, and it takes 0.1-0.5 s to import
 
         super().__init__(path, keys, specs)
         with open(path, "rb") as f:

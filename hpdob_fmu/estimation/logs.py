@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Callable, Iterator, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
+from tqdm import tqdm
 
 from ..atomic import replaced_when_complete
 from ..core.errors import ParameterError, require_positive
@@ -375,8 +376,6 @@ def estimate_log(
                 if params is None:
                     params = [spec.params(Jn, bn, chunk.Ts) for spec in observers]
                 if bar is None and progress:
-                    from tqdm import tqdm
-
                     bar = tqdm(total=log.stat().st_size, unit="B", unit_scale=True, unit_divisor=1024,
                                desc=f"estimate {log.name}")
                 if u_is_applied:

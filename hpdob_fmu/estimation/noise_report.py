@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from ..analysis.transfer import DiscreteTF, noise_tf, rms_gain
 from ..core.errors import ParameterError
@@ -194,8 +195,6 @@ def find_steps(estimates: Sequence[np.ndarray], windows: Sequence[Window], Ts: f
 
 
 def _figure(time, estimates, labels, path: Path, title: str, span=None) -> None:
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(9, 3.6))
     ax = fig.add_subplot()
     i0, i1 = span or (0, time.size)

@@ -1,4 +1,5 @@
-"""Reference results inside every FMU, in the layout of the fmi-ls-ref layered standard.
+"""The embedded results: every FMU carries its default experiment's input and result, in the layout
+of the fmi-ls-ref layered standard (which calls them reference results).
 
 As the Modelica Reference-FMUs do, each FMU carries ``extra/org.fmi-standard.fmi-ls-ref/``:
 
@@ -25,8 +26,8 @@ values switch every disturbance off, so that experiment would record zeros only 
 the communication points), the result file ``n + 1`` rows too (row 0 after initialisation, row
 ``k + 1`` after the ``doStep`` from ``t_k``).
 
-:func:`add_references` is the one build step every flavour calls while writing its archive;
-:func:`read_references` reads them back (``hpdob-fmu check``, the cross-check bundle).
+:func:`add_embedded_results` is the one build step every flavour calls while writing its archive;
+:func:`read_embedded_results` reads them back (``hpdob-fmu check``, the cross-check bundle).
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ import numpy as np
 from ..core import fmu_variables
 from ..core.errors import SystemDefinitionError
 from ..core.fmu_records import run_core
+from ..loop import configurations as cfg
+from ..loop.monolithic import simulate
 
 LS_NAME = "org.fmi-standard.fmi-ls-ref"
 LS_VERSION = "1.0.0-alpha.1"  # the version the Reference-FMUs declare
@@ -64,9 +67,6 @@ def _inputs_of(declaration: fmu_variables.FmuDeclaration) -> List[str]:
 
 def default_inputs(name: str) -> Dict[str, np.ndarray]:
     """``{"time": ..., input: ...}`` of FMU ``name``'s default experiment (``n + 1`` rows)."""
-    from ..loop import configurations as cfg
-    from ..loop.monolithic import simulate
-
     declaration = fmu_variables.FMUS[name]
     n = n_steps(declaration)
     every = int(round(declaration.step_size / cfg.TS))  # loop samples per communication step
@@ -123,25 +123,25 @@ def manifest_xml(name: str) -> str:
 
 
 @functools.lru_cache(maxsize=None)
-def reference_files(name: str) -> Dict[str, str]:
-    """``{path inside the FMU: text}`` of FMU ``name``'s embedded references (computed once per
+def embedded_files(name: str) -> Dict[str, str]:
+    """``{path inside the FMU: text}`` of FMU ``name``'s embedded results (computed once per
     process: they depend on the code only).  Do not modify the returned dict."""
     inputs = default_inputs(name)
     return {MANIFEST: manifest_xml(name), f"{FOLDER}/{name}_in.csv": csv_text(inputs),
             f"{FOLDER}/{name}_out.csv": csv_text(default_result(name, inputs))}
 
 
-def add_references(archive: zipfile.ZipFile, name: str) -> None:
-    """Write FMU ``name``'s embedded references into ``archive`` (an FMU being written)."""
-    for path, text in reference_files(name).items():
+def add_embedded_results(archive: zipfile.ZipFile, name: str) -> None:
+    """Write FMU ``name``'s embedded results into ``archive`` (an FMU being written)."""
+    for path, text in embedded_files(name).items():
         archive.writestr(path, text)
 
 
 # -- reading them back -------------------------------------------------------------------------------
 
 
-class EmbeddedReferences(NamedTuple):
-    """The references found in one FMU: its input (None if it has none) and its result."""
+class EmbeddedResults(NamedTuple):
+    """The embedded results found in one FMU: its input (None if it has none) and its result."""
 
     inputs: Optional[np.ndarray]
     result: np.ndarray
@@ -173,15 +173,15 @@ def parse_csv(text: str, where: str) -> np.ndarray:
     return out
 
 
-def read_references(fmu: Union[str, Path]) -> EmbeddedReferences:
-    """The embedded references of ``fmu``; ``SystemDefinitionError`` saying what is missing or damaged."""
+def read_embedded_results(fmu: Union[str, Path]) -> EmbeddedResults:
+    """The embedded results of ``fmu``; ``SystemDefinitionError`` saying what is missing or damaged."""
     fmu = Path(fmu)
     try:
         with zipfile.ZipFile(fmu) as archive:
             names = set(archive.namelist())
             if MANIFEST not in names:
-                raise SystemDefinitionError(f"{fmu}: no embedded references ({MANIFEST} is missing): not an FMU "
-                                            "built by hpdob-fmu, or one whose references were removed")
+                raise SystemDefinitionError(f"{fmu}: no embedded results ({MANIFEST} is missing): not an FMU "
+                                            "built by hpdob-fmu, or one whose embedded results were removed")
             manifest = archive.read(MANIFEST)
             files = _related(manifest, f"{fmu.name}:{MANIFEST}")
             missing = [path for path in files.values() if path not in names]
@@ -192,7 +192,7 @@ def read_references(fmu: Union[str, Path]) -> EmbeddedReferences:
         raise SystemDefinitionError(f"{fmu}: not a readable FMU (zip archive damaged or truncated: {error})") from None
     result = parse_csv(texts["result"], f"{fmu.name}:{files['result']}")
     inputs = parse_csv(texts["input"], f"{fmu.name}:{files['input']}") if "input" in texts else None
-    return EmbeddedReferences(inputs, result, files)
+    return EmbeddedResults(inputs, result, files)
 
 
 def _related(manifest: bytes, where: str) -> Dict[str, str]:

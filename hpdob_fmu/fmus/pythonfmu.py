@@ -28,15 +28,17 @@ DIR`` and ``build_scripts/build_fmus.py`` call it).  For each FMU:
    the static destructor already did, so its first jump becomes a ``ret``.  Only the exact 0.7.0
    binary (SHA-256 checked) is patched; any other binary is left as it is.
 5. **References**: the default experiment's input and result, computed by the core
-   (:func:`.references.add_references`, the step every flavour shares).
+   (:func:`.embedded_results.add_embedded_results`, the step every flavour shares).
 """
 
 from __future__ import annotations
 
+import argparse
 import ast
 import contextlib
 import hashlib
 import html
+import importlib
 import re
 import shutil
 import sys
@@ -47,11 +49,15 @@ import zipfile
 from pathlib import Path
 from typing import Iterable, Iterator, List, Optional, Sequence, Tuple
 
+import pythonfmu
+import pythonfmu.enums  # noqa: F401  (the bundled plumbing imports it while the slave is staged)
+from pythonfmu import FmuBuilder
+
 from .. import __version__
 from ..atomic import replaced_when_complete
 from ..core import fmu_variables
 from ..core.errors import UsageError
-from .embedded_results import add_references
+from .embedded_results import add_embedded_results
 
 FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
@@ -78,8 +84,6 @@ _PLACEHOLDER_IMPORT = re.compile(rf"^(\s*(?:from|import)\s+){PLACEHOLDER}\b", re
 
 
 def _pythonfmu_dir() -> Path:
-    import pythonfmu
-
     return Path(pythonfmu.__file__).parent
 
 
@@ -119,10 +123,7 @@ def build_all(dest: Path, names: Optional[Iterable[str]] = None) -> List[Path]:
     UsageError
         If a name is not one of :data:`FMU_NAMES` or the sources are missing.
     """
-    names = FMU_NAMES if names is None else tuple(names)
-    unknown = [n for n in names if n not in fmu_variables.FMUS]
-    if unknown:
-        raise UsageError(f"unknown FMU name(s) {unknown}; expected some of {list(FMU_NAMES)}")
+    names = fmu_variables.fmu_names(names)
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="hpdob_fmu_build_") as tmp:
@@ -169,9 +170,6 @@ def _build_time_imports(stage: Path, bundle: str) -> Iterator[None]:
     while building ``<bundle>.pythonfmu`` is an alias of it (the FMU itself runs its own copy).  A
     loaded FMU of the same bundle (e.g. one built earlier in this process) is hidden meanwhile.
     """
-    import pythonfmu
-    import pythonfmu.enums  # noqa: F401  (the plumbing imports it)
-
     def ours(module_name: str) -> bool:
         return module_name in (bundle, f"{bundle}_slave") or module_name.startswith(bundle + ".")
 
@@ -211,16 +209,12 @@ def staged_slave(name: str, work: Path) -> Iterator[type]:
     as found.  While staged, the bundle's PythonFMU is the installed one (see
     :func:`_build_time_imports`).
     """
-    import importlib
-
     stage, bundle, _ = _stage(name, Path(work))
     with _build_time_imports(stage, bundle):
         yield getattr(importlib.import_module(f"{bundle}_slave"), name)
 
 
 def _build_one(name: str, work: Path, dest: Path) -> Path:
-    from pythonfmu import FmuBuilder
-
     declaration = fmu_variables.FMUS[name]
     stage, bundle, script = _stage(name, work)
     docs = work / "docs"
@@ -244,7 +238,7 @@ def _build_one(name: str, work: Path, dest: Path) -> Path:
             elif info.filename.startswith("binaries/linux64/"):
                 data = patch_exit_bug(data)
             out.writestr(info.filename, data)
-        add_references(out, name)
+        add_embedded_results(out, name)
     return target
 
 
@@ -387,8 +381,6 @@ instances in one process are independent.</p>
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``python -m hpdob_fmu.fmus.pythonfmu [--dest DIR] [NAME ...]``: build and print the FMU paths."""
-    import argparse
-
     parser = argparse.ArgumentParser(prog="python -m hpdob_fmu.fmus.pythonfmu", description=__doc__.split("\n")[0])
     parser.add_argument("--dest", type=Path, default=DEFAULT_DEST, help=f"output folder (default: {DEFAULT_DEST}/)")
     parser.add_argument("names", nargs="*", metavar="NAME",

@@ -1,2 +1,5 @@
 """The FMI importers other than this project's master: the Open Simulation Platform's libcosim
 (libcosimpy) and ecos (ecospy), both driven by :mod:`.osp`."""
+
+TOOLS = ("libcosim", "ecos")
+"""The other importers, by the names ``--importer`` and the checks give them."""

@@ -14,6 +14,9 @@ outputs after initialisation, row ``k + 1`` the outputs after the ``doStep`` fro
 are ``time`` and ``<component>.<variable>`` (for :func:`replay`, the bare output names).  So for an
 observer FMU fed ``q(k), qd(k), u(k-1)`` as input row ``k``, row ``k + 1`` is ``tau_hat(k)``.
 
+libcosimpy and ecospy are optional (the test extra): each function imports them where it uses them,
+so that this module loads without them and :func:`unavailable` can say why one is missing.
+
 Measured facts this module relies on (lab notes, libcosimpy 0.0.6 / libcosim 0.11.2, ecospy 0.7.2):
 
 * Both tools are **Jacobi** masters: every FMU steps from ``t_k`` with the outputs of ``t_k``.
@@ -41,17 +44,20 @@ import math
 import os
 import re
 import tempfile
+from ctypes import c_double, c_int, c_int64, c_size_t, c_uint32
 from pathlib import Path
 from typing import Mapping, Optional, Sequence, Union
 
 import numpy as np
+from lxml import etree
 
 from ..core.errors import CosimError, SystemDefinitionError
-from ..cosim.ssd_writer import PARAMETER_SET
+from ..core.parameters import fmi_type
 from ..cosim.fmi_calls import ssp_type
-from ..cosim.system import NAMESPACES, Value, model_description
+from ..cosim.ssd_writer import PARAMETER_SET
+from ..cosim.system import NAMESPACES, Value, model_description, read_ssd
+from . import TOOLS
 
-TOOLS = ("libcosim", "ecos")
 SSD_NS, SSV_NS, OSP_NS = NAMESPACES["ssd"], NAMESPACES["ssv"], NAMESPACES["osp"]
 
 
@@ -155,7 +161,7 @@ def replay(
 
 
 def _replay_libcosim(fmu: Path, inputs, n: int, step_size: float, parameters, names):
-    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimEnums import CosimVariableType  # optional package: imported where used
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimManipulator import CosimManipulator
     from libcosimpy.CosimObserver import CosimObserver
@@ -189,7 +195,7 @@ def _replay_libcosim(fmu: Path, inputs, n: int, step_size: float, parameters, na
 
 
 def _replay_ecos(fmu: Path, inputs, n: int, step_size: float, parameters, names):
-    from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure
+    from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure  # optional package: imported where used
 
     EcosLib.set_log_level("warn")
     instance = fmu.stem
@@ -243,8 +249,6 @@ def prepare_ssd(
     replaces the OSP ``baseStepSize``.  The ``ssd:``/``ssv:``/``osp:`` prefixes are kept: libcosim
     matches them literally.
     """
-    from lxml import etree
-
     ssd = Path(ssd).resolve()
     if ssd.suffix != ".ssd" or not ssd.is_file():
         raise SystemDefinitionError(f"{str(ssd)!r}: expected an existing .ssd file")
@@ -287,9 +291,7 @@ def _typed(types: Mapping[str, str], name: str, value: Value, fmu: Path) -> Valu
 
 
 def _set_parameter(component, name: str, value: Value) -> None:
-    from lxml import etree
-
-    kind = "Boolean" if isinstance(value, bool) else "Integer" if isinstance(value, int) else "Real"
+    kind = fmi_type(value)
     text = str(value).lower() if isinstance(value, bool) else repr(value)
     parameters = component.find(f".//{{{SSV_NS}}}ParameterSet/{{{SSV_NS}}}Parameters")
     if parameters is None:
@@ -342,8 +344,6 @@ def run_ssp(
     CosimError
         The tool failed to load or run the system.
     """
-    from ..cosim.system import read_ssd
-
     _check_tool(tool)
     if not isinstance(n_steps, int) or n_steps < 1:
         raise SystemDefinitionError(f"n_steps = {n_steps!r} must be an integer >= 1")
@@ -362,7 +362,7 @@ def run_ssp(
 
 
 def _run_libcosim(ssd: Path, n_steps: int, h: float, outputs: Mapping[str, Sequence[str]], label: str):
-    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimEnums import CosimVariableType  # optional package: imported where used
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
@@ -396,7 +396,7 @@ def _run_libcosim(ssd: Path, n_steps: int, h: float, outputs: Mapping[str, Seque
 
 
 def _run_ecos(ssd: Path, n_steps: int, h: float, outputs: Mapping[str, Sequence[str]], label: str):
-    from ecospy import EcosLib, EcosSimulation
+    from ecospy import EcosLib, EcosSimulation  # optional package: imported where used
 
     EcosLib.set_log_level("warn")
     names = [f"{c}.{o}" for c, outs in outputs.items() for o in outs]
@@ -423,20 +423,20 @@ def _run_ecos(ssd: Path, n_steps: int, h: float, outputs: Mapping[str, Sequence[
 
 
 def _quiet_libcosim() -> None:
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # optional package: imported where used
 
     log_output_level(CosimLogLevel.WARNING)  # without it FMILIB prints debug lines
 
 
 def _libcosim_error() -> str:
-    from libcosimpy._internal import get_last_error_message
+    from libcosimpy._internal import get_last_error_message  # optional package: imported where used
 
     return get_last_error_message() or "no message"
 
 
 def _libcosim_initial_values(execution, index: int, variables, values: Mapping[str, Value], name: str) -> None:
     """Parameters before initialisation: ``real/integer/boolean_initial_value``."""
-    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimEnums import CosimVariableType  # optional package: imported where used
 
     setters = {CosimVariableType.REAL.value: (execution.real_initial_value, float),
                CosimVariableType.INTEGER.value: (execution.integer_initial_value, int),
@@ -450,7 +450,7 @@ def _libcosim_initial_values(execution, index: int, variables, values: Mapping[s
                              component=name)
 
 
-def step_sizes(tool: str, times: Sequence[float], step_size: float) -> List[float]:
+def step_sizes(tool: str, times: Sequence[float], step_size: float) -> list:
     """The step sizes ``tool`` passed to the FMUs at the recorded communication points ``times``.
 
     libcosim passes the difference of its (integer-nanosecond, hence exact) times; ecos adds
@@ -468,9 +468,8 @@ def _samples(series, index: int, reference: int, n: int):
     Calls ``cosim_observer_slave_get_real_samples`` through a fresh function object: libcosimpy's
     wrapper drops one sample and rewrites the ``argtypes`` of the cached one.
     """
-    from ctypes import c_double, c_int, c_int64, c_size_t, c_uint32
 
-    from libcosimpy._internal import libcosimc
+    from libcosimpy._internal import libcosimc  # optional package: imported where used
 
     function = libcosimc()["cosim_observer_slave_get_real_samples"]
     function.restype = c_int64

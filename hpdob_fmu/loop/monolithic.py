@@ -1,4 +1,4 @@
-"""Monolithic reference simulation of the closed loop: plant + observer + PD controller.
+"""The monolithic loop: the closed loop (plant + observer + PD controller) simulated in one Python loop.
 
 It makes exactly the calls the co-simulation makes (the FMU slaves call the same core functions),
 in one Python loop, with the two schedule semantics of docs/design.md section 4:
@@ -22,7 +22,7 @@ state ``q_true``, ``qd_true`` is added for analysis.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional
+from typing import Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 
@@ -119,3 +119,18 @@ def simulate(config: LoopConfig, n_steps: int, schedule: str = "gauss-seidel", d
         if (k + 1) % decimation == 0:
             record((k + 1) // decimation, (k + 1) * Ts)
     return rows
+
+
+def in_master_columns(rows: np.ndarray, columns: Optional[Sequence[str]] = None,
+                      components: Optional[Mapping[str, str]] = None) -> np.ndarray:
+    """The rows of :func:`simulate` as the master records them: ``time``, then ``columns`` (master
+    columns of :data:`MASTER_COLUMNS`, default all), with the components renamed by ``components``
+    (``{"observer": "dob", ...}``, for a system whose components have other names)."""
+    columns = list(MASTER_COLUMNS) if columns is None else list(columns)
+    names = components or {}
+    renamed = [f"{names.get(c.partition('.')[0], c.partition('.')[0])}.{c.partition('.')[2]}" for c in columns]
+    out = np.zeros(len(rows), dtype=[("time", float)] + [(name, float) for name in renamed])
+    out["time"] = rows["time"]
+    for column, name in zip(columns, renamed):
+        out[name] = rows[MASTER_COLUMNS[column]]
+    return out

@@ -11,9 +11,15 @@
 
 __all__ = ["PaperOutput", "make_paper"]
 
+BACKENDS = ("fmu", "monolithic")
+"""How the runs are made: the FMUs and the master (checked against the monolithic loop), or the monolithic loop alone."""
+BACKEND_ALIASES = {"reference": "monolithic"}
+"""Former backend names, still accepted."""
+
 
 def __getattr__(name: str):
-    """The pipeline's names, imported on first use (the command line imports :mod:`.scenario` alone)."""
+    """The pipeline's names, imported on first use: importing a submodule (:mod:`.scenario` alone, as the
+    C model's tests do) does not load the pipeline's fmpy and matplotlib."""
     if name in __all__:
         from . import report
 

@@ -13,7 +13,7 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 import numpy as np
 
 from ..analysis.alignment import Aligned
-from ..plotting import pyplot
+from ..plotting import plt
 from .scenario import LOAD_STEP_EXCLUSION, PLANT, REFERENCE
 
 COLORS = {
@@ -39,7 +39,7 @@ def _finish(fig, axes, path: Path, title: str) -> Path:
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    pyplot().close(fig)
+    plt.close(fig)
     return Path(path)
 
 
@@ -107,7 +107,6 @@ def _clip_to_smooth_part(ax, runs: Sequence[Aligned], average: bool) -> None:
 
 def figure1(runs: Mapping[str, Aligned], path: Path) -> Path:
     """Fig. 1: PD control alone and with 10x gains: tracking and the external disturbance."""
-    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     pd = runs["pd"]
     axes[0].plot(pd.t, pd.q_ref, color="k", label="q_ref", linewidth=1.6)
@@ -127,7 +126,6 @@ def figure1(runs: Mapping[str, Aligned], path: Path) -> Path:
 
 def figure2(runs: Mapping[str, Aligned], path: Path) -> Path:
     """Fig. 2: the conventional DOb at g = 0.15 / 0.25 / 0.35, plus a zoom on the load step."""
-    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(9, 11))
     _tracking(runs, DOBS, axes[0])
     _panel_letter(axes[0], "a", "regulation and trajectory tracking: error")
@@ -147,7 +145,6 @@ def figure2(runs: Mapping[str, Aligned], path: Path) -> Path:
 
 def figure3(runs: Mapping[str, Aligned], path: Path) -> Path:
     """Fig. 3: first-order HPDOb, g_p = g_o = 0.15 (DOb at 0.15 in grey)."""
-    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     _tracking(runs, ("hpdob1_g0.15",), axes[0], grey=("dob_g0.15",))
     _panel_letter(axes[0], "a", "regulation and trajectory tracking: error")
@@ -161,7 +158,6 @@ def figure3(runs: Mapping[str, Aligned], path: Path) -> Path:
 
 def figure4(runs: Mapping[str, Aligned], path: Path) -> Path:
     """Fig. 4: second-order HPDOb, g_p = g_o = 0.15 (DOb at 0.15 in grey)."""
-    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     _tracking(runs, ("hpdob2_g0.15",), axes[0], grey=("dob_g0.15",))
     _panel_letter(axes[0], "a", "regulation and trajectory tracking: error")
@@ -192,7 +188,6 @@ def _bars(ax, groups: Sequence[str], series: List[Tuple[str, Sequence[float]]]) 
 
 def comparison(runs: Mapping[str, Aligned], metrics: Mapping[str, Dict], path: Path) -> Path:
     """All observers: errors against the interval average, a Coulomb reversal, the load step, RMS bars."""
-    plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(9, 12))
     _error(runs, OBSERVERS, axes[0], average=True)
     axes[0].set_xlabel("t [s]")
@@ -223,7 +218,6 @@ def comparison(runs: Mapping[str, Aligned], metrics: Mapping[str, Dict], path: P
 
 def sensor_comparison(runs_on: Mapping[str, Aligned], metrics: Mapping[str, Dict], path: Path) -> Path:
     """RMS errors with the sensor model off and on, and the noisy error traces."""
-    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(9, 7))
     keys = [k for k in OBSERVERS if metrics[k].get("sensor_on")]
     _bars(axes[0], keys, [

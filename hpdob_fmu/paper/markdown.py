@@ -8,6 +8,7 @@ from typing import List, Mapping, Optional, Sequence
 
 from .metrics import Claim
 from .run import Run
+from .scenario import BY_KEY, stability_margins
 
 OBSERVERS = ("dob_g0.15", "dob_g0.25", "dob_g0.35", "hpdob1_g0.15", "hpdob2_g0.15")
 
@@ -115,8 +116,6 @@ def margins_section(metrics: Mapping[str, Mapping], ratio: float) -> List[str]:
 
 def why_ratio(metrics: Mapping[str, Mapping], ratio: float) -> List[str]:
     """The paragraph that explains the inertia ratio, with the numbers of the analysis."""
-    from .scenario import BY_KEY, stability_margins
-
     crit = {k: metrics[k]["stability"]["critical_ratio"] for k in OBSERVERS}
     at4 = {k: stability_margins(BY_KEY[k], 4.0).fast_mode_radius for k in ("dob_g0.15", "dob_g0.35")}
     observer_margins = {k: metrics[k]["stability"]["ratio_margin"] for k in OBSERVERS}

@@ -17,11 +17,20 @@ the report says so.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
-from ..plotting import pyplot
+import numpy as np
+from matplotlib import colors
+
+from ..core.errors import HpdobError
+from ..fmus import flavours
+from ..loop.configurations import STOP_TIME
+from ..plotting import plt
+from ..sweep import maps, table
+from ..sweep.driver import run_sweep
 
 GAINS = (0.05, 0.5, 10)
 """``linspace`` of the observer gain: ``g`` of the DOb, ``g_p = g_o`` of the HPDObs."""
@@ -45,8 +54,6 @@ def sweep_text(name: str, stop_time: Optional[float] = None, gains: Optional[Seq
                ratios: Optional[Sequence] = None) -> str:
     """The TOML of the reference sweep ``name`` (the committed file for the defaults:
     :data:`GAINS`, :data:`RATIOS`, the scenario's stop time)."""
-    from ..loop.configurations import STOP_TIME
-
     system, label, parameters = SWEEPS[name]
     stop_time = STOP_TIME if stop_time is None else stop_time
     gains = GAINS if gains is None else gains
@@ -106,9 +113,6 @@ def native_fmus(dest: Path, fmu_dir: Optional[Path], log: Callable[[str], None])
 
     Returns ``(None, why)`` when they cannot be built here.
     """
-    from ..core.errors import HpdobError
-    from ..fmus import flavours
-
     if fmu_dir is not None:
         try:
             if flavours.detect(Path(fmu_dir)) == "native2":
@@ -131,9 +135,6 @@ def run_plane(dest: Path, fmu_dir: Optional[Path], stop_time: Optional[float] = 
 
     Cells already in a table are skipped (the sweep's resume).
     """
-    from ..sweep import table
-    from ..sweep.driver import run_sweep
-
     started = time.perf_counter()
     dest = Path(dest)
     folder, why = native_fmus(dest, fmu_dir, log)
@@ -156,12 +157,7 @@ def plane_figure(plane: PlaneRun, path: Path) -> Path:
     One colour scale per row, shared by the three observers; crosses mark the cells that diverged
     in the co-simulation, the dashed line is the eigenvalue boundary.
     """
-    import numpy as np
-    from matplotlib import colors
 
-    from ..sweep import maps
-
-    plt = pyplot()
     names = [n for n in SWEEPS if n in plane.tables]
     columns = {n: maps.columns_of(plane.tables[n]) for n in names}
     fig, axes = plt.subplots(len(PLANE_METRICS), len(names), figsize=(4.0 * len(names) + 1.0, 3.3 * len(PLANE_METRICS)),
@@ -194,9 +190,6 @@ def plane_figure(plane: PlaneRun, path: Path) -> Path:
 
 def plane_section(plane: PlaneRun, figure: Optional[Path], dest: Path) -> List[str]:
     """The report's section on the reference plane: size, time, agreement per observer."""
-    import os
-
-    from ..sweep import maps
 
     lines = ["## Robustness over the (gain, Jn/J) plane", ""]
     if plane.skipped:

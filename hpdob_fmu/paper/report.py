@@ -17,10 +17,15 @@ from typing import Callable, Dict, List, NamedTuple, Optional
 
 import numpy as np
 
+from ..analysis.transfer import noise_tf, rms_gain
 from ..core.parameters import DEFAULTS
+from ..cosim.results import write_csv
+from ..cosim.ssd_writer import write_models
+from ..fmus.pythonfmu import build_all
 from ..loop.configurations import BY_KEY
 from .figures import write_figures
 from .markdown import report_text
+from .plane import PlaneRun, plane_figure, plane_section, run_plane
 from .metrics import Aligned, align_scenario, claims, error_metrics, quadrature_check
 from .run import Run, run_all
 from .scenario import (
@@ -81,8 +86,6 @@ def margins_dict(key: str) -> Dict[str, object]:
 
 def noise_gain(key: str) -> Optional[float]:
     """Open-loop RMS gain from white ``qd`` noise to ``tau_hat`` [N.m per rad/s] (analysis.transfer)."""
-    from ..analysis.transfer import noise_tf, rms_gain
-
     observer = loop_config(BY_KEY[key]).observer
     return None if observer is None else rms_gain(noise_tf(observer, "qd"))
 
@@ -154,9 +157,6 @@ def make_paper(
     and add its figure and section (only with the ``fmu`` backend); ``plane_workers``: the sweep's
     ``workers`` (default: a process per core; 0: in this process).
     """
-    from ..cosim.results import write_csv
-    from ..cosim.ssd_writer import write_models
-
     started = time.perf_counter()
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
@@ -164,8 +164,6 @@ def make_paper(
     models_dir = None
     if backend == "fmu":
         if fmu_dir is None:
-            from ..fmus.pythonfmu import build_all
-
             fmu_dir = dest / "fmus"
             log(f"building the FMUs into {fmu_dir}")
             files += build_all(fmu_dir)
@@ -187,8 +185,6 @@ def make_paper(
     files += figures
     plane_lines: List[str] = []
     if plane:
-        from .plane import PlaneRun, plane_figure, plane_section, run_plane
-
         if backend == "fmu":
             reference_plane = run_plane(dest / "sweeps", fmu_dir, stop_time=stop_time, workers=plane_workers, log=log)
         else:

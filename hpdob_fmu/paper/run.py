@@ -4,7 +4,7 @@ Every configuration of :data:`~hpdob_fmu.loop.configurations.CONFIGURATIONS` run
 sensor model off; the five with an observer run once more with the sensor model of
 :data:`~.scenario.SENSOR_ON`.  Each run goes through the FMUs and
 :class:`~hpdob_fmu.cosim.master.Master` (Gauss-Seidel, observer -> controller -> plant) and through
-the monolithic reference :func:`hpdob_fmu.loop.monolithic.simulate` at the same settings, which calls the
+the monolithic loop :func:`hpdob_fmu.loop.monolithic.simulate` at the same settings, which calls the
 same core functions: their common columns must agree bit for bit (the run records the largest
 difference).
 
@@ -29,10 +29,12 @@ from typing import Callable, List, NamedTuple, Optional, Sequence, Tuple
 import numpy as np
 
 from ..core.errors import UsageError
-from ..loop.monolithic import MASTER_COLUMNS, simulate
+from ..cosim.master import Master
+from ..cosim.system import read_ssd
+from ..loop.monolithic import in_master_columns, simulate
+from . import BACKEND_ALIASES, BACKENDS
 from .scenario import CONFIGURATIONS, SENSOR_ON, TS, Configuration, loop_config, sensor_start_values
 
-BACKENDS = ("fmu", "reference")
 
 MEASURED = ("plant.q", "plant.qd", "plant.u_applied", "plant.tau_d", "controller.q_ref")
 """Columns every run records (``controller.u`` is not used: ``plant.u_applied`` is the torque held)."""
@@ -90,23 +92,15 @@ def n_steps(stop_time: float) -> int:
     return n
 
 
-def reference_result(variant: Variant, steps: int) -> np.ndarray:
-    """The monolithic reference of ``variant`` over ``steps`` samples, with master column names."""
+def monolithic_result(variant: Variant, steps: int) -> np.ndarray:
+    """The monolithic loop's result of ``variant`` over ``steps`` samples, with master column names."""
     sensor = SENSOR_ON if variant.sensor else None
     rows = simulate(loop_config(variant.configuration, sensor=sensor), steps, "gauss-seidel")
-    names = columns(variant)
-    out = np.zeros(len(rows), dtype=[("time", float)] + [(c, float) for c in names])
-    out["time"] = rows["time"]
-    for c in names:
-        out[c] = rows[MASTER_COLUMNS[c]]
-    return out
+    return in_master_columns(rows, columns(variant))
 
 
 def cosimulate(variant: Variant, model: Path, steps: int, progress: bool) -> np.ndarray:
     """Run ``variant`` through its FMUs and the master (Gauss-Seidel); true state if the FMU has it."""
-    from ..cosim.master import Master
-    from ..cosim.system import read_ssd
-
     start_values = sensor_start_values(SENSOR_ON) if variant.sensor else None
     master = Master(read_ssd(model), schedule="gauss-seidel", start_values=start_values)
     wanted = [c for c in columns(variant) if c in master.plan.output_names]
@@ -145,17 +139,18 @@ def run_all(
     Parameters
     ----------
     models_dir : Path or None
-        Folder of the ``<key>.ssd`` systems (with their FMUs); unused by the reference backend.
+        Folder of the ``<key>.ssd`` systems (with their FMUs); unused by the monolithic backend.
     stop_time : float
         Simulated time [s] of every run.
-    backend : {"fmu", "reference"}
-        ``"fmu"``: FMUs and master, checked against the reference; ``"reference"``: the monolithic
-        reference only (the same numbers, for quick checks).
+    backend : {"fmu", "monolithic"}
+        ``"fmu"``: FMUs and master, checked against the monolithic loop; ``"monolithic"``: the
+        monolithic loop only (the same numbers, for quick checks; ``"reference"`` is its former name).
     progress : bool
         Show the master's progress bar of each run.
     log : callable
         Receives one line before and one after each run.
     """
+    backend = BACKEND_ALIASES.get(backend, backend)
     if backend not in BACKENDS:
         raise UsageError(f"backend = {backend!r} must be one of {BACKENDS}")
     steps = n_steps(stop_time)
@@ -164,7 +159,7 @@ def run_all(
     for i, variant in enumerate(todo, 1):
         log(f"[{i}/{len(todo)}] {variant.label}: {steps} steps ({backend})")
         t0 = time.perf_counter()
-        reference = reference_result(variant, steps)
+        reference = monolithic_result(variant, steps)
         if backend == "fmu":
             t1 = time.perf_counter()
             result = cosimulate(variant, Path(models_dir) / f"{variant.configuration.key}.ssd", steps, progress)

@@ -19,6 +19,8 @@ import itertools
 import json
 from typing import Dict, List, Mapping, Sequence, Tuple
 
+import numpy as np
+
 from .spec import Axis, SweepSpec, Value, check_value
 
 Cell = Dict[str, Value]
@@ -38,7 +40,6 @@ def random_draws(spec: SweepSpec) -> List[Tuple[Tuple[Axis, Value], ...]]:
     """``samples`` tuples of ``(random axis, drawn value)`` (empty without random axes)."""
     if not spec.random:
         return []
-    import numpy as np
 
     rng = np.random.Generator(np.random.PCG64(spec.seed))
     draws = []

@@ -20,6 +20,9 @@ from pathlib import Path
 from typing import Any, Callable, Dict, Optional, Union
 
 from ..core.errors import UsageError
+from ..cosim.ssd_writer import ssd_text
+from ..fmus import flavours
+from ..loop.configurations import BY_KEY
 from . import cells as cells_module
 from . import table
 from .executors import run_cells
@@ -44,8 +47,6 @@ class SweepOutcome:
 def prepare_fmus(dest: Path, fmu_dir: Optional[Path], log: Callable[[str], None]) -> tuple:
     """``(folder, flavour)`` of the FMUs: ``fmu_dir``, else ``dest/fmus`` (built there if empty:
     native FMI 2.0, else PythonFMU)."""
-    from ..fmus import flavours
-
     if fmu_dir is not None:
         return Path(fmu_dir).resolve(), flavours.detect(Path(fmu_dir))
     folder = (dest / "fmus").resolve()
@@ -63,8 +64,6 @@ def system_file(spec: SweepSpec, dest: Path, fmu_dir: Path) -> Path:
     """The system file the workers read (with ``fmu_dir``): the spec's, or one written for its key."""
     if spec.system_file is not None:
         return spec.system_file
-    from ..loop.configurations import BY_KEY
-    from ..cosim.ssd_writer import ssd_text
 
     path = dest / "system.ssd"
     text = ssd_text(BY_KEY[spec.system], Path(os.path.relpath(fmu_dir, dest.resolve())).as_posix())

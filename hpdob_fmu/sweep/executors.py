@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from typing import Any, Callable, Deque, Dict, List, Optional, Sequence, Union
 
+from tqdm import tqdm
+
 from ..core.errors import UsageError
 from .cells import Cell, cell_id
 from .run import Context, close_runners, failed_row, run_cell
@@ -47,8 +49,6 @@ does not wait for the parent to be scheduled between cells."""
 
 
 def _progress(total: int, progress: Optional[bool], desc: str):
-    from tqdm import tqdm
-
     enabled = sys.stderr.isatty() if progress is None else progress
     return tqdm(total=total, unit="cell", desc=desc, file=sys.stderr, disable=not enabled or not total)
 
@@ -190,7 +190,7 @@ def run_dask(context: Context, cells: Sequence[Cell], on_row: OnRow, scheduler: 
              progress: Optional[bool] = None) -> None:
     """Run ``cells`` on the Dask cluster at ``scheduler`` (an address, or a cluster object)."""
     try:
-        from dask.distributed import Client, as_completed
+        from dask.distributed import Client, as_completed  # 0.5-2 s to import: only this executor needs it
     except ImportError as error:  # pragma: no cover - a dependency of the package
         raise UsageError(f"--scheduler needs dask.distributed: {error}") from None
     try:

@@ -31,10 +31,14 @@ from pathlib import Path
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
+from matplotlib import colormaps, colors
 
+from ..analysis.stability import stability_boundary
 from ..core.errors import ParameterError
-from ..plotting import pyplot
+from ..plotting import plt
+from . import table
 from .metrics import METRIC_COLUMNS, STOPPED, observer_order
+from .spec import load
 
 Columns = Dict[str, np.ndarray]
 
@@ -176,8 +180,6 @@ def eigen_boundary(columns: Columns, pl: Plane, observer_fmu: Optional[str]) -> 
 
     The curve is in the plane's coordinates: ``(g_crit, ratio)`` when the gain is the x axis.
     """
-    from ..analysis.stability import stability_boundary
-
     order = observer_order(observer_fmu)
     if order is None:
         return None
@@ -275,8 +277,6 @@ def draw(ax, pl: Plane, metric: str, boundary: Optional[Tuple[np.ndarray, np.nda
     ``boundary`` is :func:`eigen_boundary`'s curve; without it the level 1 of ``eig_radius`` is drawn.
     ``norm`` (a matplotlib norm) fixes the colour scale, e.g. to share it between maps.
     """
-    from matplotlib import colormaps, colors
-
     shown = np.where(pl.unstable & (metric != "t_divergence"), np.nan, pl.values)
     finite = shown[np.isfinite(shown)]
     if norm is None and metric in LOG_SCALE and finite.size and finite.min() > 0:
@@ -341,7 +341,6 @@ def write_maps(table: Any, dest: Path, axes: Sequence[str], metrics: Optional[Se
         observer_fmu = str(names[0]) if names.size == 1 and names[0] not in ("", "None") else None
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    plt = pyplot()
     radius = plane(columns, axes[0], axes[1], "eig_spectral_radius")
     boundary = eigen_boundary(columns, radius, observer_fmu)
     written = []
@@ -374,9 +373,6 @@ def write_sweep_maps(spec_path: Path, dest: Path, axes: Optional[Sequence[str]] 
     ``axes`` default to :func:`spec_axes`; the observer's FMU, for the analytic boundary, is the
     one of the sweep's ``observer`` component.
     """
-    from . import table
-    from .spec import load
-
     spec = load(spec_path)
     axes = list(axes) if axes else spec_axes(spec)
     if len(axes) != 2:

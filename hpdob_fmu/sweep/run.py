@@ -40,7 +40,10 @@ from typing import Any, Dict, Mapping, Optional, Tuple
 import numpy as np
 
 from ..core.errors import CosimError, HpdobError
+from ..cosim.master import Instances, Master
+from ..cosim.system import read_ssd
 from .cells import Cell, cell_id
+from .metrics import cell_metrics, divergence_mask
 
 CRASH_ENV = "HPDOB_FMU_SWEEP_CRASH"
 """Test hook: a worker whose cell has one of these comma-separated ``cell_id`` (``*``: any) exits
@@ -65,18 +68,12 @@ class CellRunner:
     """Runs cells of one :class:`Context`, reusing its FMU instances (``reuse=False``: load per cell)."""
 
     def __init__(self, context: Context, reuse: bool = True) -> None:
-        from ..cosim.master import Instances
-        from ..cosim.system import read_ssd
-
         self.context = context
         self.system = read_ssd(context.system_file, fmu_dir=context.fmu_dir)
         self.instances = Instances() if reuse else None
 
     def simulate(self, cell: Mapping[str, Any]) -> Tuple[Optional[np.ndarray], str, str, float]:
         """``(result or None, status, reason, t_end)`` of one cell's co-simulation (module docstring)."""
-        from ..cosim.master import Master
-        from .metrics import divergence_mask
-
         master = Master(self.system, schedule=self.context.schedule,
                         start_values={p: cell[p] for p in self.context.swept})
         names = master.plan.output_names
@@ -105,8 +102,6 @@ class CellRunner:
 
     def run(self, cell: Mapping[str, Any]) -> Dict[str, Any]:
         """The table row of ``cell``: ``cell_id``, the cell, the runner's columns and the metrics."""
-        from .metrics import cell_metrics
-
         _crash_hook(cell)
         result, status, reason, t_end = self.simulate(cell)
         row: Dict[str, Any] = {"cell_id": cell_id(cell), **cell, "flavour": self.context.flavour,
@@ -143,8 +138,6 @@ def close_runners(context: Optional[Context] = None) -> None:
 
 def failed_row(context: Context, cell: Mapping[str, Any], reason: str) -> Dict[str, Any]:
     """The row of a cell that could not be run (its worker died twice, or a non-FMU error)."""
-    from .metrics import cell_metrics
-
     row: Dict[str, Any] = {"cell_id": cell_id(cell), **cell, "flavour": context.flavour, "status": "failed",
                            "reason": reason, "t_end": float("nan")}
     try:

@@ -44,9 +44,14 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
+import numpy as np
+
 from ..core import fmu_variables
 from ..core.errors import ParameterError, SystemDefinitionError, UsageError
 from ..core.fmu_records import parameter_values
+from ..core.schedules import SCHEDULES
+from ..cosim.system import read_ssd
+from ..loop.configurations import BY_KEY, TS
 
 Value = Union[float, int, bool]
 
@@ -137,7 +142,6 @@ def parse(data: Mapping[str, Any], source: Path) -> SweepSpec:
     base = {f"{c}.{name}": value for c, fmu in components.items()
             for name, value in parameter_values(fmu, bindings.get(c, {})).items()}
     stop_time = _stop_time(data["stop_time"], step_size, where)
-    from ..core.schedules import SCHEDULES
 
     schedule = data.get("schedule", "gauss-seidel")
     if schedule not in SCHEDULES:
@@ -180,8 +184,6 @@ def _count(value: Any, key: str, where: str, low: int) -> int:
 
 def _system_parts(system: str, source: Path):
     """``(system file or None, {component: FMU}, {component: bindings}, step)`` of ``system``."""
-    from ..loop.configurations import BY_KEY, TS
-
     if system in BY_KEY:
         configuration = BY_KEY[system]
         return None, dict(configuration.components()), configuration.parameters(), TS
@@ -189,7 +191,6 @@ def _system_parts(system: str, source: Path):
     if path.suffix not in (".ssd", ".ssp"):
         raise SweepError(f"{source}: system = {system!r} is neither a configuration ({', '.join(BY_KEY)}) "
                          "nor an .ssd/.ssp file")
-    from ..cosim.system import read_ssd
 
     try:
         parsed = read_ssd(path)
@@ -295,7 +296,6 @@ def _values(kind: str, spec: Any, at: str) -> list:
     start, stop, count = spec
     if count < 0:
         raise SweepError(f"{at}: {kind} count = {count!r} must be >= 1")
-    import numpy as np
 
     if kind == "logspace":
         if not (start > 0 and stop > 0):

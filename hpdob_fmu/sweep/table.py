@@ -17,6 +17,10 @@ import csv
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Set, Union
 
+import polars as pl
+import pyarrow.parquet as pq
+
+from ..atomic import replaced_when_complete
 from ..core.errors import UsageError
 
 CSV_NAME = "sweep.csv"
@@ -109,8 +113,6 @@ def read_columns(path: Union[str, Path]) -> Dict[str, List[Any]]:
 
 def read(path: Union[str, Path]):
     """The table at ``path`` (``.csv`` or ``.parquet``, or a sweep's folder) as a polars ``DataFrame``."""
-    import polars as pl
-
     path = Path(path)
     if path.is_dir():
         path = path / PARQUET_NAME if (path / PARQUET_NAME).is_file() else path / CSV_NAME
@@ -123,10 +125,6 @@ def read(path: Union[str, Path]):
 
 def write_parquet(csv_path: Union[str, Path], parquet_path: Union[str, Path]) -> Path:
     """Write the CSV table as Parquet (same columns, typed as :func:`read` types them)."""
-    import pyarrow.parquet as pq
-
-    from ..atomic import replaced_when_complete
-
     frame = read(csv_path)
     with replaced_when_complete(parquet_path) as partial:
         pq.write_table(frame.to_arrow(), partial)

@@ -24,6 +24,9 @@ from typing import List
 from .. import __version__
 from ..core.errors import SystemDefinitionError
 from ..core.fmu_variables import FMU_NAMES, FMUS
+from ..cosim.system import model_description
+from ..fmus.embedded_results import INPUT_CONFIGURATION, read_embedded_results
+from ..fmus.flavours import detect
 
 TOOL = "hpdob-fmu"
 FMI_TYPE = "cs"
@@ -48,8 +51,6 @@ def _limited(csv_text: str) -> str:
 
 def readme(name: str, fmi_version: str, platform: str, flavour: str) -> str:
     """``ReadMe.md`` of one model folder."""
-    from ..fmus.embedded_results import INPUT_CONFIGURATION
-
     declaration = FMUS[name]
     return f"""# {name}
 
@@ -69,10 +70,6 @@ runs it on them in fmpy (and libcosim or ecos with `--importer`). The FMI Compli
 
 def write_bundle(fmu_dir: Path, dest: Path) -> List[Path]:
     """Write the cross-check folders of the five FMUs in ``fmu_dir`` below ``dest``; the model folders."""
-    from ..cosim.system import model_description
-    from ..fmus.flavours import detect
-    from ..fmus.embedded_results import read_references
-
     fmu_dir, dest = Path(fmu_dir), Path(dest)
     flavour = detect(fmu_dir)
     written = []
@@ -83,7 +80,7 @@ def write_bundle(fmu_dir: Path, dest: Path) -> List[Path]:
         if version not in FMI_VERSIONS:
             raise SystemDefinitionError(f"{fmu}: FMI {version}: the FMI cross-check rules list FMI versions "
                                         f"{', '.join(FMI_VERSIONS)} only (use an FMI 2.0 flavour)")
-        refs = read_references(fmu)
+        refs = read_embedded_results(fmu)
         with zipfile.ZipFile(fmu) as archive:
             texts = {role: archive.read(path).decode() for role, path in refs.files.items()}
         experiment = md.defaultExperiment

@@ -1,6 +1,6 @@
-"""``hpdob-fmu check``: does this copy of an FMU still do what its embedded references say?
+"""``hpdob-fmu check``: does this copy of an FMU still do what its embedded results say?
 
-For one FMU: read its embedded references (:func:`hpdob_fmu.fmus.embedded_results.read_references`),
+For one FMU: read its embedded results (:func:`hpdob_fmu.fmus.embedded_results.read_embedded_results`),
 validate its model description (:func:`fmpy.validation.validate_fmu`), run its default experiment
 (``DefaultExperiment``: ``n = (stopTime - startTime) / stepSize`` steps, start values, input row
 ``k`` set before the ``doStep`` from ``t_k``) in each importer, and compare every output the
@@ -21,11 +21,17 @@ from pathlib import Path
 from typing import Dict, List, NamedTuple, Optional, Sequence
 
 import numpy as np
+from fmpy.validation import validate_fmu
 
 from ..core.errors import SystemDefinitionError
+from ..cosim.clocks import input_clocks
+from ..cosim.system import model_description
+from ..fmus.embedded_results import read_embedded_results
+from ..importers import osp
 from ..testing import BandRow, band_rows
+from .isolation import run_fmu
 
-IMPORTERS = ("fmpy", "libcosim", "ecos")
+IMPORTERS = ("fmpy",) + osp.TOOLS
 
 
 class ImporterRun(NamedTuple):
@@ -51,12 +57,9 @@ class Experiment(NamedTuple):
 
 
 def default_experiment(fmu: Path) -> Experiment:
-    """The default experiment of ``fmu`` with its embedded references; ``SystemDefinitionError``
+    """The default experiment of ``fmu`` with its embedded results; ``SystemDefinitionError``
     if the FMU, its manifest, its CSV files or its ``DefaultExperiment`` are unusable."""
-    from ..cosim.system import model_description
-    from ..fmus.embedded_results import read_references
-
-    refs = read_references(fmu)
+    refs = read_embedded_results(fmu)
     md = model_description(fmu)
     experiment = md.defaultExperiment
     if md.coSimulation is None or experiment is None or not experiment.stepSize:
@@ -94,27 +97,19 @@ def default_experiment(fmu: Path) -> Experiment:
 
 def _clocked(fmu: Path) -> bool:
     """Whether ``fmu`` has an input clock (the clocked FMI 3.0 flavour)."""
-    from ..cosim.clocks import input_clocks
-    from ..cosim.system import model_description
-
     return bool(input_clocks(model_description(fmu)))
 
 
 def run_importer(fmu: Path, experiment: Experiment, importer: str) -> np.ndarray:
     """The FMU's outputs in its default experiment under ``importer`` (row 0 after initialisation)."""
     if importer == "fmpy":
-        from .isolation import run_fmu
-
         return run_fmu(fmu, {}, experiment.inputs, experiment.step_size)
-    from ..importers import osp
 
     return osp.replay(fmu, experiment.inputs, experiment.step_size, None, tool=importer)
 
 
 def check_fmu(fmu: Path, importers: Sequence[str] = ("fmpy",)) -> List[ImporterRun]:
     """Run ``fmu``'s default experiment in every importer (fmpy first, always) and compare."""
-    from ..importers import osp
-
     unknown = [i for i in importers if i not in IMPORTERS]
     if unknown:
         raise SystemDefinitionError(f"importer(s) {unknown} must be some of {', '.join(IMPORTERS)}")
@@ -138,6 +133,4 @@ def check_fmu(fmu: Path, importers: Sequence[str] = ("fmpy",)) -> List[ImporterR
 
 def validation_problems(fmu: Path) -> List[str]:
     """``fmpy.validation.validate_fmu`` of ``fmu``: its problems (none: a valid model description)."""
-    from fmpy.validation import validate_fmu
-
     return list(validate_fmu(str(fmu)))

@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 import subprocess
 import venv
+from importlib import metadata
 from pathlib import Path
 from typing import List, Mapping, Sequence
 
@@ -32,7 +33,7 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     Imports only fmpy and the standard library: it also runs, from its source, in the isolated
     interpreter of item 5.
     """
-    import os
+    import os  # imported here, not with the module: this function also runs alone, from its source
     import shutil
 
     from fmpy import extract, read_model_description
@@ -140,10 +141,8 @@ def isolated_python(directory: Path, mode: str) -> Path:
     python = directory / "bin" / "python"
     if mode == "pip":
         venv.EnvBuilder(with_pip=True).create(directory)
-        from importlib.metadata import version
-
         command = [str(python), "-m", "pip", "install", "-q", "--disable-pip-version-check",
-                   f"fmpy=={version('fmpy')}"]
+                   f"fmpy=={metadata.version('fmpy')}"]
         done = subprocess.run(command, capture_output=True, text=True, timeout=600)
         if done.returncode:
             raise CosimError(f"pip install fmpy failed (offline? use --isolated link or --skip-isolated): "
@@ -163,8 +162,6 @@ def isolated_python(directory: Path, mode: str) -> Path:
 
 def _distribution_files(name: str) -> List[Path]:
     """Top-level files and folders of distribution ``name`` and of everything it requires."""
-    from importlib import metadata
-
     seen, todo, found = set(), [name], {}
     while todo:
         key = re.sub(r"[-_.]+", "-", todo.pop()).lower()

@@ -12,7 +12,7 @@ columns.  A bound of 0 means bit-identical.
    ``delta_hat``, <= 1e-12.  Alignment: input row ``k`` = ``q(k), qd(k), u(k-1)`` is set before
    the ``doStep`` from ``t_k`` (libcosim: override before ``step()`` #k; ecos: ``set_real`` before
    its (k+1)-th ``step()``), and the outputs read after it are sample ``k`` of the core.
-3. Closed loop, Gauss-Seidel: the fmpy master on ``models/<key>.ssd`` = the monolithic reference
+3. Closed loop, Gauss-Seidel: the fmpy master on ``models/<key>.ssd`` = the monolithic loop
    (:mod:`hpdob_fmu.loop.monolithic`), every output at every point, bit for bit.  The group
    ``clocked`` is the same check for the FMI 3.0 clocked FMUs (``native3-clocked``) under the
    master's ``clocked`` and ``scheduled`` schedules (docs/clocks.md); on a folder of clocked FMUs only ``validate``
@@ -46,21 +46,25 @@ from pathlib import Path
 from typing import Callable, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
+from fmpy.validation import validate_fmu
+from scipy.linalg import expm
 
 from ..core import fmu_variables
 from ..core.errors import CosimError, SystemDefinitionError
 from ..core.fmu_records import run_core
 from ..core.observers import gain_names
 from ..core.parameters import DEFAULTS
+from ..cosim.clocks import input_clocks
+from ..cosim.master import Master
+from ..cosim.ssd_writer import write_models
+from ..cosim.system import model_description, read_ssd
+from ..importers import osp
 from ..loop import configurations as cfg
-from .isolation import ISOLATED_MAIN, as_array, drive_fmu, isolated_python, run_fmu
 from ..loop.monolithic import MASTER_COLUMNS, simulate
+from .groups import CLOCKED_GROUPS, GROUP_ITEMS, GROUPS
+from .isolation import ISOLATED_MAIN, as_array, drive_fmu, isolated_python, run_fmu
 
 PASS, FAIL, SKIPPED = "pass", "FAIL", "skipped"
-GROUPS = ("validate", "replay", "gauss-seidel", "jacobi", "clocked", "isolated", "oracle")
-GROUP_ITEMS = {"validate": 1, "replay": 2, "gauss-seidel": 3, "jacobi": 4, "clocked": 3, "isolated": 5, "oracle": 6}
-CLOCKED_GROUPS = ("validate", "clocked")
-"""The groups that apply to a folder of clocked FMUs (module docstring)."""
 QUICK_KEYS = ("dob_g0.15", "hpdob1_g0.15", "hpdob2_g0.15")
 ALL_KEYS = tuple(c.key for c in cfg.CONFIGURATIONS)
 OBSERVER_FMUS = tuple(fmu_variables.OBSERVER_ORDERS)
@@ -134,16 +138,12 @@ def max_deviation(actual, expected, pairs: Sequence[Tuple[str, str]], units: Opt
 def output_units(fmus: Mapping[str, Path]) -> Dict[str, str]:
     """``{"<component>.<output>": unit}`` of the outputs of ``{component: FMU file}`` (bare output
     names for the component ``""``)."""
-    from ..cosim.system import model_description
-
     return {f"{name}.{v.name}" if name else v.name: v.unit or "" for name, fmu in fmus.items()
             for v in model_description(Path(fmu)).modelVariables if v.causality == "output"}
 
 
 def _fmpy_tool(fmu: Path) -> str:
     """``fmpy FMU2Slave`` or ``fmpy FMU3Slave``: the fmpy class that drives ``fmu``."""
-    from ..cosim.system import model_description
-
     return f"fmpy FMU{str(model_description(Path(fmu)).fmiVersion)[0]}Slave"
 
 
@@ -175,8 +175,6 @@ def core_observer(name: str, seq: Mapping[str, np.ndarray], parameters: Mapping[
 
 def check_validate(fmu_dir: Path) -> List[Check]:
     """Item 1: ``fmpy.validation.validate_fmu`` finds no problem in any FMU."""
-    from fmpy.validation import validate_fmu
-
     def one(name: str) -> Check:
         problems = validate_fmu(str(fmu_dir / f"{name}.fmu"))
         return verdict(1, f"validate {name}", "fmpy validate", len(problems), 0, "; ".join(problems)[:200])
@@ -186,8 +184,6 @@ def check_validate(fmu_dir: Path) -> List[Check]:
 
 def check_replay(fmu_dir: Path, n_samples: int) -> List[Check]:
     """Item 2: recorded measurements through fmpy, libcosim and ecos give the core's outputs."""
-    from ..importers import osp
-
     seq = recorded_measurements(n_samples)
     rows = []
     for name in OBSERVER_FMUS:
@@ -221,8 +217,6 @@ def _models(fmu_dir: Path, tmp: Path) -> Path:
     """The systems ``models/<key>.ssd`` written from the declarations into ``tmp`` (the files the
     checkout commits are the same, a test checks it), so that the matrix runs from an installed
     package too."""
-    from ..cosim.ssd_writer import write_models
-
     write_models(tmp / "models", fmu_dir)
     return tmp / "models"
 
@@ -240,10 +234,7 @@ def _units(system) -> Dict[str, str]:
 
 def _zero_delay(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float, schedule: str,
                 tool: str) -> List[Check]:
-    """Item 3 rows: the fmpy master under ``schedule`` = the zero-delay monolithic reference."""
-    from ..cosim.master import Master
-    from ..cosim.system import read_ssd
-
+    """Item 3 rows: the fmpy master under ``schedule`` = the zero-delay monolithic loop."""
     def one(key: str) -> Check:
         system = read_ssd(models / f"{key}.ssd", fmu_dir=fmu_dir)
         result = Master(system, schedule).run(stop_time=stop_time)
@@ -255,15 +246,12 @@ def _zero_delay(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: flo
 
 
 def check_gauss_seidel(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
-    """Item 3: the fmpy master (Gauss-Seidel) = the zero-delay monolithic reference, bit for bit."""
+    """Item 3: the fmpy master (Gauss-Seidel) = the zero-delay monolithic loop, bit for bit."""
     return _zero_delay(fmu_dir, models, keys, stop_time, "gauss-seidel", "fmpy master")
 
 
 def clocked_folder(fmu_dir: Path) -> bool:
     """True if the controller in ``fmu_dir`` has an FMI 3.0 input clock (a ``native3-clocked`` folder)."""
-    from ..cosim.clocks import input_clocks
-    from ..cosim.system import model_description
-
     try:
         return bool(input_clocks(model_description(Path(fmu_dir) / "PDController.fmu")))
     except SystemDefinitionError:  # no readable controller: the checks report it
@@ -282,10 +270,6 @@ def check_clocked(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: f
 
 def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
     """Item 4: Jacobi fmpy master = Jacobi reference = libcosim = ecos on the same SSP system."""
-    from ..importers import osp
-    from ..cosim.master import Master
-    from ..cosim.system import read_ssd
-
     rows: List[Check] = []
     for key in keys:
         ssd = models / f"{key}.ssd"
@@ -392,8 +376,6 @@ def check_isolated(fmu_dir: Path, mode: str) -> List[Check]:
 
 def _exact_nominal_plant(Jn: float, bn: float, Ts: float) -> Tuple[np.ndarray, np.ndarray]:
     """``A_D``, ``B_D`` of the nominal servo by ``scipy.linalg.expm`` (independent of the core)."""
-    from scipy.linalg import expm
-
     augmented = np.zeros((3, 3))
     augmented[:2, :2] = [[0.0, 1.0], [0.0, -bn / Jn]]
     augmented[1, 2] = 1.0 / Jn

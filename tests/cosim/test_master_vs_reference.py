@@ -10,28 +10,19 @@ import pytest
 
 from hpdob_fmu.loop.configurations import BY_KEY, CONFIGURATIONS, loop_config
 from hpdob_fmu.cosim.master import Master
-from hpdob_fmu.loop.monolithic import MASTER_COLUMNS, simulate
+from hpdob_fmu.loop.monolithic import in_master_columns, simulate
+from hpdob_fmu.testing import assert_matches
 
 KEYS = [c.key for c in CONFIGURATIONS]
 JACOBI_STABLE_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi (analysis)
 
 
-def _compare(result, reference):
-    assert len(result) == len(reference)
-    np.testing.assert_array_equal(result["time"], reference["time"])
-    compared = 0
-    for column, field in MASTER_COLUMNS.items():
-        if column in result.dtype.names:
-            np.testing.assert_array_equal(result[column], reference[field], err_msg=column)
-            compared += 1
-    assert compared >= 7
-    assert np.all(np.isfinite(result["plant.q"]))
-
-
 @pytest.mark.parametrize("key", KEYS)
 def test_gauss_seidel_equals_zero_delay_reference(system, key):
     result = Master(system(key), schedule="gauss-seidel").run(stop_time=1.0)
-    _compare(result, simulate(loop_config(BY_KEY[key]), 10_000, "gauss-seidel"))
+    monolithic = simulate(loop_config(BY_KEY[key]), 10_000, "gauss-seidel")
+    assert_matches(result, in_master_columns(monolithic), columns=result.dtype.names[1:])  # every column, bit for bit
+    assert np.all(np.isfinite(result["plant.q"]))
 
 
 @pytest.mark.parametrize("key", KEYS)
@@ -40,7 +31,9 @@ def test_jacobi_equals_delayed_reference(system, key):
     if "observer" in [c.name for c in system(key).components]:
         overrides["observer.Jn"] = JACOBI_STABLE_JN
     result = Master(system(key), schedule="jacobi", start_values=overrides).run(stop_time=1.0)
-    _compare(result, simulate(loop_config(BY_KEY[key], Jn=JACOBI_STABLE_JN), 10_000, "jacobi"))
+    monolithic = simulate(loop_config(BY_KEY[key], Jn=JACOBI_STABLE_JN), 10_000, "jacobi")
+    assert_matches(result, in_master_columns(monolithic), columns=result.dtype.names[1:])  # every column, bit for bit
+    assert np.all(np.isfinite(result["plant.q"]))
 
 
 def test_default_gauss_seidel_order_is_observer_controller_plant(system):

@@ -9,24 +9,26 @@ import numpy as np
 import pytest
 
 from hpdob_fmu.core.errors import SystemDefinitionError
-from hpdob_fmu.testing import assert_matches, assert_within_band, cosimulate, reference
+from hpdob_fmu.testing import assert_matches, assert_within_band, cosimulate, monolithic
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 USER_TESTS = '''
+from hpdob_fmu import testing
 from hpdob_fmu.testing import assert_matches
 
-def test_gauss_seidel_bit_for_bit(hpdob_cosim, hpdob_reference):
+def test_gauss_seidel_bit_for_bit(hpdob_cosim, hpdob_monolithic):
     values = {"plant.J": 0.2, "observer.g_o": 0.3}
     assert_matches(hpdob_cosim("hpdob1_g0.15", values, stop_time=0.02),
-                   hpdob_reference("hpdob1_g0.15", values, stop_time=0.02))
+                   hpdob_monolithic("hpdob1_g0.15", values, stop_time=0.02))
 
-def test_pd_only_jacobi(hpdob_cosim, hpdob_reference):
+def test_pd_only_jacobi_with_the_former_fixture_name(hpdob_cosim, hpdob_reference):
+    assert testing.reference is testing.monolithic  # the former names keep working
     assert_matches(hpdob_cosim("pd", schedule="jacobi", stop_time=0.02),
                    hpdob_reference("pd", schedule="jacobi", stop_time=0.02))
 
-def test_a_wrong_expectation_fails(hpdob_cosim, hpdob_reference):
+def test_a_wrong_expectation_fails(hpdob_cosim, hpdob_monolithic):
     assert_matches(hpdob_cosim("hpdob1_g0.15", stop_time=0.02),
-                   hpdob_reference("hpdob1_g0.15", {"plant.J": 0.2}, stop_time=0.02), columns=["plant.q"])
+                   hpdob_monolithic("hpdob1_g0.15", {"plant.J": 0.2}, stop_time=0.02), columns=["plant.q"])
 '''
 
 
@@ -61,24 +63,24 @@ def test_a_fmu_dir_without_the_fmus_or_an_unknown_flavour_fail_the_tests_that_us
     assert "hpdob-fmu: flavour(s) ['fortran'] must be some of pythonfmu, native2, native3" in done.stdout
 
 
-def test_an_ssd_file_and_its_configuration_give_the_same_reference(fmu_dir):
-    by_key = reference("dob_g0.25", fmu_dir, {"observer.g": 0.3}, stop_time=0.01)
-    by_file = reference(MODELS / "dob_g0.25.ssd", fmu_dir, {"observer.g": 0.3}, stop_time=0.01)
+def test_an_ssd_file_and_its_configuration_give_the_same_monolithic_result(fmu_dir):
+    by_key = monolithic("dob_g0.25", fmu_dir, {"observer.g": 0.3}, stop_time=0.01)
+    by_file = monolithic(MODELS / "dob_g0.25.ssd", fmu_dir, {"observer.g": 0.3}, stop_time=0.01)
     assert by_key.dtype.names == by_file.dtype.names and len(by_key) == 101
     assert_matches(by_file, by_key)
-    assert not np.array_equal(by_key["observer.tau_hat"], reference("dob_g0.25", fmu_dir, stop_time=0.01)["observer.tau_hat"])
+    assert not np.array_equal(by_key["observer.tau_hat"], monolithic("dob_g0.25", fmu_dir, stop_time=0.01)["observer.tau_hat"])
 
 
-def test_a_system_not_wired_as_the_design_has_no_reference(fmu_dir, tmp_path):
+def test_a_system_not_wired_as_the_design_has_no_monolithic_loop(fmu_dir, tmp_path):
     text = (MODELS / "hpdob2_g0.15.ssd").read_text()
     wire = '<ssd:Connection startElement="observer" startConnector="tau_hat" endElement="controller" endConnector="tau_hat"/>'
     assert wire in text
     (tmp_path / "cut.ssd").write_text(text.replace(wire, ""))
     with pytest.raises(SystemDefinitionError, match=r"not wired as docs/design.md section 4: missing "
                                                     r"\[\(\('observer', 'tau_hat'\), \('controller', 'tau_hat'\)\)\]"):
-        reference(tmp_path / "cut.ssd", fmu_dir, stop_time=0.01)
+        monolithic(tmp_path / "cut.ssd", fmu_dir, stop_time=0.01)
     with pytest.raises(SystemDefinitionError, match="start value 'motor.J' must be <component>.<variable>"):
-        reference("pd", fmu_dir, {"motor.J": 0.1}, stop_time=0.01)
+        monolithic("pd", fmu_dir, {"motor.J": 0.1}, stop_time=0.01)
     with pytest.raises(SystemDefinitionError, match="must be a configuration key"):
         cosimulate("no_such_loop", fmu_dir)
 

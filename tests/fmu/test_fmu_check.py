@@ -1,4 +1,4 @@
-"""``hpdob-fmu check``: the FMUs pass on their embedded references; tampered, truncated and foreign FMUs
+"""``hpdob-fmu check``: the FMUs pass on their embedded results; tampered, truncated and foreign FMUs
 give one clear line each and a failing exit code, never a traceback."""
 
 import zipfile
@@ -61,7 +61,7 @@ def test_an_edited_result_fails_naming_the_output_time_and_deviation(fmu_paths, 
 
 
 @pytest.mark.parametrize("damage,message", [
-    ("no manifest", f"no embedded references ({FOLDER}/fmi-ls-manifest.xml is missing)"),
+    ("no manifest", f"no embedded results ({FOLDER}/fmi-ls-manifest.xml is missing)"),
     ("no result file", "the manifest names extra/org.fmi-standard.fmi-ls-ref/HPDOb1_out.csv, which the FMU lacks"),
     ("manifest not XML", "not well-formed XML"),
     ("result cut short", "has 501 rows, the default experiment of 1000 steps gives 1001"),

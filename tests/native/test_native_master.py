@@ -23,9 +23,9 @@ from hpdob_fmu.core.errors import CosimError
 from hpdob_fmu.loop.configurations import CONFIGURATIONS
 from hpdob_fmu.cosim.master import Master
 from hpdob_fmu.cosim.system import read_ssd
-from hpdob_fmu.loop.monolithic import simulate
+from hpdob_fmu.loop.monolithic import in_master_columns, simulate
 from hpdob_fmu.loop.configurations import BY_KEY, loop_config
-from hpdob_fmu.loop.monolithic import MASTER_COLUMNS as COLUMNS  # master column -> reference field
+from hpdob_fmu.testing import assert_matches
 from hpdob_fmu.verification.matrix import JACOBI_JN
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
@@ -43,15 +43,6 @@ def native_dirs(tmp_path_factory):
     return {flavour: flavours.build(flavour, root / flavour) for flavour in NATIVE}
 
 
-def _compare(result, reference):
-    assert len(result) == len(reference)
-    np.testing.assert_array_equal(result["time"], reference["time"])
-    compared = [c for c in COLUMNS if c in result.dtype.names]
-    for column in compared:
-        np.testing.assert_array_equal(result[column], reference[COLUMNS[column]], err_msg=column)
-    assert len(compared) >= 7 and np.all(np.isfinite(result["plant.q"]))
-
-
 def test_the_folders_hold_the_flavours_they_were_built_as(native_dirs):
     assert {flavour: flavours.detect(d) for flavour, d in native_dirs.items()} == {f: f for f in NATIVE}
 
@@ -61,7 +52,9 @@ def test_the_folders_hold_the_flavours_they_were_built_as(native_dirs):
 def test_gauss_seidel_equals_the_reference_bit_for_bit(native_dirs, flavour, key):
     system = read_ssd(MODELS / f"{key}.ssd", fmu_dir=native_dirs[flavour])
     result = Master(system, "gauss-seidel").run(stop_time=0.5)
-    _compare(result, simulate(loop_config(BY_KEY[key]), 5_000, "gauss-seidel"))
+    monolithic = simulate(loop_config(BY_KEY[key]), 5_000, "gauss-seidel")
+    assert_matches(result, in_master_columns(monolithic), columns=result.dtype.names[1:])  # every column, bit for bit
+    assert np.all(np.isfinite(result["plant.q"]))
 
 
 @pytest.mark.parametrize("flavour", NATIVE)
@@ -70,7 +63,9 @@ def test_jacobi_equals_the_reference_bit_for_bit(native_dirs, flavour, key):
     system = read_ssd(MODELS / f"{key}.ssd", fmu_dir=native_dirs[flavour])
     overrides = {f"{c.name}.Jn": JACOBI_JN for c in system.components if c.name != "plant"}
     result = Master(system, "jacobi", start_values=overrides).run(stop_time=0.5)
-    _compare(result, simulate(loop_config(BY_KEY[key], JACOBI_JN), 5_000, "jacobi"))
+    monolithic = simulate(loop_config(BY_KEY[key], JACOBI_JN), 5_000, "jacobi")
+    assert_matches(result, in_master_columns(monolithic), columns=result.dtype.names[1:])  # every column, bit for bit
+    assert np.all(np.isfinite(result["plant.q"]))
 
 
 def _simulate_csv(ssd: Path, fmu_dir: Path, out: Path):

@@ -1,4 +1,4 @@
-"""The native FMUs of both FMI versions carry the same embedded references as the PythonFMU flavour and
+"""The native FMUs of both FMI versions carry the same embedded results as the PythonFMU flavour and
 pass ``hpdob-fmu check`` on them; the cross-check bundle refuses FMI 3.0 (the rules list 1.0 and 2.0)."""
 
 import zipfile

@@ -27,7 +27,7 @@ from typing import Iterable, List, Optional, Sequence
 
 from ... import __version__
 from ..pythonfmu import documentation_html
-from ..embedded_results import add_references
+from ..embedded_results import add_embedded_results as add_references
 from ...core import fmu_variables
 from ...core.errors import UsageError
 from . import codegen

@@ -1,4 +1,4 @@
-"""The embedded references (extra/org.fmi-standard.fmi-ls-ref): layout, CSV form, and that their input
+"""The embedded results (extra/org.fmi-standard.fmi-ls-ref): layout, CSV form, and that their input
 signals are the closed loop's, aligned as an importer sets them (no FMU built here)."""
 
 import xml.etree.ElementTree as ET
@@ -26,7 +26,7 @@ def test_manifest_has_the_reference_fmus_form_and_names_both_files():
 
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_files_sit_in_the_layered_standards_folder_with_the_default_experiments_rows(name):
-    files = embedded_results.reference_files(name)
+    files = embedded_results.embedded_files(name)
     folder = "extra/org.fmi-standard.fmi-ls-ref/"
     assert sorted(files) == sorted(folder + f for f in ("fmi-ls-manifest.xml", f"{name}_in.csv", f"{name}_out.csv"))
     declaration = FMUS[name]
