@@ -11,6 +11,8 @@ the file that :data:`BLOCKS` names; everything outside the markers is hand-writt
   :func:`hpdob_fmu.core.fmu_variables.markdown_tables` (the declaration the slaves register from).
 - ``constants`` (``docs/design.md`` section 7): the tolerances and defaults the prose refers to,
   read from the constants in the code, so that no document retypes them.
+- ``fmu-files`` (``docs/fmus.md``): where each FMU's code is, every file with what it holds, read
+  from the sources' imports, includes and docstrings (:mod:`fmu_files`).
 """
 
 from __future__ import annotations
@@ -22,11 +24,14 @@ from pathlib import Path
 from typing import Callable, Dict, List, NamedTuple, Tuple
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run as a script from another directory
-    sys.path.insert(0, str(ROOT))
+for folder in (ROOT, ROOT / "build_scripts"):  # run as a script from another directory, or loaded by a test
+    if str(folder) not in sys.path:
+        sys.path.insert(0, str(folder))
 
 from hpdob_fmu.fmus.pythonfmu import runtime_constant  # noqa: E402
 from hpdob_fmu.core import fmu_variables  # noqa: E402
+
+from fmu_files import fmu_files_block  # noqa: E402
 
 
 class Block(NamedTuple):
@@ -124,6 +129,7 @@ def constants_block() -> str:
 BLOCKS: Dict[str, Block] = {
     "fmu-variables": Block("docs/fmus.md", fmu_variables.markdown_tables),
     "constants": Block("docs/design.md", constants_block),
+    "fmu-files": Block("docs/fmus.md", fmu_files_block),
 }
 
 

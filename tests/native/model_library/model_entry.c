@@ -1,6 +1,6 @@
 /* Test entry points of the native model library: the struct sizes the C compiler sees (so that the
  * ctypes mirrors of tests/native/model_library/model_lib.py are checked against the headers), and the
- * monolithic closed loop of hpdob_fmu/cosim/reference.py composed of the library's functions. */
+ * monolithic closed loop of hpdob_fmu/loop/monolithic.py composed of the library's functions. */
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
