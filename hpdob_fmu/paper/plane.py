@@ -30,7 +30,7 @@ from ..fmus import flavours
 from ..loop.configurations import STOP_TIME
 from ..plotting import plt
 from ..sweep import maps, table
-from ..sweep.driver import run_sweep
+from ..sweep.driver import CellsFailed, run_sweep
 
 GAINS = (0.05, 0.5, 10)
 """``linspace`` of the observer gain: ``g`` of the DOb, ``g_p = g_o`` of the HPDObs."""
@@ -146,6 +146,8 @@ def run_plane(dest: Path, fmu_dir: Optional[Path], stop_time: Optional[float] = 
         name = path.stem
         log(f"reference plane: {name}")
         outcome = run_sweep(path, dest / name, workers=workers, fmu_dir=folder, progress=False, log=log)
+        if outcome.failures:  # a plane with holes is no result; the tables keep what completed
+            raise CellsFailed(f"reference plane {name}: {outcome.failure_summary()}")
         tables[name] = table.read(outcome.csv)
         cells += outcome.cells
     return PlaneRun(tables, cells, time.perf_counter() - started, "native2", workers, None)
