@@ -1,6 +1,6 @@
-"""Figures without a display: matplotlib's pyplot on the Agg backend (:func:`pyplot`, for every
-figure of the package) and the plot of a co-simulation result (:func:`result_figure`, on a bare
-Agg-backed figure, no pyplot state).
+"""Figures without a display: matplotlib's ``pyplot`` on the Agg backend (``plt``, for every figure
+of the package drawn with pyplot) and the plot of a co-simulation result (:func:`result_figure`, on a
+bare Agg-backed figure, no pyplot state; :func:`plot_result` saves it).
 
 The result plot has one panel per unit, so that each axis carries one kind of quantity: positions in rad, velocities
 in rad/s and torques in N.m would otherwise share an axis, and a 1 rad/s velocity flattens a
@@ -14,23 +14,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Dict, List, Mapping, Optional, Union
 
+import matplotlib
 import numpy as np
+
+matplotlib.use("Agg")  # before pyplot is imported: figures are written to files, no display needed
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 QUANTITIES = {"rad": "position", "rad/s": "velocity", "rad/s2": "acceleration", "N.m": "torque", "s": "time"}
 """Words for the quantity of a unit, for the axis labels (any other unit is labelled by itself)."""
 LINE_STYLES = ("-", "--", ":", "-.")
-
-
-def pyplot():
-    """``matplotlib.pyplot`` with the Agg backend selected (no display needed)."""
-    # matplotlib loads on the first figure, not with the modules that draw one: the sweep maps and
-    # the paper's modules are imported by sweeps and checks that draw nothing.
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def axis_label(unit: str) -> str:
@@ -54,8 +47,6 @@ def result_figure(result: np.ndarray, units: Mapping[str, str], title: Optional[
     ``units`` maps a column to its unit (``""`` or absent: dimensionless or unknown); returns the
     :class:`matplotlib.figure.Figure`.
     """
-    from matplotlib.figure import Figure  # loaded on the first figure, as in pyplot()
-
     groups = panels_by_unit(result.dtype.names[1:], units)
     fig = Figure(figsize=(10, 1.2 + 2.3 * len(groups)), layout="constrained")
     axes = fig.subplots(len(groups), 1, sharex=True, squeeze=False)[:, 0]

@@ -28,7 +28,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the bundle and print each model folder."""
-    from ..fmus.flavours import build
+    from ..fmus.flavours import build  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..verification.cross_check import write_bundle
 
     def stage(line: str) -> None:  # building and running the FMUs takes tens of seconds

@@ -13,14 +13,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..core.ssv import ParameterValue, write_ssv
 from ..estimation.defaults import TIME_TOLERANCE
-from ..estimation.identification import Identification, ServoLog, identify, predict
-from ..estimation.logs import LogColumns, parse_column_mapping, parse_scales, read_log
 from .option_types import nonnegative, positive
+
+if TYPE_CHECKING:  # annotations only: the command loads these when it runs
+    from ..estimation.identification import Identification, ServoLog
+    from ..estimation.logs import LogColumns
 
 DEFAULT_MIN_SPEED = 0.1
 
@@ -69,6 +70,11 @@ def register(subparsers) -> None:
 
 
 def _read(path: Path, args, columns: LogColumns) -> ServoLog:
+    import numpy as np  # loaded when the command runs: `hpdob-fmu --help` stays fast
+
+    from ..estimation.identification import ServoLog
+    from ..estimation.logs import parse_scales, read_log
+
     chunks = list(read_log(path, columns, args.Ts, time_tolerance=args.time_tolerance,
                            scales=parse_scales(args.scale), qd_from_q=args.qd_from_q))
     time, q, qd, u = (np.concatenate([getattr(c, key) for c in chunks]) for key in ("time", "q", "qd", "u"))
@@ -107,10 +113,8 @@ def ssv_values(result: Identification) -> dict:
 
 def plot(result: Identification, logs, path: Path) -> Path:
     """Measured velocity, the model's free run and its one-step residual, one column per log."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..estimation.identification import predict  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..plotting import plt
 
     fig, axes = plt.subplots(2, len(logs), figsize=(7 * len(logs), 5.5), squeeze=False, sharex="col")
     for i, log in enumerate(logs):
@@ -133,6 +137,9 @@ def plot(result: Identification, logs, path: Path) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     """Identify, print the table and warnings, write the .ssv and the figure."""
+    from ..estimation.identification import identify  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..estimation.logs import LogColumns, parse_column_mapping
+
     columns = parse_column_mapping(args.columns)._asdict()
     columns.update({key: getattr(args, f"column_{key}") for key in LogColumns._fields
                     if getattr(args, f"column_{key}") is not None})

@@ -15,7 +15,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "simulate",
         help="co-simulate an SSP system (.ssd or .ssp)",
-        description="Co-simulate an SSP system with the fixed-step master (FMPy's FMU2Slave).",
+        description="Co-simulate an SSP system with the fixed-step master on fmpy (FMI 2.0 and 3.0 Co-Simulation "
+        "FMUs; its loop runs in C when no FMU runs Python) and write the outputs at every communication point to a CSV file.",
     )
     parser.add_argument("system", type=Path, help="SystemStructure .ssd file or .ssp package")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: the paths in the file)")
@@ -59,7 +60,7 @@ def parse_start_values(pairs) -> dict:
 
 def parameter_file_values(system, path: Path) -> dict:
     """``{"component.variable": value}`` that the ``.ssv`` at ``path`` sets on the components of ``system``."""
-    from ..core.ssv import bind, read_ssv
+    from ..core.ssv import bind, read_ssv  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..cosim.system import model_description
 
     models = {c.name: model_description(c.fmu).modelName for c in system.components}
@@ -69,7 +70,7 @@ def parameter_file_values(system, path: Path) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
-    from ..cosim.master import Master
+    from ..cosim.master import Master  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..cosim.results import write_csv
     from ..cosim.system import read_ssd
 
@@ -102,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{len(result)} rows -> {output}")
     if args.plot:
         from ..cosim.system import system_units
-        from ..plotting import plot_result
+        from ..plotting import plot_result  # matplotlib: only with --plot
 
         plot_result(result, args.plot, title=f"Co-simulation of {system.name} ({args.schedule} schedule)",
                     units=system_units(system))

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the sweep; print the counts by status and where the table is.  Diverged and refused
     cells are results; cells that failed are errors: their count and distinct reasons go to
     stderr and the exit status is 1 (the table keeps what completed; the same command runs the rest)."""
-    from ..sweep.driver import run_sweep
+    from ..sweep.driver import run_sweep  # loaded when the command runs: `hpdob-fmu --help` stays fast
 
     out = run_sweep(args.spec, args.dest, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
                     progress=args.progress, log=lambda line: print(line, flush=True))

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from ..analysis.transfer import DiscreteTF, estimate_tf, noise_tf, rms_gain
 from ..core.errors import ParameterError
@@ -110,8 +111,6 @@ def _pooled(values: Sequence[float], weights: Sequence[int]) -> float:
 
 def _figure(time, estimates, labels, path: Path, title: str, span=None, onsets: Sequence[float] = ()) -> None:
     """The estimates over ``span`` (all: min/max-enveloped), noisiest first so the smoother stay visible."""
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(9, 3.6))
     ax = fig.add_subplot()
     i0, i1 = span or (0, time.size)

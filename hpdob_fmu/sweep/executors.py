@@ -35,6 +35,8 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import wait
 from typing import Any, Callable, Deque, Dict, List, Optional, Sequence, Union
 
+from tqdm import tqdm
+
 from ..core.errors import UsageError
 from .cells import Cell
 from .run import Context, WorkerMismatch, close_runners, run_cell
@@ -53,8 +55,6 @@ DASK_EXTRA = "pip install 'hpdob-fmu[dask]'"
 
 def progress_bar(total: int, progress: Optional[bool], desc: str):
     """The sweep's tqdm bar on stderr (``progress`` None: when stderr is a terminal)."""
-    from tqdm import tqdm
-
     enabled = sys.stderr.isatty() if progress is None else progress
     return tqdm(total=total, unit="cell", desc=desc, file=sys.stderr, disable=not enabled or not total)
 

@@ -11,7 +11,7 @@ For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
 3. **Description.** ``modelDescription.xml`` (:mod:`.model_description`), FMI 3.0 also
    ``sources/buildDescription.xml``; ``documentation/index.html`` (:mod:`..documentation`, from the
    declaration and the timing constants) with the native flavour's paragraphs.
-4. **References**: ``extra/org.fmi-standard.fmi-ls-ref/`` (:func:`..references.add_references`,
+4. **References**: ``extra/org.fmi-standard.fmi-ls-ref/`` (:func:`..embedded_results.add_embedded_results`,
    the step every flavour shares).
 """
 
@@ -27,7 +27,7 @@ from typing import Any, Iterable, List, Mapping, Optional, Sequence
 
 from ... import __version__
 from ..documentation import page as documentation_page
-from ..embedded_results import add_references
+from ..embedded_results import add_embedded_results
 from ..runtime import FMU_SRC
 from ...core import fmu_variables
 from ...core.errors import UsageError
@@ -131,7 +131,7 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
         for path in sorted(sources.iterdir()):
             fmu.write(path, f"sources/{path.name}")
         fmu.writestr("documentation/index.html", documentation(declaration, fmi_version, clocked))
-        add_references(fmu, name, starts)
+        add_embedded_results(fmu, name, starts)
     os.replace(partial, out)
     return out
 
