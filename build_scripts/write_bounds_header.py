@@ -8,7 +8,7 @@ The header is committed (the model library compiles standalone, without Python, 
 users) and generated from :mod:`hpdob_fmu.core.parameters`: for every FMU parameter of
 :data:`~hpdob_fmu.core.parameters.DEFAULTS`, ``HPDOB_DEFAULT_<name>`` (its start value) and
 ``HPDOB_BOUND_<name>`` (its :data:`~hpdob_fmu.core.parameters.BOUNDS` entry, unbounded if it has
-none), and ``HPDOB_N_SUBSTEPS_MAX``.  Reals are written as C99 hexadecimal literals
+none), ``HPDOB_SMALLEST_<name>`` (:data:`~hpdob_fmu.core.parameters.SMALLEST`) and ``HPDOB_N_SUBSTEPS_MAX``.  Reals are written as C99 hexadecimal literals
 (``float.hex()``), so every C double equals the Python float bit for bit; the decimal ``repr`` sits
 in the comment beside it.
 """
@@ -81,6 +81,9 @@ def render() -> str:
         lines.append(f"#define HPDOB_DEFAULT_{name} {c_value(start)}")
         if kind != "Boolean":
             lines.append(f"#define HPDOB_BOUND_{name} {c_bound(bound)}")
+    for name, smallest in parameters.SMALLEST.items():
+        lines.append(f"/* {name}: the smallest value accepted ({smallest!r}), above its bound (parameters.SMALLEST) */")
+        lines.append(f"#define HPDOB_SMALLEST_{name} {c_real(smallest)}")
     lines += ["", "#endif", ""]
     return "\n".join(lines)
 

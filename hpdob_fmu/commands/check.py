@@ -14,9 +14,11 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "check",
         help="check FMUs against the reference results they carry (extra/org.fmi-standard.fmi-ls-ref)",
-        description="Validate each FMU's model description, run its default experiment on its embedded input "
+        description="Validate each FMU's model description, compare its declared start values and bounds "
+        "with what its binary reads back and accepts, run its default experiment on its embedded input "
         "in fmpy (and in libcosim or ecos with --importer) and compare every output with its embedded result "
-        "under the FMI cross-check band. Exit 0 only if every output of every FMU lies inside the band.",
+        "under the FMI cross-check band. Exit 0 only if every declaration holds and every output of every FMU lies "
+        "inside the band.",
     )
     parser.add_argument("fmus", nargs="+", type=Path, metavar="FMU", help="FMU files to check")
     parser.add_argument("--importer", action="append", choices=IMPORTERS, default=[],
@@ -27,6 +29,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print one line per output and importer (worst deviation, samples outside the band); 1 if any fails."""
+    from ..verification.declarations import check_declarations
     from ..verification.embedded import check_fmu, validation_problems
 
     failed = False
@@ -36,12 +39,17 @@ def run(args: argparse.Namespace) -> int:
                 raise FileNotFoundError(f"no such file: {fmu}")
             runs = check_fmu(fmu, args.importer)
             problems = validation_problems(fmu)
+            declarations = check_declarations(fmu)
         except Exception as error:  # one clear line per unusable FMU (damaged, foreign, unloadable), no traceback
             print(f"{fmu}: error: {error}")
             failed = True
             continue
         print(f"{fmu}: model description: " + ("valid" if not problems else "INVALID: " + "; ".join(problems)))
         failed = failed or bool(problems)
+        print(f"{fmu}: declarations: {declarations.summary()}")
+        for line in declarations.mismatches:
+            print(f"{fmu}: declared != actual: {line}")
+        failed = failed or bool(declarations.mismatches)
         for outcome in runs:
             if outcome.skipped:
                 print(f"{fmu} [{outcome.importer}]: skipped: {outcome.skipped}")

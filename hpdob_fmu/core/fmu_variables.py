@@ -21,6 +21,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from typing import Dict, NamedTuple, Optional, Tuple, Union
 
 from . import parameters
@@ -293,6 +294,32 @@ def bound_text(v: Variable) -> str:
     return parameters.bound_text(v.name, _bound(v))
 
 
+def declared_bounds(v: Variable) -> Tuple[Optional[Value], Optional[Value]]:
+    """``(min, max)`` of ``v`` as a model description declares them (``None``: no bound on that side).
+
+    FMI bounds are inclusive (FMI 2.0 section 2.2.7, FMI 3.0 section 2.4.7.4), so a strict bound is
+    written as the nearest value that passes it: ``g < 2`` as ``max = 1.9999999999999998``,
+    ``Jn > 0`` as ``min = 5e-324``; a parameter of :data:`.parameters.SMALLEST` declares that value.
+    Then the declared interval is exactly the set the checks accept (:func:`check_parameter`, and
+    for ``coulomb_velocity`` the plant's overflow guard).
+
+    >>> declared_bounds(variable("HPDOb2", "g_p"))
+    (5e-324, 1.9999999999999998)
+    >>> declared_bounds(variable("ServoPlant", "n_substeps"))
+    (1, 10000)
+    """
+    def inclusive(bound: Optional[float], is_open: bool, inward: float) -> Optional[Value]:
+        if bound is None:
+            return None
+        if v.type == "Integer":
+            return int(bound) + (int(inward) if is_open else 0)
+        return math.nextafter(float(bound), inward * math.inf) if is_open else float(bound)
+
+    low = inclusive(v.low, v.low_open, 1.0)
+    smallest = parameters.SMALLEST.get(v.name)
+    return (low if smallest is None else max(low, smallest)), inclusive(v.high, v.high_open, -1.0)
+
+
 def _bound(v: Variable) -> parameters.Bound:
     return parameters.Bound(v.low, v.high, v.low_open, v.high_open)
 
@@ -312,14 +339,17 @@ def check_parameter(v: Variable, value: Value) -> Value:
 
 def markdown_table(fmu: str) -> str:
     """The variables of ``fmu`` as a Markdown table (for docs/fmus.md; tests check it against this)."""
-    rows = ["| variable | causality | type | start | unit | bounds | description |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| variable | causality | type | start | unit | bounds | declared min, max | description |",
+            "|---|---|---|---|---|---|---|---|"]
     for v in FMUS[fmu].variables:
         start = "" if v.causality == "output" else _number(v.start) if not isinstance(v.start, bool) \
             else str(v.start).lower()
         description = v.description.replace("|", "\\|")
+        low, high = declared_bounds(v)
+        declared_text = ", ".join(f"{attribute} {_number(bound) if v.type != 'Real' else repr(float(bound))}"
+                                  for attribute, bound in (("min", low), ("max", high)) if bound is not None)
         rows.append(f"| `{v.name}` | {v.causality} | {v.type} | {start} | {v.unit} | {bound_text(v)} "
-                    f"| {description} |")
+                    f"| {declared_text} | {description} |")
     return "\n".join(rows)
 
 

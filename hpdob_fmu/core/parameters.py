@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import operator
+import sys
 from typing import Dict, NamedTuple, Optional, Union
 
 from .errors import ParameterError, format_number
@@ -84,6 +85,14 @@ BOUNDS: Dict[str, Bound] = {
     "t_track": NONNEGATIVE, "track_frequency": NONNEGATIVE, "blend_time": POSITIVE,
 }
 """Bound of every bounded FMU parameter; the others need only be finite (Real) or integral."""
+
+
+SMALLEST: Dict[str, float] = {"coulomb_velocity": math.nextafter(1.0 / sys.float_info.max, math.inf)}
+"""Parameters whose check refuses more than their bound: the smallest value accepted.  The inverse
+of ``coulomb_velocity`` overflows up to ``1 / DBL_MAX`` (5.562684646268003e-309) included, so the plant
+refuses those values although they are ``> 0`` (:func:`hpdob_fmu.core.plant.check_disturbance_params`);
+5.56268464626801e-309, the next double, is the smallest it accepts, and the model descriptions
+declare it as the ``min``."""
 
 
 def kind(name: str) -> str:

@@ -48,11 +48,10 @@ from __future__ import annotations
 
 import math
 import random
-import sys
 from typing import NamedTuple
 
 from .errors import NonFiniteError, ParameterError, StepError
-from .parameters import DEFAULTS, check
+from .parameters import DEFAULTS, SMALLEST, check
 
 STEP_TIME_TOLERANCE = 1e-9
 """A time within ``1e-9 * max(1, |step_time|)`` s of ``step_time`` counts as reaching it: masters
@@ -127,7 +126,7 @@ def check_disturbance_params(d: DisturbanceParams) -> DisturbanceParams:
     checked = DisturbanceParams(*(check(name, value) for name, value in zip(DisturbanceParams._fields, d)))
     if math.isinf(1.0 / checked.coulomb_velocity):  # tanh(qd / coulomb_velocity) would be nan at rest
         raise ParameterError(f"coulomb_velocity = {checked.coulomb_velocity!r} must be >= "
-                             f"{1.0 / sys.float_info.max!r}: its inverse would overflow")
+                             f"{SMALLEST['coulomb_velocity']!r}: its inverse would overflow")
     return checked
 
 

@@ -303,7 +303,7 @@ def model_description(xml: bytes, declaration: fmu_variables.FmuDeclaration, bun
             typed.set("unit", v.unit)
         if v.causality != "output" and v.type == "Real":
             typed.set("start", repr(float(v.start)))
-        for attribute, bound in (("min", v.low), ("max", v.high)):
+        for attribute, bound in zip(("min", "max"), fmu_variables.declared_bounds(v)):  # inclusive, as FMI's
             if bound is not None:
                 typed.set(attribute, repr(float(bound)) if v.type == "Real" else str(int(bound)))
 

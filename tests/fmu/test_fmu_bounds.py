@@ -10,7 +10,9 @@ when they refuse, the FMU's logged message must carry the core's word for word.
 
 A value just inside a lower bound of 0 can pass the bound and still make what the core derives
 from it overflow (``Jn = 5e-324`` in the discretisation, ``1 / coulomb_velocity``): both then
-refuse it for that reason, with the same message.
+refuse it for that reason, with the same message.  ``coulomb_velocity`` is refused below
+``parameters.SMALLEST`` (its inverse overflows), so the walk crosses that edge too; every ``min`` and
+``max`` the built model descriptions declare is one of the walked values.
 """
 
 import math
@@ -18,9 +20,10 @@ import re
 import zipfile
 
 import pytest
+from fmpy import read_model_description
 
 from fmu_helpers import FMI_DISCARD, FMI_FATAL, FMI_OK, TS
-from hpdob_fmu.core import fmu_variables
+from hpdob_fmu.core import fmu_variables, parameters
 from hpdob_fmu.core.errors import ParameterError
 from hpdob_fmu.core.fmu_records import params_from_values
 
@@ -42,6 +45,10 @@ def _edges(v):
         yield f"{side}-inside", inside, True
         yield f"{side}-on", on, not is_open
         yield f"{side}-outside", outside, False
+    smallest = parameters.SMALLEST.get(v.name)
+    if smallest is not None:  # above the bound: below it the check refuses, as an overflow
+        yield "smallest-on", smallest, True
+        yield "smallest-below", math.nextafter(smallest, 0.0), True
 
 
 EDGES = [
@@ -91,3 +98,13 @@ def test_documented_step_tolerance_is_the_one_applied(name, fmu_paths, open_fmu)
     assert fmu.initialize() == FMI_OK
     assert fmu.step(0.0, TS * (1 + 2 * rtol)) == FMI_DISCARD
     assert fmu.step(0.0, TS * (1 + rtol / 2)) == FMI_OK
+
+
+@pytest.mark.parametrize("name", fmu_variables.FMU_NAMES)
+def test_the_walk_covers_every_declared_min_and_max(name, fmu_paths):
+    """Each ``min``/``max`` of the built FMU's model description is one of the walked values, one that passes."""
+    walked = {(p.values[1], p.values[2]) for p in EDGES if p.values[0] == name and p.values[3]}
+    declared = [(v.name, float(bound) if v.type == "Real" else int(bound))
+                for v in read_model_description(str(fmu_paths[name])).modelVariables
+                for bound in (v.min, v.max) if bound is not None]
+    assert declared and [d for d in declared if d not in walked] == []

@@ -2,6 +2,7 @@
 documentation, and the layout of the private bundle."""
 
 import ast
+import math
 import re
 import sys
 import zipfile
@@ -14,6 +15,8 @@ from fmpy.validation import validate_fmu
 from fmu_helpers import OBSERVERS
 from hpdob_fmu.fmus.pythonfmu import FMU_NAMES, bundle_name
 from hpdob_fmu.core import fmu_variables
+from hpdob_fmu.core.errors import ParameterError
+from hpdob_fmu.core.fmu_records import params_from_values
 
 FIXED_STEP = [n for n in FMU_NAMES if fmu_variables.FMUS[n].fixed_step]
 ROOT = Path(__file__).resolve().parents[2]
@@ -58,8 +61,28 @@ def test_variables_are_the_declared_ones(name, fmu_paths):
             assert v.initial == "calculated" and v.start is None
         elif d.type == "Real":
             assert float(v.start) == d.start
-        assert (None if v.min is None else float(v.min)) == d.low
-        assert (None if v.max is None else float(v.max)) == d.high
+        assert (v.min is None, v.max is None) == (d.low is None, d.high is None), d.name
+        for declared, outward in ((v.min, -math.inf), (v.max, math.inf)):
+            if declared is not None:
+                assert_inclusive_edge(name, d, float(declared), outward)
+
+
+def _passes(name, d, value) -> bool:
+    """Whether the core's validators let ``value`` of parameter ``d`` of FMU ``name`` through its bound (a
+    value that passes it may still be refused because something derived from it overflows)."""
+    try:
+        params_from_values(name, {d.name: value})
+    except ParameterError as error:
+        return not str(error).startswith(f"{d.name} = {value!r} must ")
+    return True
+
+
+def assert_inclusive_edge(name, d, declared: float, outward: float) -> None:
+    """FMI bounds are inclusive: the declared bound passes the core's checks, the next value outward does not."""
+    if d.type == "Integer":
+        declared = int(declared)
+    beyond = declared + (1 if outward > 0 else -1) if d.type == "Integer" else math.nextafter(declared, outward)
+    assert _passes(name, d, declared) and not _passes(name, d, beyond), (d.name, declared, beyond)
 
 
 @pytest.mark.parametrize("name", FMU_NAMES)
@@ -138,7 +161,7 @@ def test_documented_tables_describe_the_built_fmus(name, fmu_paths):
     md = read_model_description(str(fmu_paths[name]))
     assert list(table) == [v.name for v in md.modelVariables]
     for v in md.modelVariables:
-        causality, kind, start, unit, bounds, _ = table[v.name]
+        causality, kind, start, unit, _, declared, _ = table[v.name]
         assert (causality, kind, unit) == (v.causality, v.type, v.unit or ""), v.name
         if v.causality == "output":
             assert start == "", v.name
@@ -146,5 +169,5 @@ def test_documented_tables_describe_the_built_fmus(name, fmu_paths):
             assert start.lower() == str(v.start).lower(), v.name
         else:
             assert float(start) == float(v.start), v.name
-        numbers = [float(x) for x in re.findall(r"-?\d+(?:\.\d*)?(?:e-?\d+)?", bounds.replace(v.name, ""))]
+        numbers = [float(x) for x in re.findall(r"-?\d+(?:\.\d*)?(?:e-?\d+)?", declared)]
         assert numbers == [float(b) for b in (v.min, v.max) if b is not None], v.name

@@ -46,6 +46,7 @@ def test_fmi2_variables_units_experiment_and_structure_equal_the_pythonfmu_flavo
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_fmi3_variables_equal_the_declaration(native_paths, name):
     root = _xml(native_paths[3][name])
+    fmi2_bounds = {s.get("name"): (s[0].get("min"), s[0].get("max")) for s in _xml(native_paths[2][name]).find("ModelVariables")}
     declared = FMUS[name].variables
     nodes = list(root.find("ModelVariables"))
     assert [n.get("name") for n in nodes] == [v.name for v in declared] + ["time"]
@@ -61,8 +62,8 @@ def test_fmi3_variables_equal_the_declaration(native_paths, name):
             assert node.get("start") == str(v.start).lower()
         else:
             assert type(v.start)(node.get("start")) == v.start
-        for attribute, bound in (("min", v.low), ("max", v.high)):
-            assert (node.get(attribute) is None) if bound is None else float(node.get(attribute)) == bound
+        for attribute, bound in zip(("min", "max"), fmi2_bounds[v.name]):  # the PythonFMU flavour's, as text
+            assert node.get(attribute) == bound, (v.name, attribute)
     assert nodes[-1].get("causality") == "independent" and int(nodes[-1].get("valueReference")) == len(declared)
 
 

@@ -108,5 +108,7 @@ typedef struct {
 /* blend_time (Real): start 1.0, > 0 */
 #define HPDOB_DEFAULT_blend_time 0x1.0000000000000p+0
 #define HPDOB_BOUND_blend_time ((HpdobBound){1, 1, 0, 0, 0x0.0p+0, 0x0.0p+0})
+/* coulomb_velocity: the smallest value accepted (5.56268464626801e-309), above its bound (parameters.SMALLEST) */
+#define HPDOB_SMALLEST_coulomb_velocity 0x0.4000000000001p-1022
 
 #endif

@@ -8,7 +8,6 @@
  */
 #include "hpdob_plant.h"
 
-#include <float.h>
 #include <math.h>
 
 #include "hpdob_errors.h"
@@ -37,7 +36,7 @@ HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, Hpdo
     }
     if (isinf(1.0 / d->coulomb_velocity)) { /* tanh(qd / coulomb_velocity) would be nan at rest */
         return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "coulomb_velocity = %s must be >= %s: its inverse would overflow",
-                          hpdob_repr(d->coulomb_velocity, v), hpdob_repr(1.0 / DBL_MAX, low));
+                          hpdob_repr(d->coulomb_velocity, v), hpdob_repr(HPDOB_SMALLEST_coulomb_velocity, low));
     }
     *out = *d;
     return HPDOB_OK;

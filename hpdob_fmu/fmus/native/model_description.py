@@ -15,7 +15,8 @@ with ``hasEventMode="false"`` and, for the fixed-step FMUs,
 FMI 3.0 clocked (``clocked=True``, the observers and the controller of ``build --clocked``):
 ``hasEventMode="true"``, ``canHandleVariableCommunicationStepSize="true"`` (a doStep only
 advances time, by any step up to the next tick), one input Clock ``tick`` (value reference after ``time``) with
-``intervalVariability="constant"`` and ``intervalDecimal`` = the default Ts; every input and output
+``intervalVariability="constant"`` and ``intervalDecimal`` = the default Ts (which ``Ts`` declares as
+its ``min`` and ``max``: the only value the FMU accepts); every input and output
 has ``clocks`` = tick (inputs become ``variability="discrete"``); in ``<ModelStructure>`` each
 output depends on the clock and on the inputs it reads within the tick (:data:`CLOCKED_FEEDTHROUGH`),
 and the clocked outputs are no ``InitialUnknown`` (the standard lists clocked variables there only if
@@ -157,7 +158,10 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
             node.set("start", _start_text(v))
         if v.unit:
             node.set("unit", v.unit)
-        for attribute, bound in (("min", v.low), ("max", v.high)):
+        bounds = fmu_variables.declared_bounds(v)  # inclusive, as FMI's
+        if clocked and v.name == "Ts":  # the only value accepted: the constant interval of the clock
+            bounds = (v.start, v.start)
+        for attribute, bound in zip(("min", "max"), bounds):
             if bound is not None:
                 node.set(attribute, _bound_text(v, bound))
     ET.SubElement(variables, "Float64", name="time", valueReference=str(time_vr(declaration)),

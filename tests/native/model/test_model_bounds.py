@@ -189,7 +189,7 @@ def test_use_dob_boolean_equals_python(model_lib, use_dob):
     assert (py[0] is None) == (use_dob in (0, 1))
 
 
-TINY = 1.0 / sys.float_info.max  # 5.562684646268003e-309, the smallest coulomb_velocity with a finite inverse
+TINY = 1.0 / sys.float_info.max  # 5.562684646268003e-309: the largest coulomb_velocity whose inverse overflows
 
 
 @pytest.mark.parametrize("velocity", [5e-324, math.nextafter(TINY, 0.0), TINY, math.nextafter(TINY, 1.0), 1e-300])
@@ -197,7 +197,7 @@ def test_coulomb_velocity_whose_inverse_overflows_is_refused_as_python(model_lib
     py, c = plant_verdicts(model_lib, {**D, "coulomb_velocity": velocity})
     assert c == py
     overflows = math.isinf(1.0 / velocity)
-    assert (py == ("ParameterError", f"coulomb_velocity = {velocity!r} must be >= 5.562684646268003e-309: "
+    assert (py == ("ParameterError", f"coulomb_velocity = {velocity!r} must be >= 5.56268464626801e-309: "
                    "its inverse would overflow")) == overflows
     assert (py[0] is None) == (not overflows)
 
