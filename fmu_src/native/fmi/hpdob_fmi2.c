@@ -12,6 +12,7 @@
  * discards), so fmi2GetBooleanStatus(fmi2Terminated) is always false: the FMU never terminates by
  * itself.
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include <string.h>
 
 #include "fmi2Functions.h"

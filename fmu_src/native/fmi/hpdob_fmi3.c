@@ -19,6 +19,7 @@
  * The variables are those of the declaration (Float64, Int32, Boolean) plus the independent
  * variable `time`, value reference n_variables.
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include <stdio.h>
 #include <string.h>
 

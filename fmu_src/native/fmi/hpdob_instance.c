@@ -5,6 +5,7 @@
  * FixedStepSlave / ContinuousSlave.check_communication, HpdobSlave.do_step), with the tolerances
  * generated from its Python constants into hpdob_timing.h.
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_instance.h"
 
 #include <math.h>
@@ -16,7 +17,7 @@
 #include "hpdob_errors.h"
 #include "hpdob_timing.h"
 
-const char *const hpdob_log_categories[HPDOB_N_CATEGORIES] = {
+HPDOB_API const char *const hpdob_log_categories[HPDOB_N_CATEGORIES] = {
     "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
 
 #define HPDOB_MESSAGE_SIZE 1024
@@ -41,7 +42,7 @@ static void set_start_values(HpdobInstance *instance) {
     instance->clock.state = HPDOB_INSTANTIATED;
 }
 
-HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on) {
+HPDOB_API HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on) {
     HpdobInstance *instance = (HpdobInstance *)calloc(1, sizeof *instance);
     size_t n = model->n_variables, i;
     size_t data = model->data_size ? model->data_size : 1;
@@ -67,7 +68,7 @@ HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_
     return instance;
 }
 
-void hpdob_instance_free(HpdobInstance *instance) {
+HPDOB_API void hpdob_instance_free(HpdobInstance *instance) {
     if (!instance) return;
     free(instance->instance_name);
     free(instance->values);
@@ -77,9 +78,9 @@ void hpdob_instance_free(HpdobInstance *instance) {
     free(instance);
 }
 
-void hpdob_instance_reset(HpdobInstance *instance) { set_start_values(instance); }
+HPDOB_API void hpdob_instance_reset(HpdobInstance *instance) { set_start_values(instance); }
 
-void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format, ...) {
+HPDOB_API void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format, ...) {
     static const int category_of[] = {HPDOB_CATEGORY_ALL, HPDOB_CATEGORY_WARNING, HPDOB_CATEGORY_DISCARD,
                                       HPDOB_CATEGORY_ERROR, HPDOB_CATEGORY_FATAL};
     char message[HPDOB_MESSAGE_SIZE];
@@ -94,7 +95,7 @@ void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format,
     instance->log_message(instance, level, hpdob_log_categories[category], message);
 }
 
-int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, const char *const categories[]) {
+HPDOB_API int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, const char *const categories[]) {
     size_t i, j;
     if (n > 0 && !categories) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "SetDebugLogging: categories must not be NULL when nCategories = %lu",
@@ -128,7 +129,7 @@ int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, c
 static const char *const type_names[] = {"Real", "Integer", "Boolean"};
 static const char *const causality_names[] = {"parameter", "input", "output"};
 
-const HpdobVariable *hpdob_variable(const HpdobInstance *instance, unsigned int vr) {
+HPDOB_API const HpdobVariable *hpdob_variable(const HpdobInstance *instance, unsigned int vr) {
     return vr < instance->model->n_variables ? &instance->model->variables[vr] : NULL;
 }
 
@@ -148,7 +149,7 @@ static int check_reference(HpdobInstance *instance, const char *function, HpdobT
     return 0;
 }
 
-int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType type, const unsigned int vr[],
+HPDOB_API int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType type, const unsigned int vr[],
                        size_t nvr, const void *values, int setting) {
     size_t i;
     if (nvr == 0) return 0;
@@ -231,7 +232,7 @@ static int check_finite(HpdobInstance *instance, const double *values, HpdobCaus
 #define check_inputs(instance, values, text, size) check_finite(instance, values, HPDOB_INPUT, text, size)
 #define check_outputs(instance, values, text, size) check_finite(instance, values, HPDOB_OUTPUT, text, size)
 
-int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
+HPDOB_API int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
                            double stop_time) {
     char start[32], stop[32];
     if (!isfinite(start_time) || (has_stop_time && !(start_time <= stop_time && stop_time < HUGE_VAL))) {
@@ -247,7 +248,7 @@ int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double
     return 0;
 }
 
-int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
+HPDOB_API int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
     const HpdobModel *model = instance->model;
     HpdobReason why;
     char text[HPDOB_MESSAGE_SIZE];
@@ -385,7 +386,7 @@ static int check_clocked_step(const HpdobInstance *instance, double t, double h,
     return 0;
 }
 
-int hpdob_do_step(HpdobInstance *instance, double t, double h) {
+HPDOB_API int hpdob_do_step(HpdobInstance *instance, double t, double h) {
     const HpdobModel *model = instance->model;
     HpdobReason why;
     char tt[32], hh[32];
@@ -413,7 +414,7 @@ refuse:
 
 /* ---- clock ticks (clocked FMUs, FMI 3.0 Event Mode) ----------------------------------------------- */
 
-int hpdob_tick_check(HpdobInstance *instance, const char *function) {
+HPDOB_API int hpdob_tick_check(HpdobInstance *instance, const char *function) {
     const HpdobClock *c = &instance->clock;
     double Ts = instance->values[instance->model->ts_vr];
     double elapsed = c->time - c->start_time, samples = elapsed / Ts, n;
@@ -436,7 +437,7 @@ int hpdob_tick_check(HpdobInstance *instance, const char *function) {
     return 1;
 }
 
-int hpdob_tick_compute(HpdobInstance *instance, const char *function) {
+HPDOB_API int hpdob_tick_compute(HpdobInstance *instance, const char *function) {
     HpdobReason why;
     char t[32];
     if (instance->clock.tick_computed) return 0;
@@ -452,13 +453,13 @@ int hpdob_tick_compute(HpdobInstance *instance, const char *function) {
     return 0;
 }
 
-void hpdob_tick_commit(HpdobInstance *instance) {
+HPDOB_API void hpdob_tick_commit(HpdobInstance *instance) {
     commit_step(instance);
     instance->clock.tick_active = 0;
     instance->clock.tick_computed = 0;
 }
 
-const double *hpdob_visible_values(const HpdobInstance *instance) {
+HPDOB_API const double *hpdob_visible_values(const HpdobInstance *instance) {
     return instance->clock.tick_active && instance->clock.tick_computed ? instance->next_values : instance->values;
 }
 
@@ -476,12 +477,12 @@ typedef struct {
     char token[64];
 } HpdobStateHeader;
 
-size_t hpdob_state_size(const HpdobInstance *instance) {
+HPDOB_API size_t hpdob_state_size(const HpdobInstance *instance) {
     return sizeof(HpdobStateHeader) + sizeof(HpdobClock) + instance->model->n_variables * sizeof(double) +
            instance->model->data_size;
 }
 
-void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob) {
+HPDOB_API void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob) {
     HpdobStateHeader header;
     size_t n = instance->model->n_variables * sizeof(double);
     memset(&header, 0, sizeof header);
@@ -499,7 +500,7 @@ void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob) {
     memcpy(blob + n, instance->data, instance->model->data_size);
 }
 
-int hpdob_state_check(HpdobInstance *instance, const char *function, const unsigned char *blob, size_t size) {
+HPDOB_API int hpdob_state_check(HpdobInstance *instance, const char *function, const unsigned char *blob, size_t size) {
     HpdobStateHeader header, expected;
     const char *problem = NULL;
     if (size < sizeof header) {
@@ -530,7 +531,7 @@ int hpdob_state_check(HpdobInstance *instance, const char *function, const unsig
     return 0;
 }
 
-void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
+HPDOB_API void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
     size_t n = instance->model->n_variables * sizeof(double);
     blob += sizeof(HpdobStateHeader);
     memcpy(&instance->clock, blob, sizeof instance->clock);
@@ -542,7 +543,7 @@ void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
 
 /* ---- FMU state objects: the bookkeeping both layers share (a state is a malloc'd blob) ------------ */
 
-int hpdob_get_state(HpdobInstance *instance, const char *function, void **state) {
+HPDOB_API int hpdob_get_state(HpdobInstance *instance, const char *function, void **state) {
     if (!state) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state pointer must not be NULL", function);
         return 1;
@@ -558,7 +559,7 @@ int hpdob_get_state(HpdobInstance *instance, const char *function, void **state)
     return 0;
 }
 
-int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state) {
+HPDOB_API int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state) {
     if (!state) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state must not be NULL", function);
         return 1;
@@ -568,7 +569,7 @@ int hpdob_set_state(HpdobInstance *instance, const char *function, const void *s
     return 0;
 }
 
-int hpdob_free_state(HpdobInstance *instance, const char *function, void **state) {
+HPDOB_API int hpdob_free_state(HpdobInstance *instance, const char *function, void **state) {
     if (!state) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state pointer must not be NULL", function);
         return 1;
@@ -578,7 +579,7 @@ int hpdob_free_state(HpdobInstance *instance, const char *function, void **state
     return 0;
 }
 
-int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size) {
+HPDOB_API int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size) {
     if (!state || !size) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function, !state ? "the FMU state" : "size");
         return 1;
@@ -587,7 +588,7 @@ int hpdob_serialized_size(HpdobInstance *instance, const char *function, const v
     return 0;
 }
 
-int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size) {
+HPDOB_API int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size) {
     if (!state || !bytes) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function,
                   !state ? "the FMU state" : "serializedState");
@@ -602,7 +603,7 @@ int hpdob_serialize(HpdobInstance *instance, const char *function, const void *s
     return 0;
 }
 
-int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state) {
+HPDOB_API int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state) {
     if (!bytes || !state) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function,
                   !bytes ? "serializedState" : "the FMU state pointer");

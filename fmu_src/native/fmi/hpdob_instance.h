@@ -73,7 +73,7 @@ typedef void (*HpdobLogFunction)(struct HpdobInstance *instance, HpdobLogLevel l
 
 enum { HPDOB_CATEGORY_WARNING, HPDOB_CATEGORY_DISCARD, HPDOB_CATEGORY_ERROR, HPDOB_CATEGORY_FATAL,
        HPDOB_CATEGORY_ALL, HPDOB_N_CATEGORIES };
-extern const char *const hpdob_log_categories[HPDOB_N_CATEGORIES];
+HPDOB_DATA const char *const hpdob_log_categories[HPDOB_N_CATEGORIES];
 
 /* What an FMU state holds besides the header: all of it, memcpy'd. */
 typedef struct {
@@ -106,57 +106,57 @@ typedef struct HpdobInstance {
 } HpdobInstance;
 
 /* The one model of this FMU, defined by the glue models/<Name>.c. */
-extern const HpdobModel hpdob_model;
+HPDOB_DATA const HpdobModel hpdob_model;
 
 /* Lifecycle.  NULL on failure to allocate.  */
-HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on);
-void hpdob_instance_free(HpdobInstance *instance);
-void hpdob_instance_reset(HpdobInstance *instance);   /* back to Instantiated with the start values */
+HPDOB_API HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on);
+HPDOB_API void hpdob_instance_free(HpdobInstance *instance);
+HPDOB_API void hpdob_instance_reset(HpdobInstance *instance);   /* back to Instantiated with the start values */
 
 /* Logging: printf-style message, prefixed "<model> '<instance>': " for errors as the Python flavour. */
-void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format, ...)
+HPDOB_API void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
-int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, const char *const categories[]);
+HPDOB_API int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, const char *const categories[]);
 
 /* Variables. */
-const HpdobVariable *hpdob_variable(const HpdobInstance *instance, unsigned int vr);
+HPDOB_API const HpdobVariable *hpdob_variable(const HpdobInstance *instance, unsigned int vr);
 /* Checks a get (setting = 0) or set of nvr values of `type` before any is touched: NULL arrays, unknown
  * references, wrong types, outputs and fixed parameters that may not be set now.  The layers then
  * read or write instance->values[vr[i]] themselves, converting to their types. */
-int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType type, const unsigned int vr[],
+HPDOB_API int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType type, const unsigned int vr[],
                        size_t nvr, const void *values, int setting);
 
 /* Co-simulation. Each returns 0 on success; on failure it has logged the reason (status Error). */
-int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
+HPDOB_API int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
                            double stop_time);
-int hpdob_exit_initialization(HpdobInstance *instance, const char *function);
-int hpdob_do_step(HpdobInstance *instance, double t, double h);   /* clocked: advances time only */
+HPDOB_API int hpdob_exit_initialization(HpdobInstance *instance, const char *function);
+HPDOB_API int hpdob_do_step(HpdobInstance *instance, double t, double h);   /* clocked: advances time only */
 
 /* Clocked FMUs (model->clocked), FMI 3.0 Event Mode at time clock.time.  A tick is the sample
  * next_sample, taken by the same model->step as a doStep of the unclocked FMU at that time:
  * hpdob_tick_check refuses a tick off the grid t_start + k Ts, a skipped or a repeated one;
  * hpdob_tick_compute takes the sample from the current inputs into next_values/next_data (once
  * until an input changes); hpdob_tick_commit makes it the current state and the next sample due. */
-int hpdob_tick_check(HpdobInstance *instance, const char *function);
-int hpdob_tick_compute(HpdobInstance *instance, const char *function);
-void hpdob_tick_commit(HpdobInstance *instance);
+HPDOB_API int hpdob_tick_check(HpdobInstance *instance, const char *function);
+HPDOB_API int hpdob_tick_compute(HpdobInstance *instance, const char *function);
+HPDOB_API void hpdob_tick_commit(HpdobInstance *instance);
 /* The values the getters see: the computed tick's while one is active, else the committed ones. */
-const double *hpdob_visible_values(const HpdobInstance *instance);
+HPDOB_API const double *hpdob_visible_values(const HpdobInstance *instance);
 
 /* FMU state: one flat, pointer-free blob with a header naming the format, the model and the token. */
-size_t hpdob_state_size(const HpdobInstance *instance);
-void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob);
-int hpdob_state_check(HpdobInstance *instance, const char *function, const unsigned char *blob, size_t size);
-void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob);
+HPDOB_API size_t hpdob_state_size(const HpdobInstance *instance);
+HPDOB_API void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob);
+HPDOB_API int hpdob_state_check(HpdobInstance *instance, const char *function, const unsigned char *blob, size_t size);
+HPDOB_API void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob);
 /* The FMU-state functions of both standards over such blobs (0 on success, else logged). */
-int hpdob_get_state(HpdobInstance *instance, const char *function, void **state);
-int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state);
-int hpdob_free_state(HpdobInstance *instance, const char *function, void **state);
-int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size);
-int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size);
-int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state);
+HPDOB_API int hpdob_get_state(HpdobInstance *instance, const char *function, void **state);
+HPDOB_API int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state);
+HPDOB_API int hpdob_free_state(HpdobInstance *instance, const char *function, void **state);
+HPDOB_API int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size);
+HPDOB_API int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size);
+HPDOB_API int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state);
 
 #endif

@@ -3,6 +3,7 @@
  *
  *   u(k) = Jn (qdd_ref + Kp (q_ref - q) + Kd (qd_ref - qd)) + bn qd + use_dob * tau_hat(k)
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_controller.h"
 
 #include <math.h>
@@ -11,7 +12,7 @@
 
 #define TWO_PI (2.0 * 3.141592653589793) /* _TWO_PI = 2.0 * math.pi */
 
-HpdobStatus hpdob_check_reference_params(const HpdobReferenceParams *r, HpdobReferenceParams *out,
+HPDOB_API HpdobStatus hpdob_check_reference_params(const HpdobReferenceParams *r, HpdobReferenceParams *out,
                                          HpdobReason *why)
 {
     HpdobStatus status;
@@ -26,7 +27,7 @@ HpdobStatus hpdob_check_reference_params(const HpdobReferenceParams *r, HpdobRef
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double bn, double Ts, int use_dob,
+HPDOB_API HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double bn, double Ts, int use_dob,
                                          const HpdobReferenceParams *reference, HpdobControllerParams *out,
                                          HpdobReason *why)
 {
@@ -49,7 +50,7 @@ HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_ref, double *qd_ref,
+HPDOB_API HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_ref, double *qd_ref,
                             double *qdd_ref, HpdobReason *why)
 {
     double tau = t - r->t_track;
@@ -89,7 +90,7 @@ HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_r
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_control(const HpdobControllerParams *c, int64_t k, double q, double qd, double tau_hat,
+HPDOB_API HpdobStatus hpdob_control(const HpdobControllerParams *c, int64_t k, double q, double qd, double tau_hat,
                           double *u, double *q_ref, double *qd_ref, HpdobReason *why)
 {
     double r_q, r_qd, r_qdd, torque;

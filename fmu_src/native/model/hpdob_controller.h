@@ -24,22 +24,22 @@ typedef struct {
 } HpdobControllerParams;
 
 /* check_reference_params(r): the checked copy in *out. */
-HpdobStatus hpdob_check_reference_params(const HpdobReferenceParams *r, HpdobReferenceParams *out,
+HPDOB_API HpdobStatus hpdob_check_reference_params(const HpdobReferenceParams *r, HpdobReferenceParams *out,
                                          HpdobReason *why);
 
 /* make_controller_params(Kp, Kd, Jn, bn, Ts, use_dob, reference); use_dob must be 0 or 1. */
-HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double bn, double Ts, int use_dob,
+HPDOB_API HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double bn, double Ts, int use_dob,
                                          const HpdobReferenceParams *reference, HpdobControllerParams *out,
                                          HpdobReason *why);
 
 /* reference(r, t) -> (q_ref, qd_ref, qdd_ref).  Refuses (HPDOB_NONFINITE_ERROR) where Python raises:
  * an infinite sine argument ("math domain error"), a blend_time whose square underflows to 0
  * ("float division by zero"). */
-HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_ref, double *qd_ref,
+HPDOB_API HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_ref, double *qd_ref,
                             double *qdd_ref, HpdobReason *why);
 
 /* control(c, k, q, qd, tau_hat) -> (u, q_ref, qd_ref), reference at t_k = k * Ts. */
-HpdobStatus hpdob_control(const HpdobControllerParams *c, int64_t k, double q, double qd, double tau_hat,
+HPDOB_API HpdobStatus hpdob_control(const HpdobControllerParams *c, int64_t k, double q, double qd, double tau_hat,
                           double *u, double *q_ref, double *qd_ref, HpdobReason *why);
 
 #endif

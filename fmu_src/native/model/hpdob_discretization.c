@@ -4,6 +4,7 @@
  * With a = b/J and x = a Ts:  A_D = [[1, Ts phi1(x)], [0, exp(-x)]],
  * B_D = D_D = (1/J) [Ts^2 phi2(x), Ts phi1(x)]^T, phi1 = (1 - e^-x)/x, phi2 = (x - 1 + e^-x)/x^2;
  * phi2 is summed from its Taylor series below HPDOB_SERIES_BELOW. */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_discretization.h"
 
 #include <math.h>
@@ -35,7 +36,7 @@ static double phi2(double x)
     return (x + expm1(-x)) / (x * x);
 }
 
-HpdobStatus hpdob_zoh_servo(double J, double b, double Ts, HpdobDiscreteServo *out, HpdobReason *why)
+HPDOB_API HpdobStatus hpdob_zoh_servo(double J, double b, double Ts, HpdobDiscreteServo *out, HpdobReason *why)
 {
     HpdobStatus status;
     double x, p1;

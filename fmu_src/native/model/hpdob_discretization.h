@@ -14,6 +14,6 @@ typedef struct {
 } HpdobDiscreteServo;
 
 /* zoh_servo(J, b, Ts): J > 0, b >= 0, Ts > 0 (HPDOB_PARAMETER_ERROR otherwise). */
-HpdobStatus hpdob_zoh_servo(double J, double b, double Ts, HpdobDiscreteServo *out, HpdobReason *why);
+HPDOB_API HpdobStatus hpdob_zoh_servo(double J, double b, double Ts, HpdobDiscreteServo *out, HpdobReason *why);
 
 #endif

@@ -1,4 +1,5 @@
 /* Parameter checks and the message format (mirrors hpdob_fmu/core/errors.py and parameters.check). */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_errors.h"
 
 #include <inttypes.h>
@@ -58,7 +59,7 @@ static void shortest_digits(double x, char digits[20], int *decpt)
     *decpt = atoi(buf + 19) + 1;
 }
 
-char *hpdob_repr(double x, char buf[HPDOB_REPR_SIZE])
+HPDOB_API char *hpdob_repr(double x, char buf[HPDOB_REPR_SIZE])
 {
     char digits[20];
     char *out = buf;
@@ -124,7 +125,7 @@ static char *format_number(double x, char buf[HPDOB_REPR_SIZE])
     return hpdob_repr(x, buf);
 }
 
-HpdobStatus hpdob_fail(HpdobReason *why, HpdobStatus status, const char *format, ...)
+HPDOB_API HpdobStatus hpdob_fail(HpdobReason *why, HpdobStatus status, const char *format, ...)
 {
     if (why != NULL) {
         va_list args;
@@ -135,7 +136,7 @@ HpdobStatus hpdob_fail(HpdobReason *why, HpdobStatus status, const char *format,
     return status;
 }
 
-HpdobStatus hpdob_require_finite(const char *name, double value, HpdobReason *why)
+HPDOB_API HpdobStatus hpdob_require_finite(const char *name, double value, HpdobReason *why)
 {
     char v[HPDOB_REPR_SIZE];
     if (!isfinite(value)) {
@@ -144,7 +145,7 @@ HpdobStatus hpdob_require_finite(const char *name, double value, HpdobReason *wh
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_require_positive(const char *name, double value, HpdobReason *why)
+HPDOB_API HpdobStatus hpdob_require_positive(const char *name, double value, HpdobReason *why)
 {
     char v[HPDOB_REPR_SIZE];
     HpdobStatus status = hpdob_require_finite(name, value, why);
@@ -154,7 +155,7 @@ HpdobStatus hpdob_require_positive(const char *name, double value, HpdobReason *
     return status;
 }
 
-HpdobStatus hpdob_require_nonnegative(const char *name, double value, HpdobReason *why)
+HPDOB_API HpdobStatus hpdob_require_nonnegative(const char *name, double value, HpdobReason *why)
 {
     char v[HPDOB_REPR_SIZE];
     HpdobStatus status = hpdob_require_finite(name, value, why);
@@ -189,7 +190,7 @@ static int outside(double value, HpdobBound bound)
     return too_low || too_high;
 }
 
-HpdobStatus hpdob_check_real(const char *name, double value, HpdobBound bound, HpdobReason *why)
+HPDOB_API HpdobStatus hpdob_check_real(const char *name, double value, HpdobBound bound, HpdobReason *why)
 {
     char v[HPDOB_REPR_SIZE];
     HpdobStatus status = hpdob_require_finite(name, value, why);
@@ -199,7 +200,7 @@ HpdobStatus hpdob_check_real(const char *name, double value, HpdobBound bound, H
     return status;
 }
 
-HpdobStatus hpdob_check_integer(const char *name, int64_t value, HpdobBound bound, HpdobReason *why)
+HPDOB_API HpdobStatus hpdob_check_integer(const char *name, int64_t value, HpdobBound bound, HpdobReason *why)
 {
     /* (double)value rounds monotonically and the ends are integers below 2^53, exact as doubles:
      * the compare of the rounded value gives the verdict of the exact one */
@@ -211,7 +212,7 @@ HpdobStatus hpdob_check_integer(const char *name, int64_t value, HpdobBound boun
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_check_boolean(const char *name, int value, HpdobReason *why)
+HPDOB_API HpdobStatus hpdob_check_boolean(const char *name, int value, HpdobReason *why)
 {
     if (value != 0 && value != 1) { /* Python accepts True/False and 0/1 */
         return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "%s = %d must be a Boolean", name, value);

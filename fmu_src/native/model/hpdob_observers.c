@@ -5,6 +5,7 @@
  *   tau_hat(k) = z(k) - L' x(k)                                                        eq. (8)
  *   Delta_hat(k) = sum_{m=1..N} nabla^m tau_hat_p(k) / m!                              eq. (13)-(14)
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_observers.h"
 
 #include <inttypes.h>
@@ -14,7 +15,7 @@
 
 #include "hpdob_errors.h"
 
-void hpdob_gain_vector(const HpdobDiscreteServo *model, double g, double *l1, double *l2)
+HPDOB_API void hpdob_gain_vector(const HpdobDiscreteServo *model, double g, double *l1, double *l2)
 {
     /* eq. (21): L = g / |D_Dn|_1 [1, 1]^T, so that L'D_Dn = g */
     double norm1 = fabs(model->b1) + fabs(model->b2);
@@ -22,7 +23,7 @@ void hpdob_gain_vector(const HpdobDiscreteServo *model, double g, double *l1, do
     *l2 = g / norm1;
 }
 
-void hpdob_loop_coefficients(const HpdobDiscreteServo *model, double g, HpdobLoopCoefficients *out)
+HPDOB_API void hpdob_loop_coefficients(const HpdobDiscreteServo *model, double g, HpdobLoopCoefficients *out)
 {
     double l1, l2, d1, d2, ld, c1, c2;
     hpdob_gain_vector(model, g, &l1, &l2);
@@ -49,7 +50,7 @@ static HpdobStatus check_order(int order, HpdobReason *why)
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_change_weights(int order, double weights[HPDOB_MAX_ORDER + 1], HpdobReason *why)
+HPDOB_API HpdobStatus hpdob_change_weights(int order, double weights[HPDOB_MAX_ORDER + 1], HpdobReason *why)
 {
     /* w_j = sum_{m=1..N} (-1)^j C(m, j) / m!  (eq. 13-14).  Python sums Fractions and rounds once;
      * here every term is an integer over N!, summed exactly (|numerator| < 2^53), then divided once:
@@ -85,7 +86,7 @@ HpdobStatus hpdob_change_weights(int order, double weights[HPDOB_MAX_ORDER + 1],
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_make_observer_params(double Jn, double bn, double Ts, double g_o, double g_p, int order,
+HPDOB_API HpdobStatus hpdob_make_observer_params(double Jn, double bn, double Ts, double g_o, double g_p, int order,
                                        HpdobObserverParams *out, HpdobReason *why)
 {
     HpdobObserverParams p;
@@ -130,7 +131,7 @@ static HpdobStatus check_input(const char *name, double value, HpdobReason *why)
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_observer_start(const HpdobObserverParams *p, double q0, double qd0, double tau_hat_start,
+HPDOB_API HpdobStatus hpdob_observer_start(const HpdobObserverParams *p, double q0, double qd0, double tau_hat_start,
                                  HpdobObserverState *out, HpdobReason *why)
 {
     const HpdobLoopCoefficients *o = &p->observer, *pr = &p->predictor;
@@ -165,7 +166,7 @@ HpdobStatus hpdob_observer_start(const HpdobObserverParams *p, double q0, double
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_observer_step(const HpdobObserverParams *p, const HpdobObserverState *s, double q, double qd,
+HPDOB_API HpdobStatus hpdob_observer_step(const HpdobObserverParams *p, const HpdobObserverState *s, double q, double qd,
                                 double u_prev, HpdobObserverState *out, HpdobReason *why)
 {
     const HpdobLoopCoefficients *o = &p->observer;

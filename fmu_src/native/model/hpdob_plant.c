@@ -6,6 +6,7 @@
  *         + periodic_amplitude sin(2 pi periodic_frequency t + periodic_phase)
  *         + step_load [t >= step_time] + tau_in.
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_plant.h"
 
 #include <math.h>
@@ -19,7 +20,7 @@ static double max_one(double x)
     return x > 1.0 ? x : 1.0; /* Python's max(1.0, x) */
 }
 
-HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, HpdobDisturbanceParams *out,
+HPDOB_API HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, HpdobDisturbanceParams *out,
                                            HpdobReason *why)
 {
     HpdobStatus status;
@@ -42,7 +43,7 @@ HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, Hpdo
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_make_plant_params(double J, double b, const HpdobDisturbanceParams *disturbance,
+HPDOB_API HpdobStatus hpdob_make_plant_params(double J, double b, const HpdobDisturbanceParams *disturbance,
                                     int64_t n_substeps, HpdobPlantParams *out, HpdobReason *why)
 {
     HpdobPlantParams p;
@@ -59,7 +60,7 @@ HpdobStatus hpdob_make_plant_params(double J, double b, const HpdobDisturbancePa
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_make_sensor_params(int64_t encoder_counts, double velocity_noise, int64_t seed,
+HPDOB_API HpdobStatus hpdob_make_sensor_params(int64_t encoder_counts, double velocity_noise, int64_t seed,
                                      HpdobSensorParams *out, HpdobReason *why)
 {
     HpdobStatus status;
@@ -74,7 +75,7 @@ HpdobStatus hpdob_make_sensor_params(int64_t encoder_counts, double velocity_noi
     return HPDOB_OK;
 }
 
-void hpdob_make_rng(const HpdobSensorParams *s, HpdobRng *out)
+HPDOB_API void hpdob_make_rng(const HpdobSensorParams *s, HpdobRng *out)
 {
     hpdob_rng_seed(out, s->seed < 0 ? (uint64_t)0 - (uint64_t)s->seed : (uint64_t)s->seed);
 }
@@ -97,7 +98,7 @@ static int load_on(const HpdobDisturbanceParams *d, double t)
     return t >= d->step_time - HPDOB_STEP_TIME_TOLERANCE * max_one(fabs(d->step_time));
 }
 
-HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, double q, double qd,
+HPDOB_API HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, double q, double qd,
                                      double tau_in, double *out, HpdobReason *why)
 {
     int domain_error = 0;
@@ -153,7 +154,7 @@ static int rk4(const HpdobPlantParams *p, double t0, double h, double *q_io, dou
     return 1;
 }
 
-HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double q, double qd, double u,
+HPDOB_API HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double q, double qd, double u,
                           double tau_in, double *q_out, double *qd_out, HpdobReason *why)
 {
     const HpdobDisturbanceParams *d = &p->disturbance;
@@ -195,7 +196,7 @@ HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double
     return HPDOB_OK;
 }
 
-void hpdob_measure(const HpdobSensorParams *s, double q, double qd, HpdobRng *rng, double *q_m, double *qd_m)
+HPDOB_API void hpdob_measure(const HpdobSensorParams *s, double q, double qd, HpdobRng *rng, double *q_m, double *qd_m)
 {
     if (s->encoder_counts != 0) {
         double res = TWO_PI / (double)s->encoder_counts;
@@ -208,7 +209,7 @@ void hpdob_measure(const HpdobSensorParams *s, double q, double qd, HpdobRng *rn
     *qd_m = qd;
 }
 
-double hpdob_nominal_disturbance(double J, double b, double Jn, double bn, double qd, double u, double tau_d)
+HPDOB_API double hpdob_nominal_disturbance(double J, double b, double Jn, double bn, double qd, double u, double tau_d)
 {
     /* eq. (2) corrected: the torque that makes Jn q'' + bn q' = u - tau_dn reproduce the true q'' */
     return (Jn / J) * (tau_d + b * qd - u) + u - bn * qd;

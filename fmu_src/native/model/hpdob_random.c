@@ -1,5 +1,6 @@
 /* The noise generator of the Python core: CPython 3.11's random.Random, bit for bit
  * (Modules/_randommodule.c for MT19937, its seeding and random(); Lib/random.py for gauss()). */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_random.h"
 
 #include <math.h>
@@ -48,7 +49,7 @@ static void init_by_array(HpdobRng *rng, const uint32_t *key, int key_length)
     mt[0] = 0x80000000U; /* MSB is 1, assuring a non-zero initial array */
 }
 
-void hpdob_rng_seed(HpdobRng *rng, uint64_t seed)
+HPDOB_API void hpdob_rng_seed(HpdobRng *rng, uint64_t seed)
 {
     /* CPython: the key is the 32-bit words of |seed|, least significant first, at least one word. */
     uint32_t key[2];
@@ -59,7 +60,7 @@ void hpdob_rng_seed(HpdobRng *rng, uint64_t seed)
     rng->gauss_next = 0.0;
 }
 
-uint32_t hpdob_rng_genrand_uint32(HpdobRng *rng)
+HPDOB_API uint32_t hpdob_rng_genrand_uint32(HpdobRng *rng)
 {
     static const uint32_t mag01[2] = { 0x0U, MATRIX_A };
     uint32_t *mt = rng->mt;
@@ -86,13 +87,13 @@ uint32_t hpdob_rng_genrand_uint32(HpdobRng *rng)
     return y;
 }
 
-double hpdob_rng_random(HpdobRng *rng)
+HPDOB_API double hpdob_rng_random(HpdobRng *rng)
 {
     uint32_t a = hpdob_rng_genrand_uint32(rng) >> 5, b = hpdob_rng_genrand_uint32(rng) >> 6;
     return ((double)a * 67108864.0 + (double)b) * (1.0 / 9007199254740992.0);
 }
 
-double hpdob_rng_gauss(HpdobRng *rng, double mu, double sigma)
+HPDOB_API double hpdob_rng_gauss(HpdobRng *rng, double mu, double sigma)
 {
     /* Lib/random.py: cos(2 pi x) sqrt(-2 log(1 - y)) and sin(...) (the second value is cached) */
     static const double two_pi = 2.0 * 3.141592653589793; /* TWOPI = 2.0 * math.pi */

@@ -7,6 +7,8 @@
 
 #include <stdint.h>
 
+#include "hpdob_status.h"
+
 #define HPDOB_MT_N 624
 
 typedef struct {
@@ -17,12 +19,12 @@ typedef struct {
 } HpdobRng;
 
 /* random.Random(seed) for an integer seed (CPython uses |seed|). */
-void hpdob_rng_seed(HpdobRng *rng, uint64_t seed);
+HPDOB_API void hpdob_rng_seed(HpdobRng *rng, uint64_t seed);
 /* Random.getrandbits(32): the next tempered MT19937 word. */
-uint32_t hpdob_rng_genrand_uint32(HpdobRng *rng);
+HPDOB_API uint32_t hpdob_rng_genrand_uint32(HpdobRng *rng);
 /* Random.random(): (a >> 5, b >> 6) of two words, in [0, 1) with 53 bits. */
-double hpdob_rng_random(HpdobRng *rng);
+HPDOB_API double hpdob_rng_random(HpdobRng *rng);
 /* Random.gauss(mu, sigma), CPython 3.11 Lib/random.py. */
-double hpdob_rng_gauss(HpdobRng *rng, double mu, double sigma);
+HPDOB_API double hpdob_rng_gauss(HpdobRng *rng, double mu, double sigma);
 
 #endif

@@ -3,9 +3,10 @@
  * Outputs at a communication point t: measured q, qd (one draw of the sensor model per point),
  * u_applied (the torque held over the step that ended at t, 0 before the first step) and tau_d, the
  * true disturbance at t with the tau_in held over that step. */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_sampled_plant.h"
 
-HpdobStatus hpdob_plant_start(const HpdobPlantParams *p, const HpdobSensorParams *sensor, HpdobRng *rng,
+HPDOB_API HpdobStatus hpdob_plant_start(const HpdobPlantParams *p, const HpdobSensorParams *sensor, HpdobRng *rng,
                               double t0, double q0, double qd0, double tau_in, HpdobPlantSample *out,
                               HpdobReason *why)
 {
@@ -23,12 +24,15 @@ HpdobStatus hpdob_plant_start(const HpdobPlantParams *p, const HpdobSensorParams
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_plant_step(const HpdobPlantParams *p, const HpdobSensorParams *sensor, HpdobRng *rng,
+HPDOB_API HpdobStatus hpdob_plant_step(const HpdobPlantParams *p, const HpdobSensorParams *sensor, HpdobRng *rng,
                              const HpdobPlantSample *s, double t, double h, double u, double tau_in,
                              HpdobPlantSample *out, HpdobReason *why)
 {
     HpdobPlantSample sample;
-    HpdobStatus status = hpdob_advance(p, t, h, s->q_true, s->qd_true, u, tau_in, &sample.q_true, &sample.qd_true, why);
+    HpdobStatus status;
+    sample.q_true = s->q_true; /* overwritten on success; set so that no compiler sees it read uninitialised */
+    sample.qd_true = s->qd_true;
+    status = hpdob_advance(p, t, h, s->q_true, s->qd_true, u, tau_in, &sample.q_true, &sample.qd_true, why);
     if (status != HPDOB_OK) {
         return status; /* before anything is drawn from rng */
     }

@@ -7,6 +7,18 @@
 #ifndef HPDOB_STATUS_H
 #define HPDOB_STATUS_H
 
+/* The linkage of every function and object of the model library and of the FMI instance core:
+ * HPDOB_API on their definitions and function declarations, HPDOB_DATA on the declarations of
+ * objects.  Compiled file by file (the library on its own, in a controller), they are external.
+ * An FMU's entry file <Name>_fmu.c defines both as static before it includes every C file, so
+ * that in its object only the FMI functions are external and several FMUs link into one program. */
+#ifndef HPDOB_API
+#define HPDOB_API
+#endif
+#ifndef HPDOB_DATA
+#define HPDOB_DATA extern
+#endif
+
 typedef enum {
     HPDOB_OK = 0,
     HPDOB_PARAMETER_ERROR = 1, /* ParameterError: a parameter out of its bounds or not finite */

@@ -3,6 +3,7 @@
  * Before the first doStep u = 0 (no sample taken yet) and the reference of sample 0; the doStep
  * at t_k computes u(k), q_ref(k), qd_ref(k) from the inputs set at t_k (hpdob_control).
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_variables.h"
 
 #include "hpdob.h"
@@ -42,7 +43,7 @@ static HpdobStatus controller_step(double *values, int64_t k, double t, double h
                          &values[HPDOB_VR_u], &values[HPDOB_VR_q_ref], &values[HPDOB_VR_qd_ref], why);
 }
 
-const HpdobModel hpdob_model = {
+HPDOB_API const HpdobModel hpdob_model = {
     HPDOB_MODEL_IDENTIFIER, HPDOB_TOKEN, hpdob_variables, HPDOB_N_VARIABLES, HPDOB_FIXED_STEP, HPDOB_TS_VR,
     HPDOB_CLOCKED, HPDOB_CLOCK_VR,
     sizeof(ControllerData), controller_setup, controller_initial, controller_step,

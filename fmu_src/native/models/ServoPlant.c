@@ -4,6 +4,7 @@
  * the noise generator is part of the data, so a refused step (which the core discards) and a
  * restored FMU state leave it exactly where it was.
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_variables.h"
 
 #include "hpdob.h"
@@ -64,7 +65,7 @@ static HpdobStatus plant_step(double *values, int64_t k, double t, double h, voi
     return status;
 }
 
-const HpdobModel hpdob_model = {
+HPDOB_API const HpdobModel hpdob_model = {
     HPDOB_MODEL_IDENTIFIER, HPDOB_TOKEN, hpdob_variables, HPDOB_N_VARIABLES, HPDOB_FIXED_STEP, HPDOB_TS_VR,
     HPDOB_CLOCKED, HPDOB_CLOCK_VR,
     sizeof(PlantData), plant_setup, plant_initial, plant_step,

@@ -93,7 +93,7 @@ static HpdobStatus observer_step(double *values, int64_t k, double t, double h, 
     return observer_sample(values, k, (ObserverData *)data, why);
 }
 
-const HpdobModel hpdob_model = {
+HPDOB_API const HpdobModel hpdob_model = {
     HPDOB_MODEL_IDENTIFIER, HPDOB_TOKEN, hpdob_variables, HPDOB_N_VARIABLES, HPDOB_FIXED_STEP, HPDOB_TS_VR,
     HPDOB_CLOCKED, HPDOB_CLOCK_VR,
     sizeof(ObserverData), observer_setup, observer_initial, observer_step,

@@ -4,8 +4,9 @@ For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
 
 1. **Sources.** The model library ``fmu_src/native/model``, the instance core and the FMI layer of
    the version (``fmu_src/native/fmi``), the glue ``fmu_src/native/models/<Name>.c``, and the
-   generated ``hpdob_timing.h`` and ``hpdob_variables.h`` (:mod:`.codegen`) are staged in one flat
-   folder; they are also the FMU's ``sources/``.
+   generated ``hpdob_timing.h``, ``hpdob_variables.h`` and ``<Name>_fmu.c`` (:mod:`.codegen`) are
+   staged in one flat folder; they are also the FMU's ``sources/``.  ``<Name>_fmu.c`` includes the
+   other C files: it is the one file compiled, and the one the model description lists.
 2. **Binaries.** :func:`.toolchain.compile_binary` for each target triple (default: this machine's;
    zig cross-compiles the others), against fmpy's headers, into ``binaries/<platform>/``.
 3. **Description.** ``modelDescription.xml`` (:mod:`.model_description`), FMI 3.0 also
@@ -54,6 +55,14 @@ def source_files(name: str, fmi_version: int) -> List[Path]:
     return files
 
 
+def unit_order(name: str, fmi_version: int) -> List[str]:
+    """The C files that FMU ``name``'s entry file includes, in order: the model library, the instance
+    core, the glue (which defines ``hpdob_model``), the FMI layer."""
+    c_files = [p.name for p in source_files(name, fmi_version) if p.suffix == ".c"]
+    layer, glue = f"hpdob_fmi{fmi_version}.c", f"{name}.c"
+    return [c for c in c_files if c not in (layer, glue)] + [glue, layer]
+
+
 def stage_sources(name: str, fmi_version: int, folder: Path, clocked: bool = False) -> str:
     """Copy and generate the sources of FMU ``name`` into ``folder``; return its instantiation token.
     ``clocked``: the FMI 3.0 variant with Event Mode and an input clock (observers and controller)."""
@@ -63,8 +72,10 @@ def stage_sources(name: str, fmi_version: int, folder: Path, clocked: bool = Fal
     for path in files:
         shutil.copyfile(path, folder / path.name)
     (folder / "hpdob_timing.h").write_text(codegen.timing_header())
-    token = codegen.instantiation_token(declaration, [folder / p.name for p in files] + [folder / "hpdob_timing.h"],
-                                        clocked)
+    entry = folder / codegen.entry_name(name)
+    entry.write_text(codegen.entry_source(name, fmi_version, unit_order(name, fmi_version)))
+    token = codegen.instantiation_token(declaration, [folder / p.name for p in files]
+                                        + [folder / "hpdob_timing.h", entry], clocked)
     (folder / "hpdob_variables.h").write_text(codegen.variables_header(declaration, token, clocked))
     return token
 
@@ -111,7 +122,7 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
     declaration = fmu_variables.FMUS[name]
     sources = work / "sources"
     token = stage_sources(name, fmi_version, sources, clocked)
-    c_files = sorted(p.name for p in sources.glob("*.c"))
+    c_files = [codegen.entry_name(name)]  # the one file to compile; it includes the others
     binaries = []
     for target in targets:
         spec = toolchain.TARGETS[target]

@@ -195,10 +195,15 @@ def clock_vr(declaration: fmu_variables.FmuDeclaration) -> int:
 
 
 def fmi3_build_description(declaration: fmu_variables.FmuDeclaration, sources: Sequence[str]) -> bytes:
-    """``sources/buildDescription.xml`` of an FMI 3.0 FMU: one C99 source file set."""
+    """``sources/buildDescription.xml`` of an FMI 3.0 FMU: one C99 source file set (the entry file,
+    which includes the others from ``sources/``, the include directory), and the C math library."""
     root = ET.Element("fmiBuildDescription", fmiVersion="3.0")
     configuration = ET.SubElement(root, "BuildConfiguration", modelIdentifier=declaration.name)
     file_set = ET.SubElement(configuration, "SourceFileSet", language="C99")
     for name in sources:
         ET.SubElement(file_set, "SourceFile", name=name)
+    ET.SubElement(file_set, "IncludeDirectory", name=".")
+    ET.SubElement(configuration, "Library", name="m", external="true",
+                  description="the C math library (sin, cos, exp, log, tanh, sqrt, rint): -lm where it is a library "
+                  "of its own (Linux); part of the C runtime on Windows and macOS")
     return _serialise(root)
