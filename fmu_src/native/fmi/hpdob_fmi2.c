@@ -16,6 +16,15 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+/* FMI2_FUNCTION_PREFIX (several FMUs in one program), applied whatever the copy of fmi2Functions.h:
+ * FMPy's defines fmi2FullName(name) as plain name.  Every function name of the header is a macro
+ * that expands fmi2FullName where it is used, so redefining it here prefixes every definition below. */
+#ifdef FMI2_FUNCTION_PREFIX
+#undef fmi2FullName
+#define HPDOB_PASTE(a, b) a##b
+#define HPDOB_PASTE_EXPANDED(a, b) HPDOB_PASTE(a, b)
+#define fmi2FullName(name) HPDOB_PASTE_EXPANDED(FMI2_FUNCTION_PREFIX, name)
+#endif
 #include "hpdob_instance.h"
 
 #define ANY_INSTANCE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE | HPDOB_TERMINATED | HPDOB_ERROR)
