@@ -27,9 +27,10 @@ def register(subparsers) -> None:
                         "command (default: system cc if present, else zig)")
     parser.add_argument("--platforms", metavar="LIST",
                         help="native: also cross-compile with zig for these comma-separated platforms of "
-                        "linux64, win64, darwin64, darwin-arm64 (default: this machine only; FMI 2.0 has no "
-                        "arm64 macOS folder, see hpdob_fmu.fmus.native.platforms)")
-    parser.add_argument("--all-platforms", action="store_true", help="native: --platforms with all four")
+                        "linux64, win64, darwin64, darwin-arm64, linux-arm64 (default: this machine only; "
+                        "FMI 2.0 has no arm64 folders, see hpdob_fmu.fmus.native.platforms)")
+    parser.add_argument("--all-platforms", action="store_true",
+                        help="native: --platforms with every platform the FMI version has a folder for")
     parser.add_argument("--clocked", action="store_true",
                         help="native FMI 3.0: the observers and the controller with Event Mode and a periodic input "
                         "clock 'tick' of interval Ts (same names; the ServoPlant stays unclocked; see "

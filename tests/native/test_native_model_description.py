@@ -46,7 +46,8 @@ def test_fmi2_variables_units_experiment_and_structure_equal_the_pythonfmu_flavo
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_fmi3_variables_equal_the_declaration(native_paths, name):
     root = _xml(native_paths[3][name])
-    fmi2_bounds = {s.get("name"): (s[0].get("min"), s[0].get("max")) for s in _xml(native_paths[2][name]).find("ModelVariables")}
+    fmi2_bounds = {s.get("name"): (s[0].get("min"), s[0].get("max"))
+                   for s in _xml(native_paths[2][name]).find("ModelVariables")}
     declared = FMUS[name].variables
     nodes = list(root.find("ModelVariables"))
     assert [n.get("name") for n in nodes] == [v.name for v in declared] + ["time"]

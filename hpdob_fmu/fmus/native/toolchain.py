@@ -42,6 +42,7 @@ TARGETS: Dict[str, Target] = {
     "x86_64-windows-gnu": Target("win64", "x86_64-windows", ".dll", "x86_64-windows-gnu"),
     "x86_64-macos": Target("darwin64", "x86_64-darwin", ".dylib", "x86_64-macos"),
     "aarch64-macos": Target(None, "aarch64-darwin", ".dylib", "aarch64-macos"),
+    "aarch64-linux-gnu": Target(None, "aarch64-linux", ".so", "aarch64-linux-gnu"),
 }
 """Target triples this build knows; all but this machine's need zig (see :mod:`.platforms`)."""
 

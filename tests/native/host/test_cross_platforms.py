@@ -1,6 +1,6 @@
 """Cross-compiled binaries (zig): every native FMU carries x86_64 Windows and x86_64/aarch64 macOS
-binaries in the folders of its FMI version, each of the right format and architecture, exporting
-every function of the standard (the names parsed from fmpy's headers) and no other fmi* name.
+binaries (FMI 3.0 also aarch64 Linux) in the folders of its FMI version, each of the right format and
+architecture, exporting every function of the standard (the names parsed from fmpy's headers) and no other fmi* name.
 Linux binaries are checked by running them (test_c_host.py), Windows ones under wine
 (test_wine_win64.py)."""
 
@@ -23,7 +23,8 @@ FOLDERS = {
     # FMI version -> binaries/<folder> -> (suffix, architecture as LIEF names it)
     2: {"linux64": (".so", "X86_64"), "win64": (".dll", "AMD64"), "darwin64": (".dylib", "X86_64")},
     3: {"x86_64-linux": (".so", "X86_64"), "x86_64-windows": (".dll", "AMD64"),
-        "x86_64-darwin": (".dylib", "X86_64"), "aarch64-darwin": (".dylib", "ARM64")},
+        "x86_64-darwin": (".dylib", "X86_64"), "aarch64-darwin": (".dylib", "ARM64"),
+        "aarch64-linux": (".so", "AARCH64")},
 }
 CASES = [pytest.param(name, version, folder, id=f"{name}-fmi{version}-{folder}")
          for version in (2, 3) for folder in FOLDERS[version] for name in FMU_NAMES]

@@ -17,7 +17,8 @@ HOST = "x86_64-linux-gnu"
     pytest.param("win64,darwin64", False, 2, [HOST, "x86_64-windows-gnu", "x86_64-macos"], id="list"),
     pytest.param("linux64, win64,win64", False, 3, [HOST, "x86_64-windows-gnu"], id="host-and-repeats-once"),
     pytest.param(None, True, 2, [HOST, "x86_64-windows-gnu", "x86_64-macos"], id="all-fmi2-no-arm64-macos"),
-    pytest.param(None, True, 3, [HOST, "x86_64-windows-gnu", "x86_64-macos", "aarch64-macos"], id="all-fmi3"),
+    pytest.param(None, True, 3, [HOST, "x86_64-windows-gnu", "x86_64-macos", "aarch64-macos", "aarch64-linux-gnu"],
+                 id="all-fmi3"),
 ])
 def test_parse_platforms(text, all_platforms, fmi_version, expected):
     assert parse_platforms(text, all_platforms, fmi_version) == expected
@@ -26,6 +27,9 @@ def test_parse_platforms(text, all_platforms, fmi_version, expected):
 @pytest.mark.parametrize("text, fmi_version, message", [
     pytest.param("win32", 2, "unknown platform(s) ['win32']", id="unknown"),
     pytest.param("darwin-arm64", 2, "FMI 2.0 has no binary folder for aarch64-macos", id="arm64-macos-fmi2"),
+    pytest.param("linux-arm64", 2,
+                 "FMI 2.0 has no binary folder for aarch64-linux-gnu; use --fmi-version 3 (aarch64-linux)",
+                 id="arm64-linux-fmi2"),
 ])
 def test_bad_platforms_are_named(text, fmi_version, message):
     with pytest.raises(UsageError, match=re.escape(message)):

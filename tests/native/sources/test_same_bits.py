@@ -12,8 +12,8 @@ flag: the sources must keep the order of operations by themselves.  The program 
 prints every output of every FMU at every sample; it must equal, bit for bit, the same host loading
 the shipped Linux binaries (``hpdob-fmu build --native``) with ``dlopen``.
 
-The default run compiles :data:`SAMPLE` (one FMA cell per compiler and architecture); the whole
-matrix (:data:`CELLS`, 30 builds per FMI version) runs with ``-m slow``.
+The default run compiles :data:`SAMPLE` (one FMA cell per compiler and architecture, at ``-O2``); the
+whole matrix (:data:`CELLS`, 30 builds per FMI version) runs with ``-m slow`` (``.ci/run`` runs it).
 """
 
 from __future__ import annotations
@@ -55,8 +55,10 @@ class Cell(NamedTuple):
 CELLS = [Cell(compiler, std, opt, target)
          for compiler, targets in (("gcc", ("x86_64", "x86_64-fma")), ("zig", ("x86_64", "x86_64-fma", "aarch64")))
          for target in targets for std in ("c99", "gnu11") for opt in ("-O0", "-O2", "-O3")]
-SAMPLE = [Cell("gcc", "gnu11", "-O3", "x86_64-fma"), Cell("zig", "gnu11", "-O3", "x86_64-fma"),
-          Cell("zig", "c99", "-O2", "aarch64")]
+SAMPLE = [Cell("gcc", "gnu11", "-O2", "x86_64-fma"), Cell("zig", "c99", "-O2", "x86_64-fma"),
+          Cell("zig", "gnu11", "-O2", "aarch64")]
+"""The default run's share: cells that fuse without the sources' pragmas (GCC in a GNU mode, clang in any
+mode, on FMA targets: 12 726 of the 16 000 values differed there with the pragmas removed)."""
 VERSIONS = (2, 3)
 
 
@@ -216,3 +218,28 @@ def test_a_sample_of_builds_gives_the_shipped_bits(loops, tmp_path, cell):
 @pytest.mark.slow
 def test_every_build_of_the_matrix_gives_the_shipped_bits(loops, tmp_path):
     check_cells(loops, CELLS, tmp_path)
+
+
+@pytest.mark.slow
+def test_the_shipped_aarch64_linux_binaries_give_the_shipped_x86_64_bits(loops, tmp_path):
+    """``hpdob-fmu build --native --fmi-version 3 --platforms linux-arm64``: its ``binaries/aarch64-linux``
+    libraries, loaded by the same host compiled for aarch64 and run under qemu, print the x86_64 bits."""
+    from hpdob_fmu.fmus.native.fmu import build_native
+
+    cell = Cell("zig", "c99", "-O2", "aarch64")
+    dest, shipped = tmp_path / "fmus", tmp_path / "aarch64"
+    shipped.mkdir()
+    for fmu in build_native(dest, fmi_version=3, targets=["x86_64-linux-gnu", "aarch64-linux-gnu"]):
+        with zipfile.ZipFile(fmu) as archive:
+            (member,) = [m for m in archive.namelist() if m.startswith("binaries/aarch64-linux/")]
+            (shipped / Path(member).name).write_bytes(archive.read(member))
+    host = tmp_path / "loaded_host"
+    _run([*_compiler(cell), "-std=c99", "-O2", "-DHOST_FMI=3", "-I", loops[3].config, "-isystem", fmi_headers(),
+          HERE / "loop_host.c", "-o", host, "-ldl"])
+    assert differences(loops[3].reference, run_loaded(host, shipped)) == 0
+
+
+def run_loaded(host: Path, binaries: Path) -> str:
+    if shutil.which(QEMU[0]) is None or not Path(QEMU[2]).is_dir():
+        pytest.skip("needs qemu-aarch64 and an aarch64 glibc (apt-get install qemu-user libc6-arm64-cross)")
+    return _run([*QEMU, host, binaries, SAMPLES]).stdout
