@@ -2,6 +2,7 @@
 validates with zero problems, that carry their C sources and documentation, and whose binaries
 export the FMI functions only."""
 
+import re
 import subprocess
 import sys
 import zipfile
@@ -39,7 +40,11 @@ def test_fmu_carries_sources_documentation_and_one_binary(native_paths, version,
     assert "native" in page and "PythonFMU" not in page and "Error" in page
     md = read_model_description(str(native_paths[version][name]))
     listed = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
-    assert sorted(listed) == sorted(s for s in sources if s.endswith(".c"))
+    assert listed == [f"{name}_fmu.c"]  # the entry file: it includes every other C file of the FMU
+    with zipfile.ZipFile(native_paths[version][name]) as fmu:
+        entry = fmu.read(f"sources/{name}_fmu.c").decode()
+    included = re.findall(r'^#include "(\w+\.c)"$', entry, re.M)
+    assert sorted(included) == sorted(s for s in sources if s.endswith(".c") and s != listed[0])
     if version == 3:
         assert "buildDescription.xml" in sources
 

@@ -69,15 +69,23 @@ TAMPERS = [
 @pytest.mark.parametrize("flavour", FLAVOURS)
 @pytest.mark.parametrize("name, variable, attribute, value, text", TAMPERS,
                          ids=[f"{t[0]}-{t[1]}-{t[2]}={t[3]}" for t in TAMPERS])
-def test_a_tampered_declaration_fails_check_in_one_line_naming_the_variable(flavour_paths, tmp_path, capsys, flavour,
-                                                                            name, variable, attribute, value, text):
+def test_a_tampered_declaration_is_one_mismatch_naming_the_variable(flavour_paths, tmp_path, flavour, name, variable,
+                                                                    attribute, value, text):
+    tampered = _tampered(flavour_paths[flavour][name], tmp_path / f"{name}.fmu", variable, **{attribute: value})
+    (line,) = check_declarations(tampered).mismatches
+    assert line.startswith(f"{variable}: {text}"), line
+
+
+@pytest.mark.parametrize("flavour", FLAVOURS)
+def test_a_tampered_declaration_fails_check_in_one_line(flavour_paths, tmp_path, capsys, flavour):
+    name, variable, attribute, value, text = TAMPERS[0]
     tampered = _tampered(flavour_paths[flavour][name], tmp_path / f"{name}.fmu", variable, **{attribute: value})
     code = main(["check", str(tampered)])
     out = capsys.readouterr().out
     assert code == 1, out
     lines = [line for line in out.splitlines() if "declared != actual" in line]
-    assert len(lines) == 1, out
-    assert lines[0].startswith(f"{tampered}: declared != actual: {variable}: {text}"), lines[0]
+    assert lines == [f"{tampered}: declared != actual: {variable}: {text}"], out
+    assert f"{tampered}: declarations: 1 mismatch(es) (" in out
 
 
 def test_the_declared_bounds_are_inclusive_edges(native_paths):

@@ -94,3 +94,23 @@ def test_the_shipped_libraries_export_the_fmi_functions_only(native_paths, tmp_p
             fmu.extract(member, tmp_path / name)
         names = exported(tmp_path / name / member)
         assert len(names) > 40 and sorted(n for n in names if not n.startswith(f"fmi{version}")) == [], name
+
+
+@pytest.mark.parametrize("version", (2, 3))
+def test_an_entry_file_with_the_prefix_macro_defines_the_prefixed_fmi_functions_only(native_paths, tmp_path,
+                                                                                      version):
+    """Compiled with ``-DFMI<v>_FUNCTION_PREFIX=<Name>_``, the object of each FMU's entry file defines no
+    external symbol but ``<Name>_fmi<v>*``: the five objects link into one program (test_same_bits)."""
+    if shutil.which("cc") is None or shutil.which("nm") is None:
+        pytest.skip("needs cc and nm")
+    for name in FMU_NAMES:
+        with zipfile.ZipFile(native_paths[version][name]) as fmu:
+            fmu.extractall(tmp_path / name)
+        obj = tmp_path / f"{name}.o"
+        subprocess.run(["cc", "-std=c99", "-O0", "-c", f"-DFMI{version}_FUNCTION_PREFIX={name}_", "-isystem",
+                        str(fmi_headers()), str(tmp_path / name / "sources" / f"{name}_fmu.c"), "-o", str(obj)],
+                       check=True)
+        text = subprocess.run(["nm", "--defined-only", "--extern-only", str(obj)], capture_output=True, text=True,
+                              check=True).stdout
+        names = [line.split()[-1] for line in text.splitlines() if line.strip()]
+        assert len(names) > 40 and [n for n in names if not n.startswith(f"{name}_fmi{version}")] == [], name
