@@ -164,8 +164,17 @@ def build(loop: Loop, cell: Cell, folder: Path) -> Path:
         units.append(unit)
     program = folder / "loop_host"
     march = ["-march=haswell"] if cell.target == "x86_64-fma" else []
-    _run([*_compiler(cell), f"-std={cell.std}", cell.opt, *march, f"-DHOST_FMI={loop.version}", "-DHOST_LINKED",
-          "-I", loop.config, "-isystem", fmi_headers(), HERE / "loop_host.c", *units, "-o", program, "-lm"])
+    compile_line = [*_compiler(cell), f"-std={cell.std}", cell.opt, *march, f"-DHOST_FMI={loop.version}",
+                    "-DHOST_LINKED", "-I", loop.config, "-isystem", fmi_headers(), HERE / "loop_host.c", *units]
+    if cell.compiler != "zig":
+        _run([*compile_line, "-o", program, "-lm"])
+        return program
+    # zig links a debug build (-O0) with its own compiler-rt, which defines sin, cos, exp, log and sqrt
+    # (musl's algorithms) and so replaces the C library's libm: its sin differs from glibc's by one ulp
+    # for some arguments.  The objects are compiled at the cell's level (without the UBSan checks zig adds
+    # at -O0, whose runtime only its debug link has); the link, at -O2, takes libm's.
+    _run([*compile_line, "-fno-sanitize=undefined", "-c"], cwd=folder)
+    _run([*_compiler(cell), "-O2", *sorted(folder.glob("*.o")), "-o", program, "-lm"])
     return program
 
 
