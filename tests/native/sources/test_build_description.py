@@ -13,7 +13,7 @@ import zipfile
 import pytest
 
 from hpdob_fmu.core.fmu_variables import FMU_NAMES
-from hpdob_fmu.fmus.native.toolchain import fmi_headers
+from hpdob_fmu.toolchain import fmi_headers
 
 LANGUAGES = {"C89": 90, "C90": 90, "C99": 99, "C11": 11, "C17": 17}
 

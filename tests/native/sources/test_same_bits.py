@@ -28,7 +28,7 @@ from typing import Dict, List, NamedTuple, Optional
 import pytest
 
 from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS
-from hpdob_fmu.fmus.native.toolchain import fmi_headers, zig_cc
+from hpdob_fmu.toolchain import fmi_headers, zig_cc
 
 HERE = Path(__file__).resolve().parent
 SAMPLES = 1000
