@@ -20,8 +20,10 @@ import traceback
 from pathlib import Path
 from typing import Optional, Sequence
 
+from . import __version__
 from .commands.inputs import OneLineParser, complete_unannounced
 from .core.errors import HpdobError
+from .core.formatting import printable
 
 # One list of command modules; each defines register(subparsers) -> None.
 COMMAND_MODULES = (
@@ -49,9 +51,9 @@ def make_parser() -> OneLineParser:
     """Build the argument parser with every available command."""
     parser = OneLineParser(
         prog="hpdob-fmu",
-        description="Disturbance observers (DOb, HPDOb1, HPDOb2) as FMI 2.0 Co-Simulation FMUs.",
+        description="Disturbance observers (DOb, HPDOb1, HPDOb2) as FMI 2.0 and 3.0 Co-Simulation FMUs (PythonFMU or "
+        "native C), a co-simulation master on fmpy, sweeps, checks and offline estimation.",
     )
-    from . import __version__
 
     parser.add_argument("--version", action="version", version=f"hpdob-fmu {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -63,8 +65,6 @@ def make_parser() -> OneLineParser:
 
 def crash_report(command: str, argv: Sequence[str]) -> Path:
     """Write the current exception's traceback, the command line and the versions to a new file."""
-    from . import __version__
-
     folder = Path(os.environ.get(CRASH_DIR_VARIABLE) or tempfile.gettempdir())
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     fd, name = tempfile.mkstemp(prefix=f"hpdob-fmu-{command}-{stamp}-", suffix=".log", dir=folder)
@@ -105,8 +105,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     complete_unannounced()  # files noted by an earlier command in this process
     try:
         return int(args.run(args) or 0)
-    except (HpdobError, OSError) as error:
-        print(f"hpdob-fmu {args.command}: error: {one_line(str(error))}", file=sys.stderr)
+    except (HpdobError, OSError) as error:  # a message may quote a file: no raw bytes to the terminal
+        print(f"hpdob-fmu {args.command}: error: {one_line(printable(error))}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:
         done = complete_unannounced()
@@ -118,6 +118,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             where = f"full report in {crash_report(args.command, argv)}"
         except OSError as report_error:
             where = f"the report could not be written: {report_error}"
-        print(f"hpdob-fmu {args.command}: internal error: {type(error).__name__}: {one_line(str(error))} ({where}; "
+        print(f"hpdob-fmu {args.command}: internal error: {type(error).__name__}: {one_line(printable(error))} ({where}; "
               "please report it)", file=sys.stderr)
         return EXIT_ERROR

@@ -1,4 +1,5 @@
-"""``hpdob-fmu build --dest DIR``: build the five FMUs (see :mod:`hpdob_fmu.fmus.pythonfmu`)."""
+"""``hpdob-fmu build --dest DIR``: build the five FMUs, PythonFMU (:mod:`hpdob_fmu.fmus.pythonfmu`) or native C
+(:mod:`hpdob_fmu.fmus.native`)."""
 
 from __future__ import annotations
 
@@ -16,8 +17,9 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "build",
         help="build the FMUs (ConventionalDOb, HPDOb1, HPDOb2, ServoPlant, PDController)",
-        description="Build the FMI 2.0 Co-Simulation FMUs with PythonFMU and post-process them "
-        "so that fmpy validate finds no problem.",
+        description="Build the five Co-Simulation FMUs into --dest: by default the PythonFMU flavour (FMI 2.0, "
+        "the Python core inside), with --native the C flavour (FMI 2.0 or, with --fmi-version 3, FMI 3.0; no Python "
+        "needed by the importer). Each carries the results of its default experiment and validates in fmpy.",
     )
     parser.add_argument("--dest", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     parser.add_argument("names", nargs="*", metavar="NAME", help="FMUs to build (default: all)")
@@ -30,9 +32,10 @@ def register(subparsers) -> None:
                         "command (default: system cc if present, else zig)")
     parser.add_argument("--platforms", metavar="LIST",
                         help="native: also cross-compile with zig for these comma-separated platforms of "
-                        "linux64, win64, darwin64, darwin-arm64 (default: this machine only; FMI 2.0 has no "
-                        "arm64 macOS folder, see hpdob_fmu.fmus.native.platforms)")
-    parser.add_argument("--all-platforms", action="store_true", help="native: --platforms with all four")
+                        "linux64, win64, darwin64, darwin-arm64, linux-arm64 (default: this machine only; "
+                        "FMI 2.0 has no arm64 folders, see hpdob_fmu.fmus.native.platforms)")
+    parser.add_argument("--all-platforms", action="store_true",
+                        help="native: --platforms with every platform the FMI version has a folder for")
     parser.add_argument("--clocked", action="store_true",
                         help="native FMI 3.0: the observers and the controller with Event Mode and a periodic input "
                         "clock 'tick' of interval Ts (same names; the ServoPlant stays unclocked; see "
@@ -45,6 +48,10 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build and print the path of each FMU."""
+    from ..fmus.native.fmu import build_native  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..fmus.native.platforms import parse_platforms
+    from ..fmus.pythonfmu import build_all
+
     inputs.dest_folder("--dest", args.dest)
     starts = None
     if args.parameters is not None:
@@ -53,10 +60,6 @@ def run(args: argparse.Namespace) -> int:
             for name, values in starts_for_fmus(read_ssv(path), FMU_NAMES, str(path)).items():
                 starts[name].update(values)
     if args.native:
-        from ..fmus.native.fmu import build_native
-
-        from ..fmus.native.platforms import parse_platforms
-
         paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
                              targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version),
                              clocked=args.clocked, starts=starts)
@@ -64,8 +67,6 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--fmi-version 3, --cc, --platforms, --all-platforms and --clocked apply to the native "
                          "flavour only: add --native")
     else:
-        from ..fmus.pythonfmu import build_all
-
         paths = build_all(args.dest, names=args.names or None, starts=starts)
     for path in paths:
         print(path)

@@ -6,20 +6,23 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..verification.embedded import IMPORTERS
+from ..core.formatting import printable
+from ..importers import TOOLS
 
 
 def register(subparsers) -> None:
     """Add the ``check`` command."""
     parser = subparsers.add_parser(
         "check",
-        help="check FMUs against the reference results they carry (extra/org.fmi-standard.fmi-ls-ref)",
-        description="Validate each FMU's model description, run its default experiment on its embedded input "
+        help="check FMUs against the results embedded in them (extra/org.fmi-standard.fmi-ls-ref)",
+        description="Validate each FMU's model description, compare its declared start values and bounds "
+        "with what its binary reads back and accepts, run its default experiment on its embedded input "
         "in fmpy (and in libcosim or ecos with --importer) and compare every output with its embedded result "
-        "under the FMI cross-check band. Exit 0 only if every output of every FMU lies inside the band.",
+        "under the FMI cross-check band. Exit 0 only if every declaration holds and every output of every FMU lies "
+        "inside the band.",
     )
     parser.add_argument("fmus", nargs="+", type=Path, metavar="FMU", help="FMU files to check")
-    parser.add_argument("--importer", action="append", choices=IMPORTERS, default=[],
+    parser.add_argument("--importer", action="append", choices=("fmpy",) + TOOLS, default=[],
                         help="also run in this importer (repeatable): libcosim (FMI 2.0) or ecos (FMI 2.0 and 3.0); "
                         "fmpy always runs")
     parser.set_defaults(run=run)
@@ -27,6 +30,8 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print one line per output and importer (worst deviation, samples outside the band); 1 if any fails."""
+    # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..verification.declarations import check_declarations
     from ..verification.embedded import check_fmu, validation_problems
 
     failed = False
@@ -35,15 +40,21 @@ def run(args: argparse.Namespace) -> int:
             if fmu.is_dir():
                 raise IsADirectoryError(f"is a folder, not an FMU file: {fmu}")
             if not fmu.is_file():
-                raise FileNotFoundError(f"no such file: {fmu}")
+                raise FileNotFoundError("no such file")
             runs = check_fmu(fmu, args.importer)
             problems = validation_problems(fmu)
+            declarations = check_declarations(fmu)
         except Exception as error:  # one clear line per unusable FMU (damaged, foreign, unloadable), no traceback
-            print(f"{fmu}: error: {error}")
+            text = printable(error)  # most messages start with the file's name: do not repeat it
+            print(f"{fmu}: error: {text[len(f'{fmu}: '):] if text.startswith(f'{fmu}: ') else text}", flush=True)
             failed = True
             continue
         print(f"{fmu}: model description: " + ("valid" if not problems else "INVALID: " + "; ".join(problems)))
         failed = failed or bool(problems)
+        print(f"{fmu}: declarations: {declarations.summary()}")
+        for line in declarations.mismatches:
+            print(f"{fmu}: declared != actual: {line}")
+        failed = failed or bool(declarations.mismatches)
         for outcome in runs:
             if outcome.skipped:
                 print(f"{fmu} [{outcome.importer}]: skipped: {outcome.skipped}")

@@ -119,6 +119,10 @@ def count(low: int, high: Optional[int] = None) -> Callable[[str], int]:
 
 ZIP_MEMBERS = {".fmu": ("modelDescription.xml", "an FMU"), ".ssp": ("SystemStructure.ssd", "an SSP package")}
 """What a zip of each kind must hold, and what the kind is called in messages."""
+PLOT_EXTENSIONS = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
+"""The figure files a ``--plot`` may name: those :func:`hpdob_fmu.plotting.plot_result` writes (matplotlib's
+Agg, PDF, SVG and PS backends).  Here, not in :mod:`hpdob_fmu.plotting`, which loads matplotlib: the
+commands read it when they register their options, and ``hpdob-fmu --help`` does not load matplotlib."""
 
 
 def input_file(option: str, path: Path, suffixes: Optional[Iterable[str]] = None) -> Path:

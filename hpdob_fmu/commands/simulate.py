@@ -10,8 +10,6 @@ from pathlib import Path
 from ..atomic import replaced_when_complete
 from ..core.errors import CosimError, UsageError
 from ..core.schedules import MASTER_SCHEDULES
-from ..cosim.results import RESULT_EXTENSIONS
-from ..plotting import PLOT_EXTENSIONS
 from . import inputs
 
 
@@ -20,7 +18,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "simulate",
         help="co-simulate an SSP system (.ssd or .ssp)",
-        description="Co-simulate an SSP system with the fixed-step master (FMPy's FMU2Slave).",
+        description="Co-simulate an SSP system with the fixed-step master on fmpy (FMI 2.0 and 3.0 Co-Simulation "
+        "FMUs; its loop runs in C when no FMU runs Python) and write the outputs at every communication point to a CSV file.",
     )
     parser.add_argument("system", type=Path, help="SystemStructure .ssd file or .ssp package")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: the paths in the file)")
@@ -38,9 +37,9 @@ def register(subparsers) -> None:
                         "--start-values override them")
     parser.add_argument("--output-interval", type=inputs.positive, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
-    parser.add_argument("--output-file", type=Path, help=f"result file, {', '.join(RESULT_EXTENSIONS)} (default: <system>_out.csv)")
+    parser.add_argument("--output-file", type=Path, help="result file, CSV (default: <system>_out.csv)")
     parser.add_argument("--plot", type=Path, metavar="PNG",
-                        help=f"also plot the recorded outputs to this file ({', '.join(PLOT_EXTENSIONS)})")
+                        help=f"also plot the recorded outputs to this file ({', '.join(inputs.PLOT_EXTENSIONS)})")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="show a progress bar (default: on a terminal, for long runs)")
     parser.set_defaults(run=run)
@@ -79,7 +78,7 @@ def check_grid(system, stop_time, output_interval) -> None:
 
 def parameter_file_values(system, path: Path) -> dict:
     """``{"component.variable": value}`` that the ``.ssv`` at ``path`` sets on the components of ``system``."""
-    from ..core.ssv import bind, read_ssv
+    from ..core.ssv import bind, read_ssv  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..cosim.system import model_description
 
     models = {c.name: model_description(c.fmu).modelName for c in system.components}
@@ -89,8 +88,8 @@ def parameter_file_values(system, path: Path) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
-    from ..cosim.master import Master
-    from ..cosim.results import write_csv
+    from ..cosim.master import Master  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..cosim.results import RESULT_EXTENSIONS, write_csv
     from ..cosim.system import read_ssd
 
     inputs.input_file("system", args.system, (".ssd", ".ssp"))
@@ -101,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     run_inputs = [args.system] + [c.fmu for c in system.components] + list(args.parameters or ())
     inputs.output_file("--output-file", output, RESULT_EXTENSIONS, run_inputs)  # before a run that may be long
     if args.plot is not None:
-        inputs.output_file("--plot", args.plot, PLOT_EXTENSIONS, run_inputs + [output])
+        inputs.output_file("--plot", args.plot, inputs.PLOT_EXTENSIONS, run_inputs + [output])
     check_grid(system, args.stop_time, args.output_interval)
     start_values = {}
     for path in args.parameters or ():
@@ -127,9 +126,11 @@ def run(args: argparse.Namespace) -> int:
     write_csv(output, result)
     print(f"{len(result)} rows -> {output}")
     if args.plot:
-        from ..plotting import plot_result
+        from ..cosim.system import system_units
+        from ..plotting import plot_result  # matplotlib: only with --plot
 
         with replaced_when_complete(args.plot) as partial:  # never a half-written figure under its name
-            plot_result(result, partial, title=system.name, file_format=args.plot.suffix.lstrip(".").lower())
+            plot_result(result, partial, title=f"Co-simulation of {system.name} ({args.schedule} schedule)",
+                        units=system_units(system), file_format=args.plot.suffix.lstrip(".").lower())
         print(f"plot -> {args.plot}")
     return 0

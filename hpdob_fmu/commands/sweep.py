@@ -6,7 +6,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..sweep import table
 from . import inputs
 
 EXIT_FAILED = 1
@@ -45,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the sweep; print the counts by status and where the table is.  Diverged and refused
     cells are results; cells that failed are errors: their count and distinct reasons go to
     stderr and the exit status is 1 (the table keeps what completed; the same command runs the rest)."""
+    from ..sweep import table  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..sweep.driver import run_sweep
     from ..sweep.spec import MAX_CELLS
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..sweep import table
 from . import inputs
 
 
@@ -39,6 +38,7 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the maps; print one line per file."""
+    from ..sweep import table  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..sweep.maps import write_sweep_maps
 
     inputs.input_file("SPEC", args.spec, (".toml",))
@@ -46,6 +46,6 @@ def run(args: argparse.Namespace) -> int:
     if table.has_torn_row(args.dest / table.CSV_NAME):
         inputs.say("sweep-maps", f"the last row of {args.dest / table.CSV_NAME} is torn (a sweep stopped while "
                    "writing it): the maps leave it out, and the same sweep command runs its cell again")
-    for path in write_sweep_maps(args.spec, args.dest, args.axes, args.metrics):
-        print(path)
+    written = write_sweep_maps(args.spec, args.dest, args.axes, args.metrics, log=lambda p: print(p, flush=True))
+    print(written[-1])  # disagreement.md
     return 0

@@ -12,17 +12,17 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from ..analysis import tuning
 from ..core.errors import ParameterError, UsageError
-from ..loop.configurations import TS
 from ..core.parameters import DEFAULTS
 from ..core.ssv import ParameterValue, read_ssv, write_ssv
-from ..sweep.gain_check import by_observer, run_check
+from ..loop.configurations import TS
 from . import inputs
 from .inputs import OrderedPair, fraction, nonnegative, parameter, positive
+
+if TYPE_CHECKING:  # annotations only: the command loads the analysis when it runs
+    from ..analysis import tuning
 
 EPILOG = """\
 Example, from the .ssv of identify and the noise measured by estimate --report:
@@ -60,8 +60,9 @@ def register(subparsers) -> None:
     noise.add_argument("--noise-report", type=Path, metavar="report.json",
                        help="take it from the report.json of estimate --report (sensor qd)")
     parser.add_argument("--noise-budget", type=positive, help="largest standard deviation of tau_hat [N.m] (default: none)")
-    parser.add_argument("--margin", type=fraction, default=tuning.DEFAULT_MARGIN,
-                        help="every fast mode within |z| <= 1 - margin (default: %(default)s)")
+    parser.add_argument("--margin", type=fraction, default=None,
+                        help="every fast mode within |z| <= 1 - margin (default: "
+                        "hpdob_fmu.analysis.tuning.DEFAULT_MARGIN)")
     parser.add_argument("--jacobi", action="store_true", help="require stability under the Jacobi schedule too")
     parser.add_argument("--check", action=argparse.BooleanOptionalAction, default=True,
                         help="co-simulate the chosen gains at both ends of the range (default: yes)")
@@ -100,6 +101,9 @@ def _qd_noise(args) -> float:
 
 def run(args: argparse.Namespace) -> int:
     """Tune, check, write the .ssv, the report and the figure."""
+    from ..analysis import tuning  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..sweep.gain_check import run_check
+
     inputs.dest_folder("--dest", args.dest)
     inputs.existing_folder("--fmu-dir", args.fmu_dir)
     for option, path, suffix in (("--parameters", args.parameters, ".ssv"), ("--noise-report", args.noise_report, ".json")):
@@ -108,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
     nominal = _nominal(args)
     setup = tuning.check_setup(tuning.TuneSetup(
         nominal["Jn"], nominal["bn"], nominal["Ts"], args.Kp, args.Kd, args.ratio[0], args.ratio[1], b=args.b,
-        qd_noise=_qd_noise(args), noise_budget=args.noise_budget, margin=args.margin,
+        qd_noise=_qd_noise(args), noise_budget=args.noise_budget,
+        margin=tuning.DEFAULT_MARGIN if args.margin is None else args.margin,
         schedules=("gauss-seidel", "jacobi") if args.jacobi else ("gauss-seidel",)))
     if args.check and setup.Ts != TS:
         raise UsageError(f"--check co-simulates the paper's loop at its Ts = {TS!r} s, but Ts = {setup.Ts!r} s: "
@@ -154,6 +159,9 @@ def ssv_values(setup: tuning.TuneSetup, chosen: dict) -> dict:
 
 def candidate_table(setup, chosen, checks, rows) -> str:
     """The candidates as a Markdown table, with the co-simulated check if it ran."""
+    from ..analysis import tuning  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..sweep.gain_check import by_observer
+
     checked = by_observer(rows)
     lines = ["| observer | gain | bandwidth [Hz] | predicted noise std [N.m] | worst spectral radius | "
              "worst fast radius (at Jn/J) | co-simulated at Jn/J = min, max |", "|---|---|---|---|---|---|---|"]
@@ -189,10 +197,10 @@ def report_text(setup, chosen, checks, rows) -> str:
 
 def figure(setup, chosen, path: Path) -> Path:
     """Worst fast-mode radius and predicted noise against the gain, the chosen gains marked."""
-    import matplotlib
+    import numpy as np  # loaded when the command runs: `hpdob-fmu --help` stays fast
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..analysis import tuning
+    from ..plotting import plt
 
     gains = np.linspace(0.01, 1.99, 34)  # step 0.06: enough for the figure's curves
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)

@@ -21,11 +21,12 @@ Examples
 
 from __future__ import annotations
 
-from typing import Dict, NamedTuple, Optional, Tuple, Union
+import math
+from typing import Dict, Iterable, NamedTuple, Optional, Tuple, Union
 
 from . import parameters
 from .controller import ReferenceParams
-from .errors import format_number
+from .errors import UsageError, format_number
 from .observers import gain_names
 from .plant import DisturbanceParams
 from .start_values import STARTS
@@ -82,8 +83,7 @@ class FmuDeclaration(NamedTuple):
 def parameter(name: str, start: Value, unit: str, description: str, low=None, high=None,
               low_open: bool = False, high_open: bool = False) -> Variable:
     """A fixed parameter; its type follows ``start`` (``bool`` -> Boolean, ``int`` -> Integer)."""
-    kind = "Boolean" if isinstance(start, bool) else "Integer" if isinstance(start, int) else "Real"
-    return Variable(name, "parameter", "fixed", kind, start, unit, description, low, high, low_open, high_open)
+    return Variable(name, "parameter", "fixed", parameters.fmi_type(start), start, unit, description, low, high, low_open, high_open)
 
 
 def declared(name: str, unit: str, description: str) -> Variable:
@@ -297,6 +297,16 @@ FMUS: Dict[str, FmuDeclaration] = {
 
 FMU_NAMES: Tuple[str, ...] = tuple(FMUS)
 
+
+def fmu_names(names: Optional[Iterable[str]] = None) -> Tuple[str, ...]:
+    """``names`` as a tuple (default: every FMU, :data:`FMU_NAMES`), the builders' one check of them:
+    :class:`~.errors.UsageError` naming the unknown ones."""
+    names = FMU_NAMES if names is None else tuple(names)
+    unknown = [n for n in names if n not in FMUS]
+    if unknown:
+        raise UsageError(f"unknown FMU name(s) {unknown}; expected some of {list(FMU_NAMES)}")
+    return names
+
 OBSERVER_ORDERS: Dict[str, int] = {"ConventionalDOb": 0, "HPDOb1": 1, "HPDOb2": 2}
 
 
@@ -311,6 +321,38 @@ def variable(fmu: str, name: str) -> Variable:
 def bound_text(v: Variable) -> str:
     """Human-readable bound of a variable, e.g. ``'0 < g < 2'``, ``'>= 0'``; ``''`` if unbounded."""
     return parameters.bound_text(v.name, _bound(v))
+
+
+def bound_requirement(v: Variable) -> str:
+    """The tail of :func:`check_parameter`'s message for ``v``: ``'must satisfy 0 < g < 2'``, ``'must be > 0'``
+    (``''`` if unbounded)."""
+    return parameters.requirement(v.name, _bound(v))
+
+
+def declared_bounds(v: Variable) -> Tuple[Optional[Value], Optional[Value]]:
+    """``(min, max)`` of ``v`` as a model description declares them (``None``: no bound on that side).
+
+    FMI bounds are inclusive (FMI 2.0 section 2.2.7, FMI 3.0 section 2.4.7.4), so a strict bound is
+    written as the nearest value that passes it: ``g < 2`` as ``max = 1.9999999999999998``,
+    ``Jn > 0`` as ``min = 5e-324``; a parameter of :data:`.parameters.SMALLEST` declares that value.
+    Then the declared interval is exactly the set the checks accept (:func:`check_parameter`, and
+    for ``coulomb_velocity`` the plant's overflow guard).
+
+    >>> declared_bounds(variable("HPDOb2", "g_p"))
+    (5e-324, 1.9999999999999998)
+    >>> declared_bounds(variable("ServoPlant", "n_substeps"))
+    (1, 10000)
+    """
+    def inclusive(bound: Optional[float], is_open: bool, inward: float) -> Optional[Value]:
+        if bound is None:
+            return None
+        if v.type == "Integer":
+            return int(bound) + (int(inward) if is_open else 0)
+        return math.nextafter(float(bound), inward * math.inf) if is_open else float(bound)
+
+    low = inclusive(v.low, v.low_open, 1.0)
+    smallest = parameters.SMALLEST.get(v.name)
+    return (low if smallest is None else max(low, smallest)), inclusive(v.high, v.high_open, -1.0)
 
 
 def _bound(v: Variable) -> parameters.Bound:
@@ -332,14 +374,17 @@ def check_parameter(v: Variable, value: Value) -> Value:
 
 def markdown_table(fmu: str) -> str:
     """The variables of ``fmu`` as a Markdown table (for docs/fmus.md; tests check it against this)."""
-    rows = ["| variable | causality | type | start | unit | bounds | description |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| variable | causality | type | start | unit | bounds | declared min, max | description |",
+            "|---|---|---|---|---|---|---|---|"]
     for v in FMUS[fmu].variables:
         start = "" if v.causality == "output" else _number(v.start) if not isinstance(v.start, bool) \
             else str(v.start).lower()
         description = v.description.replace("|", "\\|")
+        low, high = declared_bounds(v)
+        declared_text = ", ".join(f"{attribute} {_number(bound) if v.type != 'Real' else repr(float(bound))}"
+                                  for attribute, bound in (("min", low), ("max", high)) if bound is not None)
         rows.append(f"| `{v.name}` | {v.causality} | {v.type} | {start} | {v.unit} | {bound_text(v)} "
-                    f"| {description} |")
+                    f"| {declared_text} | {description} |")
     return "\n".join(rows)
 
 

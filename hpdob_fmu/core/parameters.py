@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import operator
+import sys
 from typing import Dict, NamedTuple, Optional, Union
 
 from .errors import ParameterError, format_number
@@ -86,10 +87,22 @@ BOUNDS: Dict[str, Bound] = {
 """Bound of every bounded FMU parameter; the others need only be finite (Real) or integral."""
 
 
+def fmi_type(value: Value) -> str:
+    """The FMI type a start value declares: ``bool`` -> ``"Boolean"``, ``int`` -> ``"Integer"``, else ``"Real"``."""
+    return "Boolean" if isinstance(value, bool) else "Integer" if isinstance(value, int) else "Real"
+
+
+SMALLEST: Dict[str, float] = {"coulomb_velocity": math.nextafter(1.0 / sys.float_info.max, math.inf)}
+"""Parameters whose check refuses more than their bound: the smallest value accepted.  The inverse
+of ``coulomb_velocity`` overflows up to ``1 / DBL_MAX`` (5.562684646268003e-309) included, so the plant
+refuses those values although they are ``> 0`` (:func:`hpdob_fmu.core.plant.check_disturbance_params`);
+5.56268464626801e-309, the next double, is the smallest it accepts, and the model descriptions
+declare it as the ``min``."""
+
+
 def kind(name: str) -> str:
-    """FMI type of parameter ``name``, from its default: ``"Boolean"``, ``"Integer"`` or ``"Real"``."""
-    start = DEFAULTS[name]
-    return "Boolean" if isinstance(start, bool) else "Integer" if isinstance(start, int) else "Real"
+    """FMI type of parameter ``name``, from its default (:func:`fmi_type`)."""
+    return fmi_type(DEFAULTS[name])
 
 
 def bound_text(name: str, bound: Optional[Bound] = None) -> str:
@@ -106,10 +119,17 @@ def bound_text(name: str, bound: Optional[Bound] = None) -> str:
     return ""
 
 
+def requirement(name: str, bound: Bound) -> str:
+    """What ``bound`` asks of ``name``: ``'must satisfy 0 < g < 2'``, ``'must be > 0'``; ``''`` if unbounded."""
+    text = bound_text(name, bound)
+    if not text:
+        return ""
+    return f"must {'satisfy' if bound.low is not None and bound.high is not None else 'be'} {text}"
+
+
 def violation(name: str, value: Value, bound: Bound) -> str:
     """The one message of a bound violation: ``'g = 2.5 must satisfy 0 < g < 2'``, ``'Jn = 0.0 must be > 0'``."""
-    verb = "satisfy" if bound.low is not None and bound.high is not None else "be"
-    return f"{name} = {value!r} must {verb} {bound_text(name, bound)}"
+    return f"{name} = {value!r} {requirement(name, bound)}"
 
 
 def check(name: str, value: object, bound: Optional[Bound] = None, type_: Optional[str] = None) -> Value:

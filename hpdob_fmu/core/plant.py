@@ -48,11 +48,11 @@ from __future__ import annotations
 
 import math
 import random
-import sys
 from typing import NamedTuple
 
 from .errors import NonFiniteError, ParameterError, StepError
-from .parameters import DEFAULTS, check
+from .formatting import seconds, value
+from .parameters import DEFAULTS, SMALLEST, check
 
 STEP_TIME_TOLERANCE = 1e-9
 """A time within ``1e-9 * max(1, |step_time|)`` s of ``step_time`` counts as reaching it: masters
@@ -127,7 +127,7 @@ def check_disturbance_params(d: DisturbanceParams) -> DisturbanceParams:
     checked = DisturbanceParams(*(check(name, value) for name, value in zip(DisturbanceParams._fields, d)))
     if math.isinf(1.0 / checked.coulomb_velocity):  # tanh(qd / coulomb_velocity) would be nan at rest
         raise ParameterError(f"coulomb_velocity = {checked.coulomb_velocity!r} must be >= "
-                             f"{1.0 / sys.float_info.max!r}: its inverse would overflow")
+                             f"{SMALLEST['coulomb_velocity']!r}: its inverse would overflow")
     return checked
 
 
@@ -327,8 +327,8 @@ def advance(
         q1 = qd1 = math.nan
     if not (math.isfinite(q1) and math.isfinite(qd1)):
         raise NonFiniteError(
-            f"plant state (q, qd) = ({q1!r}, {qd1!r}) at t = {t0 + h!r} is not finite; it started "
-            f"at ({q!r}, {qd!r}) with u = {u!r}, tau_in = {tau_in!r}, h = {h!r} "
+            f"plant state (q, qd) = ({value(q1)}, {value(qd1)}) at t = {seconds(t0 + h)} is not finite; it started "
+            f"at ({value(q)}, {value(qd)}) with u = {value(u)}, tau_in = {value(tau_in)}, h = {seconds(h)} "
             "(expected finite inputs and a step the integrator can resolve)"
         )
     return q1, qd1

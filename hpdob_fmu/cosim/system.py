@@ -14,12 +14,19 @@ to its root inside the archive).
 
 from __future__ import annotations
 
+import os
+import shutil
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from functools import lru_cache
+from multiprocessing.util import Finalize
 from pathlib import Path
 from typing import Dict, Mapping, Optional, Tuple, Union
+
+from fmpy import read_model_description
+from fmpy.ssp import ssd as fmpy_ssd
+from lxml import etree
 
 from ..core.errors import ParameterError, SystemDefinitionError
 from ..core.parameters import parse_text
@@ -95,6 +102,33 @@ def _float_attribute(element, name: str, where: str) -> Optional[float]:
         raise SystemDefinitionError(f"{where}/@{name} = {element.get(name)!r} is not a number") from None
 
 
+_UNPACKED: Dict[tuple, Path] = {}
+
+
+def unpacked(package: Path) -> Path:
+    """The folder an ``.ssp`` package is unpacked into, once per process and version of the file.
+
+    The component FMUs of the package are read from there for as long as the process runs; the
+    folder is deleted when it ends (also a worker process of a pool, also after an error or Ctrl-C:
+    ``multiprocessing.util.Finalize`` runs in the process that made it, at its exit).
+    """
+    stat = package.stat()
+    key = (str(package.resolve()), stat.st_mtime_ns, stat.st_size, os.getpid())
+    base = _UNPACKED.get(key)
+    if base is not None and base.is_dir():
+        return base
+    base = Path(tempfile.mkdtemp(prefix="hpdob-ssp-"))
+    Finalize(None, shutil.rmtree, args=(str(base),), kwargs={"ignore_errors": True}, exitpriority=0)
+    try:
+        with zipfile.ZipFile(package) as archive:
+            archive.extractall(base)
+    except (zipfile.BadZipFile, OSError) as error:
+        shutil.rmtree(base, ignore_errors=True)
+        raise SystemDefinitionError(f"{package}: not a readable SSP package (zip archive): {error}") from None
+    _UNPACKED[key] = base
+    return base
+
+
 def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None) -> System:
     """Read a system from an ``.ssd`` file or an ``.ssp`` package.
 
@@ -110,9 +144,6 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
     SystemDefinitionError
         If the file is missing, not valid SSP 1.0, or lacks a step size.
     """
-    from lxml import etree
-    from fmpy.ssp import ssd as fmpy_ssd
-
     path = Path(path)
     if path.is_dir():
         raise SystemDefinitionError(f"system file {str(path)!r} is a folder, not an .ssd or .ssp file")
@@ -125,8 +156,7 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
             if "SystemStructure.ssd" not in archive.namelist():
                 raise SystemDefinitionError(f"system file {str(path)!r} is a zip but not an SSP package: "
                                             "it has no SystemStructure.ssd")
-            base = Path(tempfile.mkdtemp(prefix="hpdob-ssp-"))
-            archive.extractall(base)
+        base = unpacked(path)
         ssd_file = base / "SystemStructure.ssd"
     else:
         base, ssd_file = path.parent, path
@@ -178,8 +208,6 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
 
 @lru_cache(maxsize=32)
 def _model_description(fmu: Path, mtime: float):
-    from fmpy import read_model_description
-
     return read_model_description(str(fmu))
 
 
@@ -189,10 +217,22 @@ def model_description(fmu: Path):
     if fmu.is_dir():
         raise SystemDefinitionError(f"FMU file {str(fmu)!r} is a folder, not an .fmu file")
     if not fmu.is_file():
-        raise SystemDefinitionError(f"FMU file {str(fmu)!r} does not exist (build the FMUs: hpdob-fmu build)")
+        raise SystemDefinitionError(
+            f"FMU file {str(fmu)!r} does not exist: build the FMUs with `hpdob-fmu build --dest DIR` and "
+            f"pass `--fmu-dir DIR` (or build them where the system file points)")
     if not zipfile.is_zipfile(fmu):
         raise SystemDefinitionError(f"FMU file {str(fmu)!r} is not an FMU: not a zip file")
     try:
         return _model_description(fmu, fmu.stat().st_mtime)
     except Exception as error:
         raise SystemDefinitionError(f"cannot read the model description of {str(fmu)!r}: {error}") from None
+
+
+def system_units(system: System) -> Dict[str, str]:
+    """``{"component.variable": unit}`` of every variable of a system's FMUs (their model descriptions)."""
+    units: Dict[str, str] = {}
+    for component in system.components:
+        for variable in model_description(component.fmu).modelVariables:
+            unit = variable.unit or (variable.declaredType.unit if variable.declaredType is not None else None)
+            units[f"{component.name}.{variable.name}"] = unit or ""
+    return units

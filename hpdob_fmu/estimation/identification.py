@@ -48,7 +48,7 @@ above :data:`FAIL_CONDITION` (or when a column is constant zero) it refuses.
 from __future__ import annotations
 
 import math
-from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Dict, List, NamedTuple, Sequence, Tuple
 
 import numpy as np
 

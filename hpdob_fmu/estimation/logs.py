@@ -33,9 +33,11 @@ from pathlib import Path
 from typing import Callable, Iterator, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
+from tqdm import tqdm
 
 from ..atomic import replaced_when_complete
 from ..core.errors import ParameterError, require_positive
+from ..core.formatting import seconds
 from ..core.observers import ObserverParams, make_observer_params
 from ..core.parameters import DEFAULTS
 from .defaults import DEFAULT_CHUNK_ROWS, TIME_TOLERANCE
@@ -171,8 +173,8 @@ def _grid_for(values: np.ndarray, Ts: Optional[float], tolerance: float, source)
     if bad.size:
         i = int(bad[0]) + 1
         raise LogFormatError(
-            f"{path}: {source.where(i)}: time = {float(time[i])!r} is {float(spacing[i - 1])!r} s after the "
-            f"previous row; the time column must be uniform, with the sample time {step!r} s of rows 1-2"
+            f"{path}: {source.where(i)}: time = {seconds(time[i])} is {seconds(spacing[i - 1])} after the "
+            f"previous row; the time column must be uniform, with the sample time {seconds(step)} of rows 1-2"
         )
     if Ts is None:
         return _TimeGrid(float(time[0]), infer_sample_time(time))
@@ -375,8 +377,6 @@ def estimate_log(
                 if params is None:
                     params = [spec.params(Jn, bn, chunk.Ts) for spec in observers]
                 if bar is None and progress:
-                    from tqdm import tqdm
-
                     bar = tqdm(total=log.stat().st_size, unit="B", unit_scale=True, unit_divisor=1024,
                                desc=f"estimate {log.name}")
                 if u_is_applied:

@@ -28,15 +28,17 @@ DIR`` and ``build_scripts/build_fmus.py`` call it).  For each FMU:
    the static destructor already did, so its first jump becomes a ``ret``.  Only the exact 0.7.0
    binary (SHA-256 checked) is patched; any other binary is left as it is.
 5. **References**: the default experiment's input and result, computed by the core
-   (:func:`.references.add_references`, the step every flavour shares).
+   (:func:`.embedded_results.add_embedded_results`, the step every flavour shares).
 """
 
 from __future__ import annotations
 
+import argparse
 import ast
 import contextlib
 import hashlib
 import html
+import importlib
 import re
 import shutil
 import sys
@@ -47,11 +49,17 @@ import zipfile
 from pathlib import Path
 from typing import Any, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple
 
+import pythonfmu
+import pythonfmu.enums  # noqa: F401  (the bundled plumbing imports it while the slave is staged)
+from pythonfmu import FmuBuilder
+
 from .. import __version__
 from ..atomic import replaced_when_complete
 from ..core import fmu_variables
 from ..core.errors import UsageError
-from .embedded_results import add_references
+from .documentation import page as documentation_page
+from .embedded_results import add_embedded_results
+from .runtime import FMU_SRC
 
 FMU_NAMES: Tuple[str, ...] = fmu_variables.FMU_NAMES
 """The one list of FMU names (declared in :mod:`hpdob_fmu.core.fmu_variables`)."""
@@ -60,26 +68,12 @@ ROOT = Path(__file__).resolve().parents[2]
 CORE_DIR = Path(__file__).resolve().parents[1] / "core"
 
 
-def _fmu_src_dir() -> Path:
-    """The folder of the FMU sources: the package ``hpdob_fmu.fmu_src`` (``fmu_src/`` mapped into the
-    package by ``setup.py``: the checkout's folder in an editable install, a copy in a wheel), or
-    the checkout's ``fmu_src/`` when this package runs uninstalled from a source tree."""
-    try:
-        from .. import fmu_src
-    except ImportError:
-        return ROOT / "fmu_src"
-    return Path(fmu_src.__file__).resolve().parent
-
-
-FMU_SRC = _fmu_src_dir()
 DEFAULT_DEST = Path("fmus")
 PLACEHOLDER = "_hpdob_bundle"
 _PLACEHOLDER_IMPORT = re.compile(rf"^(\s*(?:from|import)\s+){PLACEHOLDER}\b", re.MULTILINE)
 
 
 def _pythonfmu_dir() -> Path:
-    import pythonfmu
-
     return Path(pythonfmu.__file__).parent
 
 
@@ -134,10 +128,7 @@ def build_all(dest: Path, names: Optional[Iterable[str]] = None,
     UsageError
         If a name is not one of :data:`FMU_NAMES` or the sources are missing.
     """
-    names = FMU_NAMES if names is None else tuple(names)
-    unknown = [n for n in names if n not in fmu_variables.FMUS]
-    if unknown:
-        raise UsageError(f"unknown FMU name(s) {unknown}; expected some of {list(FMU_NAMES)}")
+    names = fmu_variables.fmu_names(names)
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="hpdob_fmu_build_") as tmp:
@@ -184,9 +175,6 @@ def _build_time_imports(stage: Path, bundle: str) -> Iterator[None]:
     while building ``<bundle>.pythonfmu`` is an alias of it (the FMU itself runs its own copy).  A
     loaded FMU of the same bundle (e.g. one built earlier in this process) is hidden meanwhile.
     """
-    import pythonfmu
-    import pythonfmu.enums  # noqa: F401  (the plumbing imports it)
-
     def ours(module_name: str) -> bool:
         return module_name in (bundle, f"{bundle}_slave") or module_name.startswith(bundle + ".")
 
@@ -228,16 +216,12 @@ def staged_slave(name: str, work: Path) -> Iterator[type]:
     as found.  While staged, the bundle's PythonFMU is the installed one (see
     :func:`_build_time_imports`).
     """
-    import importlib
-
     stage, bundle, _ = _stage(name, Path(work))
     with _build_time_imports(stage, bundle):
         yield getattr(importlib.import_module(f"{bundle}_slave"), name)
 
 
 def _build_one(name: str, work: Path, dest: Path, starts: Mapping[str, Any]) -> Path:
-    from pythonfmu import FmuBuilder
-
     declaration = fmu_variables.with_start_values(fmu_variables.FMUS[name], starts)
     stage, bundle, script = _stage(name, work, starts)
     docs = work / "docs"
@@ -261,7 +245,7 @@ def _build_one(name: str, work: Path, dest: Path, starts: Mapping[str, Any]) -> 
             elif info.filename.startswith("binaries/linux64/"):
                 data = patch_exit_bug(data)
             out.writestr(info.filename, data)
-        add_references(out, name, starts)
+        add_embedded_results(out, name, starts)
     return target
 
 
@@ -320,7 +304,7 @@ def model_description(xml: bytes, declaration: fmu_variables.FmuDeclaration, bun
             typed.set("unit", v.unit)
         if v.causality != "output" and v.type == "Real":
             typed.set("start", repr(float(v.start)))
-        for attribute, bound in (("min", v.low), ("max", v.high)):
+        for attribute, bound in zip(("min", "max"), fmu_variables.declared_bounds(v)):  # inclusive, as FMI's
             if bound is not None:
                 typed.set(attribute, repr(float(bound)) if v.type == "Real" else str(int(bound)))
 
@@ -337,75 +321,24 @@ def model_description(xml: bytes, declaration: fmu_variables.FmuDeclaration, bun
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode").encode() + b"\n"
 
 
-def runtime_constant(name: str):
-    """The literal assigned to module-level ``name`` in the FMU runtime's sources (``fmu_src/``;
-    the tolerances are in ``fmu_src/timing.py``).
-
-    Read from the source (exactly one assignment must exist) rather than imported, so that it works
-    from an uninstalled checkout too; the documentation quotes the value the FMUs use, not a copy.
-    """
-    found = []
-    for path in sorted(FMU_SRC.rglob("*.py")):
-        for node in ast.parse(path.read_text()).body:
-            if isinstance(node, (ast.Assign, ast.AnnAssign)):
-                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
-                if any(isinstance(t, ast.Name) and t.id == name for t in targets):
-                    found.append(node.value)
-    if len(found) != 1:
-        raise LookupError(f"{name} is assigned {len(found)} times under fmu_src/, expected once")
-    return ast.literal_eval(found[0])
-
-
-def _timing(fixed_step: bool) -> str:
-    if not fixed_step:
-        return "Continuous: any positive communication step, contiguous in time; outputs change only in doStep."
-    return ("Fixed-step discrete: one doStep is one sample; the communication step must be Ts (within "
-            f"a relative {runtime_constant('STEP_RTOL'):g}) and the communication points t_start + k Ts, "
-            "k = 0, 1, 2, ... in order (with fmpy: <code>--output-interval Ts</code>; a bare "
-            "<code>fmpy simulate</code> runs at Ts). Outputs change only in doStep.")
-
-
-def documentation_html(declaration: fmu_variables.FmuDeclaration) -> str:
-    """``documentation/index.html``: summary, variables table, equations, timing and errors."""
-    esc = html.escape
-    rows = "\n".join(
-        f"<tr><td><code>{esc(v.name)}</code></td><td>{v.causality}</td><td>{v.type}</td>"
-        f"<td>{'' if v.causality == 'output' else esc(str(v.start))}</td><td>{esc(v.unit)}</td>"
-        f"<td>{esc(fmu_variables.bound_text(v))}</td><td>{esc(v.description)}</td></tr>"
-        for v in declaration.variables
-    )
-    return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{esc(declaration.name)}</title>
-<style>body{{font-family:sans-serif;max-width:60em;margin:auto}}td,th{{border:1px solid #ccc;padding:2px 6px}}
-table{{border-collapse:collapse}}</style></head><body>
-<h1>{esc(declaration.name)}</h1>
-<p>{esc(declaration.description)}. hpdob-fmu {esc(__version__)}, FMI 2.0 Co-Simulation built with
-PythonFMU; runs on any Python 3 interpreter with the standard library only.</p>
-<h2>Variables</h2>
-<table><tr><th>name</th><th>causality</th><th>type</th><th>start</th><th>unit</th><th>bounds</th>
-<th>description</th></tr>
-{rows}
-</table>
-<h2>Equations</h2>
-<pre>{esc(declaration.equations)}</pre>
-<h2>Timing and errors</h2>
-<p>{_timing(declaration.fixed_step)}</p>
-<p>Parameters are checked at fmi2ExitInitializationMode; a violation returns fmi2Fatal (PythonFMU maps
+_INTRO = ("<p>{summary}. hpdob-fmu {version}, FMI 2.0 Co-Simulation built with\n"
+          "PythonFMU; runs on any Python 3 interpreter with the standard library only.</p>")
+_ERRORS = """<p>Parameters are checked at fmi2ExitInitializationMode; a violation returns fmi2Fatal (PythonFMU maps
 every Python exception to it) with a message naming the parameter, its value and the bound. A refused
 doStep (wrong step, skipped or repeated sample, NaN/Inf input) returns fmi2Discard, leaves the state
 unchanged and logs the reason with status fmi2Error. PythonFMU forwards log messages only with debug
 logging on (<code>fmpy simulate --debug-logging</code>); they also go to the Python logger
-<code>hpdob_fmu.fmu</code>.</p>
-<p>FMU state (get/set/serialize) covers every variable and all internal state; fmi2Reset is supported;
-instances in one process are independent.</p>
-</body></html>
-"""
+<code>hpdob_fmu.fmu</code>.</p>"""
+
+
+def documentation_html(declaration: fmu_variables.FmuDeclaration) -> str:
+    """``documentation/index.html`` (:mod:`.documentation`) with this flavour's intro and errors."""
+    intro = _INTRO.format(summary=html.escape(declaration.description), version=html.escape(__version__))
+    return documentation_page(declaration, intro, _ERRORS)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``python -m hpdob_fmu.fmus.pythonfmu [--dest DIR] [NAME ...]``: build and print the FMU paths."""
-    import argparse
-
     parser = argparse.ArgumentParser(prog="python -m hpdob_fmu.fmus.pythonfmu", description=__doc__.split("\n")[0])
     parser.add_argument("--dest", type=Path, default=DEFAULT_DEST, help=f"output folder (default: {DEFAULT_DEST}/)")
     parser.add_argument("names", nargs="*", metavar="NAME",

@@ -33,6 +33,10 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 from ..core.errors import HpdobError, UsageError
+from ..cosim.ssd_writer import ssd_text
+from ..cosim.system import read_ssd
+from ..fmus import flavours
+from ..loop.configurations import BY_KEY
 from . import cells as cells_module
 from . import table
 from .executors import run_cells
@@ -85,8 +89,6 @@ class SweepOutcome:
 def prepare_fmus(dest: Path, fmu_dir: Optional[Path], log: Callable[[str], None]) -> tuple:
     """``(folder, flavour)`` of the FMUs: ``fmu_dir``, else ``dest/fmus`` (built there if empty:
     native FMI 2.0, else PythonFMU)."""
-    from ..fmus import flavours
-
     if fmu_dir is not None:
         return Path(fmu_dir).resolve(), flavours.detect(Path(fmu_dir))
     folder = (dest / "fmus").resolve()
@@ -104,8 +106,6 @@ def system_file(spec: SweepSpec, dest: Path, fmu_dir: Path) -> Path:
     """The system file the workers read (with ``fmu_dir``): the spec's, or one written for its key."""
     if spec.system_file is not None:
         return spec.system_file
-    from ..loop.configurations import BY_KEY
-    from ..cosim.ssd_writer import ssd_text
 
     path = dest / "system.ssd"
     text = ssd_text(BY_KEY[spec.system], Path(os.path.relpath(fmu_dir, dest.resolve())).as_posix())
@@ -117,8 +117,6 @@ def system_file(spec: SweepSpec, dest: Path, fmu_dir: Path) -> Path:
 def context_of(spec: SweepSpec, dest: Path, fmu_dir: Path, flavour: str) -> Context:
     """The workers' :class:`~.run.Context` of ``spec`` with the FMUs of ``fmu_dir`` (the system is
     read here: the workers get it, not the file)."""
-    from ..cosim.system import read_ssd
-
     system = read_ssd(system_file(spec, dest, fmu_dir), fmu_dir=fmu_dir)
     return make_context(system, fmu_dir, flavour, spec.schedule, spec.stop_time, spec.swept,
                         spec.components.get("observer"))

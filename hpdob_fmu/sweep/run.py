@@ -20,7 +20,7 @@ A cell's numerical fate is a result, never an exception:
 ``diverged``
     the tracking error or the estimate crossed a divergence bound
     (:data:`~hpdob_fmu.sweep.metrics.TRACKING_BOUND`, :data:`~hpdob_fmu.sweep.metrics.ESTIMATE_BOUND`;
-    checked every :data:`~hpdob_fmu.cosim.kernel.CHUNK` macro steps) and the run was stopped there;
+    checked every :data:`~hpdob_fmu.cosim.c_loop.CHUNK` macro steps) and the run was stopped there;
 ``refused``
     an FMU refused a step or a parameter (non-finite values, a bound checked only at
     initialisation): ``reason`` holds the FMU's message (its own: a reused instance starts each
@@ -45,12 +45,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Tuple
 
+import fmpy
 import numpy as np
 
 from .. import __version__
 from ..core.errors import CosimError, HpdobError
+from ..cosim.master import Instances, Master
 from ..cosim.system import System
 from .cells import Cell, cell_id
+from .metrics import cell_metrics, divergence_mask
 
 CRASH_ENV = "HPDOB_FMU_SWEEP_CRASH"
 """Test hook: a worker whose cell has one of these comma-separated ``cell_id`` (``*``: any) exits
@@ -130,7 +133,6 @@ def check_worker(context: Context, worker: str) -> None:
     if context.version != __version__:
         raise WorkerMismatch(f"worker {worker} has hpdob-fmu {__version__}, the client {context.version}: "
                              f"install hpdob-fmu {context.version} on the workers (the client's version)")
-    import fmpy
 
     here = (fmpy.platform, fmpy.platform_tuple)  # FMI 2.0 and FMI 3.0 names of this platform
     for name, digest in context.fmus:
@@ -150,8 +152,6 @@ class CellRunner:
     """Runs cells of one :class:`Context`, reusing its FMU instances (``reuse=False``: load per cell)."""
 
     def __init__(self, context: Context, reuse: bool = True) -> None:
-        from ..cosim.master import Instances
-
         self.context = context
         self.system = context.system_here()
         self.instances = Instances() if reuse else None
@@ -159,9 +159,6 @@ class CellRunner:
 
     def simulate(self, cell: Mapping[str, Any]) -> Tuple[Optional[np.ndarray], str, str, float]:
         """``(result or None, status, reason, t_end)`` of one cell's co-simulation (module docstring)."""
-        from ..cosim.master import Master
-        from .metrics import divergence_mask
-
         master = Master(self.system, schedule=self.context.schedule,
                         start_values={p: cell[p] for p in self.context.swept})
         names = master.plan.output_names
@@ -190,8 +187,6 @@ class CellRunner:
 
     def run(self, cell: Mapping[str, Any]) -> Dict[str, Any]:
         """The table row of ``cell``: ``cell_id``, the cell, the runner's columns and the metrics."""
-        from .metrics import cell_metrics
-
         _crash_hook(cell)
         result, status, reason, t_end = self.simulate(cell)
         row: Dict[str, Any] = {"cell_id": cell_id(cell), **cell, "flavour": self.context.flavour,

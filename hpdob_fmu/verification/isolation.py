@@ -11,6 +11,7 @@ from __future__ import annotations
 import re
 import subprocess
 import venv
+from importlib import metadata
 from pathlib import Path
 from typing import List, Mapping, Sequence
 
@@ -32,7 +33,7 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     Imports only fmpy and the standard library: it also runs, from its source, in the isolated
     interpreter of item 5.
     """
-    import os
+    import os  # imported here, not with the module: this function also runs alone, from its source
     import shutil
 
     from fmpy import extract, read_model_description
@@ -53,6 +54,9 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
     try:  # fmpy stays in the binary's folder when the load fails (see cosim.fmi_calls.load_binary)
         slave = Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
                       instanceName=md.modelName)
+    except Exception:  # e.g. no binary for this platform: the extracted copy goes too
+        shutil.rmtree(unzip, ignore_errors=True)
+        raise
     finally:
         os.chdir(cwd)
     t = 0.0
@@ -91,7 +95,7 @@ def drive_fmu(fmu: str, parameters: dict, inputs: dict, step_size: float) -> dic
         slave.terminate()
     except Exception as error:  # args: message, FMU, time (run_fmu makes a CosimError of them)
         log = "; ".join(m.decode(errors="replace") if isinstance(m, bytes) else str(m) for m in messages[-3:])
-        raise RuntimeError(f"fmpy: {md.modelName}: failed at t = {t!r} s: {error}" + (f" ({log})" if log else ""),
+        raise RuntimeError(f"fmpy: {md.modelName}: failed at t = {t:.10g} s: {error}" + (f" ({log})" if log else ""),
                            md.modelName, t) from None
     finally:
         try:
@@ -140,10 +144,8 @@ def isolated_python(directory: Path, mode: str) -> Path:
     python = directory / "bin" / "python"
     if mode == "pip":
         venv.EnvBuilder(with_pip=True).create(directory)
-        from importlib.metadata import version
-
         command = [str(python), "-m", "pip", "install", "-q", "--disable-pip-version-check",
-                   f"fmpy=={version('fmpy')}"]
+                   f"fmpy=={metadata.version('fmpy')}"]
         done = subprocess.run(command, capture_output=True, text=True, timeout=600)
         if done.returncode:
             raise CosimError(f"pip install fmpy failed (offline? use --isolated link or --skip-isolated): "
@@ -163,8 +165,6 @@ def isolated_python(directory: Path, mode: str) -> Path:
 
 def _distribution_files(name: str) -> List[Path]:
     """Top-level files and folders of distribution ``name`` and of everything it requires."""
-    from importlib import metadata
-
     seen, todo, found = set(), [name], {}
     while todo:
         key = re.sub(r"[-_.]+", "-", todo.pop()).lower()

@@ -3,7 +3,7 @@ variables, value references, units, bounds, starts, documentation and structure 
 XML element for element; FMI 3.0: the same facts in its vocabulary), from the one declaration."""
 
 import re
-import shutil
+import types
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -11,7 +11,9 @@ import pytest
 
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS
+from hpdob_fmu.core.errors import UsageError
 from hpdob_fmu.fmus.native import codegen
+from hpdob_fmu.fmus.runtime import FMU_SRC
 
 FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
 
@@ -46,6 +48,8 @@ def test_fmi2_variables_units_experiment_and_structure_equal_the_pythonfmu_flavo
 @pytest.mark.parametrize("name", FMU_NAMES)
 def test_fmi3_variables_equal_the_declaration(native_paths, name):
     root = _xml(native_paths[3][name])
+    fmi2_bounds = {s.get("name"): (s[0].get("min"), s[0].get("max"))
+                   for s in _xml(native_paths[2][name]).find("ModelVariables")}
     declared = FMUS[name].variables
     nodes = list(root.find("ModelVariables"))
     assert [n.get("name") for n in nodes] == [v.name for v in declared] + ["time"]
@@ -61,8 +65,8 @@ def test_fmi3_variables_equal_the_declaration(native_paths, name):
             assert node.get("start") == str(v.start).lower()
         else:
             assert type(v.start)(node.get("start")) == v.start
-        for attribute, bound in (("min", v.low), ("max", v.high)):
-            assert (node.get(attribute) is None) if bound is None else float(node.get(attribute)) == bound
+        for attribute, bound in zip(("min", "max"), fmi2_bounds[v.name]):  # the PythonFMU flavour's, as text
+            assert node.get(attribute) == bound, (v.name, attribute)
     assert nodes[-1].get("causality") == "independent" and int(nodes[-1].get("valueReference")) == len(declared)
 
 
@@ -115,7 +119,7 @@ def test_token_changes_with_any_source(tmp_path):
 
 
 def test_timing_header_carries_the_pythonfmu_flavour_s_constants(native_paths):
-    text = "\n".join(p.read_text() for p in sorted(codegen.PYTHON_FMU_SRC.rglob("*.py")))
+    text = "\n".join(p.read_text() for p in sorted(FMU_SRC.rglob("*.py")))
     with zipfile.ZipFile(native_paths[2]["ServoPlant"]) as fmu:
         header = fmu.read("sources/hpdob_timing.h").decode()
     for name in ("STEP_RTOL", "GRID_TOLERANCE", "TIME_RTOL"):
@@ -136,9 +140,8 @@ def test_variable_table_has_every_declared_variable_in_order(native_paths):
     assert (messages["n_substeps"], messages["J"], messages["q0"]) == ("must satisfy 1 <= n_substeps <= 10000", "must be > 0", "")
 
 
-def test_missing_timing_constant_is_reported(tmp_path):
-    source = tmp_path / "plumbing.py"
-    shutil.copyfile(codegen.PYTHON_FMU_SRC / "plumbing.py", source)
-    source.write_text(re.sub(r"^TIME_RTOL = .*$", "", source.read_text(), flags=re.M))
-    with pytest.raises(Exception, match="TIME_RTOL"):
-        codegen.timing_constants([source])
+def test_missing_timing_constant_is_reported():
+    timing = types.ModuleType("timing_without_time_rtol")
+    timing.STEP_RTOL, timing.GRID_TOLERANCE = 1e-6, 1e-3
+    with pytest.raises(UsageError, match=r"\['TIME_RTOL'\] not defined by timing_without_time_rtol"):
+        codegen.timing_constants(timing)

@@ -1,10 +1,14 @@
 /* The instance core: variables, parameter checks, timing policies, commit-or-refuse stepping and
  * FMU state blobs, shared by the FMI 2.0 and 3.0 layers (see hpdob_instance.h).
  *
- * The timing checks and every message mirror the PythonFMU flavour (fmu_src/plumbing.py:
- * FixedStepSlave / ContinuousSlave.check_communication, HpdobSlave.do_step), with the tolerances
- * generated from its Python constants into hpdob_timing.h.
+ * Timing: a fixed-step FMU takes one sample of period Ts per doStep, at t_start + k Ts, k counted
+ * as an integer; a continuous FMU takes any positive step that continues the last one.  The
+ * tolerances (HPDOB_STEP_RTOL, HPDOB_GRID_TOLERANCE, HPDOB_TIME_RTOL) are generated into
+ * hpdob_timing.h from the project's one copy of them (fmu_src/timing.py), and every message has
+ * the wording of the Python flavour's (fmu_src/plumbing.py, fmu_src/timing.py), so both flavours
+ * accept, refuse and explain the same steps.
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_instance.h"
 
 #include <math.h>
@@ -16,12 +20,13 @@
 #include "hpdob_errors.h"
 #include "hpdob_timing.h"
 
-const char *const hpdob_log_categories[HPDOB_N_CATEGORIES] = {
+HPDOB_API const char *const hpdob_log_categories[HPDOB_N_CATEGORIES] = {
     "logStatusWarning", "logStatusDiscard", "logStatusError", "logStatusFatal", "logAll"};
 
 #define HPDOB_MESSAGE_SIZE 1024
 
-/* The value of variable v in Python's wording: repr of a float, an int, true/false. */
+/* The value of variable v as the messages write it: a Real in shortest round-trip form, an Integer
+ * as a whole number, a Boolean as True/False. */
 static const char *value_text(const HpdobVariable *v, double x, char buffer[32]) {
     if (v->type == HPDOB_INTEGER && isfinite(x)) {
         snprintf(buffer, 32, "%.0f", x);
@@ -37,11 +42,11 @@ static void set_start_values(HpdobInstance *instance) {
     size_t i;
     for (i = 0; i < instance->model->n_variables; i++) instance->values[i] = instance->model->variables[i].start;
     memset(instance->data, 0, instance->model->data_size);
-    memset(&instance->clock, 0, sizeof instance->clock);
-    instance->clock.state = HPDOB_INSTANTIATED;
+    memset(&instance->progress, 0, sizeof instance->progress);
+    instance->progress.state = HPDOB_INSTANTIATED;
 }
 
-HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on) {
+HPDOB_API HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on) {
     HpdobInstance *instance = (HpdobInstance *)calloc(1, sizeof *instance);
     size_t n = model->n_variables, i;
     size_t data = model->data_size ? model->data_size : 1;
@@ -67,7 +72,7 @@ HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_
     return instance;
 }
 
-void hpdob_instance_free(HpdobInstance *instance) {
+HPDOB_API void hpdob_instance_free(HpdobInstance *instance) {
     if (!instance) return;
     free(instance->instance_name);
     free(instance->values);
@@ -77,9 +82,9 @@ void hpdob_instance_free(HpdobInstance *instance) {
     free(instance);
 }
 
-void hpdob_instance_reset(HpdobInstance *instance) { set_start_values(instance); }
+HPDOB_API void hpdob_instance_reset(HpdobInstance *instance) { set_start_values(instance); }
 
-void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format, ...) {
+HPDOB_API void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format, ...) {
     static const int category_of[] = {HPDOB_CATEGORY_ALL, HPDOB_CATEGORY_WARNING, HPDOB_CATEGORY_DISCARD,
                                       HPDOB_CATEGORY_ERROR, HPDOB_CATEGORY_FATAL};
     char message[HPDOB_MESSAGE_SIZE];
@@ -94,7 +99,7 @@ void hpdob_log(HpdobInstance *instance, HpdobLogLevel level, const char *format,
     instance->log_message(instance, level, hpdob_log_categories[category], message);
 }
 
-int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, const char *const categories[]) {
+HPDOB_API int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, const char *const categories[]) {
     size_t i, j;
     if (n > 0 && !categories) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "SetDebugLogging: categories must not be NULL when nCategories = %lu",
@@ -128,7 +133,7 @@ int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, size_t n, c
 static const char *const type_names[] = {"Real", "Integer", "Boolean"};
 static const char *const causality_names[] = {"parameter", "input", "output"};
 
-const HpdobVariable *hpdob_variable(const HpdobInstance *instance, unsigned int vr) {
+HPDOB_API const HpdobVariable *hpdob_variable(const HpdobInstance *instance, unsigned int vr) {
     return vr < instance->model->n_variables ? &instance->model->variables[vr] : NULL;
 }
 
@@ -148,7 +153,7 @@ static int check_reference(HpdobInstance *instance, const char *function, HpdobT
     return 0;
 }
 
-int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType type, const unsigned int vr[],
+HPDOB_API int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType type, const unsigned int vr[],
                        size_t nvr, const void *values, int setting) {
     size_t i;
     if (nvr == 0) return 0;
@@ -162,15 +167,15 @@ int hpdob_check_access(HpdobInstance *instance, const char *function, HpdobType 
         if (check_reference(instance, function, type, vr[i])) return 1;
         v = hpdob_variable(instance, vr[i]);
         if (setting && (v->causality == HPDOB_OUTPUT ||
-                        (v->causality == HPDOB_PARAMETER && instance->clock.state != HPDOB_INSTANTIATED &&
-                         instance->clock.state != HPDOB_INITIALIZATION_MODE))) {
+                        (v->causality == HPDOB_PARAMETER && instance->progress.state != HPDOB_INSTANTIATED &&
+                         instance->progress.state != HPDOB_INITIALIZATION_MODE))) {
             hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s (%s) cannot be set now%s", function, v->name,
                       causality_names[v->causality],
                       v->causality == HPDOB_OUTPUT ? "" : " (a fixed parameter: only before ExitInitializationMode)");
             return 1;
         }
         if (setting && instance->model->clocked && v->causality == HPDOB_INPUT &&
-            instance->clock.state == HPDOB_STEP_COMPLETE) {
+            instance->progress.state == HPDOB_STEP_COMPLETE) {
             hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s (input, clocked by tick) cannot be set in Step Mode: set "
                       "it in Event Mode before or while the clock tick is active", function, v->name);
             return 1;
@@ -211,7 +216,7 @@ static int check_parameters(HpdobInstance *instance, const char *function) {
     return 0;
 }
 
-/* The first non-finite input or output, in plumbing's wording ("input q = nan is not finite"). */
+/* The first non-finite input or output, as "input q = nan is not finite". */
 static int check_finite(HpdobInstance *instance, const double *values, HpdobCausality causality, char *text,
                         size_t size) {
     size_t i;
@@ -231,7 +236,7 @@ static int check_finite(HpdobInstance *instance, const double *values, HpdobCaus
 #define check_inputs(instance, values, text, size) check_finite(instance, values, HPDOB_INPUT, text, size)
 #define check_outputs(instance, values, text, size) check_finite(instance, values, HPDOB_OUTPUT, text, size)
 
-int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
+HPDOB_API int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double start_time, int has_stop_time,
                            double stop_time) {
     char start[32], stop[32];
     if (!isfinite(start_time) || (has_stop_time && !(start_time <= stop_time && stop_time < HUGE_VAL))) {
@@ -241,13 +246,13 @@ int hpdob_setup_experiment(HpdobInstance *instance, const char *function, double
                   has_stop_time ? hpdob_repr(stop_time, stop) : "None");
         return 1;
     }
-    instance->clock.start_time = start_time;
-    instance->clock.has_stop_time = has_stop_time != 0;
-    instance->clock.stop_time = has_stop_time ? stop_time : 0.0;
+    instance->progress.start_time = start_time;
+    instance->progress.has_stop_time = has_stop_time != 0;
+    instance->progress.stop_time = has_stop_time ? stop_time : 0.0;
     return 0;
 }
 
-int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
+HPDOB_API int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
     const HpdobModel *model = instance->model;
     HpdobReason why;
     char text[HPDOB_MESSAGE_SIZE];
@@ -268,7 +273,7 @@ int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
     memset(data, 0, model->data_size);
     if (model->setup(values, data, &why) != HPDOB_OK ||
         check_inputs(instance, values, why.text, sizeof why.text) ||
-        model->initial(values, instance->clock.start_time, data, &why) != HPDOB_OK ||
+        model->initial(values, instance->progress.start_time, data, &why) != HPDOB_OK ||
         check_outputs(instance, values, why.text, sizeof why.text)) {
         snprintf(text, sizeof text, "%s", why.text);
         log_prefixed(instance, function, text);
@@ -278,17 +283,17 @@ int hpdob_exit_initialization(HpdobInstance *instance, const char *function) {
     instance->next_data = instance->data;
     instance->values = values;
     instance->data = data;
-    instance->clock.initialized = 1;
-    instance->clock.next_sample = 0;
-    instance->clock.time = instance->clock.start_time;
-    instance->clock.last_successful_time = instance->clock.start_time;
+    instance->progress.initialized = 1;
+    instance->progress.next_sample = 0;
+    instance->progress.time = instance->progress.start_time;
+    instance->progress.last_successful_time = instance->progress.start_time;
     return 0;
 }
 
-/* ---- timing policies (plumbing.FixedStepSlave / ContinuousSlave.check_communication) -------------- */
+/* ---- timing policies: the sample grid of a fixed-step FMU, contiguous steps of a continuous one ----- */
 
 static int check_fixed_step(const HpdobInstance *instance, double t, double h, char *text, size_t size) {
-    const HpdobClock *c = &instance->clock;
+    const HpdobProgress *c = &instance->progress;
     double Ts = instance->values[instance->model->ts_vr];
     double elapsed = t - c->start_time, samples = elapsed / Ts, n;
     int64_t k = c->next_sample;
@@ -299,7 +304,7 @@ static int check_fixed_step(const HpdobInstance *instance, double t, double h, c
                  hpdob_repr(Ts, b), instance->model->name, b);
         return 1;
     }
-    n = isfinite(samples) ? nearbyint(samples) : NAN;  /* round half to even, as Python's round() */
+    n = isfinite(samples) ? nearbyint(samples) : NAN;  /* nearest sample, ties to even */
     if (!(n == (double)k) || fabs(elapsed - n * Ts) > HPDOB_GRID_TOLERANCE * Ts) {
         char start[32], expected[32];
         snprintf(text, size, "communication point t = %s s is not the next sample: expected sample %lld at t = %s s "
@@ -324,7 +329,7 @@ static int check_fixed_step(const HpdobInstance *instance, double t, double h, c
 }
 
 static int check_continuous(const HpdobInstance *instance, double t, double h, char *text, size_t size) {
-    const HpdobClock *c = &instance->clock;
+    const HpdobProgress *c = &instance->progress;
     char a[32], b[32];
     if (!(isfinite(h) && h > 0.0)) {
         snprintf(text, size, "step size h = %s s must be finite and > 0", hpdob_repr(h, a));
@@ -366,12 +371,12 @@ static void commit_step(HpdobInstance *instance) {  /* swap the buffers */
     instance->next_data = instance->data;
     instance->values = values;
     instance->data = data;
-    instance->clock.next_sample += 1;
+    instance->progress.next_sample += 1;
 }
 
 /* A clocked FMU's doStep: contiguous, and not past the next tick that is due. */
 static int check_clocked_step(const HpdobInstance *instance, double t, double h, char *text, size_t size) {
-    const HpdobClock *c = &instance->clock;
+    const HpdobProgress *c = &instance->progress;
     double Ts = instance->values[instance->model->ts_vr];
     double next_tick = c->start_time + (double)c->next_sample * Ts;
     char a[32], b[32];
@@ -385,25 +390,25 @@ static int check_clocked_step(const HpdobInstance *instance, double t, double h,
     return 0;
 }
 
-int hpdob_do_step(HpdobInstance *instance, double t, double h) {
+HPDOB_API int hpdob_do_step(HpdobInstance *instance, double t, double h) {
     const HpdobModel *model = instance->model;
     HpdobReason why;
     char tt[32], hh[32];
     why.text[0] = '\0';
     if (model->clocked) {  /* time only: the samples are taken at the ticks */
         if (check_clocked_step(instance, t, h, why.text, sizeof why.text)) goto refuse;
-        instance->clock.time = t + h;
-        instance->clock.last_successful_time = t + h;
+        instance->progress.time = t + h;
+        instance->progress.last_successful_time = t + h;
         return 0;
     }
     if ((model->fixed_step ? check_fixed_step(instance, t, h, why.text, sizeof why.text)
                            : check_continuous(instance, t, h, why.text, sizeof why.text)) ||
-        compute_step(instance, instance->clock.next_sample, t, h, &why)) {
+        compute_step(instance, instance->progress.next_sample, t, h, &why)) {
         goto refuse;
     }
     commit_step(instance);
-    instance->clock.time = t + h;
-    instance->clock.last_successful_time = t + h;
+    instance->progress.time = t + h;
+    instance->progress.last_successful_time = t + h;
     return 0;
 refuse:
     hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': doStep(t = %s s, h = %s s) refused, state unchanged: %s",
@@ -413,8 +418,8 @@ refuse:
 
 /* ---- clock ticks (clocked FMUs, FMI 3.0 Event Mode) ----------------------------------------------- */
 
-int hpdob_tick_check(HpdobInstance *instance, const char *function) {
-    const HpdobClock *c = &instance->clock;
+HPDOB_API int hpdob_tick_check(HpdobInstance *instance, const char *function) {
+    const HpdobProgress *c = &instance->progress;
     double Ts = instance->values[instance->model->ts_vr];
     double elapsed = c->time - c->start_time, samples = elapsed / Ts, n;
     int64_t k = c->next_sample;
@@ -436,36 +441,36 @@ int hpdob_tick_check(HpdobInstance *instance, const char *function) {
     return 1;
 }
 
-int hpdob_tick_compute(HpdobInstance *instance, const char *function) {
+HPDOB_API int hpdob_tick_compute(HpdobInstance *instance, const char *function) {
     HpdobReason why;
     char t[32];
-    if (instance->clock.tick_computed) return 0;
+    if (instance->progress.tick_computed) return 0;
     why.text[0] = '\0';
-    if (compute_step(instance, instance->clock.next_sample, instance->clock.time,
+    if (compute_step(instance, instance->progress.next_sample, instance->progress.time,
                      instance->values[instance->model->ts_vr], &why)) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': the tick at t = %s s (sample %lld) refused in %s, state "
-                  "unchanged: %s", instance->model->name, instance->instance_name, hpdob_repr(instance->clock.time, t),
-                  (long long)instance->clock.next_sample, function, why.text);
+                  "unchanged: %s", instance->model->name, instance->instance_name, hpdob_repr(instance->progress.time, t),
+                  (long long)instance->progress.next_sample, function, why.text);
         return 1;
     }
-    instance->clock.tick_computed = 1;
+    instance->progress.tick_computed = 1;
     return 0;
 }
 
-void hpdob_tick_commit(HpdobInstance *instance) {
+HPDOB_API void hpdob_tick_commit(HpdobInstance *instance) {
     commit_step(instance);
-    instance->clock.tick_active = 0;
-    instance->clock.tick_computed = 0;
+    instance->progress.tick_active = 0;
+    instance->progress.tick_computed = 0;
 }
 
-const double *hpdob_visible_values(const HpdobInstance *instance) {
-    return instance->clock.tick_active && instance->clock.tick_computed ? instance->next_values : instance->values;
+HPDOB_API const double *hpdob_visible_values(const HpdobInstance *instance) {
+    return instance->progress.tick_active && instance->progress.tick_computed ? instance->next_values : instance->values;
 }
 
 /* ---- FMU state ---------------------------------------------------------------------------------- */
 
 #define HPDOB_STATE_MAGIC "hpdob-fmu state"
-#define HPDOB_STATE_FORMAT 2u  /* 2: the clock holds the tick state */
+#define HPDOB_STATE_FORMAT 2u  /* 2: the progress record holds the tick state */
 
 typedef struct {
     char magic[16];
@@ -476,12 +481,12 @@ typedef struct {
     char token[64];
 } HpdobStateHeader;
 
-size_t hpdob_state_size(const HpdobInstance *instance) {
-    return sizeof(HpdobStateHeader) + sizeof(HpdobClock) + instance->model->n_variables * sizeof(double) +
+HPDOB_API size_t hpdob_state_size(const HpdobInstance *instance) {
+    return sizeof(HpdobStateHeader) + sizeof(HpdobProgress) + instance->model->n_variables * sizeof(double) +
            instance->model->data_size;
 }
 
-void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob) {
+HPDOB_API void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob) {
     HpdobStateHeader header;
     size_t n = instance->model->n_variables * sizeof(double);
     memset(&header, 0, sizeof header);
@@ -493,13 +498,13 @@ void hpdob_state_write(const HpdobInstance *instance, unsigned char *blob) {
     strncpy(header.token, instance->model->token, sizeof header.token - 1);
     memcpy(blob, &header, sizeof header);
     blob += sizeof header;
-    memcpy(blob, &instance->clock, sizeof instance->clock);
-    blob += sizeof instance->clock;
+    memcpy(blob, &instance->progress, sizeof instance->progress);
+    blob += sizeof instance->progress;
     memcpy(blob, instance->values, n);
     memcpy(blob + n, instance->data, instance->model->data_size);
 }
 
-int hpdob_state_check(HpdobInstance *instance, const char *function, const unsigned char *blob, size_t size) {
+HPDOB_API int hpdob_state_check(HpdobInstance *instance, const char *function, const unsigned char *blob, size_t size) {
     HpdobStateHeader header, expected;
     const char *problem = NULL;
     if (size < sizeof header) {
@@ -530,19 +535,19 @@ int hpdob_state_check(HpdobInstance *instance, const char *function, const unsig
     return 0;
 }
 
-void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
+HPDOB_API void hpdob_state_read(HpdobInstance *instance, const unsigned char *blob) {
     size_t n = instance->model->n_variables * sizeof(double);
     blob += sizeof(HpdobStateHeader);
-    memcpy(&instance->clock, blob, sizeof instance->clock);
-    blob += sizeof instance->clock;
+    memcpy(&instance->progress, blob, sizeof instance->progress);
+    blob += sizeof instance->progress;
     memcpy(instance->values, blob, n);
     memcpy(instance->data, blob + n, instance->model->data_size);
-    instance->clock.tick_computed = 0;  /* an active tick is recomputed from the restored inputs */
+    instance->progress.tick_computed = 0;  /* an active tick is recomputed from the restored inputs */
 }
 
 /* ---- FMU state objects: the bookkeeping both layers share (a state is a malloc'd blob) ------------ */
 
-int hpdob_get_state(HpdobInstance *instance, const char *function, void **state) {
+HPDOB_API int hpdob_get_state(HpdobInstance *instance, const char *function, void **state) {
     if (!state) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state pointer must not be NULL", function);
         return 1;
@@ -558,7 +563,7 @@ int hpdob_get_state(HpdobInstance *instance, const char *function, void **state)
     return 0;
 }
 
-int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state) {
+HPDOB_API int hpdob_set_state(HpdobInstance *instance, const char *function, const void *state) {
     if (!state) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state must not be NULL", function);
         return 1;
@@ -568,7 +573,7 @@ int hpdob_set_state(HpdobInstance *instance, const char *function, const void *s
     return 0;
 }
 
-int hpdob_free_state(HpdobInstance *instance, const char *function, void **state) {
+HPDOB_API int hpdob_free_state(HpdobInstance *instance, const char *function, void **state) {
     if (!state) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: the FMU state pointer must not be NULL", function);
         return 1;
@@ -578,7 +583,7 @@ int hpdob_free_state(HpdobInstance *instance, const char *function, void **state
     return 0;
 }
 
-int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size) {
+HPDOB_API int hpdob_serialized_size(HpdobInstance *instance, const char *function, const void *state, size_t *size) {
     if (!state || !size) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function, !state ? "the FMU state" : "size");
         return 1;
@@ -587,7 +592,7 @@ int hpdob_serialized_size(HpdobInstance *instance, const char *function, const v
     return 0;
 }
 
-int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size) {
+HPDOB_API int hpdob_serialize(HpdobInstance *instance, const char *function, const void *state, void *bytes, size_t size) {
     if (!state || !bytes) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function,
                   !state ? "the FMU state" : "serializedState");
@@ -602,7 +607,7 @@ int hpdob_serialize(HpdobInstance *instance, const char *function, const void *s
     return 0;
 }
 
-int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state) {
+HPDOB_API int hpdob_deserialize(HpdobInstance *instance, const char *function, const void *bytes, size_t size, void **state) {
     if (!bytes || !state) {
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s must not be NULL", function,
                   !bytes ? "serializedState" : "the FMU state pointer");

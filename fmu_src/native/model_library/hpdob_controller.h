@@ -12,7 +12,7 @@ typedef struct {
     double q_set, t_track, track_amplitude, track_frequency, blend_time;
 } HpdobReferenceParams;
 
-/* Initialiser with the Python defaults of ReferenceParams() (hpdob_bounds.h). */
+/* Initialiser with the default trajectory parameters (HPDOB_DEFAULT_* of hpdob_bounds.h). */
 #define HPDOB_REFERENCE_DEFAULTS                                                                   \
     { HPDOB_DEFAULT_q_set, HPDOB_DEFAULT_t_track, HPDOB_DEFAULT_track_amplitude,                   \
       HPDOB_DEFAULT_track_frequency, HPDOB_DEFAULT_blend_time }
@@ -24,22 +24,22 @@ typedef struct {
 } HpdobControllerParams;
 
 /* check_reference_params(r): the checked copy in *out. */
-HpdobStatus hpdob_check_reference_params(const HpdobReferenceParams *r, HpdobReferenceParams *out,
+HPDOB_API HpdobStatus hpdob_check_reference_params(const HpdobReferenceParams *r, HpdobReferenceParams *out,
                                          HpdobReason *why);
 
 /* make_controller_params(Kp, Kd, Jn, bn, Ts, use_dob, reference); use_dob must be 0 or 1. */
-HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double bn, double Ts, int use_dob,
+HPDOB_API HpdobStatus hpdob_make_controller_params(double Kp, double Kd, double Jn, double bn, double Ts, int use_dob,
                                          const HpdobReferenceParams *reference, HpdobControllerParams *out,
                                          HpdobReason *why);
 
-/* reference(r, t) -> (q_ref, qd_ref, qdd_ref).  Refuses (HPDOB_NONFINITE_ERROR) where Python raises:
- * an infinite sine argument ("math domain error"), a blend_time whose square underflows to 0
- * ("float division by zero"). */
-HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_ref, double *qd_ref,
+/* reference(r, t) -> (q_ref, qd_ref, qdd_ref).  Refuses with HPDOB_NONFINITE_ERROR an infinite sine
+ * argument ("math domain error") and a blend_time whose square underflows to 0 ("float division
+ * by zero"), where no finite trajectory exists. */
+HPDOB_API HpdobStatus hpdob_reference(const HpdobReferenceParams *r, double t, double *q_ref, double *qd_ref,
                             double *qdd_ref, HpdobReason *why);
 
 /* control(c, k, q, qd, tau_hat) -> (u, q_ref, qd_ref), reference at t_k = k * Ts. */
-HpdobStatus hpdob_control(const HpdobControllerParams *c, int64_t k, double q, double qd, double tau_hat,
+HPDOB_API HpdobStatus hpdob_control(const HpdobControllerParams *c, int64_t k, double q, double qd, double tau_hat,
                           double *u, double *q_ref, double *qd_ref, HpdobReason *why);
 
 #endif

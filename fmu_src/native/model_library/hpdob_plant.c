@@ -6,21 +6,21 @@
  *         + periodic_amplitude sin(2 pi periodic_frequency t + periodic_phase)
  *         + step_load [t >= step_time] + tau_in.
  */
+#include "hpdob_fp_contract.h" /* first: the order of floating-point operations as written */
 #include "hpdob_plant.h"
 
-#include <float.h>
 #include <math.h>
 
 #include "hpdob_errors.h"
 
-#define TWO_PI (2.0 * 3.141592653589793) /* _TWO_PI = 2.0 * math.pi */
+#define TWO_PI (2.0 * 3.141592653589793) /* twice the double nearest pi (exact), the core's 2 pi */
 
 static double max_one(double x)
 {
-    return x > 1.0 ? x : 1.0; /* Python's max(1.0, x) */
+    return x > 1.0 ? x : 1.0; /* the larger of x and 1; 1 when x is NaN */
 }
 
-HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, HpdobDisturbanceParams *out,
+HPDOB_API HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, HpdobDisturbanceParams *out,
                                            HpdobReason *why)
 {
     HpdobStatus status;
@@ -37,13 +37,13 @@ HpdobStatus hpdob_check_disturbance_params(const HpdobDisturbanceParams *d, Hpdo
     }
     if (isinf(1.0 / d->coulomb_velocity)) { /* tanh(qd / coulomb_velocity) would be nan at rest */
         return hpdob_fail(why, HPDOB_PARAMETER_ERROR, "coulomb_velocity = %s must be >= %s: its inverse would overflow",
-                          hpdob_repr(d->coulomb_velocity, v), hpdob_repr(1.0 / DBL_MAX, low));
+                          hpdob_repr(d->coulomb_velocity, v), hpdob_repr(HPDOB_SMALLEST_coulomb_velocity, low));
     }
     *out = *d;
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_make_plant_params(double J, double b, const HpdobDisturbanceParams *disturbance,
+HPDOB_API HpdobStatus hpdob_make_plant_params(double J, double b, const HpdobDisturbanceParams *disturbance,
                                     int64_t n_substeps, HpdobPlantParams *out, HpdobReason *why)
 {
     HpdobPlantParams p;
@@ -60,7 +60,7 @@ HpdobStatus hpdob_make_plant_params(double J, double b, const HpdobDisturbancePa
     return HPDOB_OK;
 }
 
-HpdobStatus hpdob_make_sensor_params(int64_t encoder_counts, double velocity_noise, int64_t seed,
+HPDOB_API HpdobStatus hpdob_make_sensor_params(int64_t encoder_counts, double velocity_noise, int64_t seed,
                                      HpdobSensorParams *out, HpdobReason *why)
 {
     HpdobStatus status;
@@ -75,13 +75,13 @@ HpdobStatus hpdob_make_sensor_params(int64_t encoder_counts, double velocity_noi
     return HPDOB_OK;
 }
 
-void hpdob_make_rng(const HpdobSensorParams *s, HpdobRng *out)
+HPDOB_API void hpdob_make_rng(const HpdobSensorParams *s, HpdobRng *out)
 {
     hpdob_rng_seed(out, s->seed < 0 ? (uint64_t)0 - (uint64_t)s->seed : (uint64_t)s->seed);
 }
 
-/* Coulomb + gravity + periodic part of tau_d (the terms smooth in t).  *domain_error is set where
- * Python's math.sin raises ValueError (an infinite argument); the sum is then meaningless. */
+/* Coulomb + gravity + periodic part of tau_d (the terms smooth in t).  *domain_error is set for an
+ * infinite sine argument, which has no sine; the sum is then meaningless. */
 static double smooth_terms(double coulomb, double inv_width, double gravity, double amplitude, double omega,
                            double phase, double t, double q, double qd, int *domain_error)
 {
@@ -98,7 +98,7 @@ static int load_on(const HpdobDisturbanceParams *d, double t)
     return t >= d->step_time - HPDOB_STEP_TIME_TOLERANCE * max_one(fabs(d->step_time));
 }
 
-HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, double q, double qd,
+HPDOB_API HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, double q, double qd,
                                      double tau_in, double *out, HpdobReason *why)
 {
     int domain_error = 0;
@@ -112,7 +112,7 @@ HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, 
 }
 
 /* n_substeps RK4 sub-steps of J q'' = force - b q' - tau_smooth(t, q, q') over [t0, t0 + h].
- * Returns 0 where Python's _rk4 raises ValueError (an infinite sine argument). */
+ * Returns 0 on an infinite sine argument (the sub-step has no value), else 1. */
 static int rk4(const HpdobPlantParams *p, double t0, double h, double *q_io, double *qd_io, double force)
 {
     const HpdobDisturbanceParams *d = &p->disturbance;
@@ -154,7 +154,7 @@ static int rk4(const HpdobPlantParams *p, double t0, double h, double *q_io, dou
     return 1;
 }
 
-HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double q, double qd, double u,
+HPDOB_API HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double q, double qd, double u,
                           double tau_in, double *q_out, double *qd_out, HpdobReason *why)
 {
     const HpdobDisturbanceParams *d = &p->disturbance;
@@ -196,7 +196,7 @@ HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double
     return HPDOB_OK;
 }
 
-void hpdob_measure(const HpdobSensorParams *s, double q, double qd, HpdobRng *rng, double *q_m, double *qd_m)
+HPDOB_API void hpdob_measure(const HpdobSensorParams *s, double q, double qd, HpdobRng *rng, double *q_m, double *qd_m)
 {
     if (s->encoder_counts != 0) {
         double res = TWO_PI / (double)s->encoder_counts;
@@ -209,7 +209,7 @@ void hpdob_measure(const HpdobSensorParams *s, double q, double qd, HpdobRng *rn
     *qd_m = qd;
 }
 
-double hpdob_nominal_disturbance(double J, double b, double Jn, double bn, double qd, double u, double tau_d)
+HPDOB_API double hpdob_nominal_disturbance(double J, double b, double Jn, double bn, double qd, double u, double tau_d)
 {
     /* eq. (2) corrected: the torque that makes Jn q'' + bn q' = u - tau_dn reproduce the true q'' */
     return (Jn / J) * (tau_d + b * qd - u) + u - bn * qd;

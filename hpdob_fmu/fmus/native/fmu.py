@@ -4,21 +4,22 @@ For each FMU of :data:`~hpdob_fmu.core.fmu_variables.FMU_NAMES`:
 
 1. **Sources.** The model library ``fmu_src/native/model_library``, the instance core and the FMI layer of
    the version (``fmu_src/native/fmi``), the glue ``fmu_src/native/fmus/<Name>.c``, and the
-   generated ``hpdob_timing.h`` and ``hpdob_variables.h`` (:mod:`.codegen`) are staged in one flat
-   folder; they are also the FMU's ``sources/``.
+   generated ``hpdob_timing.h``, ``hpdob_variables.h`` and ``<Name>_fmu.c`` (:mod:`.codegen`) are
+   staged in one flat folder; they are also the FMU's ``sources/``.  ``<Name>_fmu.c`` includes the
+   other C files: it is the one file compiled, and the one the model description lists.
 2. **Binaries.** :func:`.toolchain.compile_binary` for each target triple (default: this machine's;
    zig cross-compiles the others), against fmpy's headers, into ``binaries/<platform>/``.
 3. **Description.** ``modelDescription.xml`` (:mod:`.model_description`), FMI 3.0 also
-   ``sources/buildDescription.xml``; ``documentation/index.html`` from the PythonFMU flavour's
-   generator with the native flavour's facts.
-4. **References**: ``extra/org.fmi-standard.fmi-ls-ref/`` (:func:`..references.add_references`,
+   ``sources/buildDescription.xml``; ``documentation/index.html`` (:mod:`..documentation`, from the
+   declaration and the timing constants) with the native flavour's paragraphs.
+4. **References**: ``extra/org.fmi-standard.fmi-ls-ref/`` (:func:`..embedded_results.add_embedded_results`,
    the step every flavour shares).
 """
 
 from __future__ import annotations
 
+import html
 import os
-import re
 import shutil
 import tempfile
 import zipfile
@@ -26,15 +27,16 @@ from pathlib import Path
 from typing import Any, Iterable, List, Mapping, Optional, Sequence
 
 from ... import __version__
-from ..pythonfmu import documentation_html
-from ..embedded_results import add_references
+from ..documentation import page as documentation_page
+from ..embedded_results import add_embedded_results
+from ..runtime import FMU_SRC
 from ...core import fmu_variables
 from ...core.errors import UsageError
 from . import codegen
 from . import model_description
 from ... import toolchain
 
-NATIVE_SRC = codegen.PYTHON_FMU_SRC / "native"
+NATIVE_SRC = FMU_SRC / "native"
 MODEL_LIBRARY_DIR = NATIVE_SRC / "model_library"
 FMI_DIR = NATIVE_SRC / "fmi"
 FMU_GLUE_DIR = NATIVE_SRC / "fmus"
@@ -47,11 +49,19 @@ def source_files(name: str, fmi_version: int) -> List[Path]:
         raise UsageError(f"--fmi-version must be one of {FMI_VERSIONS}, not {fmi_version!r}")
     glue = FMU_GLUE_DIR / f"{name}.c"
     if not glue.is_file():
-        raise UsageError(f"no native glue {glue.relative_to(codegen.PYTHON_FMU_SRC)} for FMU {name!r}")
+        raise UsageError(f"no native glue {glue.relative_to(FMU_SRC)} for FMU {name!r}")
     files = sorted(MODEL_LIBRARY_DIR.glob("*.[ch]"))
     files += [FMI_DIR / "hpdob_instance.h", FMI_DIR / "hpdob_instance.c", FMI_DIR / f"hpdob_fmi{fmi_version}.c"]
     files += sorted(FMU_GLUE_DIR.glob("*.h")) + [glue]
     return files
+
+
+def unit_order(name: str, fmi_version: int) -> List[str]:
+    """The C files that FMU ``name``'s entry file includes, in order: the model library, the instance
+    core, the glue (which defines ``hpdob_model``), the FMI layer."""
+    c_files = [p.name for p in source_files(name, fmi_version) if p.suffix == ".c"]
+    layer, glue = f"hpdob_fmi{fmi_version}.c", f"{name}.c"
+    return [c for c in c_files if c not in (layer, glue)] + [glue, layer]
 
 
 def stage_sources(name: str, fmi_version: int, folder: Path, clocked: bool = False,
@@ -65,8 +75,10 @@ def stage_sources(name: str, fmi_version: int, folder: Path, clocked: bool = Fal
     for path in files:
         shutil.copyfile(path, folder / path.name)
     (folder / "hpdob_timing.h").write_text(codegen.timing_header())
-    token = codegen.instantiation_token(declaration, [folder / p.name for p in files] + [folder / "hpdob_timing.h"],
-                                        clocked)
+    entry = folder / codegen.entry_name(name)
+    entry.write_text(codegen.entry_source(name, fmi_version, unit_order(name, fmi_version)))
+    token = codegen.instantiation_token(declaration, [folder / p.name for p in files]
+                                        + [folder / "hpdob_timing.h", entry], clocked)
     (folder / "hpdob_variables.h").write_text(codegen.variables_header(declaration, token, clocked))
     return token
 
@@ -93,19 +105,12 @@ _CLOCKED_INTRO = (
 
 
 def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int, clocked: bool = False) -> str:
-    """``documentation/index.html``: the PythonFMU flavour's page with the native flavour's facts."""
-    page = documentation_html(declaration)
-    intro = _NATIVE_INTRO.format(summary=declaration.description, version=__version__, fmi=f"{fmi_version}.0")
+    """``documentation/index.html`` (:mod:`..documentation`) with the native flavour's intro and errors."""
+    intro = _NATIVE_INTRO.format(summary=html.escape(declaration.description), version=html.escape(__version__),
+                                 fmi=f"{fmi_version}.0")
     if clocked:
         intro = intro[:-len("</p>")] + _CLOCKED_INTRO
-    page, found_intro = re.subn(r"<p>[^<]*hpdob-fmu [^<]*PythonFMU.*?</p>", lambda _: intro, page, count=1,
-                                flags=re.S)
-    page, found_errors = re.subn(r"<p>Parameters are checked.*?</p>\s*<p>PythonFMU[^<]*.*?</p>"
-                                 r"|<p>Parameters are checked.*?</p>",
-                                 lambda _: _NATIVE_ERRORS.format(v=fmi_version), page, count=1, flags=re.S)
-    if not (found_intro and found_errors):
-        raise UsageError("hpdob_fmu.fmus.pythonfmu.documentation_html changed: update hpdob_fmu.fmus.native.fmu.documentation")
-    return page
+    return documentation_page(declaration, intro, _NATIVE_ERRORS.format(v=fmi_version))
 
 
 def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional[str],
@@ -113,7 +118,7 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
     declaration = fmu_variables.with_start_values(fmu_variables.FMUS[name], dict(starts or {}))
     sources = work / "sources"
     token = stage_sources(name, fmi_version, sources, clocked, declaration)
-    c_files = sorted(p.name for p in sources.glob("*.c"))
+    c_files = [codegen.entry_name(name)]  # the one file to compile; it includes the others
     binaries = []
     for target in targets:
         spec = toolchain.TARGETS[target]
@@ -137,7 +142,7 @@ def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional
         for path in sorted(sources.iterdir()):
             fmu.write(path, f"sources/{path.name}")
         fmu.writestr("documentation/index.html", documentation(declaration, fmi_version, clocked))
-        add_references(fmu, name, starts)
+        add_embedded_results(fmu, name, starts)
     os.replace(partial, out)
     return out
 
