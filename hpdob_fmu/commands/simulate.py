@@ -29,7 +29,8 @@ def register(subparsers) -> None:
                         help="component.variable value pairs overriding the system's parameter values")
     parser.add_argument("--output-interval", type=float, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
-    parser.add_argument("--output-file", type=Path, help="CSV result file (default: <system>_out.csv)")
+    parser.add_argument("--output-file", type=Path, help="result file: .csv (FMPy's CSV), .parquet or .mat (MATLAB), from the extension; the rows are "
+                        "written while the run goes on (default: <system>_out.csv)")
     parser.add_argument("--plot", type=Path, metavar="PNG", help="also plot the recorded outputs to this PNG file")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="show a progress bar (default: on a terminal, for long runs)")
@@ -54,37 +55,64 @@ def parse_start_values(pairs) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
+    """Read the system, co-simulate, stream the rows to the result file (all of them, under a name
+    that says so, on a failure or Ctrl-C)."""
     from ..cosim.master import Master
-    from ..cosim.results import write_csv
+    from ..cosim.recording import column_units
+    from ..cosim.result_formats import format_of
+    from ..cosim.results import ResultWriter
     from ..cosim.system import read_ssd
 
-    system = read_ssd(args.system, fmu_dir=args.fmu_dir)
     output = args.output_file or Path(f"{args.system.stem}_out.csv")
+    format_of(output)  # before a run that may be long
     folder = output.resolve().parent
-    if not folder.is_dir():  # before a run that may be long
+    if not folder.is_dir():
         raise UsageError(f"--output-file {output}: the folder {folder} does not exist or is not a folder")
+    system = read_ssd(args.system, fmu_dir=args.fmu_dir)
     master = Master(system, schedule=args.schedule, order=args.order, start_values=parse_start_values(args.start_values))
+    columns = list(master.plan.output_names) if args.output_variables is None else list(args.output_variables)
+    writer = ResultWriter(output, ["time"] + columns, column_units(master.plan, columns))
+    kept_rows = []  # with --plot the rows are also kept in memory, for the figure
     try:
         result = master.run(stop_time=args.stop_time, output_interval=args.output_interval,
-                            record=args.output_variables, progress=args.progress)
+                            record=args.output_variables, progress=args.progress,
+                            sink=_Tee(writer, kept_rows) if args.plot else writer)
     except (CosimError, KeyboardInterrupt) as error:
-        partial = getattr(error, "result", None)
-        if partial is not None and len(partial):
-            interrupted = isinstance(error, KeyboardInterrupt)
-            kept = output.with_name(f"{output.stem}_{'interrupted' if interrupted else 'failed'}{output.suffix}")
-            what = f"{len(partial)} rows recorded before the {'interruption' if interrupted else 'failure'}"
-            try:
-                write_csv(kept, partial)
-                print(f"hpdob-fmu simulate: {what} are in {kept}", file=sys.stderr)
-            except OSError as write_error:  # report it, then the failure itself
-                print(f"hpdob-fmu simulate: the {what} could not be written: {write_error}", file=sys.stderr)
+        interrupted = isinstance(error, KeyboardInterrupt)
+        if not writer.rows:
+            writer.discard()
+            raise
+        kept = output.with_name(f"{output.stem}_{'interrupted' if interrupted else 'failed'}{output.suffix}")
+        what = f"{writer.rows} rows recorded before the {'interruption' if interrupted else 'failure'}"
+        try:
+            writer.close(kept=kept)
+            print(f"hpdob-fmu simulate: {what} are in {kept}", file=sys.stderr)
+        except OSError as write_error:  # report it, then the failure itself
+            print(f"hpdob-fmu simulate: the {what} could not be written: {write_error}", file=sys.stderr)
         raise
-    write_csv(output, result)
-    print(f"{len(result)} rows -> {output}")
+    except BaseException:
+        writer.discard()
+        raise
+    writer.close()
+    print(f"{writer.rows} rows -> {output}")
     if args.plot:
+        import numpy as np
+
         from ..cosim.plotting import plot_result
 
-        plot_result(result, args.plot, title=system.name)
+        plot_result(np.concatenate(kept_rows + [result]), args.plot, title=system.name)
         print(f"plot -> {args.plot}")
     return 0
+
+
+class _Tee:
+    """A sink that hands the rows to the writer and keeps them as structured arrays (for ``--plot``)."""
+
+    def __init__(self, writer, kept: list) -> None:
+        self.writer, self.kept = writer, kept
+
+    def append(self, times, values) -> None:
+        from ..cosim.recording import structured
+
+        self.writer.append(times, values)
+        self.kept.append(structured(self.writer.columns[1:], times, values))

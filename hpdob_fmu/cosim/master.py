@@ -35,8 +35,9 @@ The loop calls the FMUs' C functions directly with value-reference arrays built 
 goes through :meth:`_Instance.check`, which turns a status above ``fmi2Warning`` into a
 :class:`~hpdob_fmu.core.errors.CosimError` naming the component, the time and the FMU's last log
 messages.  Result rows are the outputs as read at each communication point (``time`` first,
-columns ``<component>.<variable>``), kept in a structured NumPy array; on a failure the rows
-recorded so far travel with the error.
+columns ``<component>.<variable>``), kept in a structured NumPy array or streamed to a result
+file (:mod:`.recording`); on a failure the rows recorded so far travel with the error or are in
+the file.
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ from . import kernel
 from .fmi_calls import calls_for
 from .fmi_logging import STATUS
 from .plan import ComponentPlan, Plan, make_plan
+from .recording import Recording, rows_in_steps
 from .system import System, Value
 
 LOG_LINES = 8
@@ -312,6 +314,7 @@ class Master:
         timing: Optional[Tuple[Sequence[float], Sequence[float]]] = None,
         instances: Optional[Instances] = None,
         stop_when: Optional[Callable[[np.ndarray, int], bool]] = None,
+        sink=None,
     ) -> np.ndarray:
         """Run from the system's start time to ``stop_time`` and return the recorded rows.
 
@@ -337,6 +340,12 @@ class Master:
             ``stop_when(values, rows)`` is called every :data:`~.kernel.CHUNK` macro steps with
             the recorded values (one row per recorded point, columns as recorded) and the number
             of rows recorded; when it returns true the run ends there and returns those rows.
+            Not with ``sink``.
+        sink : ResultWriter, optional
+            Hand the rows to ``sink.append(times, values)`` in blocks as the run goes on
+            (:mod:`.recording`) instead of keeping them: memory stays flat.  The returned array
+            (and ``error.result``) then has no rows; every row recorded went to the sink, on a
+            failure or an interruption too.
 
         Raises
         ------
@@ -363,17 +372,17 @@ class Master:
         if unknown:
             raise SystemDefinitionError(f"cannot record {unknown}: not outputs of the system ({list(plan.output_names)})")
         record_index = np.array([plan.output_names.index(c) for c in columns], dtype=np.intp)
-        n_rows = n_steps // decimation + 1
-        values = np.zeros((n_rows, len(columns)))
-        times = np.zeros(n_rows)
+        if sink is not None and stop_when is not None:
+            raise SystemDefinitionError("stop_when needs the rows in memory: give it or a sink, not both")
+        recording = Recording(n_steps // decimation + 1, columns, sink)
+        values, times, capacity = recording.values, recording.times, recording.capacity
         rows_done = 0
 
-        def result() -> np.ndarray:
-            out = np.zeros(rows_done, dtype=[("time", float)] + [(c, float) for c in columns])
-            out["time"] = times[:rows_done]
-            for j, c in enumerate(columns):
-                out[c] = values[:rows_done, j]
-            return out
+        def result() -> np.ndarray:  # after a failure: the rows not yet handed to the sink go to it
+            try:
+                return recording.result(recording.flush(rows_done))
+            except OSError:  # the sink cannot write them: it reports that itself when closed
+                return recording.result(rows_done)
 
         own = instances is None  # a run of its own: extract, instantiate and free here
         pool = Instances() if own else instances
@@ -416,6 +425,7 @@ class Master:
                     arrays = (None, None) if points is None else (np.array(points), np.array(steps))
                     for k in range(0, n_steps, kernel.CHUNK):
                         k1 = min(k + kernel.CHUNK, n_steps)
+                        rows_done = recording.room(rows_done, rows_in_steps(k, k1, decimation))
                         try:
                             loop.run(k, k1, t0, h, *arrays, record_index, decimation, values, times, rows_done)
                         finally:
@@ -432,6 +442,8 @@ class Master:
                     else:
                         step_all(kernels, buffer, points[k], steps[k])
                     if (k + 1) % decimation == 0:
+                        if rows_done == capacity:  # only with a sink: the block is full
+                            rows_done = recording.flush(rows_done)
                         times[rows_done] = t0 + (k + 1) * h if points is None else points[k + 1]
                         np.take(outputs, record_index, out=values[rows_done])
                         rows_done += 1
@@ -447,6 +459,7 @@ class Master:
             for inst in instances:
                 inst.terminate(stop_time)
                 inst.initialized = False
+            rows_done = recording.flush(rows_done)
         except CosimError as error:
             error.result = result()
             if requested:  # a second Ctrl-C reached an FMU, which refused its call
@@ -463,7 +476,7 @@ class Master:
             pool.finish(instances)
             if own:
                 pool.close()
-        return result()
+        return recording.result(rows_done)
 
 
 class _Interrupt:

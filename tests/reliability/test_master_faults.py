@@ -134,15 +134,14 @@ def test_output_in_a_folder_that_is_a_file_fails_before_running_with_one_line(tm
 
 
 def _disk_full_after(monkeypatch, n_bytes: int):
-    """Let every CSV write fail with ENOSPC after ``n_bytes`` (a full disk)."""
-    import fmpy.util
+    """Let every CSV write fail with ENOSPC after ``n_bytes`` of rows (a full disk)."""
+    from hpdob_fmu.cosim import result_formats
 
-    def full_disk_write(filename, result, columns=None):
-        with open(filename, "w") as f:
-            f.write('"time","a"\n0.0,1.0\n'[:n_bytes])
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), filename)
+    def full_disk_write(self, times, values):
+        self.file.write(b"0.0,1.0\n"[:n_bytes])
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), self.file.name)
 
-    monkeypatch.setattr(fmpy.util, "write_csv", full_disk_write)
+    monkeypatch.setattr(result_formats.CsvEncoder, "write", full_disk_write)
 
 
 def test_full_disk_leaves_no_half_written_output_and_says_so(tmp_path, fmu_dir, monkeypatch, capsys):
