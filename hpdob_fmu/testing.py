@@ -133,15 +133,16 @@ def reference(system: SystemLike, fmu_dir: Optional[Union[str, Path]] = None,
 
 
 def read_result(result: Union[np.ndarray, str, Path]) -> np.ndarray:
-    """A result as a structured array: as given, or read from a CSV (FMPy's / the cross-check format)."""
+    """A result as a structured array: as given, or read from a result file (FMPy's CSV, which is also
+    the cross-check format, Parquet or MATLAB: :mod:`hpdob_fmu.cosim.result_formats`)."""
     if isinstance(result, np.ndarray):
         return result
-    from fmpy.util import read_csv
+    from .cosim.results import read_result as read_file
 
     path = Path(result)
     if not path.is_file():
         raise SystemDefinitionError(f"recorded result {str(path)!r} does not exist")
-    return read_csv(str(path))
+    return read_file(path)
 
 
 def _common_columns(result: np.ndarray, expected: np.ndarray, columns: Optional[Sequence[str]]) -> List[str]:

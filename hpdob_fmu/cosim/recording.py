@@ -3,16 +3,19 @@
 The master's loops (Python and C) write row ``r`` of :attr:`Recording.times` and
 :attr:`Recording.values` directly.  Without a sink the arrays hold every row of the run.  With a
 sink (a :class:`~.results.ResultWriter`) they hold one block of :data:`BLOCK_ROWS` rows; before
-the loop would write past it, :meth:`Recording.flush` hands the rows so far to the sink (copies:
+the loop would write past it (a block holds at least one chunk of the C loop,
+:data:`~.kernel.CHUNK` macro steps), :meth:`Recording.flush` hands the rows so far to the sink (copies:
 the block is reused) and recording starts again at row 0, so a run of any length needs the memory
 of a few blocks.
 """
 
 from __future__ import annotations
 
-from typing import List, Sequence
+from typing import List, Optional, Sequence
 
 import numpy as np
+
+from .kernel import CHUNK
 
 BLOCK_ROWS = 1 << 16
 """Rows per block when the rows go to a sink (about 7 MB for the paper's 13 outputs and time)."""
@@ -21,10 +24,11 @@ BLOCK_ROWS = 1 << 16
 class Recording:
     """Row buffers of one run (module docstring); ``rows`` is the number of rows in the buffers."""
 
-    def __init__(self, n_rows: int, columns: Sequence[str], sink=None, block_rows: int = BLOCK_ROWS) -> None:
+    def __init__(self, n_rows: int, columns: Sequence[str], sink=None, block_rows: Optional[int] = None) -> None:
         self.columns = list(columns)
         self.sink = sink
-        capacity = n_rows if sink is None else max(1, min(n_rows, block_rows))
+        block = max(BLOCK_ROWS if block_rows is None else block_rows, CHUNK)  # a C-loop chunk fits in a block
+        capacity = n_rows if sink is None else min(n_rows, block)
         self.times = np.zeros(capacity)
         self.values = np.zeros((capacity, len(self.columns)))
         self.capacity = capacity
@@ -33,7 +37,9 @@ class Recording:
     def room(self, rows: int, needed: int) -> int:
         """Make room for ``needed`` more rows after the first ``rows``; the new row count (0 after a flush)."""
         if rows + needed > self.capacity:
-            return self.flush(rows)
+            rows = self.flush(rows)
+            if needed > self.capacity:  # the loops would write past the buffers
+                raise ValueError(f"{needed} rows do not fit in a block of {self.capacity}")
         return rows
 
     def flush(self, rows: int) -> int:

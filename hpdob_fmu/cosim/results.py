@@ -11,7 +11,8 @@ or a pipe (``/dev/stdout``) is written in place, since renaming over it would re
 regular file.  A failed write raises an :class:`OSError` whose message names the target and says
 what became of it.
 
-:func:`write_result` writes a whole structured array (``time`` first) through the same writer.
+:func:`write_result` writes a whole structured array (``time`` first) through the same writer;
+:func:`read_result` reads any of the formats back into one.
 """
 
 from __future__ import annotations
@@ -191,3 +192,31 @@ def _write_fmpy_csv(path: Path, result: np.ndarray, kept: Optional[Union[str, Pa
         raise OSError(error.errno, f"cannot write {path}: {error.strerror or error}; "
                                    f"{path.name} was left as it was") from error
     return final
+
+
+def read_result(path: Union[str, Path]) -> np.ndarray:
+    """The structured array (``time`` first) of a result file of any format of :mod:`.result_formats`
+    (the CSV through :func:`fmpy.util.read_csv`)."""
+    path = Path(path)
+    suffix = format_of(path, option="result")
+    if suffix == ".csv":
+        from fmpy.util import read_csv
+
+        return read_csv(str(path))
+    if suffix == ".parquet":
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+        columns = table.column_names
+        data = np.column_stack([table.column(c).to_numpy() for c in columns]) if table.num_rows else \
+            np.zeros((0, len(columns)))
+    else:
+        from scipy.io import loadmat
+
+        mat = loadmat(str(path))
+        columns = [str(np.asarray(name).ravel()[0]) for name in mat["names"].ravel()]
+        data = mat["data"].reshape(-1, len(columns))
+    out = np.zeros(len(data), dtype=[(c, float) for c in columns])
+    for j, c in enumerate(columns):
+        out[c] = data[:, j]
+    return out

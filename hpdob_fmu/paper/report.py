@@ -154,7 +154,7 @@ def make_paper(
     and add its figure and section (only with the ``fmu`` backend); ``plane_workers``: the sweep's
     ``workers`` (default: a process per core; 0: in this process).
     """
-    from ..cosim.results import write_csv
+    from ..cosim.results import write_result
     from ..cosim.ssd_writer import write_models
 
     started = time.perf_counter()
@@ -176,7 +176,7 @@ def make_paper(
     csv_dir.mkdir(exist_ok=True)
     log(f"writing {len(runs)} CSV files into {csv_dir}")
     for run in runs:
-        files.append(write_csv(csv_dir / f"{run.variant.name}.csv", run.result))
+        files.append(write_result(csv_dir / f"{run.variant.name}.csv", run.result))
     metrics, aligned, aligned_on = compute_metrics(runs, stop_time)
     check_samples = quadrature_samples(aligned["dob_g0.15"])
     quadrature = quadrature_check(aligned["dob_g0.15"], loop_config(BY_KEY["dob_g0.15"]).plant, check_samples)
