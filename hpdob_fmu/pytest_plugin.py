@@ -8,9 +8,10 @@ Options (command line, or ``addopts`` in the user's ``pytest.ini``):
 ``--hpdob-fmu-dir DIR``
     Take the five FMUs from ``DIR`` (built earlier with ``hpdob-fmu build``) instead of building them.
 ``--hpdob-fmu-flavour FLAVOUR``
-    ``pythonfmu`` (the default, also the ini value ``hpdob_fmu_flavour``), ``native2`` or
-    ``native3`` (see :mod:`hpdob_fmu.fmus.flavours`): which FMUs the session builds when no
-    folder is given (a given folder wins).
+    ``pythonfmu``, ``native2``, ``native3`` or ``native3-clocked`` (also the ini value
+    ``hpdob_fmu_flavour``): which FMUs the session builds when no folder is given (a given folder
+    wins).  The default is every command's (:func:`hpdob_fmu.fmus.flavours.default`): ``native2``
+    when a C compiler is available, else ``pythonfmu``; the session's header says which and why.
 
 Fixtures:
 
@@ -36,7 +37,8 @@ from pathlib import Path
 
 import pytest
 
-DEFAULT_FLAVOUR = "pythonfmu"
+DEFAULT_RULE = "native2 when a C compiler is available, else pythonfmu"  # hpdob_fmu.fmus.flavours.DEFAULT_RULE
+FLAVOUR_NAMES = "pythonfmu, native2, native3, native3-clocked"  # not imported: loading the plugin loads nothing
 
 
 def pytest_addoption(parser) -> None:
@@ -45,10 +47,27 @@ def pytest_addoption(parser) -> None:
     group.addoption("--hpdob-fmu-dir", metavar="DIR", default=None,
                     help="folder of prebuilt FMUs for the hpdob_fmu_dir fixture (default: build them per session)")
     group.addoption("--hpdob-fmu-flavour", metavar="FLAVOUR", default=None,
-                    help="flavour the hpdob_fmu_dir fixture builds: pythonfmu, native2 or native3 "
-                    f"(default: the ini value hpdob_fmu_flavour, else {DEFAULT_FLAVOUR})")
-    parser.addini("hpdob_fmu_flavour", f"flavour the hpdob_fmu_dir fixture builds (default {DEFAULT_FLAVOUR})",
-                  default=DEFAULT_FLAVOUR)
+                    help=f"flavour the hpdob_fmu_dir fixture builds: {FLAVOUR_NAMES} "
+                    f"(default: the ini value hpdob_fmu_flavour, else {DEFAULT_RULE})")
+    parser.addini("hpdob_fmu_flavour", f"flavour the hpdob_fmu_dir fixture builds (default: {DEFAULT_RULE})",
+                  default=None)
+
+
+def chosen_flavour(config) -> tuple:
+    """``(flavour, line)`` of the session: the option, the ini value, else the default of every command."""
+    from .fmus.flavours import choose
+
+    return choose(config.getoption("hpdob_fmu_flavour") or config.getini("hpdob_fmu_flavour") or None)
+
+
+def pytest_report_header(config):
+    """The session's flavour line (when no folder is given): which flavour the fixtures build and why."""
+    if config.getoption("hpdob_fmu_dir") is not None:
+        return None
+    try:
+        return f"hpdob-fmu {chosen_flavour(config)[1]}"
+    except Exception as error:  # noqa: BLE001 - a header must not stop the session; the fixture reports it
+        return f"hpdob-fmu flavour: {error}"
 
 
 @pytest.fixture(scope="session")
@@ -74,8 +93,13 @@ def hpdob_fmu_build(tmp_path_factory):
 def hpdob_fmu_dir(pytestconfig, hpdob_fmu_build) -> Path:
     """The folder of the five FMUs (``--hpdob-fmu-dir``, else built once per session)."""
     given = pytestconfig.getoption("hpdob_fmu_dir")
-    flavour = pytestconfig.getoption("hpdob_fmu_flavour") or pytestconfig.getini("hpdob_fmu_flavour")
     if given is None:
+        from .core.errors import HpdobError
+
+        try:
+            flavour = chosen_flavour(pytestconfig)[0]
+        except HpdobError as error:
+            pytest.fail(f"hpdob-fmu: {error}", pytrace=False)
         return hpdob_fmu_build(flavour)
     from .core.errors import HpdobError
     from .core.fmu_variables import FMU_NAMES

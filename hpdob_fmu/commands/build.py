@@ -1,8 +1,14 @@
-"""``hpdob-fmu build --dest DIR``: build the five FMUs (see :mod:`hpdob_fmu.fmus.pythonfmu`)."""
+"""``hpdob-fmu build --dest DIR [--flavour F]``: build the five FMUs of a flavour (:mod:`hpdob_fmu.fmus.flavours`).
+
+``--native [--fmi-version 3] [--clocked]``, the spellings from before ``--flavour``, stay as
+aliases of ``native2``, ``native3`` and ``native3-clocked``.  The flavour line goes to stderr:
+stdout is the list of the FMUs built.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ..core.errors import UsageError
@@ -13,15 +19,19 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "build",
         help="build the FMUs (ConventionalDOb, HPDOb1, HPDOb2, ServoPlant, PDController)",
-        description="Build the FMI 2.0 Co-Simulation FMUs with PythonFMU and post-process them "
-        "so that fmpy validate finds no problem.",
+        description="Build the Co-Simulation FMUs of one flavour: native C (FMI 2.0 or 3.0) or PythonFMU "
+        "(FMI 2.0), each so that fmpy validate finds no problem.",
     )
+    from ..fmus.flavours import add_option
+
     parser.add_argument("--dest", type=Path, default=Path("fmus"), help="output folder (default: fmus)")
     parser.add_argument("names", nargs="*", metavar="NAME", help="FMUs to build (default: all)")
+    add_option(parser)
     parser.add_argument("--native", action="store_true",
-                        help="build the native flavour (C, no Python needed by the importer; see hpdob_fmu.fmus.native)")
-    parser.add_argument("--fmi-version", type=int, choices=(2, 3), default=2,
-                        help="FMI version of the native FMUs (default: 2)")
+                        help="old spelling of --flavour native2 (with --fmi-version 3: native3; with --clocked: "
+                        "native3-clocked)")
+    parser.add_argument("--fmi-version", type=int, choices=(2, 3), default=None,
+                        help="with --native: FMI version of the native FMUs (default: 2)")
     parser.add_argument("--cc", default=None, metavar="CC",
                         help="C compiler of the native build: 'system' (cc), 'zig' (python -m ziglang cc) or a "
                         "command (default: system cc if present, else zig)")
@@ -38,22 +48,36 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Build and print the path of each FMU."""
-    if args.native:
-        from ..fmus.native.fmu import build_native
+    """Build and print the path of each FMU (the flavour line first, on stderr)."""
+    from ..fmus.flavours import FMI_VERSION, build_here, choose
 
+    flavour, line = choose(_flavour_asked(args))
+    if flavour == "pythonfmu" and (args.cc is not None or args.platforms or args.all_platforms):
+        raise UsageError("--cc, --platforms and --all-platforms apply to the native flavours only "
+                         f"(the flavour is pythonfmu: {line.split('(', 1)[1].rstrip(')')})")
+    print(line, file=sys.stderr, flush=True)
+    platforms = None
+    if flavour != "pythonfmu":
         from ..fmus.native.platforms import parse_platforms
 
-        paths = build_native(args.dest, names=args.names or None, fmi_version=args.fmi_version, cc=args.cc,
-                             targets=parse_platforms(args.platforms, args.all_platforms, args.fmi_version),
-                             clocked=args.clocked)
-    elif args.fmi_version != 2 or args.cc is not None or args.platforms or args.all_platforms or args.clocked:
-        raise UsageError("--fmi-version 3, --cc, --platforms, --all-platforms and --clocked apply to the native "
-                         "flavour only: add --native")
-    else:
-        from ..fmus.pythonfmu import build_all
-
-        paths = build_all(args.dest, names=args.names or None)
-    for path in paths:
+        platforms = parse_platforms(args.platforms, args.all_platforms, FMI_VERSION[flavour])
+    for path in build_here(flavour, args.dest, names=args.names, cc=args.cc, platforms=platforms):
         print(path)
     return 0
+
+
+def _flavour_asked(args: argparse.Namespace):
+    """The flavour the options ask for (``None``: the default), old spellings included."""
+    old = args.native or args.fmi_version == 3 or args.clocked
+    if args.flavour is not None:
+        if old:
+            raise UsageError(f"--flavour {args.flavour} says it all: leave out --native, --fmi-version and --clocked")
+        return args.flavour
+    if not args.native:
+        if old:
+            raise UsageError("--fmi-version 3 and --clocked apply to the native flavour only: add --native "
+                             "(or give --flavour native3 / native3-clocked)")
+        return None
+    if args.clocked and args.fmi_version != 3:
+        raise UsageError("--clocked needs --fmi-version 3 (the clocks are FMI 3.0's): or give --flavour native3-clocked")
+    return "native3-clocked" if args.clocked else "native3" if args.fmi_version == 3 else "native2"

@@ -19,22 +19,25 @@ def register(subparsers) -> None:
     parser.add_argument("--dest", type=Path, required=True, help="root of the bundle (its fmus/ folder is written)")
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--fmu-dir", type=Path, help="take the five FMUs from this folder (default: build them)")
-    source.add_argument("--flavour", choices=("native2", "pythonfmu"), default="native2",
-                        help="flavour to build when no --fmu-dir is given (default: native2, which needs no Python "
-                        "on the importing side, as the rules ask of FMUs)")
+    from ..fmus.flavours import add_option
+
+    add_option(source, choices=("pythonfmu", "native2"), what="flavour to build when no --fmu-dir is given (FMI 2.0: "
+               "the cross-check rules know no FMI 3.0; native2 needs no Python on the importing side, as the rules ask)")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Write the bundle and print each model folder."""
-    from ..fmus.flavours import build
+    from ..fmus.flavours import build, choose
     from ..verification.cross_check import write_bundle
 
     if args.fmu_dir is not None:
         folders = write_bundle(args.fmu_dir, args.dest)
     else:
+        flavour, line = choose(args.flavour)
+        print(line, flush=True)
         with tempfile.TemporaryDirectory(prefix="hpdob_fmu_cross_check_") as tmp:
-            folders = write_bundle(build(args.flavour, Path(tmp)), args.dest)
+            folders = write_bundle(build(flavour, Path(tmp)), args.dest)
     for folder in folders:
         print(folder)
     return 0

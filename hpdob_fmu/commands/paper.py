@@ -26,6 +26,9 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--dest", type=Path, required=True, help="output folder (created if missing)")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder instead of building them into DIR/fmus")
+    from ..fmus.flavours import FLAVOURS, add_option
+
+    add_option(parser, choices=FLAVOURS, what="flavour of the FMUs built into DIR/fmus for the scenario (the plane runs on native2)")
     parser.add_argument("--stop-time", type=float, default=STOP_TIME,
                         help=f"simulated time of every run in s (default: {STOP_TIME:g})")
     parser.add_argument("--backend", choices=("fmu", "reference"), default="fmu",
@@ -50,6 +53,6 @@ def run(args: argparse.Namespace) -> int:
         print(line, flush=True)
 
     out = make_paper(args.dest, stop_time=args.stop_time, fmu_dir=args.fmu_dir, backend=args.backend,
-                     progress=progress, log=log, plane=args.plane)
+                     progress=progress, log=log, plane=args.plane, flavour=args.flavour)
     print(f"report: {out.report} ({len(out.files)} files in {args.dest}, {out.seconds:.0f} s)")
     return 0

@@ -22,6 +22,9 @@ def register(subparsers) -> None:
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on the Dask distributed cluster at this scheduler address instead")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: build into DIR/fmus)")
+    from ..fmus.flavours import FLAVOURS, add_option
+
+    add_option(parser, choices=FLAVOURS, what="flavour of the FMUs built into DIR/fmus when no --fmu-dir is given")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar (default: when stderr is a terminal)")
     parser.set_defaults(run=run)
@@ -32,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from ..sweep.driver import run_sweep
 
     out = run_sweep(args.spec, args.dest, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
-                    progress=args.progress, log=lambda line: print(line, flush=True))
+                    progress=args.progress, log=lambda line: print(line, flush=True), flavour=args.flavour)
     counts = ", ".join(f"{n} {status}" for status, n in sorted(out.statuses.items())) or "nothing run"
     print(f"{out.cells} cells ({out.skipped} skipped, {counts}; {out.executor}, {out.flavour or '-'} FMUs, "
           f"{out.seconds:.1f} s) -> {out.csv}, {out.parquet}")

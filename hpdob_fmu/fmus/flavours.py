@@ -1,15 +1,24 @@
 """The flavours of the five FMUs: which exist, how to build one, and which one a folder holds.
 
-============  =========  ==============================================================
-flavour       FMI        built by
-============  =========  ==============================================================
-pythonfmu     2.0 CS     ``hpdob-fmu build --dest DIR`` (PythonFMU 0.7.0; needs Python)
-native2       2.0 CS     ``hpdob-fmu build --dest DIR --native`` (C99, a C compiler)
-native3       3.0 CS     ``hpdob-fmu build --dest DIR --native --fmi-version 3``
-native3-      3.0 CS     ``hpdob-fmu build --dest DIR --native --fmi-version 3 --clocked``
-clocked       + clocks   (observers and controller with Event Mode and an input clock; the
-                         ServoPlant is the native3 one)
-============  =========  ==============================================================
+================  =========  ==========================================================
+flavour           FMI        built by
+================  =========  ==========================================================
+pythonfmu         2.0 CS     ``hpdob-fmu build --flavour pythonfmu`` (PythonFMU 0.7.0;
+                             needs Python)
+native2           2.0 CS     ``hpdob-fmu build --flavour native2`` (C99, a C compiler;
+                             old spelling ``--native``)
+native3           3.0 CS     ``--flavour native3`` (``--native --fmi-version 3``)
+native3-clocked   3.0 CS     ``--flavour native3-clocked`` (``--native --fmi-version 3
+                  + clocks   --clocked``): observers and controller with Event Mode and an
+                             input clock; the ServoPlant is the native3 one
+================  =========  ==========================================================
+
+**The default flavour** of every command that builds or picks FMUs (``build``, ``paper``,
+``sweep``, ``cross-check``, the pytest plugin) is decided here, by :func:`default`: ``native2``
+when a C compiler is available (the system ``cc``, else the ``ziglang`` package), else
+``pythonfmu``.  :func:`add_option` gives a command the one ``--flavour`` option and
+:func:`choose` the flavour of a run with the line that says which and why, which the command
+prints first.
 
 ``all`` means the three unclocked flavours, which every master of this package runs; the clocked
 one needs an importer that drives Event Mode and clocks, so it is named explicitly
@@ -27,7 +36,7 @@ import subprocess
 import sys
 import zipfile
 from pathlib import Path
-from typing import Dict, List, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from ..core import fmu_variables
 from ..core.errors import SystemDefinitionError, UsageError
@@ -36,14 +45,43 @@ from .native.model_description import CLOCKED_FMUS
 FLAVOURS = ("pythonfmu", "native2", "native3")
 CLOCKED_FLAVOURS = ("native3-clocked",)
 KNOWN_FLAVOURS = FLAVOURS + CLOCKED_FLAVOURS
-BUILD_ARGUMENTS: Dict[str, List[str]] = {
-    "pythonfmu": [],
-    "native2": ["--native"],
-    "native3": ["--native", "--fmi-version", "3"],
-    "native3-clocked": ["--native", "--fmi-version", "3", "--clocked"],
+BUILD_ARGUMENTS: Dict[str, List[str]] = {name: ["--flavour", name] for name in KNOWN_FLAVOURS}
+OLD_SPELLINGS: Dict[str, Tuple[str, ...]] = {  # build's options before --flavour, kept as aliases
+    "native2": ("--native",),
+    "native3": ("--native", "--fmi-version", "3"),
+    "native3-clocked": ("--native", "--fmi-version", "3", "--clocked"),
 }
+DEFAULT_RULE = "native2 when a C compiler is available, else pythonfmu"
 FMI_VERSION = {"pythonfmu": 2, "native2": 2, "native3": 3, "native3-clocked": 3}
 BUILD_TIMEOUT = 900
+
+
+def default() -> Tuple[str, str]:
+    """``(flavour, why)``: ``native2`` when a C compiler is available, else ``pythonfmu``."""
+    from .native.toolchain import find_cc
+
+    try:
+        command = find_cc()
+    except UsageError as error:
+        return "pythonfmu", f"the default without a C compiler ({error}); native2 needs one"
+    return "native2", f"the default: the C compiler {' '.join(command)} is available"
+
+
+def choose(given: Optional[str]) -> Tuple[str, str]:
+    """``(flavour, line)``: ``given`` or the :func:`default`, and the line a run prints first."""
+    if given is not None:
+        if given not in KNOWN_FLAVOURS:
+            raise UsageError(f"--flavour {given!r} must be one of {', '.join(KNOWN_FLAVOURS)}")
+        return given, f"flavour: {given} (given)"
+    flavour, why = default()
+    return flavour, f"flavour: {flavour} ({why})"
+
+
+def add_option(parser, choices: Sequence[str] = KNOWN_FLAVOURS, what: str = "the FMUs to build") -> None:
+    """The one ``--flavour`` option (same names, same default in every command)."""
+    parser.add_argument("--flavour", choices=tuple(choices), default=None,
+                        help=f"{what}: {', '.join(choices)} (default: {DEFAULT_RULE}; the run's first line says "
+                        "which and why)")
 
 
 def parse(text: str) -> List[str]:
@@ -54,6 +92,24 @@ def parse(text: str) -> List[str]:
         raise SystemDefinitionError(f"flavour(s) {unknown or text!r} must be some of {', '.join(KNOWN_FLAVOURS)} "
                                     "(or all)")
     return names
+
+
+def build_here(flavour: str, dest: Path, names: Optional[Sequence[str]] = None, cc: Optional[str] = None,
+               platforms: Optional[Sequence[str]] = None) -> List[Path]:
+    """Build the FMUs ``names`` (default: all five) of ``flavour`` into ``dest`` in this process; their paths.
+
+    ``cc`` and ``platforms`` (targets of :mod:`.native.platforms`) apply to the native flavours.
+    """
+    if flavour == "pythonfmu":
+        from .pythonfmu import build_all
+
+        return build_all(dest, names=names or None)
+    if flavour not in KNOWN_FLAVOURS:
+        raise SystemDefinitionError(f"flavour {flavour!r} must be one of {', '.join(KNOWN_FLAVOURS)}")
+    from .native.fmu import build_native
+
+    return build_native(dest, names=names or None, fmi_version=FMI_VERSION[flavour], cc=cc, targets=platforms,
+                        clocked=flavour == "native3-clocked")
 
 
 def build(flavour: str, dest: Path) -> Path:

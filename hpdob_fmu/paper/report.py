@@ -147,8 +147,14 @@ def make_paper(
     log: Callable[[str], None] = print,
     plane: bool = True,
     plane_workers: Optional[int] = None,
+    flavour: Optional[str] = None,
 ) -> PaperOutput:
     """Run the whole pipeline into ``dest`` (module docstring) and return what it wrote.
+
+    ``flavour``: of the FMUs to build when no ``fmu_dir`` is given (default:
+    :func:`hpdob_fmu.fmus.flavours.default`); the first line logged says which and why, and every
+    run's entry in ``metrics.json`` records it (``null`` with the reference backend).  The numbers
+    do not depend on it: every flavour gives the same bits.
 
     ``plane``: also co-simulate the reference plane (:mod:`.plane`, native FMUs, ``dest/sweeps``)
     and add its figure and section (only with the ``fmu`` backend); ``plane_workers``: the sweep's
@@ -162,13 +168,19 @@ def make_paper(
     dest.mkdir(parents=True, exist_ok=True)
     files: List[Path] = []
     models_dir = None
+    used = None
     if backend == "fmu":
-        if fmu_dir is None:
-            from ..fmus.pythonfmu import build_all
+        from ..fmus import flavours
 
+        if fmu_dir is None:
+            used, line = flavours.choose(flavour)
+            log(line)
             fmu_dir = dest / "fmus"
-            log(f"building the FMUs into {fmu_dir}")
-            files += build_all(fmu_dir)
+            log(f"building the {used} FMUs into {fmu_dir}")
+            files += flavours.build_here(used, fmu_dir)
+        else:
+            used = flavours.detect(Path(fmu_dir))
+            log(f"flavour: {used} (the FMUs in {fmu_dir})")
         models_dir = dest / "models"
         files += write_models(models_dir, fmu_dir)
     runs = run_all(models_dir, stop_time, backend=backend, progress=progress, log=log)
@@ -197,7 +209,8 @@ def make_paper(
         files += [figure] if figure is not None else []
         plane_lines = plane_section(reference_plane, figure, dest)
     metrics_json = dest / "metrics.json"
-    metrics_json.write_text(json.dumps(_clean(metrics), indent=2) + "\n")
+    recorded = {key: dict(values, flavour=used) for key, values in metrics.items()}
+    metrics_json.write_text(json.dumps(_clean(recorded), indent=2) + "\n")
     scenario = scenario_dict(stop_time)
     seconds = time.perf_counter() - started
     scenario.update(quadrature_check_max_difference=quadrature, quadrature_check_intervals=len(check_samples),

@@ -41,22 +41,28 @@ class SweepOutcome:
     seconds: float
 
 
-def prepare_fmus(dest: Path, fmu_dir: Optional[Path], log: Callable[[str], None]) -> tuple:
-    """``(folder, flavour)`` of the FMUs: ``fmu_dir``, else ``dest/fmus`` (built there if empty:
-    native FMI 2.0, else PythonFMU)."""
+def prepare_fmus(dest: Path, fmu_dir: Optional[Path], log: Callable[[str], None],
+                 flavour: Optional[str] = None) -> tuple:
+    """``(folder, flavour)`` of the FMUs: ``fmu_dir``, else ``dest/fmus`` (built there if empty, of
+    ``flavour``, by default :func:`hpdob_fmu.fmus.flavours.default`); the first line logged says
+    which flavour and why."""
     from ..fmus import flavours
 
     if fmu_dir is not None:
-        return Path(fmu_dir).resolve(), flavours.detect(Path(fmu_dir))
+        found = flavours.detect(Path(fmu_dir))
+        log(f"flavour: {found} (the FMUs in {fmu_dir})")
+        return Path(fmu_dir).resolve(), found
     folder = (dest / "fmus").resolve()
     if folder.is_dir() and any(folder.glob("*.fmu")):
-        return folder, flavours.detect(folder)
-    try:
-        log(f"building the native FMI 2.0 FMUs into {folder}")
-        return flavours.build("native2", folder), "native2"
-    except UsageError as error:
-        log(f"{error}; building the PythonFMU FMUs instead")
-        return flavours.build("pythonfmu", folder), "pythonfmu"
+        found = flavours.detect(folder)
+        if flavour is not None and found != flavour:
+            raise UsageError(f"--flavour {flavour}: {folder} already holds {found} FMUs (empty it to rebuild)")
+        log(f"flavour: {found} (the FMUs already in {folder})")
+        return folder, found
+    chosen, line = flavours.choose(flavour)
+    log(line)
+    log(f"building the {chosen} FMUs into {folder}")
+    return flavours.build(chosen, folder), chosen
 
 
 def system_file(spec: SweepSpec, dest: Path, fmu_dir: Path) -> Path:
@@ -82,7 +88,7 @@ def context_of(spec: SweepSpec, dest: Path, fmu_dir: Path, flavour: str) -> Cont
 
 def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Optional[int] = None,
               scheduler: Optional[Any] = None, fmu_dir: Optional[Path] = None, progress: Optional[bool] = None,
-              log: Callable[[str], None] = print) -> SweepOutcome:
+              log: Callable[[str], None] = print, flavour: Optional[str] = None) -> SweepOutcome:
     """Run the sweep file ``spec_path`` into the folder ``dest`` (module docstring).
 
     Every check of the file and of every cell's values is made before any FMU is built or run.
@@ -101,7 +107,7 @@ def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Opti
     statuses: Dict[str, int] = {}
     executor, flavour = "none", ""
     if todo:
-        folder, flavour = prepare_fmus(dest, fmu_dir, log)
+        folder, flavour = prepare_fmus(dest, fmu_dir, log, flavour)
         context = context_of(spec, dest, folder, flavour)
         with table.TableWriter(csv_path) as writer:
             def on_row(row: Dict[str, Any]) -> None:

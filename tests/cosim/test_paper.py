@@ -32,7 +32,7 @@ REQUIRED = ("rms_estimation_error", "max_estimation_error", "rms_tracking_error"
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
-    """``hpdob-fmu paper`` through the FMUs (built by the command) on a 1.1 s horizon."""
+    """``hpdob-fmu paper`` through the FMUs (built by the command, of the default flavour) on a 1.1 s horizon."""
     dest = tmp_path_factory.mktemp("paper")
     assert main(["paper", "--dest", str(dest), "--stop-time", str(SHORT), "--no-progress", "--no-plane"]) == 0
     return dest
@@ -113,6 +113,28 @@ def test_metrics_have_every_configuration_and_field(short_run):
             assert (m[field] is not None) == (has_observer or "tracking" in field), (key, field)
         assert "without [1, 1.02) s" in m["estimation_window"] and m["tracking_window"] == f"[0, {SHORT:g}) s"
         assert (m["sensor_on"] is not None) == has_observer
+
+
+def test_the_numbers_and_csvs_are_the_same_bits_on_every_flavour(short_run, tmp_path_factory):
+    """The default run (native2 here) against the PythonFMU one: metrics.json equal but for the
+    recorded flavour, every CSV byte for byte."""
+    from hpdob_fmu.fmus import flavours
+
+    default = flavours.default()[0]
+    if default != "native2":
+        pytest.skip(f"the default flavour is {default} here (no C compiler): nothing to compare it with")
+    other = tmp_path_factory.mktemp("paper_pythonfmu")
+    assert main(["paper", "--dest", str(other), "--stop-time", str(SHORT), "--no-progress", "--no-plane",
+                 "--flavour", "pythonfmu"]) == 0
+    ours, theirs = (json.loads((d / "metrics.json").read_text()) for d in (short_run, other))
+    assert {m["flavour"] for m in ours.values()} == {"native2"} and {m["flavour"] for m in theirs.values()} == {
+        "pythonfmu"}
+    assert flavours.detect(short_run / "fmus") == "native2" and flavours.detect(other / "fmus") == "pythonfmu"
+    strip = lambda metrics: {k: {f: v for f, v in m.items() if f != "flavour"} for k, m in metrics.items()}  # noqa: E731
+    assert strip(ours) == strip(theirs)
+    for variant in variants():
+        name = f"csv/{variant.name}.csv"
+        assert (short_run / name).read_bytes() == (other / name).read_bytes(), name
 
 
 @pytest.mark.parametrize("name", [v.name for v in variants()])

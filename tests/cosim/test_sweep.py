@@ -195,24 +195,29 @@ def test_the_command_runs_a_sweep_and_says_where_the_table_is(spec_file, fmu_dir
     assert (tmp_path / "cli" / table.CSV_NAME).is_file() and (tmp_path / "cli" / table.PARQUET_NAME).is_file()
 
 
-def test_without_fmus_the_native_ones_are_built_else_the_pythonfmu_ones(spec_file, fmu_dir, tmp_path, monkeypatch):
+def test_without_fmus_and_without_a_compiler_the_pythonfmu_ones_are_built_and_the_log_says_why(
+        spec_file, fmu_dir, tmp_path, monkeypatch):
     from hpdob_fmu.core.errors import UsageError
     from hpdob_fmu.fmus import flavours
+    from hpdob_fmu.fmus.native import toolchain
 
     asked = []
 
-    def build(flavour, dest):  # this machine "cannot" build the native flavour; PythonFMU is copied
+    def build(flavour, dest):  # PythonFMU is copied
         asked.append(flavour)
-        if flavour != "pythonfmu":
-            raise UsageError(f"cannot build the {flavour} FMUs here (no compiler in this test)")
         return shutil.copytree(fmu_dir, dest)
 
+    def no_compiler(cc=None):
+        raise UsageError("no C compiler in this test")
+
     monkeypatch.setattr(flavours, "build", build)
+    monkeypatch.setattr(toolchain, "find_cc", no_compiler)
     lines = []
     out = run_sweep(spec_file, tmp_path / "out", workers=0, log=lines.append)
-    assert asked == ["native2", "pythonfmu"] and out.flavour == "pythonfmu"
-    assert any("(no compiler in this test); building the PythonFMU FMUs instead" in line for line in lines)
+    assert asked == ["pythonfmu"] and out.flavour == "pythonfmu"
+    assert "flavour: pythonfmu (the default without a C compiler (no C compiler in this test); native2 needs one)" \
+        in lines, lines
     assert {r["flavour"] for r in table.read(out.csv).to_dicts()} == {"pythonfmu"}
     (tmp_path / "out" / table.CSV_NAME).unlink()
     again = run_sweep(spec_file, tmp_path / "out", workers=0, log=lines.append)  # the folder's FMUs, not rebuilt
-    assert asked == ["native2", "pythonfmu"] and again.flavour == "pythonfmu"
+    assert asked == ["pythonfmu"] and again.flavour == "pythonfmu"

@@ -97,7 +97,8 @@ def test_hpdob_fmu_build_command(tmp_path):
         cli.make_parser()
     except ImportError as error:
         pytest.skip(f"hpdob-fmu CLI not available yet: {error}")
-    result = subprocess.run([sys.executable, "-m", "hpdob_fmu", "build", "--dest", str(tmp_path)],
+    result = subprocess.run([sys.executable, "-m", "hpdob_fmu", "build", "--dest", str(tmp_path), "--flavour",
+                             "pythonfmu"],
                             capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in tmp_path.glob("*.fmu")) == sorted(f"{n}.fmu" for n in FMU_NAMES)

@@ -104,7 +104,8 @@ def test_wheel_install_builds_the_five_fmus_from_another_folder(tmp_path, fmu_pa
         [str(python), "-c", "import hpdob_fmu, hpdob_fmu.fmus.pythonfmu as b; print(hpdob_fmu.__file__); print(b.FMU_SRC)"],
         capture_output=True, text=True, cwd=elsewhere, check=True).stdout.split()
     assert all(Path(p).is_relative_to(purelib / "hpdob_fmu") for p in where), where
-    result = subprocess.run([str(root / "bin" / "hpdob-fmu"), "build", "--dest", "out"], capture_output=True,
+    result = subprocess.run([str(root / "bin" / "hpdob-fmu"), "build", "--dest", "out", "--flavour",
+                             "pythonfmu"], capture_output=True,
                             text=True, cwd=elsewhere, timeout=600)
     assert result.returncode == 0, result.stderr
     built = {name: elsewhere / "out" / f"{name}.fmu" for name in FMU_NAMES}
