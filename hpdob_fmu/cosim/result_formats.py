@@ -17,8 +17,9 @@ extension   format      layout
 ==========  ==========  ===================================================================
 
 :data:`EXTENSIONS` is the one list of the formats (other modules check a path against it with
-:func:`format_of`, before a run).  Each format is an *encoder*: ``open(file, columns, units)``,
-``write(times, values)`` for every chunk of rows, ``close()``.  The CSV and Parquet encoders
+:func:`format_of`, before a run).  Each format is an *encoder*: ``Encoder(file, columns, units)``,
+``prepare()`` (loads its library: on the writer thread while the run starts), ``write(times,
+values)`` for every chunk of rows, ``close()``.  The CSV and Parquet encoders
 write each chunk as it comes (constant memory); MAT 5 stores each variable whole, so the MAT
 encoder keeps the rows and writes them at ``close``.
 
@@ -103,6 +104,9 @@ class CsvEncoder:
         self.file = file
         file.write(csv_header(columns))
 
+    def prepare(self) -> None:
+        import polars  # noqa: F401 - loaded here, on the writer thread, while the run starts (~0.3 s)
+
     def write(self, times: np.ndarray, values: np.ndarray) -> None:
         if len(times):
             self.file.write(csv_rows(np.column_stack((times, values))))
@@ -123,14 +127,18 @@ class ParquetEncoder:
     """One float64 column per signal, units in the field and file metadata, a row group per chunk."""
 
     def __init__(self, file: BinaryIO, columns: Sequence[str], units: Sequence[str]) -> None:
+        self.file, self.columns, self.units = file, list(columns), list(units)
+        self.wrote = False
+
+    def prepare(self) -> None:
+        """Load pyarrow and open the Parquet writer (on the writer thread, while the run starts)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
         self.pa = pa
-        fields = [pa.field(name, pa.float64(), metadata={"unit": unit}) for name, unit in zip(columns, units)]
-        self.schema = pa.schema(fields, metadata=parquet_metadata(columns, units))
-        self.writer = pq.ParquetWriter(file, self.schema)
-        self.wrote = False
+        fields = [pa.field(name, pa.float64(), metadata={"unit": unit}) for name, unit in zip(self.columns, self.units)]
+        self.schema = pa.schema(fields, metadata=parquet_metadata(self.columns, self.units))
+        self.writer = pq.ParquetWriter(self.file, self.schema)
 
     def write(self, times: np.ndarray, values: np.ndarray) -> None:
         if len(times) or not self.wrote:
@@ -140,7 +148,7 @@ class ParquetEncoder:
 
     def close(self) -> None:
         if not self.wrote:
-            self.write(np.zeros(0), np.zeros((0, len(self.schema) - 1)))
+            self.write(np.zeros(0), np.zeros((0, len(self.columns) - 1)))
         self.writer.close()
 
 
@@ -153,6 +161,9 @@ class MatEncoder:
     def __init__(self, file: BinaryIO, columns: Sequence[str], units: Sequence[str]) -> None:
         self.file, self.columns, self.units = file, list(columns), list(units)
         self.chunks: List[np.ndarray] = []
+
+    def prepare(self) -> None:
+        pass
 
     def write(self, times: np.ndarray, values: np.ndarray) -> None:
         self.chunks.append(np.column_stack((times, values)))

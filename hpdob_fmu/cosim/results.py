@@ -71,6 +71,9 @@ class ResultWriter:
             self.queue = queue.Queue(maxsize=QUEUED_CHUNKS)
             self.thread = threading.Thread(target=self._drain, name=f"result writer {self.path.name}", daemon=True)
             self.thread.start()
+        else:
+            self._run(self.encoder.prepare)
+            self._raise_if_failed()
 
     def append(self, times: np.ndarray, values: np.ndarray) -> None:
         """Queue the rows ``times`` (n,) and ``values`` (n, columns - 1), which the writer now owns.
@@ -113,6 +116,7 @@ class ResultWriter:
     # -- inside ------------------------------------------------------------------------------------
 
     def _drain(self) -> None:
+        self._run(self.encoder.prepare)
         while True:
             item = self.queue.get()
             if item is None:
@@ -120,9 +124,12 @@ class ResultWriter:
             self._encode(*item)  # after a failure, chunks are dropped so that append never blocks
 
     def _encode(self, times: np.ndarray, values: np.ndarray) -> None:
+        self._run(self.encoder.write, times, values)
+
+    def _run(self, step, *args) -> None:
         if self._error is None:
             try:
-                self.encoder.write(times, values)
+                step(*args)
             except BaseException as error:  # noqa: BLE001 - handed to the caller by append / close
                 self._error = error
 

@@ -40,7 +40,6 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 from ..core import fmu_variables
 from ..core.errors import SystemDefinitionError, UsageError
-from .native.model_description import CLOCKED_FMUS
 
 FLAVOURS = ("pythonfmu", "native2", "native3")
 CLOCKED_FLAVOURS = ("native3-clocked",)
@@ -138,6 +137,9 @@ def detect(fmu_dir: Path) -> str:
             found[name] = flavour_of(Path(fmu_dir) / f"{name}.fmu")
         except (OSError, KeyError, zipfile.BadZipFile, SystemDefinitionError):
             continue
+    from .native.model_description import CLOCKED_FMUS  # here, not at the top: it loads the FMU build (~1 s), and
+    # every command's parser imports this module for its --flavour option
+
     kinds = sorted(set(found.values()))
     if kinds == ["native3", "native3-clocked"] and all(  # the clocked set's ServoPlant is unclocked
             f == "native3-clocked" or name not in CLOCKED_FMUS for name, f in found.items()):
