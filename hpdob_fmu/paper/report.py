@@ -153,7 +153,7 @@ def make_paper(
 
     ``flavour``: of the FMUs to build when no ``fmu_dir`` is given (default:
     :func:`hpdob_fmu.fmus.flavours.default`); the first line logged says which and why, and every
-    run's entry in ``metrics.json`` records it (``null`` with the reference backend).  The numbers
+    run's ``run`` entry in ``metrics.json`` records it (``null`` with the reference backend).  The numbers
     do not depend on it: every flavour gives the same bits.
 
     ``plane``: also co-simulate the reference plane (:mod:`.plane`, native FMUs, ``dest/sweeps``)
@@ -209,8 +209,9 @@ def make_paper(
         files += [figure] if figure is not None else []
         plane_lines = plane_section(reference_plane, figure, dest)
     metrics_json = dest / "metrics.json"
-    recorded = {key: dict(values, flavour=used) for key, values in metrics.items()}
-    metrics_json.write_text(json.dumps(_clean(recorded), indent=2) + "\n")
+    for values in metrics.values():  # beside the backend of each run
+        values["run"]["flavour"] = used
+    metrics_json.write_text(json.dumps(_clean(metrics), indent=2) + "\n")
     scenario = scenario_dict(stop_time)
     seconds = time.perf_counter() - started
     scenario.update(quadrature_check_max_difference=quadrature, quadrature_check_intervals=len(check_samples),

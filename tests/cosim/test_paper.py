@@ -115,26 +115,35 @@ def test_metrics_have_every_configuration_and_field(short_run):
         assert (m["sensor_on"] is not None) == has_observer
 
 
-def test_the_numbers_and_csvs_are_the_same_bits_on_every_flavour(short_run, tmp_path_factory):
-    """The default run (native2 here) against the PythonFMU one: metrics.json equal but for the
-    recorded flavour, every CSV byte for byte."""
+def test_the_numbers_and_csvs_are_the_same_bits_on_every_flavour(short_run, fmu_dir, tmp_path):
+    """The default run (native2 here) against the same pipeline on the session's PythonFMU FMUs
+    (runs, metrics, CSVs; no figures): metrics.json equal but for the recorded flavour and the run
+    times, every CSV byte for byte."""
+    from hpdob_fmu.cosim.results import write_result
+    from hpdob_fmu.cosim.ssd_writer import write_models
     from hpdob_fmu.fmus import flavours
+    from hpdob_fmu.paper.report import _clean
 
     default = flavours.default()[0]
     if default != "native2":
         pytest.skip(f"the default flavour is {default} here (no C compiler): nothing to compare it with")
-    other = tmp_path_factory.mktemp("paper_pythonfmu")
-    assert main(["paper", "--dest", str(other), "--stop-time", str(SHORT), "--no-progress", "--no-plane",
-                 "--flavour", "pythonfmu"]) == 0
-    ours, theirs = (json.loads((d / "metrics.json").read_text()) for d in (short_run, other))
-    assert {m["flavour"] for m in ours.values()} == {"native2"} and {m["flavour"] for m in theirs.values()} == {
-        "pythonfmu"}
-    assert flavours.detect(short_run / "fmus") == "native2" and flavours.detect(other / "fmus") == "pythonfmu"
-    strip = lambda metrics: {k: {f: v for f, v in m.items() if f != "flavour"} for k, m in metrics.items()}  # noqa: E731
-    assert strip(ours) == strip(theirs)
-    for variant in variants():
-        name = f"csv/{variant.name}.csv"
-        assert (short_run / name).read_bytes() == (other / name).read_bytes(), name
+    assert flavours.detect(short_run / "fmus") == "native2" and flavours.detect(fmu_dir) == "pythonfmu"
+    write_models(tmp_path / "models", fmu_dir)
+    runs = run_all(tmp_path / "models", SHORT, backend="fmu", log=lambda line: None)
+    theirs = json.loads(json.dumps(_clean(compute_metrics(runs, SHORT)[0])))
+    ours = json.loads((short_run / "metrics.json").read_text())
+    assert {m["run"]["flavour"] for m in ours.values()} == {"native2"}
+    assert _without(ours, ("flavour", "seconds")) == _without(theirs, ("flavour", "seconds"))  # the run times differ
+    for run in runs:
+        name = f"{run.variant.name}.csv"
+        assert (short_run / "csv" / name).read_bytes() == write_result(tmp_path / name, run.result).read_bytes(), name
+
+
+def _without(value, keys):
+    """``value`` (JSON) without the dictionary entries named ``keys``, at any depth."""
+    if isinstance(value, dict):
+        return {k: _without(v, keys) for k, v in value.items() if k not in keys}
+    return [_without(v, keys) for v in value] if isinstance(value, list) else value
 
 
 @pytest.mark.parametrize("name", [v.name for v in variants()])
