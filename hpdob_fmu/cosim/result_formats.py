@@ -1,20 +1,17 @@
 """The file formats of co-simulation results, chosen by the file's extension.
 
-==========  ==========  ===================================================================
-extension   format      layout
-==========  ==========  ===================================================================
-``.csv``    CSV         FMPy's (:func:`fmpy.util.write_csv`): the header ``"time","a.b",...``
-                        quoted, then one line per row, each value in Python's shortest
-                        round-trip form (``repr``), so :func:`fmpy.util.read_csv` reads back
-                        the same bits, and the bytes are those FMPy itself writes
-``.parquet``  Parquet   one float64 column per signal, ``time`` first, one row group per
-                        chunk; each field carries its unit as field metadata ``unit``, and
-                        the file's metadata ``hpdob_fmu`` holds ``{"columns": [...],
-                        "units": [...]}`` (JSON)
-``.mat``    MATLAB      :func:`scipy.io.savemat` (MAT 5): ``data`` (rows x columns, ``time``
-                        first), ``names`` and ``units`` (cell arrays of char, one per column):
-                        ``r = load('run.mat'); q = r.data(:, strcmp(r.names, 'plant.q'));``
-==========  ==========  ===================================================================
+``.csv`` (CSV)
+    FMPy's (:func:`fmpy.util.write_csv`): the header ``"time","a.b",...`` quoted, then one line
+    per row, each value in Python's shortest round-trip form (``repr``), so
+    :func:`fmpy.util.read_csv` reads back the same bits, and the bytes are those FMPy writes.
+``.parquet`` (Parquet)
+    One float64 column per signal, ``time`` first, a row group per chunk, snappy-compressed,
+    no dictionary encoding; each field carries its unit as field metadata ``unit``, and the
+    file's metadata ``hpdob_fmu`` holds ``{"columns": [...], "units": [...]}`` (JSON).
+``.mat`` (MATLAB)
+    :func:`scipy.io.savemat` (MAT 5): ``data`` (rows x columns, ``time`` first), ``names`` and
+    ``units`` (cell arrays of char, one per column), so that in MATLAB
+    ``r = load('run.mat'); q = r.data(:, strcmp(r.names, 'plant.q'));``
 
 :data:`EXTENSIONS` is the one list of the formats (other modules check a path against it with
 :func:`format_of`, before a run).  Each format is an *encoder*: ``Encoder(file, columns, units)``,
@@ -24,10 +21,11 @@ write each chunk as it comes (constant memory); MAT 5 stores each variable whole
 encoder keeps the rows and writes them at ``close``.
 
 The CSV encoder formats a chunk with polars, whose float text is the shortest round-trip digits
-as ``repr`` has them, laid out the same way for ``1e-4 <= |x| < 1e16`` (and zero); the values
-outside that range (and ``nan``), where polars writes ``0.00001``, ``1e-7`` or ``NaN`` instead of
-``1e-05``, ``1e-07``, ``nan``, are formatted by ``repr`` (the tests compare with FMPy's writer on
-adversarial values).
+as ``repr`` has them, laid out the same way for ``1e-4 <= |x| < 1e16`` (and zero); for the values
+outside that range (and ``nan``), where polars writes ``0.000015``, ``1e-7`` or ``NaN`` instead of
+``1.5e-05``, ``1e-07``, ``nan``, three regular expressions move polars' digits into ``repr``'s
+layout, still in polars (the tests compare with FMPy's writer on adversarial values and on random
+bit patterns).
 """
 
 from __future__ import annotations
@@ -88,13 +86,24 @@ def csv_rows(table: np.ndarray) -> bytes:
         with np.errstate(invalid="ignore"):
             other = ~((magnitude >= POSITIONAL[0]) & (magnitude < POSITIONAL[1])) & (column != 0)
         s = pl.Series(f"c{j}", column)
-        if other.any():  # outside polars' agreement with repr (nan included): repr itself
-            where = np.flatnonzero(other)
-            s = s.cast(pl.String).scatter(where, [repr(v) for v in column[where].tolist()])
+        if other.any():  # outside polars' agreement with repr (nan included): polars' text, laid out as repr's
+            where = pl.Series(np.flatnonzero(other))
+            s = s.cast(pl.String)
+            s = s.scatter(where, _as_repr(s.gather(where)))
         series.append(s)
     buffer = io.BytesIO()
     pl.DataFrame(series).write_csv(buffer, include_header=False, quote_style="never")
     return buffer.getvalue()
+
+
+def _as_repr(text):
+    """polars' text of floats outside :data:`POSITIONAL` (and ``NaN``) in ``repr``'s layout: the same
+    digits, with an exponent below 1e-4 (``0.000015`` -> ``1.5e-05``), two exponent digits at least
+    (``1e-7`` -> ``1e-07``) and ``nan``."""
+    return (text.str.replace(r"^(-?)0\.0000([1-9])$", "${1}${2}e-05")
+            .str.replace(r"^(-?)0\.0000([1-9])(\d+)$", "${1}${2}.${3}e-05")
+            .str.replace(r"e-(\d)$", "e-0${1}")
+            .str.replace(r"^NaN$", "nan"))
 
 
 class CsvEncoder:
@@ -138,7 +147,8 @@ class ParquetEncoder:
         self.pa = pa
         fields = [pa.field(name, pa.float64(), metadata={"unit": unit}) for name, unit in zip(self.columns, self.units)]
         self.schema = pa.schema(fields, metadata=parquet_metadata(self.columns, self.units))
-        self.writer = pq.ParquetWriter(self.file, self.schema)
+        self.writer = pq.ParquetWriter(self.file, self.schema, use_dictionary=False)  # measured signals repeat
+        # few values: dictionary encoding cost 7 times the rest of the write and saved nothing
 
     def write(self, times: np.ndarray, values: np.ndarray) -> None:
         if len(times) or not self.wrote:

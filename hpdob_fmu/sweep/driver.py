@@ -105,9 +105,9 @@ def run_sweep(spec_path: Union[str, Path], dest: Union[str, Path], workers: Opti
     todo = [c for c in cells if cells_module.cell_id(c) not in done]
     log(f"{len(cells)} cells, {len(cells) - len(todo)} already in {csv_path}, {len(todo)} to run")
     statuses: Dict[str, int] = {}
-    executor, flavour = "none", ""
+    asked, executor, flavour = flavour, "none", ""
     if todo:
-        folder, flavour = prepare_fmus(dest, fmu_dir, log, flavour)
+        folder, flavour = prepare_fmus(dest, fmu_dir, log, asked)
         context = context_of(spec, dest, folder, flavour)
         with table.TableWriter(csv_path) as writer:
             def on_row(row: Dict[str, Any]) -> None:
