@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 
 from ..core.errors import UsageError
+from ..core.fmu_variables import FMU_NAMES
+from ..core.ssv import read_ssv, starts_for_fmus
 
 
 def register(subparsers) -> None:
@@ -44,12 +46,22 @@ def register(subparsers) -> None:
                         help="native FMI 3.0: the observers and the controller with Event Mode and a periodic input "
                         "clock 'tick' of interval Ts (same names; the ServoPlant stays unclocked; see "
                         "fmu_src/native/fmi/README.md)")
+    parser.add_argument("--parameters", type=Path, action="append", metavar="FILE.ssv",
+                        help="SSP parameter values (e.g. from identify or tune) as the FMUs' start values: NAME sets "
+                        "that parameter of every FMU that has it, FMU.NAME of that FMU only; repeated, a later file wins")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Build and print the path of each FMU (the flavour line first, on stderr)."""
     from ..fmus.flavours import FMI_VERSION, build_here, choose
+
+    starts = None
+    if args.parameters is not None:
+        starts = {name: {} for name in FMU_NAMES}
+        for path in args.parameters:
+            for name, values in starts_for_fmus(read_ssv(path), FMU_NAMES, str(path)).items():
+                starts[name].update(values)
 
     flavour, line = choose(_flavour_asked(args))
     if flavour == "pythonfmu" and (args.cc is not None or args.platforms or args.all_platforms):
@@ -61,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         from ..fmus.native.platforms import parse_platforms
 
         platforms = parse_platforms(args.platforms, args.all_platforms, FMI_VERSION[flavour])
-    for path in build_here(flavour, args.dest, names=args.names, cc=args.cc, platforms=platforms):
+    for path in build_here(flavour, args.dest, names=args.names, cc=args.cc, platforms=platforms, starts=starts):
         print(path)
     return 0
 

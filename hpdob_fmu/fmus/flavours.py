@@ -57,7 +57,7 @@ BUILD_TIMEOUT = 900
 
 def default() -> Tuple[str, str]:
     """``(flavour, why)``: ``native2`` when a C compiler is available, else ``pythonfmu``."""
-    from .native.toolchain import find_cc
+    from ..toolchain import find_cc
 
     try:
         command = find_cc()
@@ -94,21 +94,22 @@ def parse(text: str) -> List[str]:
 
 
 def build_here(flavour: str, dest: Path, names: Optional[Sequence[str]] = None, cc: Optional[str] = None,
-               platforms: Optional[Sequence[str]] = None) -> List[Path]:
+               platforms: Optional[Sequence[str]] = None, starts: Optional[Dict[str, dict]] = None) -> List[Path]:
     """Build the FMUs ``names`` (default: all five) of ``flavour`` into ``dest`` in this process; their paths.
 
-    ``cc`` and ``platforms`` (targets of :mod:`.native.platforms`) apply to the native flavours.
+    ``cc`` and ``platforms`` (targets of :mod:`.native.platforms`) apply to the native flavours;
+    ``starts``: start values per FMU, as ``build --parameters`` gives them.
     """
     if flavour == "pythonfmu":
         from .pythonfmu import build_all
 
-        return build_all(dest, names=names or None)
+        return build_all(dest, names=names or None, starts=starts)
     if flavour not in KNOWN_FLAVOURS:
         raise SystemDefinitionError(f"flavour {flavour!r} must be one of {', '.join(KNOWN_FLAVOURS)}")
     from .native.fmu import build_native
 
     return build_native(dest, names=names or None, fmi_version=FMI_VERSION[flavour], cc=cc, targets=platforms,
-                        clocked=flavour == "native3-clocked")
+                        clocked=flavour == "native3-clocked", starts=starts)
 
 
 def build(flavour: str, dest: Path) -> Path:

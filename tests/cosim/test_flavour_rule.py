@@ -12,7 +12,7 @@ from hpdob_fmu import cli, pytest_plugin
 from hpdob_fmu.commands import build as build_command
 from hpdob_fmu.core.errors import UsageError
 from hpdob_fmu.fmus import flavours
-from hpdob_fmu.fmus.native import toolchain
+from hpdob_fmu import toolchain
 
 COMMANDS = ("build", "paper", "sweep", "cross-check")  # the commands that build or pick FMUs
 
