@@ -116,9 +116,11 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         import numpy as np
 
+        from ..cosim.system import system_units
         from ..plotting import plot_result
 
-        plot_result(np.concatenate(kept_rows + [result]), args.plot, title=system.name)
+        plot_result(np.concatenate(kept_rows + [result]), args.plot,
+                    title=f"Co-simulation of {system.name} ({args.schedule} schedule)", units=system_units(system))
         print(f"plot -> {args.plot}")
     return 0
 
