@@ -20,15 +20,16 @@ def register(subparsers) -> None:
     parser.add_argument("--dest", type=Path, required=True, help="root of the bundle (its fmus/ folder is written)")
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--fmu-dir", type=Path, help="take the five FMUs from this folder (default: build them)")
-    source.add_argument("--flavour", choices=("native2", "pythonfmu"), default="native2",
-                        help="flavour to build when no --fmu-dir is given (default: native2, which needs no Python "
-                        "on the importing side, as the rules ask of FMUs)")
+    from ..fmus.flavours import add_option
+
+    add_option(source, choices=("pythonfmu", "native2"), what="flavour to build when no --fmu-dir is given (FMI 2.0: "
+               "the cross-check rules know no FMI 3.0; native2 needs no Python on the importing side, as the rules ask)")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Write the bundle and print each model folder."""
-    from ..fmus.flavours import build  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..fmus.flavours import build, choose  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..verification.cross_check import write_bundle
 
     def stage(line: str) -> None:  # building and running the FMUs takes tens of seconds
@@ -38,9 +39,11 @@ def run(args: argparse.Namespace) -> int:
         stage(f"writing the bundle from the FMUs in {args.fmu_dir} (each run on its default experiment) ...")
         folders = write_bundle(args.fmu_dir, args.dest)
     else:
+        flavour, line = choose(args.flavour)
+        print(line, file=sys.stderr, flush=True)  # stdout is the list of the model folders
         with tempfile.TemporaryDirectory(prefix="hpdob_fmu_cross_check_") as tmp:
-            stage(f"building the {args.flavour} FMUs ...")
-            fmus = build(args.flavour, Path(tmp))
+            stage(f"building the {flavour} FMUs ...")
+            fmus = build(flavour, Path(tmp))
             stage("writing the bundle (each FMU run on its default experiment) ...")
             folders = write_bundle(fmus, args.dest)
     for folder in folders:

@@ -43,8 +43,9 @@ Parts of a run
 - the loop: Python (:func:`_python_loop`, one macro-step function per schedule) or, for native
   FMUs under ``gauss-seidel`` and ``jacobi``, C (:mod:`.c_loop`), reading the same records;
 - :class:`~.recorder.Recorder`: the outputs as read at each communication point (``time`` first,
-  columns ``<component>.<variable>``), a structured NumPy array; on a failure the rows recorded
-  so far travel with the error;
+  columns ``<component>.<variable>``), a structured NumPy array or blocks handed to a result
+  writer as the run goes on; on a failure the rows recorded so far travel with the error or are
+  in the file;
 - :class:`_Interrupt` (Ctrl-C between macro steps) and :class:`_QuietFmuLogger` (one copy of
   each FMU message).
 """
@@ -71,7 +72,7 @@ from . import clocks as clock_plan
 from .bound_instances import BoundClockedInstance, BoundInstance, BoundScheduledInstance
 from .instances import Instance, Instances
 from .plan import Plan, make_plan
-from .recorder import Recorder
+from .recorder import Recorder, rows_in_steps
 from .system import System, Value
 
 __all__ = ["CLOCK_SCHEDULES", "Instances", "Master", "Timeline"]
@@ -169,6 +170,7 @@ class Master:
         timing: Optional[Tuple[Sequence[float], Sequence[float]]] = None,
         instances: Optional[Instances] = None,
         stop_when: Optional[Callable[[np.ndarray, int], bool]] = None,
+        sink=None,
     ) -> np.ndarray:
         """Run from the system's start time to ``stop_time`` and return the recorded rows.
 
@@ -194,6 +196,12 @@ class Master:
             ``stop_when(values, rows)`` is called every :data:`~.c_loop.CHUNK` macro steps with
             the recorded values (one row per recorded point, columns as recorded) and the number
             of rows recorded; when it returns true the run ends there and returns those rows.
+            Not with ``sink``.
+        sink : ResultWriter, optional
+            Hand the rows to ``sink.append(times, values)`` in blocks as the run goes on
+            (:mod:`.recorder`) instead of keeping them: memory stays flat.  The returned array
+            (and ``error.result``) then has no rows; every row recorded went to the sink, on a
+            failure or an interruption too.
 
         Raises
         ------
@@ -201,9 +209,11 @@ class Master:
             An FMU failed; ``error.result`` holds the rows recorded before.
         """
         timeline = Timeline.of(self.plan.system, stop_time, output_interval, timing)
+        if sink is not None and stop_when is not None:
+            raise SystemDefinitionError("stop_when needs the rows in memory: give it or a sink, not both")
         buffer = (ctypes.c_double * max(self.plan.n_outputs, 1))()  # every output of the system, see plan
         recorder = Recorder(self.plan.output_names, np.ctypeslib.as_array(buffer)[: self.plan.n_outputs], record,
-                            timeline.n_steps, timeline.decimation)
+                            timeline.n_steps, timeline.decimation, sink)
         own = instances is None  # a run of its own: extract, instantiate and free here
         pool = Instances() if own else instances
         opened: List[Instance] = []
@@ -213,14 +223,14 @@ class Master:
             opened = pool.open(self.plan, timeline.t0, self.clocks, self.schedule == "scheduled")
             self._simulate(opened, buffer, timeline, recorder, interrupt.requested, progress, stop_when)
         except CosimError as error:
-            error.result = recorder.result()
+            error.result = recorder.result_after_failure()
             if interrupt.requested:  # a second Ctrl-C reached an FMU, which refused its call
                 interrupted = KeyboardInterrupt()
                 interrupted.result = error.result  # type: ignore[attr-defined]
                 raise interrupted from error
             raise
         except BaseException as error:  # KeyboardInterrupt and friends: keep what was recorded
-            error.result = recorder.result()  # type: ignore[attr-defined]
+            error.result = recorder.result_after_failure()  # type: ignore[attr-defined]
             raise
         finally:
             interrupt.restore()
@@ -254,6 +264,7 @@ class Master:
                 bar.close()
         for inst in instances:
             inst.terminate(timeline.stop_time)
+        recorder.flush()
 
 
 class _Interrupt:
@@ -417,6 +428,7 @@ def _run_c_loop(loop: c_loop.Loop, timeline: Timeline, recorder: Recorder, reque
         points, steps = np.array(timeline.points), np.array(timeline.steps)
     for k in range(0, timeline.n_steps, c_loop.CHUNK):
         k1 = min(k + c_loop.CHUNK, timeline.n_steps)
+        recorder.room(rows_in_steps(k, k1, recorder.decimation))
         loop.run(k, k1, timeline.t0, timeline.h, points, steps, recorder)
         if requested:
             raise KeyboardInterrupt
