@@ -23,7 +23,7 @@ _completed: List[Path] = []
 
 
 def take_completed() -> List[Path]:
-    """The files :func:`replaced_when_complete` renamed into place since the last call (then forgotten)."""
+    """The files :func:`rename_into_place` renamed into place since the last call (then forgotten)."""
     files = list(_completed)
     _completed.clear()
     return files
@@ -48,6 +48,16 @@ def partial_path(path: Union[str, Path]) -> Path:
     return path.with_name(path.name + PARTIAL_SUFFIX)
 
 
+def rename_into_place(partial: Union[str, Path], path: Union[str, Path]) -> Path:
+    """Rename the complete file ``partial`` to ``path`` and note it (:func:`take_completed`), Ctrl-C held
+    back from the rename to the note: a complete file is never unmentioned."""
+    path = Path(path)
+    with _ctrl_c_held():
+        os.replace(partial, path)
+        _completed.append(path)
+    return path
+
+
 @contextlib.contextmanager
 def replaced_when_complete(path: Union[str, Path]) -> Iterator[Path]:
     """Yield the partial path to write; when the block succeeds, rename it over ``path``.
@@ -59,9 +69,7 @@ def replaced_when_complete(path: Union[str, Path]) -> Iterator[Path]:
     partial = partial_path(path)
     try:
         yield partial
-        with _ctrl_c_held():  # a Ctrl-C now lands after the note: a complete file is never unmentioned
-            os.replace(partial, path)
-            _completed.append(path)
+        rename_into_place(partial, path)
     except BaseException:
         with contextlib.suppress(OSError):
             partial.unlink()

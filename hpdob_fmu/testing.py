@@ -31,6 +31,7 @@ from .core.errors import SystemDefinitionError
 from .core.formatting import distinct, seconds
 from .core.fmu_variables import OBSERVER_ORDERS
 from .cosim.master import Master
+from .cosim.results import read_result as read_file
 from .cosim.ssd_writer import ssd_text
 from .cosim.system import model_description, read_ssd
 from .loop import configurations as cfg
@@ -131,14 +132,14 @@ reference = monolithic
 
 
 def read_result(result: Union[np.ndarray, str, Path]) -> np.ndarray:
-    """A result as a structured array: as given, or read from a CSV (FMPy's / the cross-check format)."""
+    """A result as a structured array: as given, or read from a result file (FMPy's CSV, which is also
+    the cross-check format, Parquet or MATLAB: :mod:`hpdob_fmu.cosim.result_formats`)."""
     if isinstance(result, np.ndarray):
         return result
-
     path = Path(result)
     if not path.is_file():
         raise SystemDefinitionError(f"recorded result {str(path)!r} does not exist")
-    return read_csv(str(path))
+    return read_file(path)
 
 
 def _common_columns(result: np.ndarray, expected: np.ndarray, columns: Optional[Sequence[str]]) -> List[str]:

@@ -7,7 +7,7 @@ loop with the same parameter values.
 
 import numpy as np
 
-from hpdob_fmu.cosim.results import write_csv
+from hpdob_fmu.cosim.results import write_result
 from hpdob_fmu.testing import assert_matches, assert_within_band
 
 MY_SERVO = {"plant.J": 0.2, "plant.b": 0.06, "controller.Jn": 0.9, "observer.Jn": 0.9}  # Jn/J = 4.5 as in the paper
@@ -27,7 +27,7 @@ def test_jacobi_schedule_within_a_tolerance_of_the_monolithic_loop(hpdob_cosim, 
 
 def test_cosimulation_stays_in_the_cross_check_band_of_a_recorded_result(hpdob_cosim, hpdob_monolithic, tmp_path):
     recorded = tmp_path / "recorded.csv"  # e.g. a result recorded from another tool, kept in the repository
-    write_csv(recorded, hpdob_monolithic("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP))
+    write_result(recorded, hpdob_monolithic("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP))
     assert_within_band(hpdob_cosim("hpdob2_g0.15", start_values=MY_SERVO, stop_time=STOP), recorded)
 
 

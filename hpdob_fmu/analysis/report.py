@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core.errors import ParameterError
 from ..core.observers import make_observer_params
-from ..core.parameters import DEFAULTS
+from ..core.parameters import DEFAULTS, check
 from .closed_loop import SCHEDULES, LoopSpec, closed_loop_matrix, fast_mode_radius, paper_configurations, spectral_radii
 from .plots import magnitude_figure, noise_figure, stability_map_figure
 from .stability import G_MAX, G_MIN, critical_ratio, radius_maps, stability_boundary
@@ -58,7 +58,8 @@ def _observer_specs(setup: AnalysisSetup) -> tuple[LoopSpec, ...]:
 
 
 def _plant_kwargs(setup: AnalysisSetup) -> dict:
-    return dict(J=setup.J, b=setup.b, bn=setup.bn, Ts=setup.Ts, Kp=setup.Kp, Kd=setup.Kd)
+    """The setup as keyword arguments, each checked against its bound (:data:`~hpdob_fmu.core.parameters.BOUNDS`)."""
+    return {name: check(name, value) for name, value in setup._asdict().items()}
 
 
 def _finite_or_none(x: float):
@@ -170,6 +171,7 @@ def write_report(dest: Path, setup: AnalysisSetup = AnalysisSetup(), resolution:
 
     ``log`` receives one line per stage (:func:`compute_report`'s, then the figures').
     """
+    _plant_kwargs(setup)  # a bad value refused before the folder is made or a stage is announced
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     report = compute_report(setup, resolution, log)

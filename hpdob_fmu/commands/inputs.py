@@ -164,10 +164,12 @@ def output_file(option: str, path: Path, suffixes: Iterable[str], inputs: Iterab
     return path
 
 
-def existing_folder(option: str, path: Optional[Path]) -> Optional[Path]:
-    """``path`` if it is None or an existing folder (a folder to read from, e.g. ``--fmu-dir``)."""
+def existing_folder(option: str, path: Optional[Path], hint: str = "") -> Optional[Path]:
+    """``path`` if it is None or an existing folder (a folder to read from, e.g. ``--fmu-dir``); ``hint``
+    follows the message when there is no such folder (how to make it)."""
     if path is not None and not Path(path).is_dir():
-        raise UsageError(f"{option} {path}: " + ("is a file, not a folder" if Path(path).exists() else "no such folder"))
+        raise UsageError(f"{option} {path}: " + ("is a file, not a folder" if Path(path).exists() else
+                                                  "no such folder" + (f"; {hint}" if hint else "")))
     return path
 
 

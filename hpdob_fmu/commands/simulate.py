@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shutil
 import sys
 from pathlib import Path
 
@@ -37,7 +38,8 @@ def register(subparsers) -> None:
                         "--start-values override them")
     parser.add_argument("--output-interval", type=inputs.positive, help="recording interval in s, a multiple of the step")
     parser.add_argument("--output-variables", nargs="+", metavar="COMPONENT.VARIABLE", help="outputs to record (default: all)")
-    parser.add_argument("--output-file", type=Path, help="result file, CSV (default: <system>_out.csv)")
+    parser.add_argument("--output-file", type=Path, help="result file: .csv (FMPy's CSV), .parquet or .mat (MATLAB), from the extension; the rows are "
+                        "written while the run goes on (default: <system>_out.csv)")
     parser.add_argument("--plot", type=Path, metavar="PNG",
                         help=f"also plot the recorded outputs to this file ({', '.join(inputs.PLOT_EXTENSIONS)})")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
@@ -76,6 +78,31 @@ def check_grid(system, stop_time, output_interval) -> None:
                          f"recorded: give a stop time of {whole:.12g} s or another interval")
 
 
+CSV_MIN_BYTES = 2
+"""The fewest bytes a value takes in the CSV: one digit and its separator."""
+
+
+def check_room(master, stop_time, output_interval, output: Path, plot: bool, n_columns: int) -> None:
+    """Refuse, before the run, a recording that cannot fit where its rows go: in memory with ``--plot`` or
+    a ``.mat`` file (both keep every row), on the output's disk for a CSV file (at least
+    :data:`CSV_MIN_BYTES` a value).  A Parquet file, compressed, has no such lower bound."""
+    from ..cosim.master import Timeline, check_fits_memory  # loaded when the command runs
+
+    timeline = Timeline.of(master.plan.system, stop_time, output_interval, None)
+    rows = timeline.n_steps // timeline.decimation + 1
+    suffix = output.suffix.lower()
+    if plot or suffix == ".mat":
+        check_fits_memory(rows, n_columns + 1, timeline.stop_time, output_interval)
+    elif suffix == ".csv" and not (output.exists() and not output.is_file()):  # a device or pipe has no disk
+        free = shutil.disk_usage(output.resolve().parent).free
+        needed = rows * (n_columns + 1) * CSV_MIN_BYTES
+        if needed > free:
+            raise UsageError(f"--output-file {output}: stop time = {timeline.stop_time!r} s with an output interval "
+                             f"of {output_interval or 'one step'} writes {rows:,} rows of {n_columns + 1} values, at "
+                             f"least {needed / 2**30:,.1f} GiB, more than the free space on its disk "
+                             f"({free / 2**30:,.1f} GiB): shorten the run or record less often (--output-interval)")
+
+
 def parameter_file_values(system, path: Path) -> dict:
     """``{"component.variable": value}`` that the ``.ssv`` at ``path`` sets on the components of ``system``."""
     from ..core.ssv import bind, read_ssv  # loaded when the command runs: `hpdob-fmu --help` stays fast
@@ -87,9 +114,13 @@ def parameter_file_values(system, path: Path) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read the system, co-simulate, write the CSV (the rows recorded so far on a failure or Ctrl-C)."""
-    from ..cosim.master import Master  # loaded when the command runs: `hpdob-fmu --help` stays fast
-    from ..cosim.results import RESULT_EXTENSIONS, write_csv
+    """Read the system, co-simulate, stream the rows to the result file (all of them, under a name
+    that says so, on a failure or Ctrl-C)."""
+    # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..cosim.master import Master
+    from ..cosim.recorder import column_units
+    from ..cosim.result_formats import EXTENSIONS
+    from ..cosim.results import ResultWriter
     from ..cosim.system import read_ssd
 
     inputs.input_file("system", args.system, (".ssd", ".ssp"))
@@ -98,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
     system = read_ssd(args.system, fmu_dir=args.fmu_dir)
     output = args.output_file or Path(f"{args.system.stem}_out.csv")
     run_inputs = [args.system] + [c.fmu for c in system.components] + list(args.parameters or ())
-    inputs.output_file("--output-file", output, RESULT_EXTENSIONS, run_inputs)  # before a run that may be long
+    inputs.output_file("--output-file", output, EXTENSIONS, run_inputs)  # before a run that may be long
     if args.plot is not None:
         inputs.output_file("--plot", args.plot, inputs.PLOT_EXTENSIONS, run_inputs + [output])
     check_grid(system, args.stop_time, args.output_interval)
@@ -108,29 +139,54 @@ def run(args: argparse.Namespace) -> int:
         start_values.update(parameter_file_values(system, path))
     start_values.update(overrides)  # --start-values override the files
     master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values)
+    columns = list(master.plan.output_names) if args.output_variables is None else list(args.output_variables)
+    check_room(master, args.stop_time, args.output_interval, output, args.plot is not None, len(columns))
+    writer = ResultWriter(output, ["time"] + columns, column_units(master.plan, columns))
+    kept_rows = []  # with --plot the rows are also kept in memory, for the figure
     try:
         result = master.run(stop_time=args.stop_time, output_interval=args.output_interval,
-                            record=args.output_variables, progress=args.progress)
+                            record=args.output_variables, progress=args.progress,
+                            sink=_Tee(writer, kept_rows) if args.plot else writer)
     except (CosimError, KeyboardInterrupt) as error:
-        partial = getattr(error, "result", None)
-        if partial is not None and len(partial):
-            interrupted = isinstance(error, KeyboardInterrupt)
-            kept = output.with_name(f"{output.stem}_{'interrupted' if interrupted else 'failed'}{output.suffix}")
-            what = f"{len(partial)} rows recorded before the {'interruption' if interrupted else 'failure'}"
-            try:
-                write_csv(kept, partial)
-                print(f"hpdob-fmu simulate: {what} are in {inputs.announced(kept)}", file=sys.stderr)
-            except OSError as write_error:  # report it, then the failure itself
-                print(f"hpdob-fmu simulate: the {what} could not be written: {write_error}", file=sys.stderr)
+        interrupted = isinstance(error, KeyboardInterrupt)
+        if not writer.rows:
+            writer.discard()
+            raise
+        kept = output.with_name(f"{output.stem}_{'interrupted' if interrupted else 'failed'}{output.suffix}")
+        what = f"{writer.rows} rows recorded before the {'interruption' if interrupted else 'failure'}"
+        try:
+            writer.close(kept=kept)
+            print(f"hpdob-fmu simulate: {what} are in {inputs.announced(kept)}", file=sys.stderr)
+        except OSError as write_error:  # report it, then the failure itself
+            print(f"hpdob-fmu simulate: the {what} could not be written: {write_error}", file=sys.stderr)
         raise
-    write_csv(output, result)
-    print(f"{len(result)} rows -> {output}")
+    except BaseException:
+        writer.discard()
+        raise
+    writer.close()
+    print(f"{writer.rows} rows -> {output}")
     if args.plot:
+        import numpy as np
+
         from ..cosim.system import system_units
         from ..plotting import plot_result  # matplotlib: only with --plot
 
         with replaced_when_complete(args.plot) as partial:  # never a half-written figure under its name
-            plot_result(result, partial, title=f"Co-simulation of {system.name} ({args.schedule} schedule)",
-                        units=system_units(system), file_format=args.plot.suffix.lstrip(".").lower())
+            plot_result(np.concatenate(kept_rows + [result]), partial,
+                        title=f"Co-simulation of {system.name} ({args.schedule} schedule)", units=system_units(system),
+                        file_format=args.plot.suffix.lstrip(".").lower())
         print(f"plot -> {args.plot}")
     return 0
+
+
+class _Tee:
+    """A sink that hands the rows to the writer and keeps them as structured arrays (for ``--plot``)."""
+
+    def __init__(self, writer, kept: list) -> None:
+        self.writer, self.kept = writer, kept
+
+    def append(self, times, values) -> None:
+        from ..cosim.recorder import structured
+
+        self.writer.append(times, values)
+        self.kept.append(structured(self.writer.columns[1:], times, values))

@@ -30,6 +30,9 @@ def register(subparsers) -> None:
                              "file) instead; the workers need only this package, the FMUs are sent to them "
                              "(needs the extra: pip install 'hpdob-fmu[dask]')")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: build into DIR/fmus)")
+    from ..fmus.flavours import FLAVOURS, add_option
+
+    add_option(parser, choices=FLAVOURS, what="flavour of the FMUs built into DIR/fmus when no --fmu-dir is given")
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                         help="progress bar (default: when stderr is a terminal)")
     parser.add_argument("--max-cells", type=inputs.count(1), default=None, metavar="N",
@@ -54,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         out = run_sweep(args.spec, args.dest, workers=args.workers, scheduler=args.scheduler, fmu_dir=args.fmu_dir,
                         progress=args.progress, log=lambda line: print(line, flush=True),
-                        max_cells=args.max_cells or MAX_CELLS, new_table=args.new_table)
+                        max_cells=args.max_cells or MAX_CELLS, new_table=args.new_table, flavour=args.flavour)
     except KeyboardInterrupt:  # every finished cell is a row of the table: say so
         csv_path = args.dest / table.CSV_NAME
         if csv_path.is_file():

@@ -21,9 +21,9 @@ from ..analysis.transfer import noise_tf, rms_gain
 from ..core.errors import SystemDefinitionError
 from ..core.fmu_variables import FMU_NAMES
 from ..core.parameters import DEFAULTS
-from ..cosim.results import write_csv
+from ..cosim.results import write_result
 from ..cosim.ssd_writer import write_models
-from ..fmus.pythonfmu import build_all
+from ..fmus import flavours
 from ..loop.configurations import BY_KEY
 from .figures import write_figures
 from .markdown import report_text
@@ -152,8 +152,14 @@ def make_paper(
     log: Callable[[str], None] = print,
     plane: bool = True,
     plane_workers: Optional[int] = None,
+    flavour: Optional[str] = None,
 ) -> PaperOutput:
     """Run the whole pipeline into ``dest`` (module docstring) and return what it wrote.
+
+    ``flavour``: of the FMUs to build when no ``fmu_dir`` is given (default:
+    :func:`hpdob_fmu.fmus.flavours.default`); the first line logged says which and why, and every
+    run's ``run`` entry in ``metrics.json`` records it (``null`` with the reference backend).  The numbers
+    do not depend on it: every flavour gives the same bits.
 
     ``plane``: also co-simulate the reference plane (:mod:`.plane`, native FMUs, ``dest/sweeps``)
     and add its figure and section (only with the ``fmu`` backend); ``plane_workers``: the sweep's
@@ -170,11 +176,17 @@ def make_paper(
     dest.mkdir(parents=True, exist_ok=True)
     files: List[Path] = []
     models_dir = None
+    used = None
     if backend == "fmu":
         if fmu_dir is None:
+            used, line = flavours.choose(flavour)
+            log(line)
             fmu_dir = dest / "fmus"
-            log(f"building the FMUs into {fmu_dir}")
-            files += build_all(fmu_dir)
+            log(f"building the {used} FMUs into {fmu_dir}")
+            files += flavours.build_here(used, fmu_dir)
+        else:
+            used = flavours.detect(Path(fmu_dir))
+            log(f"flavour: {used} (the FMUs in {fmu_dir})")
         models_dir = dest / "models"
         files += write_models(models_dir, fmu_dir)
     runs = run_all(models_dir, stop_time, backend=backend, progress=progress, log=log)
@@ -182,7 +194,7 @@ def make_paper(
     csv_dir.mkdir(exist_ok=True)
     log(f"writing {len(runs)} CSV files into {csv_dir}")
     for run in runs:
-        files.append(write_csv(csv_dir / f"{run.variant.name}.csv", run.result))
+        files.append(write_result(csv_dir / f"{run.variant.name}.csv", run.result))
     metrics, aligned, aligned_on = compute_metrics(runs, stop_time)
     check_samples = quadrature_samples(aligned["dob_g0.15"])
     quadrature = quadrature_check(aligned["dob_g0.15"], loop_config(BY_KEY["dob_g0.15"]).plant, check_samples)
@@ -201,6 +213,8 @@ def make_paper(
         files += [figure] if figure is not None else []
         plane_lines = plane_section(reference_plane, figure, dest)
     metrics_json = dest / "metrics.json"
+    for values in metrics.values():  # beside the backend of each run
+        values["run"]["flavour"] = used
     metrics_json.write_text(json.dumps(_clean(metrics), indent=2) + "\n")
     scenario = scenario_dict(stop_time)
     seconds = time.perf_counter() - started

@@ -68,15 +68,23 @@ runs it on them in fmpy (and libcosim or ecos with `--importer`). The FMI Compli
 """
 
 
-def write_bundle(fmu_dir: Path, dest: Path) -> List[Path]:
-    """Write the cross-check folders of the five FMUs in ``fmu_dir`` below ``dest``; the model folders."""
-    fmu_dir, dest = Path(fmu_dir), Path(dest)
+def check_fmus(fmu_dir: Path) -> str:
+    """The flavour of the five FMUs in ``fmu_dir``, each checked to be the model its file is named after
+    (a renamed FMU would go under the wrong model's folder)."""
+    fmu_dir = Path(fmu_dir)
     flavour = detect(fmu_dir)
-    for name in FMU_NAMES:  # before anything is written: a renamed FMU would go under the wrong model
+    for name in FMU_NAMES:
         model = model_description(fmu_dir / f"{name}.fmu").modelName
         if model != name:
             raise SystemDefinitionError(f"{fmu_dir / f'{name}.fmu'}: its model is {model!r}, not {name!r}: "
                                         "a renamed FMU cannot be bundled under another model's folder")
+    return flavour
+
+
+def write_bundle(fmu_dir: Path, dest: Path) -> List[Path]:
+    """Write the cross-check folders of the five FMUs in ``fmu_dir`` below ``dest``; the model folders."""
+    fmu_dir, dest = Path(fmu_dir), Path(dest)
+    flavour = check_fmus(fmu_dir)  # before anything is written
     written = []
     for name in FMU_NAMES:
         fmu = fmu_dir / f"{name}.fmu"

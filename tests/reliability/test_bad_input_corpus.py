@@ -118,8 +118,8 @@ def simulate_cases() -> List[Case]:
         Case(c, "off-grid-output-interval", (c, *SIM, "--stop-time", "0.01", "--output-interval", "0.00015"), FAILED,
              "output interval"),
         Case(c, "off-grid-stop-time", (c, *SIM, "--stop-time", "0.01005"), FAILED, "stop time"),
-        Case(c, "too-large", (c, *SIM, "--stop-time", "1e12"), FAILED, "memory"),
-        Case(c, "too-large", (c, *SIM, "--stop-time", "1e9"), FAILED, "memory"),
+        Case(c, "too-large", (c, *SIM, "--stop-time", "1e12"), FAILED, "free space on its disk"),  # CSV: streamed
+        Case(c, "too-large", (c, *SIM, "--stop-time", "1e9", "--plot", "{w}/p.png"), FAILED, "memory"),  # rows kept
     ]
     for kind, path, culprit in (
         ("system-missing", "{w}/none.ssd", "no such file"), ("system-is-a-folder", "{w}/folder.ssd", "is a folder"),
@@ -217,7 +217,8 @@ def build_cases() -> List[Case]:
         Case(c, "unknown-name", (c, "--dest", "{w}/built", "NoSuch"), FAILED, "NoSuch"),
         Case(c, "unknown-choice", (c, "--dest", "{w}/built", "--fmi-version", "4"), USAGE, "--fmi-version"),
         Case(c, "not-an-integer", (c, "--dest", "{w}/built", "--fmi-version", "two"), USAGE, "--fmi-version"),
-        Case(c, "native-option-alone", (c, "--dest", "{w}/built", "--cc", "gcc"), FAILED, "--native"),
+        Case(c, "native-option-alone", (c, "--dest", "{w}/built", "--flavour", "pythonfmu", "--cc", "gcc"), FAILED,
+             "--cc"),  # the default flavour is native with a C compiler: --cc alone is not wrong
         Case(c, "native-option-alone", (c, "--dest", "{w}/built", "--clocked"), FAILED, "--native"),
     ]
 
