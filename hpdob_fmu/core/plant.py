@@ -51,7 +51,6 @@ import random
 from typing import NamedTuple
 
 from .errors import NonFiniteError, ParameterError, StepError
-from .formatting import seconds, value
 from .parameters import DEFAULTS, SMALLEST, check
 
 STEP_TIME_TOLERANCE = 1e-9
@@ -327,8 +326,8 @@ def advance(
         q1 = qd1 = math.nan
     if not (math.isfinite(q1) and math.isfinite(qd1)):
         raise NonFiniteError(
-            f"plant state (q, qd) = ({value(q1)}, {value(qd1)}) at t = {seconds(t0 + h)} is not finite; it started "
-            f"at ({value(q)}, {value(qd)}) with u = {value(u)}, tau_in = {value(tau_in)}, h = {seconds(h)} "
+            f"plant state (q, qd) = ({q1!r}, {qd1!r}) at t = {t0 + h!r} is not finite; it started "
+            f"at ({q!r}, {qd!r}) with u = {u!r}, tau_in = {tau_in!r}, h = {h!r} "
             "(expected finite inputs and a step the integrator can resolve)"
         )
     return q1, qd1

@@ -44,14 +44,6 @@ def c_double(x: float) -> str:
     return repr(float(x))
 
 
-def bound_message(v: fmu_variables.Variable) -> str:
-    """The tail of :func:`~hpdob_fmu.core.fmu_variables.check_parameter`'s message for ``v``."""
-    bound = fmu_variables.bound_text(v)
-    if not bound:
-        return ""
-    return f"must satisfy {bound}" if v.low is not None and v.high is not None else f"must be {bound}"
-
-
 def timing_constants(timing: Optional[ModuleType] = None) -> Dict[str, float]:
     """The tolerances of :data:`TIMING_CONSTANTS` by name, from ``timing`` (default: the FMU
     runtime's ``fmu_src/timing.py``, imported)."""
@@ -90,7 +82,7 @@ def variables_header(declaration: fmu_variables.FmuDeclaration, token: str, cloc
             f"    {{{c_string(v.name)}, {vr}, {_C_TYPES[v.type]}, {_C_CAUSALITIES[v.causality]}, "
             f"{c_double(v.start)}, {int(v.low is not None)}, {int(v.high is not None)}, {int(v.low_open)}, "
             f"{int(v.high_open)}, {c_double(v.low or 0.0)}, {c_double(v.high or 0.0)}, "
-            f"{c_string(bound_message(v))}}},"
+            f"{c_string(fmu_variables.bound_requirement(v))}}},"
         )
     macros = [f"#define HPDOB_VR_{v.name} {vr}u" for vr, v in enumerate(declaration.variables)]
     ts = [vr for vr, v in enumerate(declaration.variables) if v.name == "Ts"]

@@ -162,10 +162,7 @@ def build_native(dest: Path, names: Optional[Iterable[str]] = None, fmi_version:
     (:data:`.model_description.CLOCKED_FMUS`), the ServoPlant unclocked as always.  Returns the FMU
     paths in the order of ``names``.
     """
-    names = fmu_variables.FMU_NAMES if names is None else tuple(names)
-    unknown = [n for n in names if n not in fmu_variables.FMUS]
-    if unknown:
-        raise UsageError(f"unknown FMU name(s) {unknown}; expected some of {list(fmu_variables.FMU_NAMES)}")
+    names = fmu_variables.fmu_names(names)
     if fmi_version not in FMI_VERSIONS:
         raise UsageError(f"--fmi-version must be one of {FMI_VERSIONS}, not {fmi_version!r}")
     if clocked and fmi_version != 3:

@@ -74,11 +74,13 @@ def test_host_runs_a_clocked_fmu_tick_by_tick_to_the_bits_of_the_fmi2_fmu(name, 
 def test_native_binary_needs_no_python(name, fmi_version, unpacked_native):
     """No NEEDED libpython and no undefined Python symbol: nothing but libc/libm comes with the FMU."""
     folder = unpacked_native(name, fmi_version)
-    (binary,) = (folder / "binaries").glob("*linux*/*.so")
-    elf = lief.parse(str(binary))
-    assert not [lib for lib in elf.libraries if "python" in lib.lower()], elf.libraries
-    python_symbols = [s.name for s in elf.imported_symbols if s.name.startswith(("Py", "_Py"))]
-    assert python_symbols == []
+    binaries = sorted((folder / "binaries").glob("*linux*/*.so"))  # x86_64, and aarch64 where zig builds it
+    assert binaries
+    for binary in binaries:
+        elf = lief.parse(str(binary))
+        assert not [lib for lib in elf.libraries if "python" in lib.lower()], (binary, elf.libraries)
+        python_symbols = [s.name for s in elf.imported_symbols if s.name.startswith(("Py", "_Py"))]
+        assert python_symbols == [], binary
 
 
 def test_host_itself_needs_no_python(c_host):
