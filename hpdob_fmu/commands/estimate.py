@@ -96,18 +96,7 @@ def register(subparsers) -> None:
                         "every g_p with every g_o")
     parser.add_argument("--tau-hat-start", type=inputs.finite, default=DEFAULTS["tau_hat_start"],
                         help="tau_hat(0) [N.m] (default: %(default)s)")
-    for key, meaning in (("time", "time [s]"), ("q", "position [rad]"), ("qd", "velocity [rad/s]"),
-                         ("u", "torque [N.m]")):
-        parser.add_argument(f"--{key}", dest=f"column_{key}", metavar="COLUMN",
-                            help=f"column of the {meaning}: name, 0-based index or VARIABLE:INDEX (default: {key})")
-    parser.add_argument("--columns", nargs="+", default=[], metavar="KEY=NAME",
-                        help="the columns as a list, KEY one of time, q, qd, u (--time etc. take precedence)")
-    parser.add_argument("--scale", nargs="+", default=[], metavar="KEY=FACTOR",
-                        help="unit factors applied as read, e.g. q=<rad per count> u=<torque constant> (default: 1)")
-    parser.add_argument("--qd-from-q", action="store_true",
-                        help="no velocity column: qd(k) = (q(k) - q(k-1))/Ts (backward difference)")
-    parser.add_argument("--u-is-applied", action="store_true",
-                        help="the u column is the torque applied over the step ending at its row (no shift)")
+    inputs.add_log_columns(parser)
     parser.add_argument("--time-tolerance", type=inputs.finite, default=TIME_TOLERANCE,
                         help="allowed time deviation from t_0 + k Ts, relative to Ts (default: %(default)g)")
     parser.add_argument("--output-file", type=Path,

@@ -48,17 +48,7 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("logs", type=Path, nargs="+", metavar="LOG", help="recorded logs: .csv, .mat or .parquet")
-    for key, meaning in (("time", "time [s]"), ("q", "position [rad]"), ("qd", "velocity [rad/s]"),
-                         ("u", "torque [N.m]")):
-        parser.add_argument(f"--{key}", dest=f"column_{key}", metavar="COLUMN",
-                            help=f"column of the {meaning}: name, 0-based index or VARIABLE:INDEX (default: {key})")
-    parser.add_argument("--columns", nargs="+", default=[], metavar="KEY=NAME",
-                        help="the columns as a list, KEY one of time, q, qd, u")
-    parser.add_argument("--scale", nargs="+", default=[], metavar="KEY=FACTOR",
-                        help="unit factors applied as read (default: 1)")
-    parser.add_argument("--qd-from-q", action="store_true", help="no velocity column: backward difference of q")
-    parser.add_argument("--u-is-applied", action="store_true",
-                        help="the u column is the torque applied over the step ending at its row")
+    inputs.add_log_columns(parser)
     parser.add_argument("--Ts", type=positive, help="sampling period [s] (default: the logs' sample time)")
     parser.add_argument("--time-tolerance", type=positive, default=TIME_TOLERANCE,
                         help="allowed time deviation from t_0 + k Ts, relative to Ts (default: %(default)g)")

@@ -117,6 +117,23 @@ def count(low: int, high: Optional[int] = None) -> Callable[[str], int]:
 
 # -- files ------------------------------------------------------------------------------------------
 
+def add_log_columns(parser) -> None:
+    """The options that map a recorded log's columns (``estimate``, ``identify``): which column holds
+    time, ``q``, ``qd`` and ``u``, unit factors, a velocity from ``q``, and whether ``u`` is shifted."""
+    for key, meaning in (("time", "time [s]"), ("q", "position [rad]"), ("qd", "velocity [rad/s]"),
+                         ("u", "torque [N.m]")):
+        parser.add_argument(f"--{key}", dest=f"column_{key}", metavar="COLUMN",
+                            help=f"column of the {meaning}: name, 0-based index or VARIABLE:INDEX (default: {key})")
+    parser.add_argument("--columns", nargs="+", default=[], metavar="KEY=NAME",
+                        help="the columns as a list, KEY one of time, q, qd, u (--time etc. take precedence)")
+    parser.add_argument("--scale", nargs="+", default=[], metavar="KEY=FACTOR",
+                        help="unit factors applied as read, e.g. q=<rad per count> u=<torque constant> (default: 1)")
+    parser.add_argument("--qd-from-q", action="store_true",
+                        help="no velocity column: qd(k) = (q(k) - q(k-1))/Ts (backward difference)")
+    parser.add_argument("--u-is-applied", action="store_true",
+                        help="the u column is the torque applied over the step ending at its row (no shift)")
+
+
 ZIP_MEMBERS = {".fmu": ("modelDescription.xml", "an FMU"), ".ssp": ("SystemStructure.ssd", "an SSP package")}
 """What a zip of each kind must hold, and what the kind is called in messages."""
 PLOT_EXTENSIONS = (".png", ".pdf", ".svg", ".jpg", ".jpeg", ".eps", ".ps", ".tif", ".tiff", ".webp")
