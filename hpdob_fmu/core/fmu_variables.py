@@ -41,6 +41,7 @@ UNITS: Dict[str, Dict[str, int]] = {
     # unit name -> SI base-unit exponents (FMI 2.0 UnitDefinitions/Unit/BaseUnit)
     "rad": {"rad": 1},
     "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2},
     "kg.m2": {"kg": 1, "m": 2},
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
@@ -55,7 +56,7 @@ class Variable(NamedTuple):
     """One FMI scalar variable; ``low``/``high`` bound parameters (strict when ``*_open``)."""
 
     name: str
-    causality: str  # "parameter" | "input" | "output"
+    causality: str  # "parameter" | "input" | "output" | "local" (native Model Exchange only)
     variability: str  # "fixed" | "continuous" | "discrete"
     type: str  # "Real" | "Integer" | "Boolean"
     start: Value  # parameters and inputs: the FMI start value; outputs: the value before init
@@ -66,6 +67,7 @@ class Variable(NamedTuple):
     low_open: bool = False
     high_open: bool = False
     initial_dependencies: Tuple[str, ...] = ()  # outputs: the knowns their initial value depends on
+    derivative: Optional[str] = None  # a state derivative (causality "local"): the name of its state
 
 
 class FmuDeclaration(NamedTuple):
@@ -78,6 +80,10 @@ class FmuDeclaration(NamedTuple):
     equations: str  # plain-text equations for documentation/index.html
     stop_time: float  # DefaultExperiment
     step_size: float
+    model_exchange: Tuple[Variable, ...] = ()
+    """Variables only the native FMUs have, for their Model Exchange interface, after the declared
+    ones (value references go on from there): a continuous FMU's state derivatives and the
+    parameters its time events need.  The PythonFMU flavour (Co-Simulation only) has none."""
 
 
 def parameter(name: str, start: Value, unit: str, description: str, low=None, high=None,
@@ -196,13 +202,12 @@ _SERVO = FmuDeclaration(
         declared("seed", "", "Seed of the velocity-noise generator"),
         real_input("u", "N.m", "Motor torque, held over the communication step"),
         real_input("tau_in", "N.m", "Extra external load (part of tau_d), held over the step"),
-        real_output("q", "rad", "Measured position at the communication point", ("q0", "encoder_counts"),
-                    "continuous"),
+        real_output("q", "rad", "Measured position at the communication point", ("q0", "encoder_counts")),
         real_output("qd", "rad/s", "Measured velocity at the communication point",
-                    ("qd0", "velocity_noise", "seed"), "continuous"),
+                    ("qd0", "velocity_noise", "seed")),
         real_output("u_applied", "N.m", "Torque applied over the last step (0 before the first step)", ()),
         real_output("tau_d", "N.m", "True external disturbance at the communication point (includes tau_in)",
-                    _DISTURBANCE_DEPENDENCIES, "continuous"),
+                    _DISTURBANCE_DEPENDENCIES),
         real_output("q_true", "rad", "True position at the communication point (no sensor model)", ("q0",),
                     "continuous"),
         real_output("qd_true", "rad/s", "True velocity at the communication point (no sensor model)", ("qd0",),
@@ -222,6 +227,14 @@ Outputs at the communication point t: q_m, qd_m, u_applied = u held over the las
              q_true, qd_true (the true state, for analysis when the sensor model is on).""",
     _PLANT_STOP,
     _PLANT_STEP,
+    (
+        declared("sensor_period", "s", "Model Exchange: period of the sensor's samples, time events at t_start + j "
+                 "sensor_period (Co-Simulation samples at every communication point)"),
+        Variable("der(q_true)", "local", "continuous", "Real", 0.0, "rad/s", "Model Exchange: derivative of q_true",
+                 derivative="q_true"),
+        Variable("der(qd_true)", "local", "continuous", "Real", 0.0, "rad/s2",
+                 "Model Exchange: derivative of qd_true, (u - tau_d - b qd_true) / J", derivative="qd_true"),
+    ),
 )
 
 _REFERENCE_DESCRIPTIONS = {
@@ -272,11 +285,15 @@ def with_start_values(declaration: FmuDeclaration, starts: Dict[str, Value]) -> 
     """
     if not starts:
         return declaration
-    unknown = sorted(set(starts) - {v.name for v in declaration.variables if v.causality == "parameter"})
+    unknown = sorted(set(starts) - {v.name for v in native_variables(declaration) if v.causality == "parameter"})
     if unknown:
         raise KeyError(f"{declaration.name} has no parameter {', '.join(unknown)}")
-    variables = tuple(v._replace(start=starts[v.name]) if v.name in starts else v for v in declaration.variables)
-    changed = declaration._replace(variables=variables)
+
+    def started(variables: Tuple[Variable, ...]) -> Tuple[Variable, ...]:
+        return tuple(v._replace(start=starts[v.name]) if v.name in starts else v for v in variables)
+
+    changed = declaration._replace(variables=started(declaration.variables),
+                                   model_exchange=started(declaration.model_exchange))
     if declaration.fixed_step and "Ts" in starts:
         ts = float(starts["Ts"])
         changed = changed._replace(step_size=ts, stop_time=DEFAULT_SAMPLES * ts)
@@ -310,9 +327,16 @@ def fmu_names(names: Optional[Iterable[str]] = None) -> Tuple[str, ...]:
 OBSERVER_ORDERS: Dict[str, int] = {"ConventionalDOb": 0, "HPDOb1": 1, "HPDOb2": 2}
 
 
+def native_variables(declaration: FmuDeclaration) -> Tuple[Variable, ...]:
+    """The variables of ``declaration``'s native FMUs, in value-reference order: the declared ones,
+    then the Model Exchange ones (:attr:`FmuDeclaration.model_exchange`)."""
+    return declaration.variables + declaration.model_exchange
+
+
 def variable(fmu: str, name: str) -> Variable:
-    """The declaration of variable ``name`` of FMU ``fmu`` (KeyError if there is none)."""
-    for v in FMUS[fmu].variables:
+    """The declaration of variable ``name`` of FMU ``fmu``, a native-only one included (KeyError if
+    there is none)."""
+    for v in native_variables(FMUS[fmu]):
         if v.name == name:
             return v
     raise KeyError(f"{fmu} has no variable {name!r}")

@@ -69,6 +69,8 @@ DEFAULTS: Dict[str, Value] = {
     "periodic_amplitude": 0.0, "periodic_frequency": 1.0, "periodic_phase": 0.0,
     "step_load": 0.0, "step_time": 0.0,
     "encoder_counts": 0, "velocity_noise": 0.0, "seed": 0,
+    # ServoPlant under Model Exchange: the period of the sensor's time events
+    "sensor_period": 1e-4,
     # PDController: disturbance feedback and reference trajectory
     "use_dob": True,
     "q_set": 1.0, "t_track": 2.0, "track_amplitude": 0.5, "track_frequency": 0.5, "blend_time": 1.0,
@@ -82,6 +84,7 @@ BOUNDS: Dict[str, Bound] = {
     "n_substeps": Bound(1, N_SUBSTEPS_MAX),
     "coulomb": NONNEGATIVE, "coulomb_velocity": POSITIVE, "periodic_frequency": NONNEGATIVE,
     "encoder_counts": Bound(0), "velocity_noise": NONNEGATIVE, "seed": Bound(0),
+    "sensor_period": POSITIVE,
     "t_track": NONNEGATIVE, "track_frequency": NONNEGATIVE, "blend_time": POSITIVE,
 }
 """Bound of every bounded FMU parameter; the others need only be finite (Real) or integral."""

@@ -1,7 +1,9 @@
-/* The FMI 2.0 Co-Simulation layer of every hpdob-fmu native FMU, over the instance core.
+/* The FMI 2.0 layer of every hpdob-fmu native FMU, Co-Simulation and Model Exchange, over the
+ * instance core (Model Exchange: hpdob_model_exchange.c).
  *
- * Every function first checks the instance and the state machine (the table `allowed` below, from
- * the FMI 2.0 standard's table of allowed calls for Co-Simulation, section 4.2.4), then its
+ * Every function first checks the instance and the state machine (the tables `allowed` and
+ * `allowed_me` below, from the FMI 2.0 standard's tables of allowed calls for Co-Simulation,
+ * section 4.2.4, and Model Exchange, section 3.2.3), then its
  * arguments; a violation is logged (category logStatusError) and returns fmi2Error, after which the
  * instance is in the standard's `error` state: only fmi2Reset, fmi2FreeInstance, fmi2SetFMUstate
  * (with a state saved before), the getters (the values of the last good step, for diagnostics),
@@ -32,6 +34,11 @@
 #define READABLE (HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE | HPDOB_TERMINATED | HPDOB_ERROR)
 #define WRITABLE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_STEP_COMPLETE)
 #define NEVER 0
+/* Model Exchange */
+#define ME_RUNNING (HPDOB_EVENT_MODE | HPDOB_CONTINUOUS_TIME_MODE)
+#define ME_ANY (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | ME_RUNNING | HPDOB_TERMINATED | HPDOB_ERROR)
+#define ME_NOT_IN_ERROR (ME_ANY & ~HPDOB_ERROR)
+#define ME_READABLE (HPDOB_INITIALIZATION_MODE | ME_RUNNING | HPDOB_TERMINATED | HPDOB_ERROR)
 
 typedef enum {
     F_SetDebugLogging, F_FreeInstance, F_SetupExperiment, F_EnterInitializationMode, F_ExitInitializationMode,
@@ -39,7 +46,9 @@ typedef enum {
     F_SetBoolean, F_SetString, F_GetFMUstate, F_SetFMUstate, F_FreeFMUstate, F_SerializedFMUstateSize,
     F_SerializeFMUstate, F_DeSerializeFMUstate, F_GetDirectionalDerivative, F_SetRealInputDerivatives,
     F_GetRealOutputDerivatives, F_DoStep, F_CancelStep, F_GetStatus, F_GetRealStatus, F_GetIntegerStatus,
-    F_GetBooleanStatus, F_GetStringStatus, N_FUNCTIONS
+    F_GetBooleanStatus, F_GetStringStatus, F_EnterEventMode, F_NewDiscreteStates, F_EnterContinuousTimeMode,
+    F_CompletedIntegratorStep, F_SetTime, F_SetContinuousStates, F_GetDerivatives, F_GetEventIndicators,
+    F_GetContinuousStates, F_GetNominalsOfContinuousStates, N_FUNCTIONS
 } Function;
 
 /* State x function -> allowed (FMI 2.0, Co-Simulation). */
@@ -77,9 +86,49 @@ static const int allowed[N_FUNCTIONS] = {
     [F_GetStringStatus] = HPDOB_STEP_COMPLETE | HPDOB_TERMINATED | HPDOB_ERROR,
 };
 
+/* State x function -> allowed (FMI 2.0, Model Exchange, section 3.2.3; the getters also in error, for
+ * diagnostics, and the FMU-state functions as under Co-Simulation). */
+static const int allowed_me[N_FUNCTIONS] = {
+    [F_SetDebugLogging] = ME_ANY,
+    [F_FreeInstance] = ME_ANY,
+    [F_SetupExperiment] = HPDOB_INSTANTIATED,
+    [F_EnterInitializationMode] = HPDOB_INSTANTIATED,
+    [F_ExitInitializationMode] = HPDOB_INITIALIZATION_MODE,
+    [F_Terminate] = ME_RUNNING,
+    [F_Reset] = ME_ANY,
+    [F_GetReal] = ME_READABLE,
+    [F_GetInteger] = ME_READABLE,
+    [F_GetBoolean] = ME_READABLE,
+    [F_GetString] = ME_READABLE,
+    [F_SetReal] = HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | ME_RUNNING, /* inputs in both modes: core */
+    [F_SetInteger] = HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE,
+    [F_SetBoolean] = HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE,
+    [F_SetString] = HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE,
+    [F_GetFMUstate] = ME_NOT_IN_ERROR,
+    [F_SetFMUstate] = ME_ANY,
+    [F_FreeFMUstate] = ME_ANY,
+    [F_SerializedFMUstateSize] = ME_ANY,
+    [F_SerializeFMUstate] = ME_ANY,
+    [F_DeSerializeFMUstate] = ME_ANY,
+    [F_GetDirectionalDerivative] = ME_READABLE,  /* allowed, but not provided: fmi2Error */
+    [F_EnterEventMode] = ME_RUNNING,
+    [F_NewDiscreteStates] = HPDOB_EVENT_MODE,
+    [F_EnterContinuousTimeMode] = HPDOB_EVENT_MODE,
+    [F_CompletedIntegratorStep] = HPDOB_CONTINUOUS_TIME_MODE,
+    [F_SetTime] = ME_RUNNING,
+    [F_SetContinuousStates] = HPDOB_CONTINUOUS_TIME_MODE,
+    [F_GetDerivatives] = ME_RUNNING | HPDOB_TERMINATED | HPDOB_ERROR,
+    [F_GetEventIndicators] = HPDOB_INITIALIZATION_MODE | ME_RUNNING | HPDOB_TERMINATED | HPDOB_ERROR,
+    [F_GetContinuousStates] = HPDOB_INITIALIZATION_MODE | ME_RUNNING | HPDOB_TERMINATED | HPDOB_ERROR,
+    [F_GetNominalsOfContinuousStates] = ME_ANY & ~HPDOB_INITIALIZATION_MODE,
+    /* the Co-Simulation functions (doStep, its statuses, input and output derivatives): never */
+};
+
 static const char *state_name(int state) {
     switch (state) {
     case HPDOB_INSTANTIATED: return "instantiated";
+    case HPDOB_EVENT_MODE: return "eventMode";
+    case HPDOB_CONTINUOUS_TIME_MODE: return "continuousTimeMode";
     case HPDOB_INITIALIZATION_MODE: return "initializationMode";
     case HPDOB_STEP_COMPLETE: return "stepComplete";
     case HPDOB_TERMINATED: return "terminated";
@@ -89,7 +138,7 @@ static const char *state_name(int state) {
 
 static void allowed_states(int mask, char *text, size_t size) {
     static const int states[] = {HPDOB_INSTANTIATED, HPDOB_INITIALIZATION_MODE, HPDOB_STEP_COMPLETE,
-                                 HPDOB_TERMINATED, HPDOB_ERROR};
+                                 HPDOB_EVENT_MODE, HPDOB_CONTINUOUS_TIME_MODE, HPDOB_TERMINATED, HPDOB_ERROR};
     size_t i;
     text[0] = '\0';
     for (i = 0; i < sizeof states / sizeof states[0]; i++)
@@ -109,13 +158,23 @@ static void log_to_importer(HpdobInstance *instance, HpdobLogLevel level, const 
 /* The instance if `name` may be called now; otherwise NULL (logged, and the instance enters error). */
 static HpdobInstance *enter(fmi2Component c, Function f, const char *name) {
     HpdobInstance *instance = (HpdobInstance *)c;
-    char states[128];
+    char states[160];
+    int mask;
     if (!instance) return NULL;
-    if (!(allowed[f] & instance->progress.state)) {
-        allowed_states(allowed[f], states, sizeof states);
-        hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is not allowed in state %s (FMI 2.0 Co-Simulation state "
+    mask = instance->model_exchange ? allowed_me[f] : allowed[f];
+    if (mask == 0 && instance->model_exchange) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is a Co-Simulation function; this instance is Model "
+                  "Exchange (fmi2Instantiate with fmi2ModelExchange)", instance->model->name, instance->instance_name,
+                  name);
+        instance->progress.state = HPDOB_ERROR;
+        return NULL;
+    }
+    if (!(mask & instance->progress.state)) {
+        allowed_states(mask, states, sizeof states);
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is not allowed in state %s (FMI 2.0 %s state "
                   "machine: only in %s)", instance->model->name, instance->instance_name, name,
-                  state_name(instance->progress.state), states);
+                  state_name(instance->progress.state), instance->model_exchange ? "Model Exchange" : "Co-Simulation",
+                  states);
         instance->progress.state = HPDOB_ERROR;
         return NULL;
     }
@@ -157,7 +216,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     (void)visible;
     if (!functions || !functions->logger) return NULL;  /* nobody to tell */
     if (!instanceName || !instanceName[0]) problem = "instanceName must be a non-empty string";
-    else if (fmuType != fmi2CoSimulation) problem = "fmuType must be fmi2CoSimulation (no Model Exchange)";
+    else if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange)
+        problem = "fmuType must be fmi2ModelExchange or fmi2CoSimulation";
     else if (!fmuGUID || strcmp(fmuGUID, hpdob_model.token) != 0) problem = "fmuGUID does not match this binary";
     if (problem) {
         functions->logger(functions->componentEnvironment, instanceName ? instanceName : "", fmi2Error,
@@ -171,6 +231,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                           "%s: fmi2Instantiate: out of memory", hpdob_model.name);
         return NULL;
     }
+    instance->model_exchange = fmuType == fmi2ModelExchange;
+    instance->progress.model_exchange = instance->model_exchange;
     instance->log_message = log_to_importer;
     instance->environment = functions->componentEnvironment;
     instance->callback = (void (*)(void))functions->logger;
@@ -200,6 +262,8 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     ENTER(ExitInitializationMode);
     if (hpdob_exit_initialization(instance, "fmi2ExitInitializationMode")) return fail(instance);
+    if (instance->model_exchange)  /* Event Mode at the start time: the initial event */
+        return hpdob_me_exit_initialization(instance, "fmi2ExitInitializationMode") ? fail(instance) : fmi2OK;
     instance->progress.state = HPDOB_STEP_COMPLETE;
     return fmi2OK;
 }
@@ -218,11 +282,27 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* ---- variables ----------------------------------------------------------------------------------- */
 
+/* Model Exchange, Event Mode with a sample due: a get of an output takes it first (once per input set). */
+static int take_active_tick(HpdobInstance *instance, const char *name, const fmi2ValueReference vr[], size_t nvr) {
+    size_t i;
+    if (!instance->progress.tick_active || instance->progress.tick_computed) return 0;
+    for (i = 0; i < nvr; i++) {
+        const HpdobVariable *v = hpdob_variable(instance, vr[i]);
+        if (v && v->causality == HPDOB_OUTPUT) return hpdob_tick_compute(instance, name);
+    }
+    return 0;
+}
+
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     size_t i;
+    const double *current;
     ENTER(GetReal);
-    if (hpdob_check_access(instance, "fmi2GetReal", HPDOB_REAL, vr, nvr, value, 0)) return fail(instance);
-    for (i = 0; i < nvr; i++) value[i] = instance->values[vr[i]];
+    if (hpdob_check_access(instance, "fmi2GetReal", HPDOB_REAL, vr, nvr, value, 0) ||
+        take_active_tick(instance, "fmi2GetReal", vr, nvr) ||
+        hpdob_me_refresh_derivatives(instance, "fmi2GetReal", vr, nvr))
+        return fail(instance);
+    current = hpdob_visible_values(instance);
+    for (i = 0; i < nvr; i++) value[i] = current[vr[i]];
     return fmi2OK;
 }
 
@@ -265,6 +345,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     ENTER(SetReal);
     if (hpdob_check_access(instance, "fmi2SetReal", HPDOB_REAL, vr, nvr, value, 1)) return fail(instance);
     for (i = 0; i < nvr; i++) instance->values[vr[i]] = value[i];
+    if (nvr > 0) instance->progress.tick_computed = 0;  /* an active sample is taken again with these inputs */
     return fmi2OK;
 }
 
@@ -406,38 +487,96 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     return no_status(instance, "fmi2GetStringStatus", (int)s);
 }
 
-/* ---- Model Exchange: not provided; exported so that every function of the standard exists ------------ */
+/* ---- Model Exchange (hpdob_model_exchange.c) ------------------------------------------------------- */
 
-static fmi2Status model_exchange(fmi2Component c, const char *name) {
-    HpdobInstance *instance = (HpdobInstance *)c;
-    if (!instance) return fmi2Error;
-    hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s is a Co-Simulation FMU; Model Exchange is not provided", name,
-              instance->model->name);
-    return fail(instance);
+/* A Model Exchange function: refused by a Co-Simulation instance, else checked as every function. */
+#define ME_ENTER(F)                                                                                            \
+    HpdobInstance *instance = (HpdobInstance *)c;                                                             \
+    if (instance && !instance->model_exchange)                                                                 \
+        return not_provided(instance, "fmi2" #F, "a Model Exchange function; this instance is Co-Simulation "   \
+                            "(fmi2Instantiate with fmi2CoSimulation)");                                       \
+    instance = enter(c, F_##F, "fmi2" #F);                                                                    \
+    if (!instance) return fmi2Error
+
+fmi2Status fmi2EnterEventMode(fmi2Component c) {
+    ME_ENTER(EnterEventMode);
+    return hpdob_me_enter_event_mode(instance, "fmi2EnterEventMode") ? fail(instance) : fmi2OK;
 }
 
-#define MODEL_EXCHANGE(F) (void)F; return model_exchange(c, __func__)
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo) {
+    int defined;
+    double next;
+    ME_ENTER(NewDiscreteStates);
+    if (!eventInfo) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2NewDiscreteStates: fmi2eventInfo must not be NULL");
+        return fail(instance);
+    }
+    if (hpdob_me_update(instance, "fmi2NewDiscreteStates", &defined, &next)) return fail(instance);
+    eventInfo->newDiscreteStatesNeeded = fmi2False;  /* one pass: the events of an instant need no iteration */
+    eventInfo->terminateSimulation = fmi2False;
+    eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
+    eventInfo->valuesOfContinuousStatesChanged = fmi2False;
+    eventInfo->nextEventTimeDefined = defined ? fmi2True : fmi2False;
+    eventInfo->nextEventTime = next;
+    return fmi2OK;
+}
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) { MODEL_EXCHANGE(0); }
-fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *fmi2eventInfo) { MODEL_EXCHANGE(fmi2eventInfo); }
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { MODEL_EXCHANGE(0); }
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) {
+    ME_ENTER(EnterContinuousTimeMode);
+    return hpdob_me_enter_continuous_time_mode(instance, "fmi2EnterContinuousTimeMode") ? fail(instance) : fmi2OK;
+}
+
 fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint, (void)enterEventMode;
-    MODEL_EXCHANGE(terminateSimulation);
+    ME_ENTER(CompletedIntegratorStep);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!enterEventMode || !terminateSimulation) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi2CompletedIntegratorStep: enterEventMode and terminateSimulation "
+                  "must not be NULL");
+        return fail(instance);
+    }
+    *enterEventMode = fmi2False;  /* time events only, announced by nextEventTime */
+    *terminateSimulation = fmi2False;
+    return fmi2OK;
 }
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) { MODEL_EXCHANGE(time); }
-fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) { (void)x; MODEL_EXCHANGE(nx); }
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+    ME_ENTER(SetTime);
+    return hpdob_me_set_time(instance, "fmi2SetTime", time) ? fail(instance) : fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
+    ME_ENTER(SetContinuousStates);
+    return hpdob_me_set_states(instance, "fmi2SetContinuousStates", x, nx) ? fail(instance) : fmi2OK;
+}
+
 fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx) {
-    (void)derivatives;
-    MODEL_EXCHANGE(nx);
+    ME_ENTER(GetDerivatives);
+    return hpdob_me_get_derivatives(instance, "fmi2GetDerivatives", derivatives, nx) ? fail(instance) : fmi2OK;
 }
+
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
-    (void)eventIndicators;
-    MODEL_EXCHANGE(ni);
+    ME_ENTER(GetEventIndicators);
+    return hpdob_me_check_states(instance, "fmi2GetEventIndicators", eventIndicators, ni, 0,
+                                 "the number of event indicators") ? fail(instance) : fmi2OK;
 }
-fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) { (void)x; MODEL_EXCHANGE(nx); }
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
+    size_t i;
+    ME_ENTER(GetContinuousStates);
+    if (hpdob_me_check_states(instance, "fmi2GetContinuousStates", x, nx, instance->model->n_states,
+                              "the number of continuous states"))
+        return fail(instance);
+    for (i = 0; i < nx; i++) x[i] = instance->values[instance->model->state_vrs[i]];
+    return fmi2OK;
+}
+
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    (void)x_nominal;
-    MODEL_EXCHANGE(nx);
+    size_t i;
+    ME_ENTER(GetNominalsOfContinuousStates);
+    if (hpdob_me_check_states(instance, "fmi2GetNominalsOfContinuousStates", x_nominal, nx,
+                              instance->model->n_states, "the number of continuous states"))
+        return fail(instance);
+    for (i = 0; i < nx; i++) x_nominal[i] = 1.0;  /* q_true in rad, qd_true in rad/s: order one */
+    return fmi2OK;
 }

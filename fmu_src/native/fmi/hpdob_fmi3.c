@@ -1,6 +1,12 @@
-/* The FMI 3.0 Co-Simulation layer of every hpdob-fmu native FMU, over the instance core.
+/* The FMI 3.0 layer of every hpdob-fmu native FMU, over the instance core: Co-Simulation, Model
+ * Exchange (unclocked FMUs; hpdob_model_exchange.c) and Scheduled Execution (clocked FMUs).
  *
- * Co-Simulation only.  Unclocked (hasEventMode = false): Instantiated ->
+ * Model Exchange: fmi3InstantiateModelExchange -> Instantiated -> Initialization Mode ->
+ * (fmi3ExitInitializationMode) Event Mode at the start time, the initial event ->
+ * (fmi3UpdateDiscreteStates, fmi3EnterContinuousTimeMode) Continuous-Time Mode, fmi3SetTime,
+ * states and derivatives, fmi3EnterEventMode at the time events the FMU reports, and so on.
+ *
+ * Co-Simulation.  Unclocked (hasEventMode = false): Instantiated ->
  * (fmi3EnterInitializationMode) Initialization Mode -> (fmi3ExitInitializationMode) Step Mode ->
  * (fmi3Terminate) Terminated.  Clocked (model->clocked, hasEventMode = true, one input clock
  * `tick`): fmi3ExitInitializationMode enters Event Mode; in Event Mode the importer sets the
@@ -32,12 +38,19 @@
 #define ANY_INSTANCE (NOT_IN_ERROR | HPDOB_ERROR)
 #define WRITABLE (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | HPDOB_EVENT_MODE | HPDOB_STEP_COMPLETE | \
                   HPDOB_CLOCK_ACTIVATION_MODE)
+/* Model Exchange */
+#define ME_RUNNING (HPDOB_EVENT_MODE | HPDOB_CONTINUOUS_TIME_MODE)
+#define ME_ANY (HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | ME_RUNNING | HPDOB_TERMINATED | HPDOB_ERROR)
+#define ME_NOT_IN_ERROR (ME_ANY & ~HPDOB_ERROR)
+#define ME_EVALUATING (HPDOB_INITIALIZATION_MODE | ME_RUNNING | HPDOB_TERMINATED | HPDOB_ERROR)
 
 typedef enum {
     F_SetDebugLogging, F_FreeInstance, F_EnterInitializationMode, F_ExitInitializationMode, F_Terminate, F_Reset,
     F_Get, F_Set, F_GetFMUState, F_SetFMUState, F_FreeFMUState, F_SerializedFMUStateSize, F_SerializeFMUState,
     F_DeserializeFMUState, F_DoStep, F_NotProvided, F_EnterEventMode, F_EnterStepMode, F_UpdateDiscreteStates,
-    F_EvaluateDiscreteStates, F_SetClock, F_GetInterval, F_ActivateModelPartition, N_FUNCTIONS
+    F_EvaluateDiscreteStates, F_SetClock, F_GetInterval, F_ActivateModelPartition, F_EnterContinuousTimeMode,
+    F_CompletedIntegratorStep, F_SetTime, F_SetContinuousStates, F_GetDerivatives, F_GetEventIndicators,
+    F_GetContinuousStates, F_GetNominals, F_GetNumberOf, N_FUNCTIONS
 } Function;
 
 /* State x function -> allowed (FMI 3.0 Co-Simulation; Event Mode is reached by clocked FMUs only,
@@ -68,9 +81,41 @@ static const int allowed[N_FUNCTIONS] = {
     [F_ActivateModelPartition] = HPDOB_CLOCK_ACTIVATION_MODE,
 };
 
+/* State x function -> allowed (FMI 3.0 Model Exchange; the getters also in error, for diagnostics). */
+static const int allowed_me[N_FUNCTIONS] = {
+    [F_SetDebugLogging] = ME_ANY,
+    [F_FreeInstance] = ME_ANY,
+    [F_EnterInitializationMode] = HPDOB_INSTANTIATED,
+    [F_ExitInitializationMode] = HPDOB_INITIALIZATION_MODE,
+    [F_Terminate] = ME_RUNNING,
+    [F_Reset] = ME_ANY,
+    [F_Get] = ME_ANY,
+    [F_Set] = HPDOB_INSTANTIATED | HPDOB_INITIALIZATION_MODE | ME_RUNNING,  /* parameters, inputs: core */
+    [F_GetFMUState] = ME_NOT_IN_ERROR,
+    [F_SetFMUState] = ME_ANY,
+    [F_FreeFMUState] = ME_ANY,
+    [F_SerializedFMUStateSize] = ME_ANY,
+    [F_SerializeFMUState] = ME_ANY,
+    [F_DeserializeFMUState] = ME_ANY,
+    [F_NotProvided] = ME_ANY,
+    [F_EnterEventMode] = HPDOB_CONTINUOUS_TIME_MODE,
+    [F_UpdateDiscreteStates] = HPDOB_EVENT_MODE,
+    [F_EnterContinuousTimeMode] = HPDOB_EVENT_MODE,
+    [F_CompletedIntegratorStep] = HPDOB_CONTINUOUS_TIME_MODE,
+    [F_SetTime] = ME_RUNNING,
+    [F_SetContinuousStates] = HPDOB_CONTINUOUS_TIME_MODE,
+    [F_GetDerivatives] = ME_EVALUATING,
+    [F_GetEventIndicators] = ME_EVALUATING,
+    [F_GetContinuousStates] = ME_EVALUATING,
+    [F_GetNominals] = ME_EVALUATING,
+    [F_GetNumberOf] = ME_ANY,
+    /* the Co-Simulation and clock functions: never */
+};
+
 static const char *state_name(int state) {
     switch (state) {
     case HPDOB_INSTANTIATED: return "Instantiated";
+    case HPDOB_CONTINUOUS_TIME_MODE: return "Continuous-Time Mode";
     case HPDOB_INITIALIZATION_MODE: return "Initialization Mode";
     case HPDOB_STEP_COMPLETE: return "Step Mode";
     case HPDOB_EVENT_MODE: return "Event Mode";
@@ -93,10 +138,19 @@ static fmi3Status fail(HpdobInstance *instance) {
 
 static HpdobInstance *enter(fmi3Instance c, Function f, const char *name) {
     HpdobInstance *instance = (HpdobInstance *)c;
+    int mask;
     if (!instance) return NULL;
-    if (!(allowed[f] & instance->progress.state)) {
-        hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is not allowed in state %s (FMI 3.0 Co-Simulation state "
-                  "machine)", instance->model->name, instance->instance_name, name, state_name(instance->progress.state));
+    mask = instance->model_exchange ? allowed_me[f] : allowed[f];
+    if (mask == 0 && instance->model_exchange) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is not a Model Exchange function; this instance is Model "
+                  "Exchange (fmi3InstantiateModelExchange)", instance->model->name, instance->instance_name, name);
+        instance->progress.state = HPDOB_ERROR;
+        return NULL;
+    }
+    if (!(mask & instance->progress.state)) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "%s '%s': %s is not allowed in state %s (FMI 3.0 %s state machine)",
+                  instance->model->name, instance->instance_name, name, state_name(instance->progress.state),
+                  instance->model_exchange ? "Model Exchange" : "Co-Simulation");
         instance->progress.state = HPDOB_ERROR;
         return NULL;
     }
@@ -121,17 +175,6 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t nCa
                                const fmi3String categories[]) {
     ENTER(SetDebugLogging, "fmi3SetDebugLogging");
     return hpdob_set_debug_logging(instance, loggingOn, nCategories, categories) ? fail(instance) : fmi3OK;
-}
-
-fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
-                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
-                                          fmi3InstanceEnvironment instanceEnvironment,
-                                          fmi3LogMessageCallback logMessage) {
-    (void)instanceName, (void)instantiationToken, (void)resourcePath, (void)visible, (void)loggingOn;
-    if (logMessage)
-        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-                   "fmi3InstantiateModelExchange: this is a Co-Simulation FMU; Model Exchange is not provided");
-    return NULL;
 }
 
 /* The instance of both interfaces, or NULL after logging `problem` (if any) or running out of memory. */
@@ -159,6 +202,23 @@ static HpdobInstance *new_instance(const char *function, const char *problem, fm
     instance->setup_function = "fmi3EnterInitializationMode";
     instance->environment = instanceEnvironment;
     instance->callback = (void (*)(void))logMessage;
+    return instance;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+    HpdobInstance *instance;
+    (void)resourcePath, (void)visible;
+    instance = new_instance("fmi3InstantiateModelExchange",
+                            hpdob_model.clocked ? "this clocked FMU has no Model Exchange interface (the unclocked "
+                            "FMI 3.0 FMU has)" : NULL,
+                            instanceName, instantiationToken, loggingOn, instanceEnvironment, logMessage);
+    if (instance) {
+        instance->model_exchange = 1;
+        instance->progress.model_exchange = 1;
+    }
     return instance;
 }
 
@@ -220,6 +280,8 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefi
 fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     ENTER(ExitInitializationMode, "fmi3ExitInitializationMode");
     if (hpdob_exit_initialization(instance, "fmi3ExitInitializationMode")) return fail(instance);
+    if (instance->model_exchange)  /* Event Mode at the start time: the initial event */
+        return hpdob_me_exit_initialization(instance, "fmi3ExitInitializationMode") ? fail(instance) : fmi3OK;
     /* clocked (eventModeUsed): Event Mode at the start time, where the tick of sample 0 is due */
     instance->progress.state = instance->scheduled ? HPDOB_CLOCK_ACTIVATION_MODE
                             : instance->model->clocked ? HPDOB_EVENT_MODE : HPDOB_STEP_COMPLETE;
@@ -232,6 +294,10 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
     return not_provided(c, NAME, "hasEventMode = false, no clocks")
 
 fmi3Status fmi3EnterEventMode(fmi3Instance c) {
+    if (c && ((HpdobInstance *)c)->model_exchange) {
+        ENTER(EnterEventMode, "fmi3EnterEventMode");
+        return hpdob_me_enter_event_mode(instance, "fmi3EnterEventMode") ? fail(instance) : fmi3OK;
+    }
     CLOCKED_ONLY("fmi3EnterEventMode");
     {
         ENTER(EnterEventMode, "fmi3EnterEventMode");
@@ -311,10 +377,11 @@ fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t 
     const double *current;
     ENTER(Get, "fmi3GetFloat64");
     if (check_values(instance, "fmi3GetFloat64", HPDOB_REAL, vr, nvr, values, nValues, 0) ||
-        take_active_tick(instance, "fmi3GetFloat64", vr, nvr))
+        take_active_tick(instance, "fmi3GetFloat64", vr, nvr) ||
+        hpdob_me_refresh_derivatives(instance, "fmi3GetFloat64", vr, nvr))
         return fail(instance);
     current = hpdob_visible_values(instance);
-    for (i = 0; i < nvr; i++)
+    for (i = 0; i < nvr; i++)  /* time: the end of the last step (Co-Simulation), the time set (Model Exchange) */
         values[i] = vr[i] == instance->model->n_variables ? instance->progress.last_successful_time : current[vr[i]];
     return fmi3OK;
 }
@@ -570,7 +637,6 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unk
 }
 
 #define CONSTANT_CLOCK "no tunable clock (clocked FMUs: tick is constant, interval Ts, shift 0)"
-#define NO_ME "Model Exchange is not provided"
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
     return not_provided(c, "fmi3EnterConfigurationMode", "no structural parameters");
@@ -646,13 +712,25 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime) {
-    CLOCKED_ONLY("fmi3UpdateDiscreteStates");
+    if (!c || !((HpdobInstance *)c)->model_exchange) CLOCKED_ONLY("fmi3UpdateDiscreteStates");
     {
         ENTER(UpdateDiscreteStates, "fmi3UpdateDiscreteStates");
         if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
             !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime) {
             hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3UpdateDiscreteStates: no output argument may be NULL");
             return fail(instance);
+        }
+        if (instance->model_exchange) {  /* one pass: the time events of this instant, the next one */
+            int defined;
+            double next;
+            if (hpdob_me_update(instance, "fmi3UpdateDiscreteStates", &defined, &next)) return fail(instance);
+            *discreteStatesNeedUpdate = fmi3False;
+            *terminateSimulation = fmi3False;
+            *nominalsOfContinuousStatesChanged = fmi3False;
+            *valuesOfContinuousStatesChanged = fmi3False;
+            *nextEventTimeDefined = defined ? fmi3True : fmi3False;
+            *nextEventTime = next;
+            return fmi3OK;
         }
         if (instance->progress.tick_active) {  /* commit the tick: sample counter, observer/controller state */
             if (hpdob_tick_compute(instance, "fmi3UpdateDiscreteStates")) return fail(instance);
@@ -667,43 +745,86 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesN
         return fmi3OK;
     }
 }
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) { return not_provided(c, "fmi3EnterContinuousTimeMode", NO_ME); }
+/* A Model Exchange function: refused by a Co-Simulation instance, else checked as every function. */
+#define ME_ENTER(F, NAME)                                                                                       \
+    HpdobInstance *instance;                                                                                   \
+    if (c && !((HpdobInstance *)c)->model_exchange)                                                            \
+        return not_provided(c, NAME, "a Model Exchange function; this instance is Co-Simulation or Scheduled "  \
+                            "Execution (fmi3InstantiateModelExchange provides it)");                          \
+    instance = enter(c, F_##F, NAME);                                                                          \
+    if (!instance) return fmi3Error
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance c) {
+    ME_ENTER(EnterContinuousTimeMode, "fmi3EnterContinuousTimeMode");
+    return hpdob_me_enter_continuous_time_mode(instance, "fmi3EnterContinuousTimeMode") ? fail(instance) : fmi3OK;
+}
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation) {
-    (void)noSetFMUStatePriorToCurrentPoint, (void)enterEventMode, (void)terminateSimulation;
-    return not_provided(c, "fmi3CompletedIntegratorStep", NO_ME);
+    ME_ENTER(CompletedIntegratorStep, "fmi3CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!enterEventMode || !terminateSimulation) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3CompletedIntegratorStep: enterEventMode and terminateSimulation "
+                  "must not be NULL");
+        return fail(instance);
+    }
+    *enterEventMode = fmi3False;  /* time events only, announced by nextEventTime */
+    *terminateSimulation = fmi3False;
+    return fmi3OK;
 }
 fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
-    (void)time;
-    return not_provided(c, "fmi3SetTime", NO_ME);
+    ME_ENTER(SetTime, "fmi3SetTime");
+    return hpdob_me_set_time(instance, "fmi3SetTime", time) ? fail(instance) : fmi3OK;
 }
 fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates, (void)nContinuousStates;
-    return not_provided(c, "fmi3SetContinuousStates", NO_ME);
+    ME_ENTER(SetContinuousStates, "fmi3SetContinuousStates");
+    return hpdob_me_set_states(instance, "fmi3SetContinuousStates", continuousStates, nContinuousStates)
+               ? fail(instance) : fmi3OK;
 }
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 derivatives[], size_t nContinuousStates) {
-    (void)derivatives, (void)nContinuousStates;
-    return not_provided(c, "fmi3GetContinuousStateDerivatives", NO_ME);
+    ME_ENTER(GetDerivatives, "fmi3GetContinuousStateDerivatives");
+    return hpdob_me_get_derivatives(instance, "fmi3GetContinuousStateDerivatives", derivatives, nContinuousStates)
+               ? fail(instance) : fmi3OK;
 }
 fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[], size_t nEventIndicators) {
-    (void)eventIndicators, (void)nEventIndicators;
-    return not_provided(c, "fmi3GetEventIndicators", NO_ME);
+    ME_ENTER(GetEventIndicators, "fmi3GetEventIndicators");
+    return hpdob_me_check_states(instance, "fmi3GetEventIndicators", eventIndicators, nEventIndicators, 0,
+                                 "nEventIndicators") ? fail(instance) : fmi3OK;
 }
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    (void)continuousStates, (void)nContinuousStates;
-    return not_provided(c, "fmi3GetContinuousStates", NO_ME);
+    size_t i;
+    ME_ENTER(GetContinuousStates, "fmi3GetContinuousStates");
+    if (hpdob_me_check_states(instance, "fmi3GetContinuousStates", continuousStates, nContinuousStates,
+                              instance->model->n_states, "nContinuousStates"))
+        return fail(instance);
+    for (i = 0; i < nContinuousStates; i++) continuousStates[i] = instance->values[instance->model->state_vrs[i]];
+    return fmi3OK;
 }
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nContinuousStates) {
-    (void)nominals, (void)nContinuousStates;
-    return not_provided(c, "fmi3GetNominalsOfContinuousStates", NO_ME);
+    size_t i;
+    ME_ENTER(GetNominals, "fmi3GetNominalsOfContinuousStates");
+    if (hpdob_me_check_states(instance, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates,
+                              instance->model->n_states, "nContinuousStates"))
+        return fail(instance);
+    for (i = 0; i < nContinuousStates; i++) nominals[i] = 1.0;  /* q_true in rad, qd_true in rad/s: order one */
+    return fmi3OK;
 }
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators) {
-    (void)nEventIndicators;
-    return not_provided(c, "fmi3GetNumberOfEventIndicators", NO_ME);
+    ME_ENTER(GetNumberOf, "fmi3GetNumberOfEventIndicators");
+    if (!nEventIndicators) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3GetNumberOfEventIndicators: nEventIndicators must not be NULL");
+        return fail(instance);
+    }
+    *nEventIndicators = 0;  /* time events only */
+    return fmi3OK;
 }
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *nContinuousStates) {
-    (void)nContinuousStates;
-    return not_provided(c, "fmi3GetNumberOfContinuousStates", NO_ME);
+    ME_ENTER(GetNumberOf, "fmi3GetNumberOfContinuousStates");
+    if (!nContinuousStates) {
+        hpdob_log(instance, HPDOB_LOG_ERROR, "fmi3GetNumberOfContinuousStates: nContinuousStates must not be NULL");
+        return fail(instance);
+    }
+    *nContinuousStates = instance->model->n_states;
+    return fmi3OK;
 }
 fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
     double before;

@@ -44,6 +44,7 @@ static void set_start_values(HpdobInstance *instance) {
     memset(instance->data, 0, instance->model->data_size);
     memset(&instance->progress, 0, sizeof instance->progress);
     instance->progress.state = HPDOB_INSTANTIATED;
+    instance->progress.model_exchange = instance->model_exchange;
 }
 
 HPDOB_API HpdobInstance *hpdob_instance_new(const HpdobModel *model, const char *instance_name, int logging_on) {
@@ -131,7 +132,7 @@ HPDOB_API int hpdob_set_debug_logging(HpdobInstance *instance, int logging_on, s
 /* ---- variables ---------------------------------------------------------------------------------- */
 
 static const char *const type_names[] = {"Real", "Integer", "Boolean"};
-static const char *const causality_names[] = {"parameter", "input", "output"};
+static const char *const causality_names[] = {"parameter", "input", "output", "local"};
 
 HPDOB_API const HpdobVariable *hpdob_variable(const HpdobInstance *instance, unsigned int vr) {
     return vr < instance->model->n_variables ? &instance->model->variables[vr] : NULL;
@@ -166,12 +167,13 @@ HPDOB_API int hpdob_check_access(HpdobInstance *instance, const char *function, 
         const HpdobVariable *v;
         if (check_reference(instance, function, type, vr[i])) return 1;
         v = hpdob_variable(instance, vr[i]);
-        if (setting && (v->causality == HPDOB_OUTPUT ||
+        if (setting && (v->causality == HPDOB_OUTPUT || v->causality == HPDOB_LOCAL ||
                         (v->causality == HPDOB_PARAMETER && instance->progress.state != HPDOB_INSTANTIATED &&
                          instance->progress.state != HPDOB_INITIALIZATION_MODE))) {
             hpdob_log(instance, HPDOB_LOG_ERROR, "%s: %s (%s) cannot be set now%s", function, v->name,
                       causality_names[v->causality],
-                      v->causality == HPDOB_OUTPUT ? "" : " (a fixed parameter: only before ExitInitializationMode)");
+                      v->causality == HPDOB_PARAMETER ? " (a fixed parameter: only before ExitInitializationMode)"
+                                                      : "");
             return 1;
         }
         if (setting && instance->model->clocked && v->causality == HPDOB_INPUT &&
@@ -470,7 +472,7 @@ HPDOB_API const double *hpdob_visible_values(const HpdobInstance *instance) {
 /* ---- FMU state ---------------------------------------------------------------------------------- */
 
 #define HPDOB_STATE_MAGIC "hpdob-fmu state"
-#define HPDOB_STATE_FORMAT 2u  /* 2: the progress record holds the tick state */
+#define HPDOB_STATE_FORMAT 3u  /* 2: the progress record holds the tick state; 3: and the interface */
 
 typedef struct {
     char magic[16];
@@ -525,6 +527,13 @@ HPDOB_API int hpdob_state_check(HpdobInstance *instance, const char *function, c
         problem = "belongs to another FMU (model name or instantiation token differ)";
     else if (header.total_size != hpdob_state_size(instance) || size != hpdob_state_size(instance))
         problem = "is truncated or has the wrong size";
+    else {
+        HpdobProgress progress;
+        memcpy(&progress, blob + sizeof header, sizeof progress);
+        if (progress.model_exchange != instance->model_exchange)
+            problem = progress.model_exchange ? "was saved by a Model Exchange instance (this one is Co-Simulation)"
+                                              : "was saved by a Co-Simulation instance (this one is Model Exchange)";
+    }
     if (problem) {
         header.model[sizeof header.model - 1] = '\0';
         hpdob_log(instance, HPDOB_LOG_ERROR, "%s: FMU state (%lu bytes) %s; expected a state of %s %s (%lu bytes)",

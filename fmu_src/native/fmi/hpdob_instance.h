@@ -20,7 +20,8 @@
 #include "hpdob_status.h"
 
 typedef enum { HPDOB_REAL = 0, HPDOB_INTEGER = 1, HPDOB_BOOLEAN = 2 } HpdobType;
-typedef enum { HPDOB_PARAMETER = 0, HPDOB_INPUT = 1, HPDOB_OUTPUT = 2 } HpdobCausality;
+/* HPDOB_LOCAL: a state derivative of the Model Exchange interface (read-only, computed when read). */
+typedef enum { HPDOB_PARAMETER = 0, HPDOB_INPUT = 1, HPDOB_OUTPUT = 2, HPDOB_LOCAL = 3 } HpdobCausality;
 
 /* One row of the variable table, generated into hpdob_variables.h (by hpdob_fmu.fmus.native.codegen
  * from the FMU's declaration in hpdob_fmu/core/fmu_variables.py). */
@@ -43,7 +44,8 @@ typedef enum {
     HPDOB_TERMINATED = 1 << 3,
     HPDOB_ERROR = 1 << 4,           /* after an fmi2Error/fmi3Error: fmi?Reset or a stored state recovers */
     HPDOB_EVENT_MODE = 1 << 5,      /* FMI 3.0 Event Mode (clocked FMUs only) */
-    HPDOB_CLOCK_ACTIVATION_MODE = 1 << 6  /* FMI 3.0 Scheduled Execution (clocked FMUs only) */
+    HPDOB_CLOCK_ACTIVATION_MODE = 1 << 6, /* FMI 3.0 Scheduled Execution (clocked FMUs only) */
+    HPDOB_CONTINUOUS_TIME_MODE = 1 << 7   /* Model Exchange (both versions); its Event Mode is HPDOB_EVENT_MODE */
 } HpdobState;
 
 typedef enum { HPDOB_LOG_OK, HPDOB_LOG_WARNING, HPDOB_LOG_DISCARD, HPDOB_LOG_ERROR, HPDOB_LOG_FATAL } HpdobLogLevel;
@@ -67,6 +69,20 @@ typedef struct {
     HpdobStatus (*initial)(double *values, double t0, void *data, HpdobReason *why);
     /* One step [t, t + h]; k = index of the sample it processes (fixed-step FMUs). */
     HpdobStatus (*step)(double *values, int64_t k, double t, double h, void *data, HpdobReason *why);
+    /* Model Exchange.  A fixed-step FMU has no continuous states and no hooks here: its time events
+     * are the samples t_start + k Ts, each taken by `step` as a doStep from t_k would (hpdob_me_*).
+     * A continuous FMU (n_states > 0) has states values[state_vrs[i]] and derivatives
+     * values[derivative_vrs[i]], and these hooks (NULL for the fixed-step FMUs): */
+    size_t n_states;
+    const unsigned int *state_vrs, *derivative_vrs;
+    /* dx = f(t, x, inputs) from values (the states and inputs as set). */
+    HpdobStatus (*derivatives)(const double *values, double t, const void *data, double *dx, HpdobReason *why);
+    /* At fmi?EnterEventMode: keep what the event needs of the values before it (the held inputs). */
+    void (*enter_event)(const double *values, void *data);
+    /* The time events due at t: their effect on values and data; an event passed is an error. */
+    HpdobStatus (*event)(double *values, double t, void *data, HpdobReason *why);
+    /* The next time event not yet handled: 1 and *t, or 0 if there is none. */
+    int (*next_event)(const double *values, const void *data, double *t);
 } HpdobModel;
 
 typedef void (*HpdobLogFunction)(struct HpdobInstance *instance, HpdobLogLevel level, const char *category,
@@ -89,6 +105,8 @@ typedef struct {
     double last_successful_time;
     int tick_active;              /* clocked: the input clock ticked at `time`, sample next_sample not committed */
     int tick_computed;            /* clocked: next_values/next_data hold that sample (cleared by input changes) */
+    int model_exchange;           /* instantiated as Model Exchange (time = the importer's fmi?SetTime) */
+    int event_pending;            /* Model Exchange, Event Mode: the events at `time` not handled yet */
 } HpdobProgress;
 
 typedef struct HpdobInstance {
@@ -100,6 +118,7 @@ typedef struct HpdobInstance {
     void (*callback)(void);       /* the importer's logger (cast back by the layer), called by log_message */
     int logging_on;
     int scheduled;                /* FMI 3.0: instantiated for Scheduled Execution */
+    int model_exchange;           /* instantiated as Model Exchange */
     int log_category[HPDOB_N_CATEGORIES];
     HpdobProgress progress;
     double *values;               /* current values, n_variables */
@@ -148,6 +167,25 @@ HPDOB_API int hpdob_tick_compute(HpdobInstance *instance, const char *function);
 HPDOB_API void hpdob_tick_commit(HpdobInstance *instance);
 /* The values the getters see: the computed tick's while one is active, else the committed ones. */
 HPDOB_API const double *hpdob_visible_values(const HpdobInstance *instance);
+
+/* Model Exchange (instance->model_exchange), both versions; each returns 0 on success, else it has
+ * logged the reason (status Error).  Time is progress.time.  Event Mode at `time`: a fixed-step FMU
+ * whose sample k is due there (within GRID_TOLERANCE Ts of t_start + k Ts) has it active as a clocked
+ * FMU's tick (a get of an output takes it from the inputs as they are; hpdob_me_update commits it);
+ * a continuous FMU handles its time events (model->event) in hpdob_me_update. */
+HPDOB_API int hpdob_me_exit_initialization(HpdobInstance *instance, const char *function);
+HPDOB_API int hpdob_me_set_time(HpdobInstance *instance, const char *function, double t);
+HPDOB_API int hpdob_me_enter_event_mode(HpdobInstance *instance, const char *function);
+/* One pass of the event iteration: the events at `time`, then the next event time (*defined = 0: none). */
+HPDOB_API int hpdob_me_update(HpdobInstance *instance, const char *function, int *defined, double *next_time);
+HPDOB_API int hpdob_me_enter_continuous_time_mode(HpdobInstance *instance, const char *function);
+HPDOB_API int hpdob_me_check_states(HpdobInstance *instance, const char *function, const void *array, size_t n,
+                                    size_t expected, const char *what);
+HPDOB_API int hpdob_me_get_derivatives(HpdobInstance *instance, const char *function, double dx[], size_t n);
+HPDOB_API int hpdob_me_set_states(HpdobInstance *instance, const char *function, const double x[], size_t n);
+/* Before a get of any of vr: refresh the derivative variables among them (values[derivative_vrs]). */
+HPDOB_API int hpdob_me_refresh_derivatives(HpdobInstance *instance, const char *function, const unsigned int vr[],
+                                           size_t nvr);
 
 /* FMU state: one flat, pointer-free blob with a header naming the format, the model and the token. */
 HPDOB_API size_t hpdob_state_size(const HpdobInstance *instance);

@@ -47,4 +47,6 @@ HPDOB_API const HpdobModel hpdob_model = {
     HPDOB_MODEL_IDENTIFIER, HPDOB_TOKEN, hpdob_variables, HPDOB_N_VARIABLES, HPDOB_FIXED_STEP, HPDOB_TS_VR,
     HPDOB_CLOCKED, HPDOB_CLOCK_VR,
     sizeof(ControllerData), controller_setup, controller_initial, controller_step,
+    HPDOB_N_STATES, hpdob_state_vrs, hpdob_derivative_vrs, /* no continuous states: the core's sampled events */
+    NULL, NULL, NULL, NULL,
 };

@@ -99,6 +99,8 @@ HPDOB_API const HpdobModel hpdob_model = {
     HPDOB_MODEL_IDENTIFIER, HPDOB_TOKEN, hpdob_variables, HPDOB_N_VARIABLES, HPDOB_FIXED_STEP, HPDOB_TS_VR,
     HPDOB_CLOCKED, HPDOB_CLOCK_VR,
     sizeof(ObserverData), observer_setup, observer_initial, observer_step,
+    HPDOB_N_STATES, hpdob_state_vrs, hpdob_derivative_vrs, /* no continuous states: the core's sampled events */
+    NULL, NULL, NULL, NULL,
 };
 
 #endif

@@ -98,6 +98,11 @@ static int load_on(const HpdobDisturbanceParams *d, double t)
     return t >= d->step_time - HPDOB_STEP_TIME_TOLERANCE * max_one(fabs(d->step_time));
 }
 
+HPDOB_API int hpdob_load_on(const HpdobDisturbanceParams *d, double t)
+{
+    return load_on(d, t);
+}
+
 HPDOB_API HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, double t, double q, double qd,
                                      double tau_in, double *out, HpdobReason *why)
 {
@@ -152,6 +157,35 @@ static int rk4(const HpdobPlantParams *p, double t0, double h, double *q_io, dou
     *q_io = q;
     *qd_io = qd;
     return 1;
+}
+
+HPDOB_API HpdobStatus hpdob_plant_derivatives(const HpdobPlantParams *p, double t, double q, double qd, double u,
+                                              double tau_in, int load, double *dq, double *dqd, HpdobReason *why)
+{
+    const HpdobDisturbanceParams *d = &p->disturbance;
+    double force = u - tau_in, a;
+    int domain_error = 0;
+    if (load) {
+        force = force - d->step_load;
+    }
+    /* rk4's stage: (force - b q' - tau_smooth(t, q, q')) * inv_J, with its w, omega and inv_J */
+    a = (force - p->b * qd - smooth_terms(d->coulomb, 1.0 / d->coulomb_velocity, d->gravity, d->periodic_amplitude,
+                                          TWO_PI * d->periodic_frequency, d->periodic_phase, t, q, qd,
+                                          &domain_error)) * (1.0 / p->J);
+    if (domain_error) {
+        return hpdob_fail(why, HPDOB_NONFINITE_ERROR, "math domain error");
+    }
+    if (!(isfinite(qd) && isfinite(a))) {
+        char v_t[HPDOB_REPR_SIZE], v_q[HPDOB_REPR_SIZE], v_qd[HPDOB_REPR_SIZE], v_a[HPDOB_REPR_SIZE],
+            v_u[HPDOB_REPR_SIZE], v_tau[HPDOB_REPR_SIZE];
+        return hpdob_fail(why, HPDOB_NONFINITE_ERROR,
+                          "plant state derivative (der(q_true), der(qd_true)) = (%s, %s) at t = %s is not finite "
+                          "(q_true = %s, u = %s, tau_in = %s)", hpdob_repr(qd, v_qd), hpdob_repr(a, v_a),
+                          hpdob_repr(t, v_t), hpdob_repr(q, v_q), hpdob_repr(u, v_u), hpdob_repr(tau_in, v_tau));
+    }
+    *dq = qd;
+    *dqd = a;
+    return HPDOB_OK;
 }
 
 HPDOB_API HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double q, double qd, double u,

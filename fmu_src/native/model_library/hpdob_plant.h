@@ -63,6 +63,16 @@ HPDOB_API HpdobStatus hpdob_disturbance_torque(const HpdobDisturbanceParams *d, 
 HPDOB_API HpdobStatus hpdob_advance(const HpdobPlantParams *p, double t0, double h, double q, double qd, double u,
                           double tau_in, double *q_out, double *qd_out, HpdobReason *why);
 
+/* Whether the step load acts at t: t >= step_time within HPDOB_STEP_TIME_TOLERANCE max(1, |step_time|). */
+HPDOB_API int hpdob_load_on(const HpdobDisturbanceParams *d, double t);
+
+/* The plant's state derivatives at (t, q, qd) with u and tau_in, the step load on if `load`: one
+ * stage of hpdob_advance's RK4, written as it is there, so an integrator that forms the same stages
+ * from these derivatives reproduces hpdob_advance bit for bit.  An infinite sine argument:
+ * HPDOB_NONFINITE_ERROR, "math domain error"; a non-finite derivative: HPDOB_NONFINITE_ERROR. */
+HPDOB_API HpdobStatus hpdob_plant_derivatives(const HpdobPlantParams *p, double t, double q, double qd, double u,
+                                              double tau_in, int load, double *dq, double *dqd, HpdobReason *why);
+
 /* measure(s, q, qd, rng): encoder quantisation (to the nearest count, ties to even) and Gaussian
  * velocity noise (one hpdob_rng_gauss draw, none when velocity_noise == 0). */
 HPDOB_API void hpdob_measure(const HpdobSensorParams *s, double q, double qd, HpdobRng *rng, double *q_m, double *qd_m);

@@ -51,7 +51,8 @@ def source_files(name: str, fmi_version: int) -> List[Path]:
     if not glue.is_file():
         raise UsageError(f"no native glue {glue.relative_to(FMU_SRC)} for FMU {name!r}")
     files = sorted(MODEL_LIBRARY_DIR.glob("*.[ch]"))
-    files += [FMI_DIR / "hpdob_instance.h", FMI_DIR / "hpdob_instance.c", FMI_DIR / f"hpdob_fmi{fmi_version}.c"]
+    files += [FMI_DIR / "hpdob_instance.h", FMI_DIR / "hpdob_instance.c", FMI_DIR / "hpdob_model_exchange.c",
+              FMI_DIR / f"hpdob_fmi{fmi_version}.c"]
     files += sorted(FMU_GLUE_DIR.glob("*.h")) + [glue]
     return files
 

@@ -84,8 +84,22 @@ def _serialise(root: ET.Element) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode").encode() + b"\n"
 
 
+def _model_exchange_attributes(declaration: fmu_variables.FmuDeclaration) -> dict:
+    return {"modelIdentifier": declaration.name, "needsExecutionTool": "false",
+            "completedIntegratorStepNotNeeded": "true", "canBeInstantiatedOnlyOncePerProcess": "false",
+            "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
+            "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
+
+
+def states(declaration: fmu_variables.FmuDeclaration) -> tuple:
+    """The continuous states of the FMU's Model Exchange interface, in the order of its state vector
+    (the variables a derivative of :attr:`~.FmuDeclaration.model_exchange` names); () for a sampled FMU."""
+    return tuple(v.derivative for v in declaration.model_exchange if v.derivative)
+
+
 def fmi2(declaration: fmu_variables.FmuDeclaration, token: str, sources: Sequence[str]) -> bytes:
     """FMI 2.0 ``modelDescription.xml`` (module docstring); ``sources`` are the C files to compile."""
+    native = declaration._replace(variables=fmu_variables.native_variables(declaration), model_exchange=())
     root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=declaration.name, guid=token,
                       generationTool=GENERATION_TOOL, variableNamingConvention="structured",
                       numberOfEventIndicators="0")
@@ -96,22 +110,58 @@ def fmi2(declaration: fmu_variables.FmuDeclaration, token: str, sources: Sequenc
                   canSerializeFMUstate="true", providesDirectionalDerivative="false")
     root.append(_log_categories())
     variables = ET.SubElement(root, "ModelVariables")
-    for vr, v in enumerate(declaration.variables):
+    for vr, v in enumerate(native.variables):
         scalar = ET.SubElement(variables, "ScalarVariable", name=v.name, valueReference=str(vr),
                                description=v.description, causality=v.causality, variability=v.variability)
-        if v.causality == "output":
+        if v.causality in ("output", "local"):
             scalar.set("initial", "calculated")
         typed = ET.SubElement(scalar, v.type)
         if v.causality != "output" and v.type != "Real":  # Real starts: the shared post-processing
             typed.set("start", _start_text(v))
     ET.SubElement(root, "ModelStructure")
-    completed = ET.fromstring(python_flavour_model_description(ET.tostring(root), declaration, token))
+    completed = ET.fromstring(python_flavour_model_description(ET.tostring(root), native, token))
     completed.set("guid", token)
     cosim = completed.find("CoSimulation")
-    files = ET.SubElement(cosim, "SourceFiles")
-    for name in sources:
-        ET.SubElement(files, "File", name=name)
+    model_exchange = ET.Element("ModelExchange", _model_exchange_attributes(declaration))
+    completed.insert(list(completed).index(cosim), model_exchange)  # ModelExchange comes first (FMI 2.0 schema)
+    _fmi2_derivatives(completed, native)
+    for interface in (model_exchange, cosim):
+        files = ET.SubElement(interface, "SourceFiles")
+        for name in sources:
+            ET.SubElement(files, "File", name=name)
     return _serialise(completed)
+
+
+def _fmi2_derivatives(root: ET.Element, native: fmu_variables.FmuDeclaration) -> None:
+    """The state derivatives of an FMI 2.0 description: ``derivative`` (the state's 1-based index),
+    no start, and their ``<Derivatives>`` and ``<InitialUnknowns>`` entries."""
+    index = {v.name: i + 1 for i, v in enumerate(native.variables)}
+    scalars = root.find("ModelVariables").findall("ScalarVariable")
+    derivatives = [v for v in native.variables if v.derivative]
+    if not derivatives:
+        return
+    for scalar, v in zip(scalars, native.variables):
+        if v.derivative:
+            scalar[0].attrib.pop("start", None)
+            scalar[0].set("derivative", str(index[v.derivative]))
+    structure = root.find("ModelStructure")
+    node = ET.Element("Derivatives")
+    structure.insert(1, node)  # Outputs, Derivatives, InitialUnknowns
+    initial = structure.find("InitialUnknowns")
+    for v in derivatives:
+        ET.SubElement(node, "Unknown", index=str(index[v.name]),
+                      dependencies=" ".join(str(index[n]) for n in _derivative_dependencies(native, v)))
+        ET.SubElement(initial, "Unknown", index=str(index[v.name]))  # on every known: no dependencies listed
+    initial[:] = sorted(initial, key=lambda unknown: int(unknown.get("index")))
+
+
+def _derivative_dependencies(declaration: fmu_variables.FmuDeclaration, v: fmu_variables.Variable) -> list:
+    """What a state derivative depends on in continuous time: der(q) on the velocity state, der(qd) on
+    both states and every input."""
+    names = [d.derivative for d in declaration.variables if d.derivative]
+    if v.derivative == names[0]:
+        return names[1:2]
+    return names + [x.name for x in declaration.variables if x.causality == "input"]
 
 
 def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = False) -> bytes:
@@ -130,13 +180,21 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
                           canReturnEarlyAfterIntermediateUpdate="false", maxOutputDerivativeOrder="0")
     if declaration.fixed_step and not clocked:  # clocked: a doStep only advances time, up to the next tick
         cosim.set("fixedInternalStepSize", repr(declaration.step_size))
+    if not clocked:  # the same binary integrated by the importer (ModelExchange comes first in the schema)
+        root.insert(list(root).index(cosim), ET.Element(
+            "ModelExchange", modelIdentifier=declaration.name, needsExecutionTool="false",
+            canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUState="true", canSerializeFMUState="true",
+            providesDirectionalDerivatives="false", providesAdjointDerivatives="false",
+            providesPerElementDependencies="false", needsCompletedIntegratorStep="false",
+            providesEvaluateDiscreteStates="false"))
     if clocked:  # the same binary also runs under a scheduler: fmi3ActivateModelPartition(tick, t_k)
         ET.SubElement(root, "ScheduledExecution", modelIdentifier=declaration.name, needsExecutionTool="false",
                       canBeInstantiatedOnlyOncePerProcess="false", canGetAndSetFMUState="true",
                       canSerializeFMUState="true", providesDirectionalDerivatives="false",
                       providesAdjointDerivatives="false", providesPerElementDependencies="false")
     units = ET.SubElement(root, "UnitDefinitions")
-    for unit in sorted({v.unit for v in declaration.variables if v.unit} | {"s"}):
+    native = fmu_variables.native_variables(declaration)
+    for unit in sorted({v.unit for v in native if v.unit} | {"s"}):
         ET.SubElement(ET.SubElement(units, "Unit", name=unit), "BaseUnit",
                       {base: str(exponent) for base, exponent in fmu_variables.UNITS[unit].items()})
     root.append(_log_categories())
@@ -144,7 +202,8 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
                   stepSize=repr(declaration.step_size))
     variables = ET.SubElement(root, "ModelVariables")
     tick = str(clock_vr(declaration))
-    for vr, v in enumerate(declaration.variables):
+    vr_of = {v.name: vr for vr, v in enumerate(native)}
+    for vr, v in enumerate(native):
         node = ET.SubElement(variables, _FMI3_TYPES[v.type], name=v.name, valueReference=str(vr),
                              description=v.description, causality=v.causality, variability=v.variability)
         if clocked and v.causality in ("input", "output"):
@@ -152,10 +211,12 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
             node.set("clocks", tick)
         if clocked and v.name == "Ts":
             node.set("description", "Sampling period; must equal the constant interval of the input clock tick")
-        if v.causality == "output":
+        if v.causality in ("output", "local"):
             node.set("initial", "calculated")
         else:
             node.set("start", _start_text(v))
+        if v.derivative:
+            node.set("derivative", str(vr_of[v.derivative]))
         if v.unit:
             node.set("unit", v.unit)
         bounds = fmu_variables.declared_bounds(v)  # inclusive, as FMI's
@@ -173,20 +234,26 @@ def fmi3(declaration: fmu_variables.FmuDeclaration, token: str, clocked: bool = 
                       description="Sampling clock: one activation per sample t_k = t_start + k Ts (Ts must stay at "
                       "this interval)")
     structure = ET.SubElement(root, "ModelStructure")
-    vr_of = {v.name: vr for vr, v in enumerate(declaration.variables)}
     outputs = [v for v in declaration.variables if v.causality == "output"]
+    derivatives = [v for v in native if v.derivative]
     for v in outputs:  # unclocked: no output depends on an input within a communication point
         knowns = [tick] + [str(vr_of[name]) for name in CLOCKED_FEEDTHROUGH[v.name]] if clocked else []
         ET.SubElement(structure, "Output", valueReference=str(vr_of[v.name]), dependencies=" ".join(knowns))
+    for v in derivatives:
+        ET.SubElement(structure, "ContinuousStateDerivative", valueReference=str(vr_of[v.name]), dependencies=" ".join(
+            str(vr_of[name]) for name in _derivative_dependencies(declaration._replace(variables=native), v)))
+    initial_unknowns = []
     for v in outputs if not clocked else ():
         knowns = " ".join(str(vr) for vr in sorted(vr_of[name] for name in v.initial_dependencies))
-        ET.SubElement(structure, "InitialUnknown", valueReference=str(vr_of[v.name]), dependencies=knowns)
+        initial_unknowns.append(ET.Element("InitialUnknown", valueReference=str(vr_of[v.name]), dependencies=knowns))
+    initial_unknowns += [ET.Element("InitialUnknown", valueReference=str(vr_of[v.name])) for v in derivatives]
+    structure.extend(sorted(initial_unknowns, key=lambda unknown: int(unknown.get("valueReference"))))
     return _serialise(root)
 
 
 def time_vr(declaration: fmu_variables.FmuDeclaration) -> int:
     """Value reference of the FMI 3.0 independent variable ``time``: the one after the declared ones."""
-    return len(declaration.variables)
+    return len(fmu_variables.native_variables(declaration))
 
 
 def clock_vr(declaration: fmu_variables.FmuDeclaration) -> int:
