@@ -10,7 +10,7 @@ import zipfile
 import pytest
 
 from hpdob_fmu.cli import main
-from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS
+from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS, native_variables
 from hpdob_fmu.verification.declarations import check_declarations
 
 FLAVOURS = ("pythonfmu", "native2", "native3", "native3-clocked")
@@ -26,7 +26,12 @@ def _declared_bounds(name, flavour):
     """Bounds in the declaration; a clocked FMU also declares ``max`` = ``min`` = its clock's interval for ``Ts``."""
     clocked = flavour == "native3-clocked" and name != "ServoPlant"
     return sum((v.low is not None) + (v.high is not None or (clocked and v.name == "Ts"))
-               for v in FMUS[name].variables if v.causality == "parameter")
+               for v in _variables(name, flavour) if v.causality == "parameter")
+
+
+def _variables(name, flavour):
+    """The variables of the flavour's FMU: the native ones have the Model Exchange variables too."""
+    return FMUS[name].variables if flavour == "pythonfmu" else native_variables(FMUS[name])
 
 
 CASES = [pytest.param(f, n, id=f"{f}-{n}") for f in FLAVOURS for n in FMU_NAMES]
@@ -37,7 +42,7 @@ def test_declared_starts_and_bounds_are_the_binarys(flavour_paths, flavour, name
     result = check_declarations(flavour_paths[flavour][name])
     assert result.mismatches == []
     assert result.bounds == _declared_bounds(name, flavour) > 0
-    assert result.starts == sum(1 for v in FMUS[name].variables if v.causality != "output")
+    assert result.starts == sum(1 for v in _variables(name, flavour) if v.causality in ("parameter", "input"))
 
 
 def _tampered(src, dest, variable, **attributes):

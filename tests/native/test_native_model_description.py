@@ -10,7 +10,7 @@ import zipfile
 import pytest
 
 from hpdob_fmu.core import fmu_variables
-from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS
+from hpdob_fmu.core.fmu_variables import FMU_NAMES, FMUS, native_variables
 from hpdob_fmu.core.errors import UsageError
 from hpdob_fmu.fmus.native import codegen
 from hpdob_fmu.fmus.runtime import FMU_SRC
@@ -32,8 +32,27 @@ def _xml(path):
 def test_fmi2_variables_units_experiment_and_structure_equal_the_pythonfmu_flavour(native_paths, python_fmu_dir,
                                                                                      name):
     native, python = _xml(native_paths[2][name]), _xml(python_fmu_dir / f"{name}.fmu")
+    extras = FMUS[name].model_exchange  # the native FMUs' Model Exchange variables, after the declared ones
+    n = len(FMUS[name].variables)
+    scalars = native.find("ModelVariables")
+    assert [s.get("name") for s in scalars][n:] == [v.name for v in extras]
+    for scalar, v in zip(list(scalars)[n:], extras):
+        assert scalar.get("causality") == v.causality and scalar[0].get("derivative") == (
+            str(1 + [x.get("name") for x in scalars].index(v.derivative)) if v.derivative else None)
+        scalars.remove(scalar)
+    structure = native.find("ModelStructure")
+    derivatives = structure.find("Derivatives")
+    assert [int(u.get("index")) for u in (derivatives if derivatives is not None else ())] == [
+        n + 1 + i for i, v in enumerate(extras) if v.derivative]
+    if derivatives is not None:
+        structure.remove(derivatives)
+    initial = structure.find("InitialUnknowns")
+    initial[:] = [u for u in initial if int(u.get("index")) <= n]
+    units = native.find("UnitDefinitions")
+    units[:] = [u for u in units if u.get("name") in {v.unit for v in FMUS[name].variables}]
     for tag in ("ModelVariables", "UnitDefinitions", "DefaultExperiment", "ModelStructure"):
         assert _canonical(native.find(tag)) == _canonical(python.find(tag)), tag
+    assert native.find("ModelExchange").get("modelIdentifier") == name
     assert native.get("description") == python.get("description") == FMUS[name].description
     cosim, python_cosim = native.find("CoSimulation"), python.find("CoSimulation")
     assert cosim.get("needsExecutionTool") == "false"
@@ -50,7 +69,7 @@ def test_fmi3_variables_equal_the_declaration(native_paths, name):
     root = _xml(native_paths[3][name])
     fmi2_bounds = {s.get("name"): (s[0].get("min"), s[0].get("max"))
                    for s in _xml(native_paths[2][name]).find("ModelVariables")}
-    declared = FMUS[name].variables
+    declared = native_variables(FMUS[name])
     nodes = list(root.find("ModelVariables"))
     assert [n.get("name") for n in nodes] == [v.name for v in declared] + ["time"]
     for vr, (node, v) in enumerate(zip(nodes, declared)):
@@ -59,8 +78,10 @@ def test_fmi3_variables_equal_the_declaration(native_paths, name):
         assert (node.get("causality"), node.get("variability"), node.get("description")) == (
             v.causality, v.variability, v.description)
         assert node.get("unit", "") == v.unit
-        if v.causality == "output":
+        if v.causality in ("output", "local"):
             assert node.get("initial") == "calculated" and node.get("start") is None
+            assert node.get("derivative") == (str([x.name for x in declared].index(v.derivative))
+                                              if v.derivative else None)
         elif v.type == "Boolean":
             assert node.get("start") == str(v.start).lower()
         else:
@@ -77,7 +98,8 @@ def test_fmi3_structure_and_flags_equal_the_fmi2_description(native_paths, name)
     structure2 = fmi2.find("ModelStructure")
     expected_outputs = [(vr_of_index[int(u.get("index"))], u.get("dependencies")) for u in structure2.find("Outputs")]
     expected_initial = [(vr_of_index[int(u.get("index"))],
-                         " ".join(vr_of_index[int(i)] for i in u.get("dependencies").split()))
+                         None if u.get("dependencies") is None  # a state derivative: on every known
+                         else " ".join(vr_of_index[int(i)] for i in u.get("dependencies").split()))
                         for u in structure2.find("InitialUnknowns")]
     structure3 = fmi3.find("ModelStructure")
     assert [(u.get("valueReference"), u.get("dependencies")) for u in structure3.findall("Output")] == expected_outputs
@@ -91,7 +113,13 @@ def test_fmi3_structure_and_flags_equal_the_fmi2_description(native_paths, name)
     assert fmi3.find("DefaultExperiment").attrib == fmi2.find("DefaultExperiment").attrib
     units = {u.get("name"): u[0].attrib for u in fmi3.find("UnitDefinitions")}
     assert units == {u: {k: str(e) for k, e in fmu_variables.UNITS[u].items()}
-                     for u in {v.unit for v in declaration.variables if v.unit} | {"s"}}
+                     for u in {v.unit for v in native_variables(declaration) if v.unit} | {"s"}}
+    expected_derivatives = [(vr_of_index[int(u.get("index"))],
+                             " ".join(vr_of_index[int(i)] for i in u.get("dependencies").split()))
+                            for u in (structure2.find("Derivatives") or ())]
+    assert [(u.get("valueReference"), u.get("dependencies"))
+            for u in structure3.findall("ContinuousStateDerivative")] == expected_derivatives
+    assert (fmi3.find("ModelExchange") is not None) and (fmi2.find("ModelExchange") is not None)
 
 
 @pytest.mark.parametrize("version", (2, 3))
@@ -131,8 +159,8 @@ def test_timing_header_carries_the_pythonfmu_flavour_s_constants(native_paths):
 def test_variable_table_has_every_declared_variable_in_order(native_paths):
     with zipfile.ZipFile(native_paths[2]["ServoPlant"]) as fmu:
         header = fmu.read("sources/hpdob_variables.h").decode()
-    rows = re.findall(r'^\s+\{"(\w+)", (\d+), (HPDOB_\w+), (HPDOB_\w+), ([^,]+),', header, re.M)
-    declared = FMUS["ServoPlant"].variables
+    rows = re.findall(r'^\s+\{"([^"]+)", (\d+), (HPDOB_\w+), (HPDOB_\w+), ([^,]+),', header, re.M)
+    declared = native_variables(FMUS["ServoPlant"])
     assert [(r[0], int(r[1])) for r in rows] == [(v.name, i) for i, v in enumerate(declared)]
     assert [float(r[4]) for r in rows] == [float(v.start) for v in declared]
     assert [r[2] for r in rows] == ["HPDOB_" + v.type.upper() for v in declared]

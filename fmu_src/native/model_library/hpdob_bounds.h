@@ -91,6 +91,9 @@ typedef struct {
 /* seed (Integer): start 0, >= 0 */
 #define HPDOB_DEFAULT_seed 0
 #define HPDOB_BOUND_seed ((HpdobBound){1, 0, 0, 0, 0x0.0p+0, 0x0.0p+0})
+/* sensor_period (Real): start 0.0001, > 0 */
+#define HPDOB_DEFAULT_sensor_period 0x1.a36e2eb1c432dp-14
+#define HPDOB_BOUND_sensor_period ((HpdobBound){1, 1, 0, 0, 0x0.0p+0, 0x0.0p+0})
 /* use_dob (Boolean): start True, unbounded */
 #define HPDOB_DEFAULT_use_dob 1
 /* q_set (Real): start 1.0, finite */

@@ -134,7 +134,7 @@ def declared_sources(fmu_dir: Path) -> List[Path]:
     FMI 3.0 ``sources/buildDescription.xml``."""
     description = ElementTree.parse(fmu_dir / "modelDescription.xml").getroot()
     if description.get("fmiVersion", "").startswith("2"):
-        files = [f.get("name") for f in description.iter("File")]
+        files = list(dict.fromkeys(f.get("name") for f in description.iter("File")))  # ME and CS list the same
     else:
         build = ElementTree.parse(fmu_dir / "sources" / "buildDescription.xml").getroot()
         files = [f.get("name") for f in build.iter("SourceFile")]

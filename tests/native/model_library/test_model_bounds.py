@@ -18,7 +18,7 @@ import sys
 
 import pytest
 
-from hpdob_fmu.core import controller, observers, parameters, plant
+from hpdob_fmu.core import controller, fmu_variables, observers, parameters, plant
 
 from . import model_lib as cm
 
@@ -136,7 +136,12 @@ def edge_values(name):
     return values + [-0.0, 5e-324, -5e-324, 1.0, -1.0, 1e300, -1e300, math.inf, -math.inf, math.nan]
 
 
-@pytest.mark.parametrize("name", sorted(parameters.BOUNDS))
+MODEL_EXCHANGE_ONLY = {v.name for d in fmu_variables.FMUS.values() for v in d.model_exchange}
+"""Parameters of the native FMUs' Model Exchange interface (the plant's sensor_period): no builder of the
+model library takes them; the instance core checks their declared bounds (tests/native/test_native_model_exchange.py)."""
+
+
+@pytest.mark.parametrize("name", sorted(set(parameters.BOUNDS) - MODEL_EXCHANGE_ONLY))
 def test_every_bound_walked_across_its_edges_refuses_as_python(model_lib, name):
     checked = 0
     for value in edge_values(name):
