@@ -22,9 +22,9 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "build",
         help="build the FMUs (ConventionalDOb, HPDOb1, HPDOb2, ServoPlant, PDController)",
-        description="Build the Co-Simulation FMUs of one flavour: native C (FMI 2.0 or 3.0; no Python needed by "
-        "the importer) or PythonFMU (FMI 2.0, the Python core inside). Each carries the results of its default "
-        "experiment and validates in fmpy with no problem.",
+        description="Build the FMUs of one flavour: native C (FMI 2.0 or 3.0, Co-Simulation and Model Exchange "
+        "in one FMU; no Python needed by the importer) or PythonFMU (FMI 2.0 Co-Simulation, the Python core "
+        "inside). Each carries the results of its default experiment and validates in fmpy with no problem.",
     )
     from ..fmus.flavours import add_option
 

@@ -105,13 +105,24 @@ _CLOCKED_INTRO = (
     "repository, fmu_src/native/fmi/README.md.</p>")
 
 
+_MODEL_EXCHANGE_INTRO = (
+    " Also Model Exchange (one binary): the observers and the controller take sample k at the time event t_k = "
+    "t_start + k Ts (the outputs after that event are those after the Co-Simulation doStep from t_k); the plant has "
+    "the continuous states q_true, qd_true and time events at the sensor's samples (sensor_period) and at "
+    "step_time. Enter Event Mode at every nextEventTime the FMU reports. The protocol is in the sources' "
+    "repository, fmu_src/native/fmi/README.md.</p>")
+
+
 def documentation(declaration: fmu_variables.FmuDeclaration, fmi_version: int, clocked: bool = False) -> str:
     """``documentation/index.html`` (:mod:`..documentation`) with the native flavour's intro and errors."""
     intro = _NATIVE_INTRO.format(summary=html.escape(declaration.description), version=html.escape(__version__),
                                  fmi=f"{fmi_version}.0")
     if clocked:
         intro = intro[:-len("</p>")] + _CLOCKED_INTRO
-    return documentation_page(declaration, intro, _NATIVE_ERRORS.format(v=fmi_version))
+    else:
+        intro = intro[:-len("</p>")] + _MODEL_EXCHANGE_INTRO
+    native = declaration._replace(variables=fmu_variables.native_variables(declaration), model_exchange=())
+    return documentation_page(native, intro, _NATIVE_ERRORS.format(v=fmi_version))
 
 
 def _build_one(name: str, fmi_version: int, work: Path, dest: Path, cc: Optional[str],

@@ -4,12 +4,17 @@ FMI 2.0: a skeleton with the names, value references, causalities, variabilities
 and Boolean starts goes through :func:`hpdob_fmu.fmus.pythonfmu.model_description`, the post-processing of
 the PythonFMU flavour, which adds the units, bounds, Real starts, ``DefaultExperiment`` and
 ``ModelStructure``; so both flavours describe the variables with the same code.  Then the native
-facts: ``needsExecutionTool="false"``, the token as GUID and ``<SourceFiles>``.
+facts: ``needsExecutionTool="false"``, the token as GUID, ``<SourceFiles>``, and Model Exchange:
+``<ModelExchange>`` before ``<CoSimulation>``, and the variables only the native FMUs have
+(:attr:`~hpdob_fmu.core.fmu_variables.FmuDeclaration.model_exchange`, after the declared ones): the
+plant's ``sensor_period`` and its state derivatives, each with ``derivative`` = its state's index, in
+``<Derivatives>`` and ``<InitialUnknowns>``.
 
 FMI 3.0: Float64, Int32 and Boolean variables with the same names, value references, units,
-bounds, starts and documentation, the independent variable ``time`` after the declared ones,
-``<ModelStructure>`` with ``Output`` and ``InitialUnknown`` (value references), Co-Simulation only
-with ``hasEventMode="false"`` and, for the fixed-step FMUs,
+bounds, starts and documentation (the Model Exchange ones included), the independent variable
+``time`` after them, ``<ModelStructure>`` with ``Output``, ``ContinuousStateDerivative`` and
+``InitialUnknown`` (value references); ``<ModelExchange>`` and ``<CoSimulation>`` with
+``hasEventMode="false"`` and, for the fixed-step FMUs,
 ``canHandleVariableCommunicationStepSize="false"`` and ``fixedInternalStepSize`` = Ts.
 
 FMI 3.0 clocked (``clocked=True``, the observers and the controller of ``build --clocked``):
@@ -22,7 +27,7 @@ output depends on the clock and on the inputs it reads within the tick (:data:`C
 and the clocked outputs are no ``InitialUnknown`` (the standard lists clocked variables there only if
 the FMU wishes, and ``fmpy validate`` expects none).  The same FMUs declare ``<ScheduledExecution>``
 (the clock has ``priority="0"``): a scheduler activates the partition with
-``fmi3ActivateModelPartition(tick, t_k)``.  The protocol is in
+``fmi3ActivateModelPartition(tick, t_k)``; they have no Model Exchange interface.  The protocol is in
 ``fmu_src/native/fmi/README.md``.
 """
 
