@@ -79,7 +79,7 @@ class Fuzzer:
         self.directory = extract(fmu_path)
         self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.directory, modelIdentifier=name)
         self.f = self.slave._functions
-        self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
+        self.declared = {v.name: v for v in fmu_variables.native_variables(fmu_variables.FMUS[name])}
         self.variables = list(self.md.modelVariables)
         self.fixed_step = fmu_variables.FMUS[name].fixed_step
         self.messages = []
@@ -113,7 +113,7 @@ class Fuzzer:
 
     def _fresh(self) -> None:
         self.state = INSTANTIATED
-        self.values = {v.name: v.start for v in self.declared.values() if v.causality != "output"}
+        self.values = {v.name: v.start for v in self.declared.values() if v.causality not in ("output", "local")}
         self.start, self.k, self.time, self.fmu_states = 0.0, 0, 0.0, []
         self.stop = None
 
@@ -202,7 +202,7 @@ class Fuzzer:
     # -- values ------------------------------------------------------------------------------------------
 
     def call_set(self, data) -> None:
-        by_type = {"Float64": [v for v in self.variables if v.type == "Float64" and v.causality != "output"],
+        by_type = {"Float64": [v for v in self.variables if v.type == "Float64" and v.causality not in ("output", "local")],
                    "Int32": [v for v in self.variables if v.type == "Int32"],
                    "Boolean": [v for v in self.variables if v.type == "Boolean"]}
         kind = data.draw(st.sampled_from([k for k in ("Float64", "Float64", "Int32", "Boolean") if by_type[k]]),
@@ -237,6 +237,8 @@ class Fuzzer:
     input_states = (INSTANTIATED, INIT, STEP)  # where inputs may be set
 
     def _settable(self, declared) -> bool:
+        if declared.causality == "local":  # the plant's state derivatives (Model Exchange): never
+            return False
         return self.state in ((INSTANTIATED, INIT) if declared.causality == "parameter" else self.input_states)
 
     def _get_outputs(self):

@@ -380,7 +380,7 @@ class Fuzzer:
         return chosen
 
     def _settable(self, v) -> bool:
-        if v.causality == "output":
+        if v.causality in ("output", "local"):  # local: the plant's state derivatives (native Model Exchange)
             return False
         if v.causality == "parameter":
             return self.model.state in (INSTANTIATED, INIT)

@@ -126,7 +126,7 @@ class Library:
         self.callbacks, _ = fmi_logging.callbacks(self._log)  # the process's one FMI logger
         self.variables = list(self.md.modelVariables)
         self.by_type = {kind: [v for v in self.variables if v.type == kind] for kind in ("Real", "Integer", "Boolean")}
-        self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
+        self.declared = {v.name: v for v in fmu_variables.native_variables(fmu_variables.FMUS[name])}
         self.fixed_step = fmu_variables.FMUS[name].fixed_step
         self.counter = 0
         self.script = None  # a fmi_call_script.ScriptWriter that also writes every call, or None
@@ -225,7 +225,7 @@ class Model:
 
     def __init__(self, library: Library) -> None:
         self.state = INSTANTIATED
-        self.values = {v.name: v.start for v in library.declared.values() if v.causality != "output"}
+        self.values = {v.name: v.start for v in library.declared.values() if v.causality not in ("output", "local")}
         self.start_time = 0.0
         self.stop_time: Optional[float] = None
         self.k = 0  # fixed-step: next sample
