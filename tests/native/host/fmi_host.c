@@ -305,9 +305,230 @@ typedef struct {
     const char *input, *output, *binary, *script;
     double start, stop, step;
     int has_start, has_stop, has_step;
+    int model_exchange;  /* --interface me */
+    long substeps;       /* --substeps N (0: the default) */
     char **assignments;
     int n_assignments;
 } Options;
+
+/* -- Model Exchange: events and fixed-step RK4 ------------------------------------------------------- */
+
+enum { MAX_EVENT_ITERATIONS = 100, MAX_EVENTS_PER_STEP = 100000 };
+
+/* An event at time t counts as at the end of a segment within this (ME protocol: 1e-12 max(1, |t|)). */
+static double event_tolerance(double t)
+{
+    return 1e-12 * fmax(1.0, fabs(t));
+}
+
+typedef struct {
+    size_t nx;
+    double *x, *k1, *k2, *k3, *k4, *stage; /* the states, the four RK4 slopes, a stage's states */
+    long substeps;                          /* RK4 sub-steps per segment */
+    EventInfo event;                        /* the last fmi*NewDiscreteStates: the next time event */
+    const char *call;                       /* the FMI call that failed */
+    double call_time;
+} MeRun;
+
+static void me_free(MeRun *r)
+{
+    free(r->x);
+    free(r->k1);
+    free(r->k2);
+    free(r->k3);
+    free(r->k4);
+    free(r->stage);
+}
+
+static int me_alloc(MeRun *r, size_t nx)
+{
+    size_t n = nx ? nx : 1;
+    memset(r, 0, sizeof *r);
+    r->nx = nx;
+    r->x = calloc(n, sizeof *r->x);
+    r->k1 = calloc(n, sizeof *r->k1);
+    r->k2 = calloc(n, sizeof *r->k2);
+    r->k3 = calloc(n, sizeof *r->k3);
+    r->k4 = calloc(n, sizeof *r->k4);
+    r->stage = calloc(n, sizeof *r->stage);
+    return r->x && r->k1 && r->k2 && r->k3 && r->k4 && r->stage;
+}
+
+/* Records which call returned `status` at time t (for the caller's message); passes the status on. */
+static int me_check(MeRun *r, const char *call, double t, int status)
+{
+    if (status != HOST_OK) {
+        r->call = call;
+        r->call_time = t;
+    }
+    return status;
+}
+
+/* dx = f(t, x): fmi*SetTime, fmi*SetContinuousStates, fmi*GetDerivatives. */
+static int me_derivatives(Host *h, MeRun *r, double t, const double *x, double *dx)
+{
+    int status;
+    if ((status = me_check(r, "SetTime", t, h->ops->set_time(h, 0, t))) != HOST_OK
+        || (status = me_check(r, "SetContinuousStates", t, h->ops->set_continuous_states(h, 0, x, r->nx))) != HOST_OK) {
+        return status;
+    }
+    return me_check(r, "GetDerivatives", t, h->ops->get_derivatives(h, 0, dx, r->nx));
+}
+
+/* Classical RK4 with r->substeps sub-steps over [ts, ts + H], the arithmetic of the Co-Simulation
+ * plant's integrator: sub-step times ts + i dt (never accumulated), stages x + half k1, x + half k2,
+ * x + dt k3, and x + sixth (k1 + 2 (k2 + k3) + k4). */
+static int me_rk4(Host *h, MeRun *r, double ts, double H)
+{
+    double dt = H / (double)r->substeps, half = 0.5 * dt, sixth = dt / 6.0;
+    long i;
+    size_t j;
+    int status;
+    for (i = 0; i < r->substeps; i++) {
+        double t = ts + (double)i * dt, t_mid = t + half, t_end = ts + (double)(i + 1) * dt;
+        if ((status = me_derivatives(h, r, t, r->x, r->k1)) != HOST_OK) return status;
+        for (j = 0; j < r->nx; j++) r->stage[j] = r->x[j] + half * r->k1[j];
+        if ((status = me_derivatives(h, r, t_mid, r->stage, r->k2)) != HOST_OK) return status;
+        for (j = 0; j < r->nx; j++) r->stage[j] = r->x[j] + half * r->k2[j];
+        if ((status = me_derivatives(h, r, t_mid, r->stage, r->k3)) != HOST_OK) return status;
+        for (j = 0; j < r->nx; j++) r->stage[j] = r->x[j] + dt * r->k3[j];
+        if ((status = me_derivatives(h, r, t_end, r->stage, r->k4)) != HOST_OK) return status;
+        for (j = 0; j < r->nx; j++) r->x[j] = r->x[j] + sixth * (r->k1[j] + 2.0 * (r->k2[j] + r->k3[j]) + r->k4[j]);
+    }
+    return HOST_OK;
+}
+
+/* The event iteration in Event Mode: fmi*NewDiscreteStates until no new discrete states are needed,
+ * then fmi*EnterContinuousTimeMode; re-reads the states if the FMU changed them.  Returns a status,
+ * or -1 when the FMU asks to terminate or does not converge (message printed). */
+static int me_event_iteration(Host *h, MeRun *r, double t)
+{
+    int i, status;
+    for (i = 0;; i++) {
+        if ((status = me_check(r, "NewDiscreteStates", t, h->ops->new_discrete_states(h, 0, &r->event))) != HOST_OK) {
+            return status;
+        }
+        if (r->event.terminate_simulation) {
+            fprintf(stderr, "fmi_host: NewDiscreteStates at t = %.17g returned OK but asked to terminate the "
+                            "simulation\n", t);
+            return -1;
+        }
+        if (!r->event.discrete_states_need_update) {
+            break;
+        }
+        if (i + 1 == MAX_EVENT_ITERATIONS) {
+            fprintf(stderr, "fmi_host: the event iteration at t = %.17g did not converge: NewDiscreteStates asked "
+                            "for new discrete states %d times\n", t, MAX_EVENT_ITERATIONS);
+            return -1;
+        }
+    }
+    if ((status = me_check(r, "EnterContinuousTimeMode", t, h->ops->enter_continuous_time_mode(h, 0))) != HOST_OK) {
+        return status;
+    }
+    if (r->nx > 0 && r->event.values_changed) {
+        return me_check(r, "GetContinuousStates", t, h->ops->get_continuous_states(h, 0, r->x, r->nx));
+    }
+    return HOST_OK;
+}
+
+/* An event at time t (the states already set): fmi*EnterEventMode, the inputs of time `input_time`
+ * when `table` is given (after entering Event Mode: the FMU has seen the inputs that held before the
+ * event), the event iteration. */
+static int me_event(Host *h, MeRun *r, double t, const InputTable *table, double input_time)
+{
+    int status;
+    if ((status = me_check(r, "EnterEventMode", t, h->ops->enter_event_mode(h, 0))) != HOST_OK
+        || (table && (status = me_check(r, "Set (inputs)", t, apply_inputs(h, table, input_time))) != HOST_OK)) {
+        return status;
+    }
+    return me_event_iteration(h, r, t);
+}
+
+/* One output step [time, time + h] with h = next - time (the Co-Simulation host's step): RK4 over
+ * the segments between the time events the FMU reports, each event handled at its segment's end,
+ * then the inputs of `next` (in the event at the end, if one is due there, else in
+ * Continuous-Time Mode).  Returns a status, or -1 (message printed). */
+static int me_step(Host *h, MeRun *r, const InputTable *table, double time, double next)
+{
+    double end = time + (next - time); /* the Co-Simulation FMU's t0 + h */
+    double t = time;
+    long events;
+    int status;
+    for (events = 0;; events++) {
+        double segment_end = end;
+        int event = 0, step_event = 0, terminate = 0;
+        if (r->event.next_event_time_defined) {
+            double te = r->event.next_event_time;
+            if (te < end - event_tolerance(end)) {
+                segment_end = te > t ? te : t;
+                event = 1;
+            } else {
+                event = te <= end + event_tolerance(end);
+            }
+        }
+        if (r->nx > 0 && segment_end > t && (status = me_rk4(h, r, t, segment_end - t)) != HOST_OK) {
+            return status;
+        }
+        t = segment_end;
+        if ((status = me_check(r, "SetTime", t, h->ops->set_time(h, 0, t))) != HOST_OK
+            || (r->nx > 0 && (status = me_check(r, "SetContinuousStates", t,
+                                                h->ops->set_continuous_states(h, 0, r->x, r->nx))) != HOST_OK)
+            || (status = me_check(r, "CompletedIntegratorStep", t,
+                                  h->ops->completed_integrator_step(h, 0, 1, &step_event, &terminate))) != HOST_OK) {
+            return status;
+        }
+        if (terminate) {
+            fprintf(stderr, "fmi_host: CompletedIntegratorStep at t = %.17g asked to terminate the simulation\n", t);
+            return -1;
+        }
+        event = event || step_event;
+        if (t == end) {
+            return event ? me_event(h, r, t, table, next)
+                         : me_check(r, "Set (inputs)", t, apply_inputs(h, table, next));
+        }
+        if (events + 1 == MAX_EVENTS_PER_STEP) {
+            fprintf(stderr, "fmi_host: more than %d events in the step from t = %.17g: the time events do not "
+                            "advance (next event time %.17g)\n", MAX_EVENTS_PER_STEP, time, r->event.next_event_time);
+            return -1;
+        }
+        if ((status = me_event(h, r, t, NULL, t)) != HOST_OK) {
+            return status;
+        }
+    }
+}
+
+/* After fmi*ExitInitializationMode (Event Mode at the start time): the initial event iteration, the
+ * initial states and nominals, and the number of RK4 sub-steps (--substeps, else the FMU's
+ * n_substeps parameter, else 2). */
+static int me_start(Host *h, MeRun *r, const Options *o, double start)
+{
+    const ModelVariable *n_substeps = md_find(h->md, "n_substeps");
+    int status;
+    if ((status = me_event_iteration(h, r, start)) != HOST_OK) {
+        return status;
+    }
+    if (r->nx > 0
+        && ((status = me_check(r, "GetContinuousStates", start, h->ops->get_continuous_states(h, 0, r->x, r->nx)))
+                != HOST_OK
+            || (status = me_check(r, "GetNominalsOfContinuousStates", start, h->ops->get_nominals(h, 0, r->k1, r->nx)))
+                   != HOST_OK)) {
+        return status;
+    }
+    r->substeps = o->substeps > 0 ? o->substeps : 2;
+    if (o->substeps == 0 && n_substeps && n_substeps->type != VT_UNSUPPORTED) {
+        Value value;
+        if ((status = me_check(r, "Get n_substeps", start, h->ops->get_values(h, 0, n_substeps->type, 1,
+                                                                              &n_substeps->vr, &value))) != HOST_OK) {
+            return status;
+        }
+        r->substeps = n_substeps->type == VT_FLOAT64 || n_substeps->type == VT_FLOAT32 ? (long)value.f : (long)value.i;
+        if (r->substeps < 1) {
+            fprintf(stderr, "fmi_host: the FMU's n_substeps = %ld must be >= 1 (or pass --substeps N)\n", r->substeps);
+            return -1;
+        }
+    }
+    return HOST_OK;
+}
 
 static int simulate(Host *h, const Options *o)
 {
@@ -330,7 +551,14 @@ static int simulate(Host *h, const Options *o)
         fprintf(stderr, "fmi_host: cannot write %s\n", o->output);
         return 2;
     }
-    status = h->ops->instantiate(h, 0, md->model_identifier, md->token, 0, 1);
+    MeRun me;
+    memset(&me, 0, sizeof me);
+    if (o->model_exchange && !me_alloc(&me, md->n_states)) {
+        fprintf(stderr, "fmi_host: out of memory\n");
+        result = 2;
+        goto done;
+    }
+    status = h->ops->instantiate(h, 0, md->model_identifier, md->token, 0, 1, o->model_exchange);
     if (status != HOST_OK) {
         result = fail(h, "Instantiate", status, time);
         goto done;
@@ -358,6 +586,10 @@ static int simulate(Host *h, const Options *o)
         result = fail(h, "ExitInitializationMode", status, time);
         goto done;
     }
+    if (o->model_exchange && (status = me_start(h, &me, o, time)) != HOST_OK) {
+        result = status < 0 ? 1 : fail(h, me.call, status, me.call_time);
+        goto done;
+    }
     fprintf(out, "time");
     for (v = 0; v < md->n_variables; v++) {
         if (strcmp(md->variables[v].causality, "output") == 0) {
@@ -374,6 +606,19 @@ static int simulate(Host *h, const Options *o)
         StepInfo info;
         if (next > stop && !isclose(next, stop)) {
             break;
+        }
+        if (o->model_exchange) {
+            if ((status = me_step(h, &me, &table, time, next)) != HOST_OK) {
+                result = status < 0 ? 1 : fail(h, me.call, status, me.call_time);
+                goto done;
+            }
+            time = next;
+            n_steps++;
+            if ((status = write_outputs(h, out, time)) != HOST_OK) {
+                result = fail(h, "Get (outputs)", status, time);
+                goto done;
+            }
+            continue;
         }
         if (clocked && n_steps > 0 && (status = h->ops->enter_event_mode(h, 0)) != HOST_OK) {
             result = fail(h, "EnterEventMode", status, time);
@@ -416,6 +661,7 @@ done:
     }
     free(table.columns);
     free(table.values);
+    me_free(&me);
     return result;
 }
 
@@ -424,7 +670,7 @@ done:
 static int usage(void)
 {
     fprintf(stderr, "usage: fmi_host [--input CSV] [--output CSV] [--start T] [--stop T] [--step H] "
-                    "[--binary PATH] [--quiet] FMU_DIR [NAME=VALUE|VR=VALUE ...]\n"
+                    "[--interface cs|me] [--substeps N] [--binary PATH] [--quiet] FMU_DIR [NAME=VALUE|VR=VALUE ...]\n"
                     "       fmi_host --script FILE [--binary PATH] [--quiet] FMU_DIR\n");
     return 2;
 }
@@ -464,7 +710,7 @@ int main(int argc, char **argv)
     Host host;
     char error[1024], *path, *binary;
     const char *fmu_dir = NULL;
-    int i, result;
+    int i, result, interface = -1; /* -1: Co-Simulation if the FMU has it, else Model Exchange */
     memset(&o, 0, sizeof o);
     memset(&host, 0, sizeof host);
     o.assignments = calloc((size_t)argc, sizeof *o.assignments);
@@ -490,6 +736,20 @@ int main(int argc, char **argv)
         } else if (strcmp(a, "--step") == 0 && has_value) {
             o.has_step = number_option(argv[++i], &o.step);
             if (!o.has_step || !(o.step > 0.0)) return usage();
+        } else if (strcmp(a, "--interface") == 0 && has_value) {
+            const char *kind = argv[++i];
+            interface = strcmp(kind, "me") == 0 ? 1 : strcmp(kind, "cs") == 0 ? 0 : -2;
+            if (interface < 0) {
+                fprintf(stderr, "fmi_host: --interface must be cs or me but was \"%s\"\n", kind);
+                return usage();
+            }
+        } else if (strcmp(a, "--substeps") == 0 && has_value) {
+            char *end;
+            o.substeps = strtol(argv[++i], &end, 10);
+            if (*end != '\0' || end == argv[i] || o.substeps < 1) {
+                fprintf(stderr, "fmi_host: --substeps must be an integer >= 1 but was \"%s\"\n", argv[i]);
+                return usage();
+            }
         } else if (a[0] == '-' && a[1] == '-') {
             return usage();
         } else if (!fmu_dir) {
@@ -508,6 +768,13 @@ int main(int argc, char **argv)
     }
     free(path);
     host.md = &md;
+    o.model_exchange = interface >= 0 ? interface : !md.has_co_simulation;
+    if (o.model_exchange ? !md.has_model_exchange : !md.has_co_simulation) {
+        fprintf(stderr, "fmi_host: %s has no <%s> interface\n", fmu_dir,
+                o.model_exchange ? "ModelExchange" : "CoSimulation");
+        md_free(&md);
+        return 2;
+    }
     binary = o.binary ? concat(o.binary, "", "", "")
                       : concat(fmu_dir, md.fmi_version == 2 ? "/binaries/" FMI2_PLATFORM "/" : "/binaries/" FMI3_PLATFORM "/",
                                md.model_identifier, HOST_LIBRARY_SUFFIX);
@@ -516,7 +783,7 @@ int main(int argc, char **argv)
         return 2;
     }
     if (!(md.fmi_version == 2 ? fmi2_load(&host) : fmi3_load(&host))) {
-        fprintf(stderr, "fmi_host: %s does not export the FMI %d.0 Co-Simulation functions\n", binary,
+        fprintf(stderr, "fmi_host: %s does not export the FMI %d.0 functions of its interfaces\n", binary,
                 md.fmi_version);
         return 2;
     }

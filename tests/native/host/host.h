@@ -46,6 +46,9 @@ typedef struct {
     int has_start_time, has_stop_time, has_step_size;
     ModelVariable *variables;
     size_t n_variables;
+    int has_co_simulation, has_model_exchange; /* the <CoSimulation> and <ModelExchange> elements */
+    size_t n_states;     /* continuous states: <Derivatives> unknowns (FMI 2.0), <ContinuousStateDerivative> (3.0) */
+    size_t n_event_indicators; /* numberOfEventIndicators */
     int has_event_mode;  /* FMI 3.0 CoSimulation hasEventMode="true": instantiated with eventModeUsed */
     int has_clock;       /* ... and its first <Clock> (an input clock activated at every step's start) */
     unsigned clock_vr;
@@ -62,11 +65,20 @@ typedef struct {
     double last_successful_time;
 } StepInfo;
 
+/* What fmi2NewDiscreteStates (fmi2EventInfo) / fmi3UpdateDiscreteStates return. */
+typedef struct {
+    int discrete_states_need_update, terminate_simulation, nominals_changed, values_changed;
+    int next_event_time_defined;
+    double next_event_time;
+} EventInfo;
+
 typedef struct Host Host;
 
 /* One operation per FMI call, on instance slot `slot`; each returns a HOST_* status. */
 typedef struct {
-    int (*instantiate)(Host *h, int slot, const char *name, const char *token, int visible, int logging_on);
+    /* model_exchange: fmi2Instantiate(fmi2ModelExchange) / fmi3InstantiateModelExchange, else Co-Simulation */
+    int (*instantiate)(Host *h, int slot, const char *name, const char *token, int visible, int logging_on,
+                       int model_exchange);
     int (*free_instance)(Host *h, int slot);
     int (*setup_experiment)(Host *h, int slot, int tolerance_defined, double tolerance, double start,
                             int stop_defined, double stop); /* FMI 2.0 only */
@@ -89,6 +101,17 @@ typedef struct {
     /* FMI 3.0 with Event Mode: activate input clock `clock`, fmi3UpdateDiscreteStates, fmi3EnterStepMode */
     int (*clock_tick)(Host *h, int slot, unsigned clock);
     int (*enter_event_mode)(Host *h, int slot);
+    /* Model Exchange (both versions; FMI 2.0 NewDiscreteStates = FMI 3.0 UpdateDiscreteStates) */
+    int (*set_time)(Host *h, int slot, double t);
+    int (*new_discrete_states)(Host *h, int slot, EventInfo *info);
+    int (*enter_continuous_time_mode)(Host *h, int slot);
+    int (*completed_integrator_step)(Host *h, int slot, int no_set_state_prior, int *enter_event_mode,
+                                     int *terminate_simulation);
+    int (*set_continuous_states)(Host *h, int slot, const double *x, size_t n);
+    int (*get_continuous_states)(Host *h, int slot, double *x, size_t n);
+    int (*get_derivatives)(Host *h, int slot, double *dx, size_t n);
+    int (*get_nominals)(Host *h, int slot, double *nominals, size_t n);
+    int (*get_event_indicators)(Host *h, int slot, double *z, size_t n);
 } FmiOps;
 
 struct Host {

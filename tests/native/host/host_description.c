@@ -1,5 +1,6 @@
 /* A tiny reader of modelDescription.xml: the FMI version, model identifier, guid or instantiation
- * token, DefaultExperiment and, per variable, name -> (value reference, type, causality).
+ * token, the interfaces (Co-Simulation, Model Exchange), the numbers of continuous states and event
+ * indicators, DefaultExperiment and, per variable, name -> (value reference, type, causality).
  * Not an XML parser: it scans start tags and their attributes, which is all a host of these FMUs
  * needs; the five predefined entities are decoded in attribute values. */
 #include "host.h"
@@ -221,8 +222,42 @@ static int read_variables(ModelDescription *md, const char *text)
     return 1;
 }
 
+/* The number of start tags named `element` in [from, stop). */
+static size_t count_tags(const char *from, const char *stop, const char *element)
+{
+    size_t n = 0;
+    const char *tag;
+    for (tag = next_tag(from, element); tag && tag < stop; tag = next_tag(tag + 1, element)) {
+        n++;
+    }
+    return n;
+}
+
+/* Continuous states: FMI 2.0 lists their derivatives as <Unknown> in <ModelStructure><Derivatives>,
+ * FMI 3.0 as <ContinuousStateDerivative> in <ModelStructure>. */
+static size_t count_states(const char *text, int fmi_version)
+{
+    const char *structure = next_tag(text, "ModelStructure"), *derivatives, *stop;
+    if (!structure) {
+        return 0;
+    }
+    stop = strstr(structure, "</ModelStructure>");
+    stop = stop ? stop : structure + strlen(structure);
+    if (fmi_version == 3) {
+        return count_tags(structure, stop, "ContinuousStateDerivative");
+    }
+    derivatives = next_tag(structure, "Derivatives");
+    if (!derivatives || derivatives > stop) {
+        return 0;
+    }
+    stop = strstr(derivatives, "</Derivatives>");
+    return stop ? count_tags(derivatives, stop, "Unknown") : 0;
+}
+
 int md_read(const char *path, ModelDescription *md, char *error, size_t error_size)
 {
+    const char *me;
+    double indicators = 0.0;
     char *text = read_file(path);
     const char *root, *root_end, *cs, *experiment;
     char *version;
@@ -241,11 +276,22 @@ int md_read(const char *path, ModelDescription *md, char *error, size_t error_si
     version = attribute(root, root_end, "fmiVersion");
     md->fmi_version = version && version[0] == '2' ? 2 : version && version[0] == '3' ? 3 : 0;
     md->token = attribute(root, root_end, md->fmi_version == 2 ? "guid" : "instantiationToken");
+    if (number_attribute(root, root_end, "numberOfEventIndicators", &indicators) && indicators > 0.0) {
+        md->n_event_indicators = (size_t)indicators;
+    }
+    md->n_states = count_states(text, md->fmi_version);
+    me = next_tag(text, "ModelExchange");
+    if (me) {
+        md->has_model_exchange = 1;
+        md->model_identifier = attribute(me, tag_end(me), "modelIdentifier");
+    }
     cs = next_tag(text, "CoSimulation");
     if (cs) {
         char *event_mode = attribute(cs, tag_end(cs), "hasEventMode");
         const char *clock = next_tag(text, "Clock");
         double vr = 0.0;
+        md->has_co_simulation = 1;
+        free(md->model_identifier); /* the same as the Model Exchange one in an FMU of one binary */
         md->model_identifier = attribute(cs, tag_end(cs), "modelIdentifier");
         md->has_event_mode = event_mode && strcmp(event_mode, "true") == 0;
         free(event_mode);
@@ -262,7 +308,7 @@ int md_read(const char *path, ModelDescription *md, char *error, size_t error_si
         md->has_step_size = number_attribute(experiment, end, "stepSize", &md->step_size);
     }
     if (md->fmi_version == 0 || !md->token || !md->model_identifier || !read_variables(md, text)) {
-        snprintf(error, error_size, "%s: expected an FMI 2.0 or 3.0 Co-Simulation model description with "
+        snprintf(error, error_size, "%s: expected an FMI 2.0 or 3.0 model description with "
                  "%s, modelIdentifier and ModelVariables, but fmiVersion was \"%s\"", path,
                  md->fmi_version == 3 ? "instantiationToken" : "guid", version ? version : "(missing)");
         free(version);

@@ -1,4 +1,5 @@
-/* FMI 2.0 Co-Simulation adapter of fmi_host: loads the fmi2* functions and implements FmiOps. */
+/* FMI 2.0 adapter of fmi_host (Co-Simulation and Model Exchange): loads the fmi2* functions and
+ * implements FmiOps. */
 #include "host.h"
 
 #include <stdarg.h>
@@ -32,6 +33,16 @@ typedef struct {
     fmi2SetDebugLoggingTYPE *SetDebugLogging;
     fmi2GetRealStatusTYPE *GetRealStatus;
     fmi2GetBooleanStatusTYPE *GetBooleanStatus;
+    fmi2EnterEventModeTYPE *EnterEventMode;
+    fmi2NewDiscreteStatesTYPE *NewDiscreteStates;
+    fmi2EnterContinuousTimeModeTYPE *EnterContinuousTimeMode;
+    fmi2CompletedIntegratorStepTYPE *CompletedIntegratorStep;
+    fmi2SetTimeTYPE *SetTime;
+    fmi2SetContinuousStatesTYPE *SetContinuousStates;
+    fmi2GetContinuousStatesTYPE *GetContinuousStates;
+    fmi2GetDerivativesTYPE *GetDerivatives;
+    fmi2GetNominalsOfContinuousStatesTYPE *GetNominalsOfContinuousStates;
+    fmi2GetEventIndicatorsTYPE *GetEventIndicators;
 } Fmi2Api;
 
 /* ISO C has no conversion from void * to a function pointer; copying the bytes is the POSIX way. */
@@ -53,12 +64,14 @@ static void logger(fmi2ComponentEnvironment environment, fmi2String instance, fm
 #define COMPONENT(h, slot) ((h)->instances[slot])
 #define NEED(h, slot, fn) if (!API(h)->fn || !COMPONENT(h, slot)) return HOST_UNUSABLE
 
-static int instantiate(Host *h, int slot, const char *name, const char *token, int visible, int logging_on)
+static int instantiate(Host *h, int slot, const char *name, const char *token, int visible, int logging_on,
+                       int model_exchange)
 {
     if (!API(h)->Instantiate) {
         return HOST_UNUSABLE;
     }
-    COMPONENT(h, slot) = API(h)->Instantiate(name, fmi2CoSimulation, token, h->resource_location,
+    COMPONENT(h, slot) = API(h)->Instantiate(name, model_exchange ? fmi2ModelExchange : fmi2CoSimulation, token,
+                                             h->resource_location,
                                              (const fmi2CallbackFunctions *)h->callbacks, visible, logging_on);
     return COMPONENT(h, slot) ? HOST_OK : HOST_NULL;
 }
@@ -232,14 +245,78 @@ static int clock_tick(Host *h, int slot, unsigned clock)
 
 static int enter_event_mode(Host *h, int slot)
 {
-    (void)h, (void)slot;
-    return HOST_UNUSABLE;
+    NEED(h, slot, EnterEventMode);
+    return API(h)->EnterEventMode(COMPONENT(h, slot));
 }
+
+/* -- Model Exchange ------------------------------------------------------------------------------ */
+
+static int set_time(Host *h, int slot, double t)
+{
+    NEED(h, slot, SetTime);
+    return API(h)->SetTime(COMPONENT(h, slot), t);
+}
+
+static int new_discrete_states(Host *h, int slot, EventInfo *info)
+{
+    fmi2EventInfo e;
+    int status;
+    memset(info, 0, sizeof *info);
+    memset(&e, 0, sizeof e);
+    NEED(h, slot, NewDiscreteStates);
+    status = API(h)->NewDiscreteStates(COMPONENT(h, slot), &e);
+    info->discrete_states_need_update = e.newDiscreteStatesNeeded;
+    info->terminate_simulation = e.terminateSimulation;
+    info->nominals_changed = e.nominalsOfContinuousStatesChanged;
+    info->values_changed = e.valuesOfContinuousStatesChanged;
+    info->next_event_time_defined = e.nextEventTimeDefined;
+    info->next_event_time = e.nextEventTime;
+    return status;
+}
+
+static int enter_continuous_time_mode(Host *h, int slot)
+{
+    NEED(h, slot, EnterContinuousTimeMode);
+    return API(h)->EnterContinuousTimeMode(COMPONENT(h, slot));
+}
+
+static int completed_integrator_step(Host *h, int slot, int no_set_state_prior, int *enter_event_mode,
+                                     int *terminate_simulation)
+{
+    fmi2Boolean event = fmi2False, terminate = fmi2False;
+    int status;
+    *enter_event_mode = *terminate_simulation = 0;
+    NEED(h, slot, CompletedIntegratorStep);
+    status = API(h)->CompletedIntegratorStep(COMPONENT(h, slot), no_set_state_prior, &event, &terminate);
+    *enter_event_mode = event;
+    *terminate_simulation = terminate;
+    return status;
+}
+
+static int set_continuous_states(Host *h, int slot, const double *x, size_t n)
+{
+    NEED(h, slot, SetContinuousStates);
+    return API(h)->SetContinuousStates(COMPONENT(h, slot), x, n);
+}
+
+/* The four getters of arrays of nx (or nz) reals, one shape. */
+#define ARRAY_GETTER(fn, Name) \
+    static int fn(Host *h, int slot, double *x, size_t n) \
+    { \
+        NEED(h, slot, Name); \
+        return API(h)->Name(COMPONENT(h, slot), x, n); \
+    }
+ARRAY_GETTER(get_continuous_states, GetContinuousStates)
+ARRAY_GETTER(get_derivatives, GetDerivatives)
+ARRAY_GETTER(get_nominals, GetNominalsOfContinuousStates)
+ARRAY_GETTER(get_event_indicators, GetEventIndicators)
 
 static const FmiOps FMI2_OPS = {
     instantiate, free_instance, setup_experiment, enter_initialization_mode, exit_initialization_mode, do_step,
     terminate, reset, set_values, get_values, get_state, set_state, free_state, serialized_size, serialize,
     deserialize, set_debug_logging, get_status, clock_tick, enter_event_mode,
+    set_time, new_discrete_states, enter_continuous_time_mode, completed_integrator_step, set_continuous_states,
+    get_continuous_states, get_derivatives, get_nominals, get_event_indicators,
 };
 
 int fmi2_load(Host *h)
@@ -274,6 +351,16 @@ int fmi2_load(Host *h)
     LOAD(h, api, SetDebugLogging);
     LOAD(h, api, GetRealStatus);
     LOAD(h, api, GetBooleanStatus);
+    LOAD(h, api, EnterEventMode);
+    LOAD(h, api, NewDiscreteStates);
+    LOAD(h, api, EnterContinuousTimeMode);
+    LOAD(h, api, CompletedIntegratorStep);
+    LOAD(h, api, SetTime);
+    LOAD(h, api, SetContinuousStates);
+    LOAD(h, api, GetContinuousStates);
+    LOAD(h, api, GetDerivatives);
+    LOAD(h, api, GetNominalsOfContinuousStates);
+    LOAD(h, api, GetEventIndicators);
     callbacks->logger = logger;
     callbacks->allocateMemory = calloc;
     callbacks->freeMemory = free;
@@ -282,7 +369,8 @@ int fmi2_load(Host *h)
     h->api = api;
     h->callbacks = callbacks;
     h->ops = &FMI2_OPS;
-    return api->Instantiate && api->FreeInstance && api->DoStep;
+    return api->Instantiate && api->FreeInstance && (h->md->has_co_simulation ? api->DoStep != NULL : 1)
+           && (h->md->has_model_exchange ? api->NewDiscreteStates && api->SetTime && api->GetDerivatives : 1);
 }
 
 void fmi2_unload(Host *h)

@@ -1,4 +1,5 @@
-/* FMI 3.0 Co-Simulation adapter of fmi_host: loads the fmi3* functions and implements FmiOps. */
+/* FMI 3.0 adapter of fmi_host (Co-Simulation and Model Exchange): loads the fmi3* functions and
+ * implements FmiOps. */
 #include "host.h"
 
 #include <stdio.h>
@@ -17,6 +18,15 @@
 
 typedef struct {
     fmi3InstantiateCoSimulationTYPE *InstantiateCoSimulation;
+    fmi3InstantiateModelExchangeTYPE *InstantiateModelExchange;
+    fmi3SetTimeTYPE *SetTime;
+    fmi3EnterContinuousTimeModeTYPE *EnterContinuousTimeMode;
+    fmi3CompletedIntegratorStepTYPE *CompletedIntegratorStep;
+    fmi3SetContinuousStatesTYPE *SetContinuousStates;
+    fmi3GetContinuousStatesTYPE *GetContinuousStates;
+    fmi3GetContinuousStateDerivativesTYPE *GetContinuousStateDerivatives;
+    fmi3GetNominalsOfContinuousStatesTYPE *GetNominalsOfContinuousStates;
+    fmi3GetEventIndicatorsTYPE *GetEventIndicators;
     fmi3FreeInstanceTYPE *FreeInstance;
     fmi3EnterInitializationModeTYPE *EnterInitializationMode;
     fmi3ExitInitializationModeTYPE *ExitInitializationMode;
@@ -60,13 +70,19 @@ static void logger(fmi3InstanceEnvironment environment, fmi3Status status, fmi3S
     host_log(e->host, e->name, (int)status, category, message ? message : "(null)");
 }
 
-static int instantiate(Host *h, int slot, const char *name, const char *token, int visible, int logging_on)
+static int instantiate(Host *h, int slot, const char *name, const char *token, int visible, int logging_on,
+                       int model_exchange)
 {
-    if (!API(h)->InstantiateCoSimulation) {
+    if (model_exchange ? !API(h)->InstantiateModelExchange : !API(h)->InstantiateCoSimulation) {
         return HOST_UNUSABLE;
     }
     environments[slot].host = h;
     snprintf(environments[slot].name, sizeof environments[slot].name, "%s", name);
+    if (model_exchange) {
+        INSTANCE(h, slot) = API(h)->InstantiateModelExchange(name, token, h->resource_location, visible != 0,
+                                                             logging_on != 0, &environments[slot], logger);
+        return INSTANCE(h, slot) ? HOST_OK : HOST_NULL;
+    }
     INSTANCE(h, slot) = API(h)->InstantiateCoSimulation(name, token, h->resource_location, visible != 0,
                                                         logging_on != 0, h->md->has_event_mode != 0, fmi3False,
                                                         NULL, 0,
@@ -260,10 +276,76 @@ static int enter_event_mode(Host *h, int slot)
     return API(h)->EnterEventMode(INSTANCE(h, slot));
 }
 
+/* -- Model Exchange ------------------------------------------------------------------------------ */
+
+static int set_time(Host *h, int slot, double t)
+{
+    NEED(h, slot, SetTime);
+    return API(h)->SetTime(INSTANCE(h, slot), t);
+}
+
+static int new_discrete_states(Host *h, int slot, EventInfo *info)
+{
+    fmi3Boolean update = fmi3False, terminate = fmi3False, nominals = fmi3False, values = fmi3False;
+    fmi3Boolean defined = fmi3False;
+    fmi3Float64 next = 0.0;
+    int status;
+    memset(info, 0, sizeof *info);
+    NEED(h, slot, UpdateDiscreteStates);
+    status = API(h)->UpdateDiscreteStates(INSTANCE(h, slot), &update, &terminate, &nominals, &values, &defined,
+                                          &next);
+    info->discrete_states_need_update = update;
+    info->terminate_simulation = terminate;
+    info->nominals_changed = nominals;
+    info->values_changed = values;
+    info->next_event_time_defined = defined;
+    info->next_event_time = next;
+    return status;
+}
+
+static int enter_continuous_time_mode(Host *h, int slot)
+{
+    NEED(h, slot, EnterContinuousTimeMode);
+    return API(h)->EnterContinuousTimeMode(INSTANCE(h, slot));
+}
+
+static int completed_integrator_step(Host *h, int slot, int no_set_state_prior, int *enter_event_mode,
+                                     int *terminate_simulation)
+{
+    fmi3Boolean event = fmi3False, terminate = fmi3False;
+    int status;
+    *enter_event_mode = *terminate_simulation = 0;
+    NEED(h, slot, CompletedIntegratorStep);
+    status = API(h)->CompletedIntegratorStep(INSTANCE(h, slot), no_set_state_prior != 0, &event, &terminate);
+    *enter_event_mode = event;
+    *terminate_simulation = terminate;
+    return status;
+}
+
+static int set_continuous_states(Host *h, int slot, const double *x, size_t n)
+{
+    NEED(h, slot, SetContinuousStates);
+    return API(h)->SetContinuousStates(INSTANCE(h, slot), x, n);
+}
+
+/* The four getters of arrays of nx (or nz) reals, one shape. */
+#define ARRAY_GETTER(fn, Name) \
+    static int fn(Host *h, int slot, double *x, size_t n) \
+    { \
+        NEED(h, slot, Name); \
+        return API(h)->Name(INSTANCE(h, slot), x, n); \
+    }
+ARRAY_GETTER(get_continuous_states, GetContinuousStates)
+ARRAY_GETTER(get_derivatives, GetContinuousStateDerivatives)
+ARRAY_GETTER(get_nominals, GetNominalsOfContinuousStates)
+ARRAY_GETTER(get_event_indicators, GetEventIndicators)
+
 static const FmiOps FMI3_OPS = {
     instantiate, free_instance, setup_experiment, enter_initialization_mode, exit_initialization_mode, do_step,
     terminate, reset, set_values, get_values, get_state, set_state, free_state, serialized_size, serialize,
     deserialize, set_debug_logging, get_status, clock_tick, enter_event_mode,
+    set_time, new_discrete_states, enter_continuous_time_mode, completed_integrator_step, set_continuous_states,
+    get_continuous_states, get_derivatives, get_nominals, get_event_indicators,
 };
 
 #define LOAD_ACCESSORS(vt, T, member) LOAD(h, api, Get##T); LOAD(h, api, Set##T);
@@ -275,6 +357,15 @@ int fmi3_load(Host *h)
         return 0;
     }
     LOAD(h, api, InstantiateCoSimulation);
+    LOAD(h, api, InstantiateModelExchange);
+    LOAD(h, api, SetTime);
+    LOAD(h, api, EnterContinuousTimeMode);
+    LOAD(h, api, CompletedIntegratorStep);
+    LOAD(h, api, SetContinuousStates);
+    LOAD(h, api, GetContinuousStates);
+    LOAD(h, api, GetContinuousStateDerivatives);
+    LOAD(h, api, GetNominalsOfContinuousStates);
+    LOAD(h, api, GetEventIndicators);
     LOAD(h, api, FreeInstance);
     LOAD(h, api, EnterInitializationMode);
     LOAD(h, api, ExitInitializationMode);
@@ -295,7 +386,10 @@ int fmi3_load(Host *h)
     FMI3_SCALAR_TYPES(LOAD_ACCESSORS)
     h->api = api;
     h->ops = &FMI3_OPS;
-    return api->InstantiateCoSimulation && api->FreeInstance && api->DoStep;
+    return api->FreeInstance
+           && (h->md->has_co_simulation ? api->InstantiateCoSimulation && api->DoStep : 1)
+           && (h->md->has_model_exchange ? api->InstantiateModelExchange && api->SetTime && api->UpdateDiscreteStates
+                                           && api->GetContinuousStateDerivatives : 1);
 }
 
 void fmi3_unload(Host *h)

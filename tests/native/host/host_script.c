@@ -19,6 +19,17 @@
  *   SerializeFMUstate I S B  (sized by SerializedFMUstateSize)   DeSerializeFMUstate I B S
  *   SetDebugLogging I ON [CATEGORY ...]   GetRealStatus I KIND   GetBooleanStatus I KIND  (FMI 2.0)
  *   host directives: corrupt B OFFSET BYTE  (byte OFFSET modulo the size)   truncate B SIZE
+ * Model Exchange:
+ *   InstantiateModelExchange I [NAME [TOKEN [LOGGING_ON [VISIBLE]]]]   (FMI 2.0: fmi2Instantiate with
+ *       fmi2ModelExchange)      SetTime I T      EnterEventMode I      EnterContinuousTimeMode I
+ *   NewDiscreteStates I  (FMI 3.0: UpdateDiscreteStates; either name in both versions; prints
+ *       "= NEED_UPDATE TERMINATE NOMINALS_CHANGED VALUES_CHANGED NEXT_DEFINED NEXT_TIME")
+ *   CompletedIntegratorStep I [NO_SET_STATE_PRIOR]   (prints "= ENTER_EVENT_MODE TERMINATE")
+ *   SetContinuousStates I [X ...]   (n = the number of values given)
+ *   GetContinuousStates I [N]   GetDerivatives I [N]  (FMI 3.0: GetContinuousStateDerivatives)
+ *   GetNominalsOfContinuousStates I [N]   GetEventIndicators I [N]
+ *       N: the array length passed (default: the model description's number of continuous states,
+ *       or of event indicators)
  *
  * Each call prints "LINE: FUNCTION STATUS [= VALUES]" on stdout (reals with %.17g).  Without an
  * expectation any status is accepted.  At the end the host frees every state and instance left. */
@@ -209,6 +220,76 @@ static int status_kind(Script *s, const char *text)
     return syntax(s, "expected a status kind (DoStepStatus, PendingStatus, LastSuccessfulTime, Terminated)", text);
 }
 
+/* The Model Exchange calls; returns a status, -1 on a syntax error, or -2 when `name` is none of them. */
+static int execute_model_exchange(Script *s, Host *h, const char *name, int slot, char **args, int n)
+{
+    static const char *const ARRAYS[] = {"GetContinuousStates", "GetDerivatives", "GetContinuousStateDerivatives",
+                                         "GetNominalsOfContinuousStates", "GetEventIndicators", NULL};
+    int status, i;
+    if (same(name, "SetTime")) {
+        double t = real_of(s, n > 1 ? args[1] : NULL);
+        return s->parse_error ? -1 : h->ops->set_time(h, slot, t);
+    }
+    if (same(name, "EnterEventMode")) {
+        return h->ops->enter_event_mode(h, slot);
+    }
+    if (same(name, "EnterContinuousTimeMode")) {
+        return h->ops->enter_continuous_time_mode(h, slot);
+    }
+    if (same(name, "NewDiscreteStates") || same(name, "UpdateDiscreteStates")) {
+        EventInfo e;
+        status = h->ops->new_discrete_states(h, slot, &e);
+        if (status <= HOST_WARNING) {
+            emit(s, " = %d %d %d %d %d %.17g", e.discrete_states_need_update, e.terminate_simulation,
+                 e.nominals_changed, e.values_changed, e.next_event_time_defined, e.next_event_time);
+        }
+        return status;
+    }
+    if (same(name, "CompletedIntegratorStep")) {
+        int event = 0, terminate = 0, prior = n > 1 ? (int)integer_of(s, args[1]) : 1;
+        if (s->parse_error) {
+            return -1;
+        }
+        status = h->ops->completed_integrator_step(h, slot, prior, &event, &terminate);
+        if (status <= HOST_WARNING) {
+            emit(s, " = %d %d", event, terminate);
+        }
+        return status;
+    }
+    if (same(name, "SetContinuousStates")) {
+        double x[MAX_TOKENS];
+        for (i = 1; i < n; i++) {
+            x[i - 1] = real_of(s, args[i]);
+        }
+        return s->parse_error ? -1 : h->ops->set_continuous_states(h, slot, x, (size_t)(n - 1));
+    }
+    for (i = 0; ARRAYS[i]; i++) {
+        if (same(name, ARRAYS[i])) {
+            int indicators = same(name, "GetEventIndicators");
+            long length = n > 1 ? (long)integer_of(s, args[1]) : (long)(indicators ? h->md->n_event_indicators
+                                                                                   : h->md->n_states);
+            double x[MAX_TOKENS + 1];
+            int k;
+            if (s->parse_error || length < 0 || length > MAX_TOKENS) {
+                return syntax(s, "expected an array length 0..256 after", name);
+            }
+            memset(x, 0, sizeof x);
+            status = indicators ? h->ops->get_event_indicators(h, slot, x, (size_t)length)
+                   : same(name, "GetNominalsOfContinuousStates") ? h->ops->get_nominals(h, slot, x, (size_t)length)
+                   : same(name, "GetContinuousStates") ? h->ops->get_continuous_states(h, slot, x, (size_t)length)
+                                                       : h->ops->get_derivatives(h, slot, x, (size_t)length);
+            if (status <= HOST_WARNING) {
+                emit(s, " =");
+                for (k = 0; k < length; k++) {
+                    emit(s, " %.17g", x[k]);
+                }
+            }
+            return status;
+        }
+    }
+    return -2;
+}
+
 static void forget_states_of(Script *s, int slot)
 {
     int i;
@@ -243,13 +324,17 @@ static int execute(Script *s, Host *h, const char *name, char **args, int n)
     if (slot < 0) {
         return -1;
     }
-    if (same(name, "Instantiate") || same(name, "InstantiateCoSimulation")) {
+    if (same(name, "Instantiate") || same(name, "InstantiateCoSimulation") || same(name, "InstantiateModelExchange")) {
         const char *token = n > 2 && strcmp(args[2], "-") != 0 ? args[2] : md->token;
         if (h->instances[slot]) {
             return syntax(s, "instance slot in use:", arg0);
         }
         return h->ops->instantiate(h, slot, n > 1 ? args[1] : md->model_identifier, token,
-                                   n > 4 ? (int)integer_of(s, args[4]) : 0, n > 3 ? (int)integer_of(s, args[3]) : 1);
+                                   n > 4 ? (int)integer_of(s, args[4]) : 0, n > 3 ? (int)integer_of(s, args[3]) : 1,
+                                   same(name, "InstantiateModelExchange"));
+    }
+    if ((status = execute_model_exchange(s, h, name, slot, args, n)) != -2) {
+        return status;
     }
     if (same(name, "FreeInstance")) {
         status = h->ops->free_instance(h, slot);
