@@ -51,8 +51,8 @@ from fmpy.fmi3 import FMU3Model, fmi3LogMessageCallback
 from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
-from fmi_fuzz_model import GRID_TOLERANCE, INIT, INSTANTIATED, TERMINATED, PropertyFailure, integer_values, \
-    parameter_valid, real_values
+from fmi_fuzz_model import GRID_TOLERANCE, INIT, INSTANTIATED, TERMINATED, PropertyFailure, bad_real, \
+    integer_values, parameter_valid, real_values
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.cosim import fmi_logging
 
@@ -176,6 +176,7 @@ class Api:
 class Fuzzer:
     """Draws and performs the calls of one example; the model of what a correct FMU holds."""
 
+    OVERFLOWING = ("NewDiscreteStates", "UpdateDiscreteStates", "GetReal", "get_derivatives")
     CALLS = ["setup", "enter_init", "exit_init", "enter_event", "update", "enter_ct", "completed", "set_time",
              "set_states", "get_states", "get_indicators", "get_derivatives", "get_nominals", "terminate", "reset",
              "set", "get", "do_step", "state", "serialize"]
@@ -183,7 +184,7 @@ class Fuzzer:
     def __init__(self, name: str, fmu_path: str) -> None:
         self.api = Api(name, fmu_path)
         self.version = self.api.version
-        self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
+        self.declared = {v.name: v for v in fmu_variables.native_variables(fmu_variables.FMUS[name])}
         self.variables = [v for v in self.api.md.modelVariables if v.name in self.declared]
         self.outputs = [v.valueReference for v in self.variables if v.causality == "output"
                         and v.type in ("Real", "Float64")]
@@ -231,7 +232,8 @@ class Fuzzer:
         return {INSTANTIATED: ["setup", "enter_init", "enter_init", "set"],
                 INIT: ["exit_init", "exit_init", "set", "get", "get_states"],
                 EVENT: ["update", "update", "update", "enter_ct", "enter_ct", "set", "get", "state"],
-                CONTINUOUS: ["set_time", "set_time", "enter_event", "enter_event", "set_states", "get_derivatives",
+                CONTINUOUS: ["set_time", "set_time", "enter_event", "enter_event", "set_states", "set_states",
+                             "get_derivatives",
                              "completed", "set", "get", "state", "serialize", "terminate"],
                 TERMINATED: ["get", "reset"], ERROR_STATE: ["reset", "get"]}[self.state] + ["reset"]
 
@@ -262,6 +264,9 @@ class Fuzzer:
 
     def _expect(self, function: str, status: int, legal: Optional[bool], why: str = "") -> None:
         """Property 3 (and 4 on a refusal)."""
+        if legal and status == ERROR and "finite" in self.new_message and function in self.OVERFLOWING:
+            legal = None  # extreme (in-bounds) values: a result overflows, refused as under Co-Simulation
+            self.stats["refused_overflows"] += 1
         if legal is None:
             self.stats["either"] += 1
         elif legal and status != OK:
@@ -389,7 +394,7 @@ class Fuzzer:
         function = "NewDiscreteStates" if self.version == 2 else "UpdateDiscreteStates"
         self._seen(function, status, before)
         legal = self._legal("update")
-        if legal and (self.poisoned or self.uncertain or (self.sampled and self._past_due())):
+        if legal and (self.poisoned or self.uncertain or self._past_due()):
             legal = None
         self._expect(function, status, legal, f"t={self.time!r}")
         if status != OK or self.state != EVENT:
@@ -438,11 +443,12 @@ class Fuzzer:
     # -- continuous states ------------------------------------------------------------------------------
 
     def _length(self, data, n: int) -> int:
-        return data.draw(st.sampled_from([n, n, n, n + 1, max(n - 1, 0) if n else 1, 7]), label="n")
+        return data.draw(st.sampled_from([n] * 5 + [n + 1, max(n - 1, 0) if n else 1, 7]), label="n")
 
     def call_set_states(self, data) -> None:
         n = self._length(data, self.nx)
-        values = data.draw(st.lists(st.one_of(st.floats(-10, 10), st.sampled_from([0.0, math.nan, math.inf, 1e300])),
+        finite = st.floats(-10, 10)
+        values = data.draw(st.lists(st.one_of(finite, finite, finite, st.sampled_from([0.0, math.nan, math.inf, 1e300])),
                                     min_size=n, max_size=n), label="x")
         status = self._call("SetContinuousStates", (ctypes.c_double * max(n, 1))(*values), n)
         legal = self._legal("set_states")
@@ -502,7 +508,7 @@ class Fuzzer:
             bad = not parameter_valid(declared, value)
         else:
             allowed = self.state in (INSTANTIATED, INIT, EVENT, CONTINUOUS)
-            bad = not math.isfinite(value)
+            bad = bad_real(value)  # non-finite, or so large that results overflow
         legal = None if (allowed and bad) else allowed  # a bad value: refused now or when used
         self._expect(f"Set {target.name}", status, legal, f"{target.name}={value!r}")
         if status == OK:
@@ -559,7 +565,7 @@ class Fuzzer:
         self._expect("SerializedFMUStateSize", status, True)
         if status != OK:
             return
-        blob = (ctypes.c_uint8 * max(size.value, 1))()
+        blob = ((ctypes.c_char if self.version == 2 else ctypes.c_uint8) * max(size.value, 1))()
         self._expect("SerializeFMUState", self._call(self.api.state_function("serialize"), ctypes.c_void_p(pointer),
                                                      blob, size.value), True)
         cut = data.draw(st.sampled_from([size.value, size.value, size.value // 2]), label="length")
