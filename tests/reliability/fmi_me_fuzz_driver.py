@@ -206,6 +206,8 @@ class Fuzzer:
         self.fmu_states: List[tuple] = []
         self._fresh()
         try:
+            if data.draw(st.integers(0, 2), label="standard start") > 0:
+                self._standard_start(data)
             for _ in range(data.draw(st.integers(1, 40), label="length")):
                 call = data.draw(st.sampled_from(self._likely()) if data.draw(st.integers(0, 9)) < 9 else
                                  st.sampled_from(self.CALLS), label="call")
@@ -215,6 +217,20 @@ class Fuzzer:
             for pointer, _ in self.fmu_states:
                 self.api.call(self.c, self.api.state_function("free"), ctypes.byref(ctypes.c_void_p(pointer)))
             self.api.call(self.c, "FreeInstance")
+
+    def _standard_start(self, data) -> None:
+        """What an importer does first: initialization at t = 0, the initial event iteration, then
+        Continuous-Time Mode (each call checked as any other)."""
+        if self.version == 2:
+            self._expect("SetupExperiment", self._call("SetupExperiment", 0, 0.0, 0.0, 0, 0.0), True)
+            self._expect("EnterInitializationMode", self._call("EnterInitializationMode"), True)
+        else:
+            self._expect("EnterInitializationMode", self._call("EnterInitializationMode", False, 0.0, 0.0, False,
+                                                               0.0), True)
+        self.state = INIT
+        for call in (self.call_exit_init, self.call_update, self.call_enter_ct):
+            call(data)
+        self.stats["calls"] += 5 - self.version
 
     def _fresh(self) -> None:
         self.state = INSTANTIATED
@@ -234,8 +250,8 @@ class Fuzzer:
                 EVENT: ["update", "update", "update", "enter_ct", "enter_ct", "set", "get", "state"],
                 CONTINUOUS: ["set_time", "set_time", "enter_event", "enter_event", "set_states", "set_states",
                              "get_derivatives",
-                             "completed", "set", "get", "state", "serialize", "terminate"],
-                TERMINATED: ["get", "reset"], ERROR_STATE: ["reset", "get"]}[self.state] + ["reset"]
+                             "completed", "set", "get", "state", "serialize", "terminate", "do_step"],
+                TERMINATED: ["get", "reset"], ERROR_STATE: ["reset", "reset", "get"]}[self.state]
 
     @property
     def period(self) -> float:
@@ -384,9 +400,9 @@ class Fuzzer:
             legal = False if self.sampled else None  # a skipped sample: Error (the plant: not specified)
             why += " (skipped)"
         self._expect("EnterEventMode", status, legal, why)
-        if status == OK and self.state == CONTINUOUS:
+        if status == OK:  # from Event Mode too: a new event instant, to be iterated
+            self.stats["events"] += self.state == CONTINUOUS
             self.state, self.iterated = EVENT, False
-            self.stats["events"] += 1
 
     def call_update(self, data) -> None:
         before = len(self.api.messages)
