@@ -1,4 +1,5 @@
-/* fmi_host: runs an unpacked FMI 2.0 or FMI 3.0 Co-Simulation FMU with no Python in the process.
+/* fmi_host: runs an unpacked FMI 2.0 or FMI 3.0 FMU, Co-Simulation or Model Exchange, with no Python
+ * in the process.
  *
  * Simulation:  fmi_host [options] FMU_DIR [NAME=VALUE | VR=VALUE ...]
  *   --input CSV     a "time,<input>..." table; the row with the largest time <= t_k is set before the
@@ -7,6 +8,9 @@
  *   --start T --stop T --step H   default: the DefaultExperiment
  *   --binary PATH   the shared library to load instead of binaries/<platform>/<modelIdentifier>
  *   --quiet         do not print the FMU's log messages
+ *   --interface cs|me   Co-Simulation (the default if the FMU has it) or Model Exchange: the host
+ *                   integrates with fixed-step RK4 between the FMU's time events (see README.md)
+ *   --substeps N    Model Exchange: RK4 sub-steps per segment (default: the FMU's n_substeps, else 2)
  *   The time grid and the calls are fmpy's simulate_fmu's (t_k = start + k*H, step t_(k+1) - t_k,
  *   setupExperiment with the stop time, parameters before and inputs inside initialization mode),
  *   so that its output can be compared with fmpy's bit for bit.  Exit status 1 on any status other
