@@ -80,6 +80,8 @@ EITHER: Dict[str, frozenset] = {
     "enter_event": frozenset({EVENT}), "set_time": frozenset({INSTANTIATED}),
     "get_derivatives": frozenset({INIT}), "get_nominals": frozenset({INSTANTIATED, INIT}),
 }
+EITHER_FMI3 = {"get": frozenset({INSTANTIATED})}
+"""FMI 3.0 only: the getters in Instantiated (the native FMI 3.0 layer answers them, as under Co-Simulation)."""
 ERROR_STATE_ANSWERS = frozenset({"get", "get_states", "get_indicators", "get_derivatives", "get_nominals"})
 """Getters FMI allows in the error state (for debugging): either status, never a crash."""
 
@@ -274,7 +276,7 @@ class Fuzzer:
         """True: allowed; False: forbidden; None: either (the references differ, or the error state's getters)."""
         if self.state == ERROR_STATE:
             return None if call in ERROR_STATE_ANSWERS else False
-        if self.state in EITHER.get(call, ()):
+        if self.state in EITHER.get(call, ()) or (self.version == 3 and self.state in EITHER_FMI3.get(call, ())):
             return None
         return self.state in LEGAL[call]
 
@@ -379,6 +381,10 @@ class Fuzzer:
         legal = self._legal("set_time")
         if not math.isfinite(t) and legal:
             legal = None  # the protocol accepts any finite time; a non-finite one may be refused
+        past = math.isfinite(t) and t > self._due() + GRID_TOLERANCE * self.period
+        if legal and self.state == EVENT and not self.iterated and past and self.sampled:
+            legal = None  # the native FMUs refuse it (the due sample skipped); the protocol says any finite
+            self.stats["set_time_past_due_in_event_mode"] += 1
         if self.state == EVENT and status == OK and t != self.time:
             self.uncertain = True  # a new time in Event Mode: what the FMU makes of it is not modelled
         self._expect("SetTime", status, legal, f"{kind} t={t!r}")
