@@ -41,16 +41,14 @@ import json
 import math
 import shutil
 import sys
-import time
 from collections import Counter
 from pathlib import Path
 
 from fmpy import extract, read_model_description
 from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
-from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
-from fmi_fuzz_model import (INIT, INSTANTIATED, STEP, TERMINATED, PropertyFailure, as_bits, integer_values,
+from fmi_fuzz_model import (INIT, INSTANTIATED, STEP, TERMINATED, PropertyFailure, as_bits, integer_values, run_batches,
                             parameter_valid, real_values)
 from hpdob_fmu.core import fmu_variables
 
@@ -566,23 +564,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     clocked = read_model_description(args.fmu).coSimulation.hasEventMode
     fuzzer = (ClockedFuzzer if clocked else Fuzzer)(args.name, args.fmu)
-    began, batches, failure = time.monotonic(), 0, None
-    while time.monotonic() - began < args.seconds or batches < args.min_batches:
-        @seed(args.seed + batches)
-        @settings(max_examples=args.batch, deadline=None, database=None, suppress_health_check=list(HealthCheck),
-                  phases=(Phase.generate, Phase.shrink), report_multiple_bugs=False)
-        @given(st.data())
-        def fuzz(data):
-            fuzzer.run(data)
-
-        try:
-            fuzz()
-        except Exception as error:  # noqa: BLE001 - reported in the JSON with Hypothesis' minimal example
-            failure = f"batch seed {args.seed + batches}: {type(error).__name__}: {error}\n" + \
-                "\n".join(getattr(error, "__notes__", []))
-            break
-        finally:
-            batches += 1
+    batches, failure = run_batches(fuzzer.run, args.seed, args.batch, args.seconds, args.min_batches)
     shutil.rmtree(fuzzer.directory, ignore_errors=True)
     print(json.dumps({"fmu": args.name, "fmi": 3, "clocked": bool(clocked), "batches": batches, "failure": failure, **dict(fuzzer.stats),
                       "statuses": dict(sorted(fuzzer.statuses.items()))}))

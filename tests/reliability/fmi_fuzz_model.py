@@ -12,6 +12,7 @@ from typing import Dict, List, NamedTuple, Optional, Tuple
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
 from hpdob_fmu.core import fmu_variables
@@ -275,3 +276,29 @@ def integer_values(v) -> st.SearchStrategy:
 
 def bad_real(value: float) -> bool:
     return not math.isfinite(value) or abs(value) > 1e100
+
+
+def run_batches(run, first_seed: int, batch: int, seconds: float, min_batches: int) -> Tuple[int, Optional[str]]:
+    """Hypothesis runs of ``batch`` examples each (``run(data)`` performs one), seeds ``first_seed``,
+    ``first_seed + 1``, ..., until ``seconds`` have passed and ``min_batches`` ran, or one fails:
+    ``(batches run, failure text with Hypothesis' minimal example, or None)``."""
+    import time
+
+    began, batches, failure = time.monotonic(), 0, None
+    while time.monotonic() - began < seconds or batches < min_batches:
+        @seed(first_seed + batches)
+        @settings(max_examples=batch, deadline=None, database=None, suppress_health_check=list(HealthCheck),
+                  phases=(Phase.generate, Phase.shrink), report_multiple_bugs=False)
+        @given(st.data())
+        def fuzz(data):
+            run(data)
+
+        try:
+            fuzz()
+        except Exception as error:  # noqa: BLE001 - reported by the driver with Hypothesis' minimal example
+            failure = f"batch seed {first_seed + batches}: {type(error).__name__}: {error}\n" + \
+                "\n".join(getattr(error, "__notes__", []))
+            break
+        finally:
+            batches += 1
+    return batches, failure

@@ -48,10 +48,9 @@ from typing import Dict, List, Optional
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Model, fmi2EventInfo
 from fmpy.fmi3 import FMU3Model, fmi3LogMessageCallback
-from hypothesis import HealthCheck, Phase, given, seed, settings
 from hypothesis import strategies as st
 
-from fmi_fuzz_model import GRID_TOLERANCE, INIT, INSTANTIATED, TERMINATED, PropertyFailure, bad_real, \
+from fmi_fuzz_model import GRID_TOLERANCE, INIT, INSTANTIATED, TERMINATED, PropertyFailure, bad_real, run_batches, \
     integer_values, parameter_valid, real_values
 from hpdob_fmu.core import fmu_variables
 from hpdob_fmu.cosim import fmi_logging
@@ -609,23 +608,8 @@ def main(argv=None) -> int:
     parser.add_argument("--min-batches", type=int, default=1, help="batches to run even past --seconds")
     args = parser.parse_args(argv)
     fuzzer = Fuzzer(args.name, args.fmu)
-    began, batches, failure = time.monotonic(), 0, None
-    while time.monotonic() - began < args.seconds or batches < args.min_batches:
-        @seed(args.seed + batches)
-        @settings(max_examples=args.batch, deadline=None, database=None, suppress_health_check=list(HealthCheck),
-                  phases=(Phase.generate, Phase.shrink), report_multiple_bugs=False)
-        @given(st.data())
-        def fuzz(data):
-            fuzzer.run(data)
-
-        try:
-            fuzz()
-        except Exception as error:  # noqa: BLE001 - reported in the JSON with Hypothesis' minimal example
-            failure = f"batch seed {args.seed + batches}: {type(error).__name__}: {error}\n" + \
-                "\n".join(getattr(error, "__notes__", []))
-            break
-        finally:
-            batches += 1
+    began = time.monotonic()
+    batches, failure = run_batches(fuzzer.run, args.seed, args.batch, args.seconds, args.min_batches)
     shutil.rmtree(fuzzer.api.directory, ignore_errors=True)
     print(json.dumps({"fmu": args.name, "fmi": fuzzer.version, "interface": "ModelExchange", "batches": batches,
                       "seconds": round(time.monotonic() - began, 2), "failure": failure, **dict(fuzzer.stats),

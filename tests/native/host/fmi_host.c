@@ -534,6 +534,31 @@ static int me_start(Host *h, MeRun *r, const Options *o, double start)
     return HOST_OK;
 }
 
+/* One Co-Simulation step from t to next (a clocked FMU: Event Mode and a tick first); 0, or the exit status. */
+static int cs_step(Host *h, const InputTable *table, double t, double next, int enter_event_mode, int tick)
+{
+    StepInfo info;
+    int status;
+    if (enter_event_mode && (status = h->ops->enter_event_mode(h, 0)) != HOST_OK) {
+        return fail(h, "EnterEventMode", status, t);
+    }
+    if ((status = apply_inputs(h, table, t)) != HOST_OK) {
+        return fail(h, "Set (inputs)", status, t);
+    }
+    if (tick && (status = h->ops->clock_tick(h, 0, h->md->clock_vr)) != HOST_OK) {
+        return fail(h, "SetClock/UpdateDiscreteStates/EnterStepMode", status, t);
+    }
+    if ((status = h->ops->do_step(h, 0, t, next - t, 1, &info)) != HOST_OK) {
+        return fail(h, "DoStep", status, t);
+    }
+    if (info.terminate_simulation || info.early_return) {
+        fprintf(stderr, "fmi_host: DoStep at t = %.17g returned OK but asked to %s\n", t,
+                info.terminate_simulation ? "terminate the simulation" : "return early");
+        return 1;
+    }
+    return 0;
+}
+
 static int simulate(Host *h, const Options *o)
 {
     const ModelDescription *md = h->md;
@@ -607,7 +632,6 @@ static int simulate(Host *h, const Options *o)
     }
     while (!(time > stop || isclose(time, stop))) {
         double next = start + (double)(n_steps + 1) * step;
-        StepInfo info;
         if (next > stop && !isclose(next, stop)) {
             break;
         }
@@ -616,34 +640,7 @@ static int simulate(Host *h, const Options *o)
                 result = status < 0 ? 1 : fail(h, me.call, status, me.call_time);
                 goto done;
             }
-            time = next;
-            n_steps++;
-            if ((status = write_outputs(h, out, time)) != HOST_OK) {
-                result = fail(h, "Get (outputs)", status, time);
-                goto done;
-            }
-            continue;
-        }
-        if (clocked && n_steps > 0 && (status = h->ops->enter_event_mode(h, 0)) != HOST_OK) {
-            result = fail(h, "EnterEventMode", status, time);
-            goto done;
-        }
-        if ((status = apply_inputs(h, &table, time)) != HOST_OK) {
-            result = fail(h, "Set (inputs)", status, time);
-            goto done;
-        }
-        if (clocked && (status = h->ops->clock_tick(h, 0, md->clock_vr)) != HOST_OK) {
-            result = fail(h, "SetClock/UpdateDiscreteStates/EnterStepMode", status, time);
-            goto done;
-        }
-        if ((status = h->ops->do_step(h, 0, time, next - time, 1, &info)) != HOST_OK) {
-            result = fail(h, "DoStep", status, time);
-            goto done;
-        }
-        if (info.terminate_simulation || info.early_return) {
-            fprintf(stderr, "fmi_host: DoStep at t = %.17g returned OK but asked to %s\n", time,
-                    info.terminate_simulation ? "terminate the simulation" : "return early");
-            result = 1;
+        } else if ((result = cs_step(h, &table, time, next, clocked && n_steps > 0, clocked)) != 0) {
             goto done;
         }
         time = next;
