@@ -131,7 +131,8 @@ def standard_functions(fmi_version: int) -> List[str]:
 
 def declared_sources(fmu_dir: Path) -> List[Path]:
     """The C files an unpacked FMU declares: FMI 2.0 ``<SourceFiles>`` of its model description,
-    FMI 3.0 ``sources/buildDescription.xml``."""
+    FMI 3.0 ``sources/buildDescription.xml``; each once (an FMU of both interfaces lists its files
+    under ``<CoSimulation>`` and ``<ModelExchange>``)."""
     description = ElementTree.parse(fmu_dir / "modelDescription.xml").getroot()
     if description.get("fmiVersion", "").startswith("2"):
         files = [f.get("name") for f in description.iter("File")]
@@ -139,7 +140,7 @@ def declared_sources(fmu_dir: Path) -> List[Path]:
         build = ElementTree.parse(fmu_dir / "sources" / "buildDescription.xml").getroot()
         files = [f.get("name") for f in build.iter("SourceFile")]
     assert files, f"{fmu_dir.name}: no source files declared"
-    return [fmu_dir / "sources" / name for name in files]
+    return [fmu_dir / "sources" / name for name in dict.fromkeys(files)]
 
 
 def compile_sanitized_binary(fmu_dir: Path, out: Path) -> Path:
