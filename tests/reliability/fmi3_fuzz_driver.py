@@ -77,7 +77,7 @@ class Fuzzer:
         self.directory = extract(fmu_path)
         self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.directory, modelIdentifier=name)
         self.f = self.slave._functions
-        self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
+        self.declared = {v.name: v for v in fmu_variables.native_variables(fmu_variables.FMUS[name])}
         self.variables = list(self.md.modelVariables)
         self.fixed_step = fmu_variables.FMUS[name].fixed_step
         self.messages = []
@@ -235,7 +235,9 @@ class Fuzzer:
     input_states = (INSTANTIATED, INIT, STEP)  # where inputs may be set
 
     def _settable(self, declared) -> bool:
-        return self.state in ((INSTANTIATED, INIT) if declared.causality == "parameter" else self.input_states)
+        if declared.causality == "parameter":
+            return self.state in (INSTANTIATED, INIT)
+        return declared.causality == "input" and self.state in self.input_states  # not locals (der(x))
 
     def _get_outputs(self):
         outputs = [v.valueReference for v in self.variables if v.causality == "output"]

@@ -380,11 +380,9 @@ class Fuzzer:
         return chosen
 
     def _settable(self, v) -> bool:
-        if v.causality == "output":
-            return False
         if v.causality == "parameter":
             return self.model.state in (INSTANTIATED, INIT)
-        return self.model.state in SETTABLE
+        return v.causality == "input" and self.model.state in SETTABLE  # not outputs, not locals (der(x))
 
     def _set(self, data, kind: str, function: str, ctype, draw_value) -> None:
         targets = self._draw_targets(data, kind)

@@ -127,7 +127,7 @@ class Library:
         self.callbacks, _ = fmi_logging.callbacks(self._log)  # the process's one FMI logger
         self.variables = list(self.md.modelVariables)
         self.by_type = {kind: [v for v in self.variables if v.type == kind] for kind in ("Real", "Integer", "Boolean")}
-        self.declared = {v.name: v for v in fmu_variables.FMUS[name].variables}
+        self.declared = {v.name: v for v in fmu_variables.native_variables(fmu_variables.FMUS[name])}
         self.fixed_step = fmu_variables.FMUS[name].fixed_step
         self.counter = 0
         self.script = None  # a fmi_call_script.ScriptWriter that also writes every call, or None
