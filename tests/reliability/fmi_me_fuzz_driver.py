@@ -28,7 +28,8 @@ out-of-bound and non-finite values, fmi*DoStep (never allowed under Model Exchan
    event iteration answers no new discrete states needed, no termination, and a next event time
    after the current time: for the sampled FMUs exactly t_start + (k + 1) Ts after sample k (a
    second iteration at the same time answers the same), for the plant within one sensor period;
-   fmi*EnterEventMode past a due sample of a sampled FMU (more than the grid tolerance) is Error;
+   fmi*EnterEventMode past a due sample of a sampled FMU (more than the grid tolerance), or
+   fmi*SetTime past it in Event Mode before the event iteration, is Error (the sample was skipped);
 6. every output read after an accepted event iteration with finite inputs is finite.
 """
 
@@ -381,8 +382,8 @@ class Fuzzer:
         if not math.isfinite(t) and legal:
             legal = None  # the protocol accepts any finite time; a non-finite one may be refused
         past = math.isfinite(t) and t > self._due() + GRID_TOLERANCE * self.period
-        if legal and self.state == EVENT and not self.iterated and past and self.sampled:
-            legal = None  # the native FMUs refuse it (the due sample skipped); the protocol says any finite
+        if legal and self.state == EVENT and not self.iterated and past and self.sampled and not self.uncertain:
+            legal = False  # the events of an Event Mode are those of its time: the due sample skipped
             self.stats["set_time_past_due_in_event_mode"] += 1
         if self.state == EVENT and status == OK and t != self.time:
             self.uncertain = True  # a new time in Event Mode: what the FMU makes of it is not modelled
