@@ -33,3 +33,19 @@ def system(fmu_dir):
 
     return lambda key: read_ssd(MODELS / f"{key}.ssd", fmu_dir=fmu_dir)
 
+
+
+@pytest.fixture(scope="session")
+def native_flavour_dir(tmp_path_factory):
+    """``native_flavour_dir(version) -> folder``: the five native FMUs of FMI ``version`` (both
+    interfaces), built once per session for the fuzzing tests (``hpdob-fmu build``)."""
+    from hpdob_fmu.fmus import flavours
+
+    built = {}
+
+    def get(version: int) -> Path:
+        if version not in built:
+            built[version] = flavours.build(f"native{version}", tmp_path_factory.mktemp(f"native{version}_fuzz"))
+        return built[version]
+
+    return get

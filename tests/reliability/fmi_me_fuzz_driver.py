@@ -247,12 +247,15 @@ class Fuzzer:
                 if k in ("state", "values", "start", "time", "k", "next_event", "poisoned", "uncertain", "iterated")}
 
     def _likely(self) -> List[str]:
-        return {INSTANTIATED: ["setup", "enter_init", "enter_init", "set"],
-                INIT: ["exit_init", "exit_init", "set", "get", "get_states"],
-                EVENT: ["update", "update", "update", "enter_ct", "enter_ct", "set", "get", "state"],
+        # each state's likely calls, with one or two it forbids (to reach the refusals of every call)
+        return {INSTANTIATED: ["setup", "enter_init", "enter_init", "set", "set", "enter_event"],
+                INIT: ["exit_init", "exit_init", "set", "set", "get", "get_states", "completed", "enter_ct", "update"],
+                EVENT: ["update", "update", "update", "enter_ct", "enter_ct", "set", "get", "state", "completed",
+                        "set_states"],
                 CONTINUOUS: ["set_time", "set_time", "enter_event", "enter_event", "set_states", "set_states",
                              "get_derivatives",
-                             "completed", "set", "get", "state", "serialize", "terminate", "do_step"],
+                             "completed", "set", "get", "state", "state", "serialize", "terminate", "do_step", "update",
+                             "enter_ct"],
                 TERMINATED: ["get", "reset"], ERROR_STATE: ["reset", "reset", "get"]}[self.state]
 
     @property
@@ -562,7 +565,7 @@ class Fuzzer:
 
     def call_state(self, data) -> None:
         """Get an FMU state, or set (then free) a saved one: the model goes back to its saved copy."""
-        if self.fmu_states and data.draw(st.booleans(), label="restore"):
+        if self.fmu_states and data.draw(st.integers(0, 2), label="restore") > 0:
             pointer, model = self.fmu_states.pop(data.draw(st.integers(0, len(self.fmu_states) - 1), label="which"))
             status = self._call(self.api.state_function("set"), ctypes.c_void_p(pointer))
             self._expect("SetFMUState", status, None if self.state == ERROR_STATE else True)

@@ -48,9 +48,9 @@ pytestmark = pytest.mark.skipif(importlib.util.find_spec("hpdob_fmu.fmus.native"
 
 
 @pytest.fixture(scope="module")
-def native_fmu_paths(tmp_path_factory):
-    """The five native FMI 2.0 FMUs, built once for the module."""
-    dest = flavours.build("native2", tmp_path_factory.mktemp("native2_fuzz"))
+def native_fmu_paths(native_flavour_dir):
+    """The five native FMI 2.0 FMUs (built once per session)."""
+    dest = native_flavour_dir(2)
     return {name: dest / f"{name}.fmu" for name in FMU_NAMES}
 
 
@@ -153,9 +153,9 @@ def _fuzz_fmi3(name: str, path: Path, seconds: float, seed: int, min_batches: in
 
 
 @pytest.fixture(scope="module")
-def fmi3_fuzz(tmp_path_factory):
+def fmi3_fuzz(native_flavour_dir):
     """The CI fuzzing of the five native FMI 3.0 FMUs (``fmi3_fuzz_driver.py``), one process each."""
-    dest = flavours.build("native3", tmp_path_factory.mktemp("native3_fuzz"))
+    dest = native_flavour_dir(3)
     with ThreadPoolExecutor(max_workers=WORKERS) as pool:
         futures = {n: pool.submit(_fuzz_fmi3, n, dest / f"{n}.fmu", CI_SECONDS, 1) for n in FMU_NAMES}
         return {n: f.result() for n, f in futures.items()}
