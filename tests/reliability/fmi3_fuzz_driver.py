@@ -111,7 +111,7 @@ class Fuzzer:
 
     def _fresh(self) -> None:
         self.state = INSTANTIATED
-        self.values = {v.name: v.start for v in self.declared.values() if v.causality != "output"}
+        self.values = {v.name: v.start for v in self.declared.values() if v.causality not in ("output", "local")}
         self.start, self.k, self.time, self.fmu_states = 0.0, 0, 0.0, []
         self.stop = None
 
@@ -200,7 +200,7 @@ class Fuzzer:
     # -- values ------------------------------------------------------------------------------------------
 
     def call_set(self, data) -> None:
-        by_type = {"Float64": [v for v in self.variables if v.type == "Float64" and v.causality != "output"],
+        by_type = {"Float64": [v for v in self.variables if v.type == "Float64" and v.causality not in ("output", "local")],
                    "Int32": [v for v in self.variables if v.type == "Int32"],
                    "Boolean": [v for v in self.variables if v.type == "Boolean"]}
         kind = data.draw(st.sampled_from([k for k in ("Float64", "Float64", "Int32", "Boolean") if by_type[k]]),
@@ -235,9 +235,9 @@ class Fuzzer:
     input_states = (INSTANTIATED, INIT, STEP)  # where inputs may be set
 
     def _settable(self, declared) -> bool:
-        if declared.causality == "parameter":
-            return self.state in (INSTANTIATED, INIT)
-        return declared.causality == "input" and self.state in self.input_states  # not locals (der(x))
+        if declared.causality == "local":  # the plant's state derivatives (Model Exchange): never
+            return False
+        return self.state in ((INSTANTIATED, INIT) if declared.causality == "parameter" else self.input_states)
 
     def _get_outputs(self):
         outputs = [v.valueReference for v in self.variables if v.causality == "output"]

@@ -380,9 +380,11 @@ class Fuzzer:
         return chosen
 
     def _settable(self, v) -> bool:
+        if v.causality in ("output", "local"):  # local: the plant's state derivatives (native Model Exchange)
+            return False
         if v.causality == "parameter":
             return self.model.state in (INSTANTIATED, INIT)
-        return v.causality == "input" and self.model.state in SETTABLE  # not outputs, not locals (der(x))
+        return self.model.state in SETTABLE
 
     def _set(self, data, kind: str, function: str, ctype, draw_value) -> None:
         targets = self._draw_targets(data, kind)

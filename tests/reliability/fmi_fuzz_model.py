@@ -226,7 +226,7 @@ class Model:
 
     def __init__(self, library: Library) -> None:
         self.state = INSTANTIATED
-        self.values = {v.name: v.start for v in library.declared.values() if v.causality != "output"}
+        self.values = {v.name: v.start for v in library.declared.values() if v.causality not in ("output", "local")}
         self.start_time = 0.0
         self.stop_time: Optional[float] = None
         self.k = 0  # fixed-step: next sample
