@@ -711,7 +711,9 @@ int main(int argc, char **argv)
     Host host;
     char error[1024], *path, *binary;
     const char *fmu_dir = NULL;
-    int i, result, interface = -1; /* -1: Co-Simulation if the FMU has it, else Model Exchange */
+    /* --interface: 1 me, 0 cs, -1 Co-Simulation if the FMU has it (not named "interface": Windows'
+     * headers define that word as a macro) */
+    int i, result, me_chosen = -1;
     memset(&o, 0, sizeof o);
     memset(&host, 0, sizeof host);
     o.assignments = calloc((size_t)argc, sizeof *o.assignments);
@@ -739,8 +741,8 @@ int main(int argc, char **argv)
             if (!o.has_step || !(o.step > 0.0)) return usage();
         } else if (strcmp(a, "--interface") == 0 && has_value) {
             const char *kind = argv[++i];
-            interface = strcmp(kind, "me") == 0 ? 1 : strcmp(kind, "cs") == 0 ? 0 : -2;
-            if (interface < 0) {
+            me_chosen = strcmp(kind, "me") == 0 ? 1 : strcmp(kind, "cs") == 0 ? 0 : -2;
+            if (me_chosen < 0) {
                 fprintf(stderr, "fmi_host: --interface must be cs or me but was \"%s\"\n", kind);
                 return usage();
             }
@@ -769,7 +771,7 @@ int main(int argc, char **argv)
     }
     free(path);
     host.md = &md;
-    o.model_exchange = interface >= 0 ? interface : !md.has_co_simulation;
+    o.model_exchange = me_chosen >= 0 ? me_chosen : !md.has_co_simulation;
     if (o.model_exchange ? !md.has_model_exchange : !md.has_co_simulation) {
         fprintf(stderr, "fmi_host: %s has no <%s> interface\n", fmu_dir,
                 o.model_exchange ? "ModelExchange" : "CoSimulation");
