@@ -1,11 +1,15 @@
-"""The per-version call table of the master: FMI 2.0 and FMI 3.0 Co-Simulation through FMPy.
+"""The per-version call table of the master: FMI 2.0 and FMI 3.0 Co-Simulation and Model Exchange through FMPy.
 
 The master (:mod:`.master`) has one loop for both versions.  What differs between them is kept
 here, in one small table per version (:class:`Calls`):
 
-- the fmpy class (``FMU2Slave`` / ``FMU3Slave``) and how an instance is created and logs (FMI 3.0
-  with ``eventModeUsed`` for the clocked FMUs of the ``clocked`` schedule, or as Scheduled Execution
-  instances for the ``scheduled`` one, whose clock calls the master binds itself);
+- the fmpy class (``FMU2Slave`` / ``FMU3Slave``, ``FMU2Model`` / ``FMU3Model`` for Model Exchange)
+  and how an instance is created and logs (FMI 3.0 with ``eventModeUsed`` for the clocked FMUs of
+  the ``clocked`` schedule, or as Scheduled Execution instances for the ``scheduled`` one, whose
+  clock calls the master binds itself);
+- the names of the Model Exchange functions (:class:`ModelExchangeNames`) and the event update
+  (``fmi2NewDiscreteStates`` with its ``fmi2EventInfo``, ``fmi3UpdateDiscreteStates`` with six output
+  arguments) as one bound call returning the same four values (:meth:`Calls.event_update`);
 - the names of the three hot-path functions (``fmi2SetReal``/``fmi3SetFloat64``,
   ``fmi2DoStep``/``fmi3DoStep``, ``fmi2GetReal``/``fmi3GetFloat64``) and the arguments that FMI 3.0
   adds after those of FMI 2.0: ``nValues`` of the array setters and getters, and the four output
@@ -33,10 +37,10 @@ from __future__ import annotations
 
 import ctypes
 import os
-from typing import Callable, Deque, Dict, Mapping, Tuple
+from typing import Callable, Deque, Dict, Mapping, NamedTuple, Tuple
 
-from fmpy.fmi2 import FMU2Slave, fmi2Boolean, fmi2Integer, fmi2Real
-from fmpy.fmi3 import FMU3ScheduledExecution, FMU3Slave
+from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2Boolean, fmi2EventInfo, fmi2Integer, fmi2Real
+from fmpy.fmi3 import FMU3Model, FMU3ScheduledExecution, FMU3Slave
 
 from ..core.errors import SystemDefinitionError
 from .fmi_logging import message_line
@@ -60,17 +64,38 @@ def fmi_major(model) -> int:
     return int(str(model.fmiVersion).split(".")[0])
 
 
+class ModelExchangeNames(NamedTuple):
+    """The names of the Model Exchange functions of one FMI version (the event update is
+    :meth:`Calls.event_update`)."""
+
+    enter_event_mode: str
+    enter_continuous_time_mode: str
+    update_discrete_states: str
+    set_time: str
+    set_states: str
+    get_states: str
+    get_derivatives: str
+    get_nominals: str
+
+
 class Calls:
     """What one FMI version needs from the master: instantiate, initialise, set, step, get."""
 
     version = 0
     set_real = do_step = get_real = terminate = exit_initialization = reset = ""
+    me: ModelExchangeNames
 
     def open(self, model, unzip_dir: str, name: str, fmi2_callbacks, messages: Dict[str, Deque[str]],
-             event_mode: bool = False, scheduled: bool = False):
-        """The fmpy slave of a new, instantiated instance (with logging on; FMI 3.0: with Event Mode
-        used when ``event_mode``, for the clocked schedule, or as a Scheduled Execution instance
-        when ``scheduled``, for the scheduled one)."""
+             event_mode: bool = False, scheduled: bool = False, interface: str = "cs"):
+        """The fmpy instance of a new, instantiated FMU (with logging on): a Co-Simulation slave (FMI
+        3.0: with Event Mode used when ``event_mode``, for the clocked schedule, or as a Scheduled
+        Execution instance when ``scheduled``, for the scheduled one), or, with ``interface="me"``,
+        a Model Exchange model."""
+        raise NotImplementedError
+
+    def event_update(self, fmu) -> Callable[[], Tuple[int, bool, bool, bool, float]]:
+        """The event update of the Model Exchange instance ``fmu``, bound once: a call returns
+        ``(status, again, terminate, next_event_defined, next_event_time)``."""
         raise NotImplementedError
 
     def enter_initialization(self, call: Callable, set_parameters: Callable[[], None], t0: float,
@@ -110,12 +135,32 @@ class Fmi2Calls(Calls):
     set_real, do_step, get_real, terminate = "fmi2SetReal", "fmi2DoStep", "fmi2GetReal", "fmi2Terminate"
     reset = "fmi2Reset"
     exit_initialization = "fmi2ExitInitializationMode"
+    me = ModelExchangeNames("fmi2EnterEventMode", "fmi2EnterContinuousTimeMode", "fmi2NewDiscreteStates",
+                            "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetContinuousStates", "fmi2GetDerivatives",
+                            "fmi2GetNominalsOfContinuousStates")
 
-    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False, scheduled=False):
-        fmu = load_binary(FMU2Slave, guid=model.guid, unzipDirectory=unzip_dir,
-                          modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
+    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False, scheduled=False,
+             interface="cs"):
+        if interface == "me":
+            fmu = load_binary(FMU2Model, guid=model.guid, unzipDirectory=unzip_dir,
+                              modelIdentifier=model.modelExchange.modelIdentifier, instanceName=name)
+        else:
+            fmu = load_binary(FMU2Slave, guid=model.guid, unzipDirectory=unzip_dir,
+                              modelIdentifier=model.coSimulation.modelIdentifier, instanceName=name)
         fmu.instantiate(callbacks=fmi2_callbacks, loggingOn=True)
         return fmu
+
+    def event_update(self, fmu):
+        function, c = fmu._functions[self.me.update_discrete_states], fmu.component
+        info = fmi2EventInfo()
+        reference = ctypes.byref(info)
+
+        def update():
+            status = function(c, reference)
+            return (status, info.newDiscreteStatesNeeded != 0, info.terminateSimulation != 0,
+                    info.nextEventTimeDefined != 0, info.nextEventTime)
+
+        return update
 
     def enter_initialization(self, call, set_parameters, t0, stop_time):
         call("fmi2SetupExperiment", t0, 0, 0.0, t0, 1, stop_time)
@@ -133,13 +178,22 @@ class Fmi3Calls(Calls):
     set_real, do_step, get_real, terminate = "fmi3SetFloat64", "fmi3DoStep", "fmi3GetFloat64", "fmi3Terminate"
     reset = "fmi3Reset"
     exit_initialization = "fmi3ExitInitializationMode"
+    me = ModelExchangeNames("fmi3EnterEventMode", "fmi3EnterContinuousTimeMode", "fmi3UpdateDiscreteStates",
+                            "fmi3SetTime", "fmi3SetContinuousStates", "fmi3GetContinuousStates",
+                            "fmi3GetContinuousStateDerivatives", "fmi3GetNominalsOfContinuousStates")
 
-    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False, scheduled=False):
+    def open(self, model, unzip_dir, name, fmi2_callbacks, messages, event_mode=False, scheduled=False,
+             interface="cs"):
         log: Deque[str] = messages[name]  # the master's store of this instance's last messages
 
         def log_message(environment, status, category, message) -> None:
             log.append(message_line(status, message))
 
+        if interface == "me":
+            fmu = load_binary(FMU3Model, guid=model.guid, unzipDirectory=unzip_dir,
+                              modelIdentifier=model.modelExchange.modelIdentifier, instanceName=name)
+            fmu.instantiate(loggingOn=True, logMessage=log_message)  # fmpy keeps the callback
+            return fmu
         if scheduled:
             fmu = load_binary(FMU3ScheduledExecution, guid=model.guid, unzipDirectory=unzip_dir,
                               modelIdentifier=model.scheduledExecution.modelIdentifier, instanceName=name)
@@ -162,6 +216,18 @@ class Fmi3Calls(Calls):
                 "Float32": ("fmi3SetFloat32", ctypes.c_float, float),
                 "Boolean": ("fmi3SetBoolean", ctypes.c_bool, bool),
                 "String": ("fmi3SetString", ctypes.c_char_p, lambda v: str(v).encode())}[kind]
+
+    def event_update(self, fmu):
+        function, c = fmu._functions[self.me.update_discrete_states], fmu.component
+        flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
+        references = tuple(ctypes.byref(flag) for flag in flags)  # the six outputs, in the standard's order
+        again, terminate, _, _, defined, next_time = flags
+
+        def update():
+            status = function(c, *references)
+            return status, again.value, terminate.value, defined.value, next_time.value
+
+        return update
 
     def set_tail(self, n):
         return (n,)  # nValues: one value per scalar variable

@@ -1,8 +1,9 @@
 """The master's FMU instances: one instantiated FMU (:class:`Instance`) and the pool that keeps them.
 
-An :class:`Instance` holds the fmpy slave of one component, its value-reference arrays and the
-raw C entry points of the three hot-path functions (``set_real``, ``do_step``, ``get_real``:
-``fmi2SetReal``/``fmi3SetFloat64``, ``fmi2DoStep``/``fmi3DoStep``, ``fmi2GetReal``/``fmi3GetFloat64``),
+An :class:`Instance` holds the fmpy slave (under Model Exchange: model) of one component, its
+value-reference arrays and the raw C entry points of the three hot-path functions (``set_real``,
+``do_step``, ``get_real``: ``fmi2SetReal``/``fmi3SetFloat64``, ``fmi2DoStep``/``fmi3DoStep`` (none
+under Model Exchange), ``fmi2GetReal``/``fmi3GetFloat64``),
 and turns a failed call into a :class:`~hpdob_fmu.core.errors.CosimError` that names the
 component, the function, the time and the FMU's last log messages.  :class:`Instances` extracts
 and instantiates them, resets them for another run and frees them.
@@ -27,8 +28,11 @@ LOG_LINES = 8
 """How many of each instance's last log messages the master keeps (and puts into its errors)."""
 
 
-def fmi_mode(clock: Optional[clock_plan.InputClock], scheduled: bool) -> str:
-    """How an instance runs: ``"step"`` (no clock), ``"event"`` (Event Mode) or ``"scheduled"``."""
+def fmi_mode(clock: Optional[clock_plan.InputClock], scheduled: bool, interface: str = "cs") -> str:
+    """How an instance runs: ``"step"`` (no clock), ``"event"`` (Event Mode), ``"scheduled"`` or
+    ``"me"`` (Model Exchange)."""
+    if interface == "me":
+        return "me"
     return ("scheduled" if scheduled else "event") if clock is not None else "step"
 
 
@@ -47,10 +51,11 @@ class Instance:
         self.log.clear()  # a new instance after a failed one of this name: its messages, not the failed run's
         self.api = calls_for(plan.model)  # FMI 2.0 or 3.0 (see fmi_calls)
         self.clock = clock
-        self.mode = fmi_mode(clock, scheduled)
+        self.mode = fmi_mode(clock, scheduled, plan.interface)
         try:
             self.fmu = self.api.open(plan.model, unzip_dir, self.name, callbacks, messages,
-                                     event_mode=self.mode == "event", scheduled=self.mode == "scheduled")
+                                     event_mode=self.mode == "event", scheduled=self.mode == "scheduled",
+                                     interface=plan.interface)
         except CosimError:
             raise
         except Exception as error:  # fmpy raises a bare Exception when the FMU returns no instance
@@ -58,7 +63,7 @@ class Instance:
             raise CosimError(f"component {self.name!r}: cannot load or instantiate {plan.component.fmu}: "
                              f"{error}: {log}", component=self.name, time=None) from None
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
-        self.do_step = functions[self.api.do_step]
+        self.do_step = functions.get(self.api.do_step)  # None under Model Exchange (model_exchange.py)
         self.set_real = functions[self.api.set_real]
         self.get_real = functions[self.api.get_real]
         self.c = self.fmu.component
@@ -76,7 +81,7 @@ class Instance:
         self.out_vrs = (ctypes.c_uint * max(n_out, 1))(*plan.output_vrs)
         # what FMI 3.0 adds after FMI 2.0's arguments (nothing for FMI 2.0), bound once
         self.set_tail, self.get_tail = self.api.set_tail(n_in), self.api.set_tail(n_out)
-        self.step_tail = self.api.step_tail(self.fmu)
+        self.step_tail = self.api.step_tail(self.fmu) if self.do_step is not None else ()
 
     def check(self, status: int, function: str, time: float) -> None:
         """The choke point of every FMI call: raise on a status above ``fmi2Warning``."""
@@ -152,7 +157,7 @@ class Instances:
         for cp in plan.components:
             fmu = str(cp.component.fmu)
             clock = clocks.get(cp.component.name)
-            key = (cp.component.name, fmu, fmi_mode(clock, scheduled))
+            key = (cp.component.name, fmu, fmi_mode(clock, scheduled, cp.interface))
             inst = self.kept.get(key)
             if inst is not None:
                 inst.log.clear()

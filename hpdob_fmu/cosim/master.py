@@ -42,6 +42,9 @@ Parts of a run
   naming the component, the function, the time and the FMU's last log messages;
 - the loop: Python (:func:`_python_loop`, one macro-step function per schedule) or, for native
   FMUs under ``gauss-seidel`` and ``jacobi``, C (:mod:`.c_loop`), reading the same records;
+- :class:`~.model_exchange.BoundModelExchangeInstance`: a Model Exchange component (``gauss-seidel``
+  and ``jacobi``), with the same three calls, integrated by the master between communication points
+  (RK4 or CVode) with its time events handled; a system with one runs the Python loop;
 - :class:`~.recorder.Recorder`: the outputs as read at each communication point (``time`` first,
   columns ``<component>.<variable>``), a structured NumPy array or blocks handed to a result
   writer as the run goes on; on a failure the rows recorded so far travel with the error or are
@@ -66,11 +69,13 @@ import numpy as np
 
 from ..core.errors import CosimError, SystemDefinitionError
 from ..core.formatting import seconds
+from ..core.interfaces import DEFAULT_INTEGRATOR, DEFAULT_RTOL, INTEGRATORS
 from ..core.schedules import CLOCK_SCHEDULES, MASTER_SCHEDULES
 from . import c_loop
 from . import clocks as clock_plan
 from .bound_instances import BoundClockedInstance, BoundInstance, BoundScheduledInstance
 from .instances import Instance, Instances
+from .model_exchange import BoundModelExchangeInstance
 from .plan import Plan, make_plan
 from .recorder import Recorder, rows_in_steps
 from .system import System, Value
@@ -137,25 +142,41 @@ class Master:
         (:mod:`.clocks`) and take none.
     start_values : mapping, optional
         ``{"<component>.<variable>": value}`` overriding the system's parameter values.
+    interfaces : mapping, optional
+        ``{component: "cs" | "me"}``: run these components as Co-Simulation or Model Exchange
+        (default: what the system file says, else Co-Simulation; :mod:`.model_exchange`).
+    integrator : {"rk4", "cvode"}
+        How Model Exchange components are integrated (:mod:`.model_exchange`).
+    rtol : float
+        CVode's relative tolerance.
     """
 
     def __init__(self, system: System, schedule: str = "gauss-seidel", order: Optional[Sequence[str]] = None,
-                 start_values: Optional[Mapping[str, Value]] = None) -> None:
+                 start_values: Optional[Mapping[str, Value]] = None, interfaces: Optional[Mapping[str, str]] = None,
+                 integrator: str = DEFAULT_INTEGRATOR, rtol: float = DEFAULT_RTOL) -> None:
         if schedule not in MASTER_SCHEDULES:
             raise SystemDefinitionError(f"schedule = {schedule!r} must be one of {', '.join(MASTER_SCHEDULES)}")
+        if integrator not in INTEGRATORS:
+            raise SystemDefinitionError(f"integrator = {integrator!r} must be one of {', '.join(INTEGRATORS)}")
         self.schedule = schedule
+        self.integrator, self.rtol = integrator, rtol
         ticked = schedule in CLOCK_SCHEDULES
         if ticked and order is not None:
             raise SystemDefinitionError(
                 f"order = {list(order)!r}: the {schedule} schedule takes its order from the model descriptions' "
                 "dependencies; give no order")
         listed = [c.name for c in system.components] if ticked else order  # no Gauss-Seidel order
-        self.plan: Plan = make_plan(system, order=listed, start_values=start_values)
+        self.plan: Plan = make_plan(system, order=listed, start_values=start_values, interfaces=interfaces)
+        exchanged = self.model_exchange_components
+        if ticked and exchanged:
+            raise SystemDefinitionError(
+                f"schedule = {schedule!r}: component(s) {', '.join(map(repr, exchanged))} run as Model Exchange, which "
+                "the clocked schedules do not drive: use gauss-seidel or jacobi, or run them as Co-Simulation")
         self.clocks: Mapping[str, clock_plan.InputClock] = {}
         if ticked:
             ticks = clock_plan.tick_plan(self.plan, scheduled=schedule == "scheduled")
             self.clocks = ticks.clocks
-            self.plan = make_plan(system, order=ticks.order, start_values=start_values)
+            self.plan = make_plan(system, order=ticks.order, start_values=start_values, interfaces=interfaces)
         else:
             clocked = [f"{cp.component.name!r} ({os.path.basename(str(cp.component.fmu))})" for cp in self.plan.components
                        if clock_plan.input_clocks(cp.model)]
@@ -164,6 +185,11 @@ class Master:
                     f"schedule = {schedule!r}: component(s) {', '.join(clocked)} have an input clock and sample "
                     f"only when it ticks in Event Mode: run them with the schedule 'clocked' or 'scheduled' "
                     f"(or use the unclocked FMUs)")
+
+    @property
+    def model_exchange_components(self) -> List[str]:
+        """The names of the components that run as Model Exchange (the loop is then the Python one)."""
+        return [cp.component.name for cp in self.plan.components if cp.interface == "me"]
 
     def run(
         self,
@@ -255,7 +281,7 @@ class Master:
             inst.initialize(timeline.t0, timeline.stop_time)
         for inst in instances:
             inst.exit_initialization(timeline.t0)
-        bound = _bind(self.schedule, instances, buffer)
+        bound = _bind(self.schedule, instances, buffer, self.integrator, self.rtol)
         for b in bound.clocked + bound.others:  # the instances' order
             b.get_outputs(timeline.t0)
         recorder.sample(timeline.t0)
@@ -357,10 +383,12 @@ def _whole(span: float, h: float, what: str, unit: str) -> int:
     return int(n)
 
 
-def _bind(schedule: str, instances: Sequence[Instance], buffer) -> _Bound:
-    """Each instance's calls, bound once for the run (:mod:`.bound_instances`)."""
+def _bind(schedule: str, instances: Sequence[Instance], buffer, integrator: str = DEFAULT_INTEGRATOR,
+          rtol: float = DEFAULT_RTOL) -> _Bound:
+    """Each instance's calls, bound once for the run (:mod:`.bound_instances`, :mod:`.model_exchange`)."""
     if schedule not in CLOCK_SCHEDULES:
-        return _Bound((), tuple(BoundInstance(inst, buffer) for inst in instances))
+        return _Bound((), tuple(BoundModelExchangeInstance(inst, buffer, integrator, rtol) if inst.mode == "me"
+                                else BoundInstance(inst, buffer) for inst in instances))
     clocked = BoundClockedInstance if schedule == "clocked" else BoundScheduledInstance
     return _Bound(tuple(clocked(inst, buffer) for inst in instances if inst.clock),
                   tuple(BoundInstance(inst, buffer) for inst in instances if not inst.clock))
@@ -439,8 +467,10 @@ def _python_loop(macro_step, bound: _Bound, buffer, timeline: Timeline, recorder
 
 
 def _c_loop_for(schedule: str, instances: Sequence[Instance], bound: _Bound, buffer) -> Optional[c_loop.Loop]:
-    """The C loop over ``bound``, or None: it has no clocks, and runs only FMUs that run no Python."""
-    if schedule in CLOCK_SCHEDULES or not c_loop.eligible(instances):
+    """The C loop over ``bound``, or None: it has no clocks, runs only FMUs that run no Python, and only
+    Co-Simulation instances (a Model Exchange one is integrated by :mod:`.model_exchange`, in Python)."""
+    if (schedule in CLOCK_SCHEDULES or not c_loop.eligible(instances)
+            or any(inst.mode == "me" for inst in instances)):
         return None
     library = c_loop.library()
     return None if library is None else c_loop.Loop(library, bound.others, buffer, schedule == "jacobi")

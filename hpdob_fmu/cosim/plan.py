@@ -8,6 +8,13 @@ differs from the ``Ts`` of a fixed-step discrete FMU.
 
 The plan lays all outputs of all components in one array (``outputs``: component by component,
 in the order of the model description); each component reads its inputs from fixed indexes of it.
+
+Each component runs under one FMI interface (:mod:`hpdob_fmu.core.interfaces`): the one the master
+is given for it, else the one its ``ssd:Component/@implementation`` names, else Co-Simulation.  A
+Model Exchange component whose FMU has no ``<ModelExchange>`` (a PythonFMU FMU) is refused here.  A
+Model Exchange component that declares a sensor period (:data:`SAMPLE_PERIOD`) and is given no
+value for it samples at the system step: its outputs at each communication point are then those of
+the Co-Simulation FMU after the step that ends there.
 """
 
 from __future__ import annotations
@@ -17,11 +24,15 @@ from dataclasses import dataclass
 from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ..core.errors import ParameterError, SystemDefinitionError
+from ..core.interfaces import DEFAULT_INTERFACE, INTERFACES
 from ..core.parameters import parse_text
 from .fmi_calls import ssp_type
 from .system import Component, System, Value, model_description
 
 STEP_TOLERANCE = 1e-9  # relative; fmpy's own steps carry ~1e-12 round-off
+SAMPLE_PERIOD = "sensor_period"
+"""The parameter of a Model Exchange FMU that sets the period of its sampled outputs; the plan binds it
+to the system step when the system gives it no value."""
 
 
 @dataclass(frozen=True)
@@ -37,6 +48,7 @@ class ComponentPlan:
     input_sources: Tuple[int, ...]  # indexes in the system's output array
     parameters: Tuple[Tuple[str, int, str, Value], ...]  # (name, vr, type, value)
     discrete: bool
+    interface: str = DEFAULT_INTERFACE  # "cs" (Co-Simulation) or "me" (Model Exchange)
 
 
 @dataclass(frozen=True)
@@ -106,7 +118,8 @@ def _gauss_seidel_order(system: System, discrete: Mapping[str, bool]) -> List[st
 
 
 def make_plan(system: System, order: Optional[Sequence[str]] = None,
-              start_values: Optional[Mapping[str, Value]] = None) -> Plan:
+              start_values: Optional[Mapping[str, Value]] = None,
+              interfaces: Optional[Mapping[str, str]] = None) -> Plan:
     """Check ``system`` against its FMUs and lay out the execution plan.
 
     Parameters
@@ -116,15 +129,19 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
         Gauss-Seidel order of the component names; by default derived from the connections.
     start_values : mapping, optional
         ``{"<component>.<variable>": value}`` overriding the system's parameter values.
+    interfaces : mapping, optional
+        ``{component: "cs" | "me"}`` overriding the interface the system file names (module docstring).
     """
     components = {c.name: c for c in system.components}
     if len(components) != len(system.components):
         raise SystemDefinitionError(f"system {system.name!r}: two components have the same name")
     overrides = _overrides(system, start_values)
     models = {n: model_description(c.fmu) for n, c in components.items()}
+    chosen = resolve_interfaces(system, models, interfaces)
     variables = {n: _variables(m) for n, m in models.items()}
     _read_texts(components, variables, overrides)
-    configured = {n: Component(n, c.fmu, dict(c.parameters, **overrides[n]), c.parameter_types)
+    configured = {n: Component(n, c.fmu, {**_sampling(variables[n], chosen[n], system.step_size), **c.parameters,
+                                          **overrides[n]}, c.parameter_types, chosen[n])
                   for n, c in components.items()}  # the system's parameter values with the start values over them
     sources = _connection_sources(system, variables)
     discrete = {n: _is_discrete(configured[n], models[n], variables[n], system.step_size) for n in components}
@@ -149,8 +166,45 @@ def make_plan(system: System, order: Optional[Sequence[str]] = None,
             input_sources=input_sources,
             parameters=parameters,
             discrete=discrete[name],
+            interface=chosen[name],
         ))
     return Plan(system=system, components=tuple(plans), output_names=tuple(names))
+
+
+def resolve_interfaces(system: System, models: Mapping[str, object],
+                       interfaces: Optional[Mapping[str, str]] = None) -> Dict[str, str]:
+    """``{component: "cs" | "me"}``: ``interfaces`` over the system file's ``implementation`` over
+    Co-Simulation, each checked against the FMU's model description."""
+    given = dict(interfaces or {})
+    for name, interface in given.items():
+        system.component(name)  # an unknown name is refused with the known ones
+        if interface not in INTERFACES:
+            raise SystemDefinitionError(f"interface of component {name!r} = {interface!r} must be one of "
+                                        f"{', '.join(INTERFACES)}")
+    chosen = {}
+    for component in system.components:
+        interface = given.get(component.name) or component.interface or DEFAULT_INTERFACE
+        model = models[component.name]
+        if interface == "me" and model.modelExchange is None:
+            raise SystemDefinitionError(
+                f"component {component.name!r} ({component.fmu.name}) has no Model Exchange interface (its model "
+                "description has no <ModelExchange>; PythonFMU FMUs are Co-Simulation only): run it as Co-Simulation "
+                "or use the native flavour (hpdob-fmu build --native)")
+        if interface == "cs" and model.coSimulation is None:
+            raise SystemDefinitionError(
+                f"component {component.name!r} ({component.fmu.name}) has no Co-Simulation interface: run it as "
+                "Model Exchange")
+        chosen[component.name] = interface
+    return chosen
+
+
+def _sampling(variables: Mapping[str, object], interface: str, step_size: float) -> Dict[str, Value]:
+    """``{SAMPLE_PERIOD: step_size}`` for a Model Exchange component that declares that parameter
+    (given values override it), else nothing."""
+    declared = variables.get(SAMPLE_PERIOD)
+    if interface == "me" and declared is not None and declared.causality == "parameter":
+        return {SAMPLE_PERIOD: step_size}
+    return {}
 
 
 def _overrides(system: System, start_values: Optional[Mapping[str, Value]]) -> Dict[str, Dict[str, Value]]:
@@ -210,7 +264,11 @@ def _connection_sources(system: System, variables: Mapping[str, Mapping[str, obj
 
 
 def _is_discrete(component: Component, model, variables: Mapping[str, object], step_size: float) -> bool:
-    """Whether ``component`` is a fixed-step discrete FMU; if so, its ``Ts`` must be the system step."""
+    """Whether ``component`` is a fixed-step discrete FMU; if so, its ``Ts`` must be the system step.
+
+    A Model Exchange FMU without ``<CoSimulation>`` is discrete when it has no continuous states."""
+    if model.coSimulation is None and model.modelExchange is not None:
+        return not model.numberOfContinuousStates
     ts = _fixed_step(model, variables, component)
     if ts is not None and not math.isclose(ts, step_size, rel_tol=STEP_TOLERANCE, abs_tol=0):
         raise SystemDefinitionError(

@@ -29,6 +29,7 @@ from fmpy.ssp import ssd as fmpy_ssd
 from lxml import etree
 
 from ..core.errors import ParameterError, SystemDefinitionError
+from ..core.interfaces import SSP_IMPLEMENTATIONS
 from ..core.parameters import parse_text
 
 Value = Union[float, int, bool, str]
@@ -50,6 +51,7 @@ class Component:
     fmu: Path
     parameters: Mapping[str, Value] = field(default_factory=dict)
     parameter_types: Mapping[str, str] = field(default_factory=dict)  # SSP type of each bound value
+    interface: Optional[str] = None  # "cs", "me" or None (the master's default), from ssd:Component/@implementation
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,16 @@ def _typed(parameter, where: str) -> Value:
     if kind == "String":
         return text
     raise SystemDefinitionError(f"parameter {parameter.name!r}: type {kind!r} is not supported")
+
+
+def _interface(implementation: Optional[str], where: str) -> Optional[str]:
+    """The interface of an ``ssd:Component/@implementation`` (absent or ``any``: None, the master's choice)."""
+    if implementation is None:
+        return None
+    if implementation not in SSP_IMPLEMENTATIONS:
+        raise SystemDefinitionError(f"{where}: implementation = {implementation!r} is not supported: expected "
+                                    f"{', '.join(SSP_IMPLEMENTATIONS)}")
+    return SSP_IMPLEMENTATIONS[implementation]
 
 
 def _float_attribute(element, name: str, where: str) -> Optional[float]:
@@ -171,6 +183,8 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
     system_element = root.find("ssd:System", namespaces=ns)
     parsed = fmpy_ssd.handle_system(system_element, filename=str(path))
 
+    implementations = {c.get("name"): c.get("implementation") for c in
+                       system_element.findall("ssd:Elements/ssd:Component", namespaces=ns)}  # fmpy drops it
     components = []
     for element in parsed.elements:
         if not isinstance(element, fmpy_ssd.Component):
@@ -183,7 +197,8 @@ def read_ssd(path: Union[str, Path], fmu_dir: Optional[Union[str, Path]] = None)
                     parameters[parameter.name] = _typed(parameter, f"{path}: component {element.name!r}")
                     types[parameter.name] = parameter.type
         source = Path(fmu_dir) / Path(element.source).name if fmu_dir is not None else base / element.source
-        components.append(Component(element.name, source.resolve(), parameters, types))
+        components.append(Component(element.name, source.resolve(), parameters, types,
+                                    _interface(implementations.get(element.name), f"{path}: component {element.name!r}")))
     connections = tuple(
         Connection((c.startElement, c.startConnector), (c.endElement, c.endConnector)) for c in parsed.connections
     )
