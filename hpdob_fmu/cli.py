@@ -3,7 +3,8 @@
 Each command lives in its own module, which exposes ``register(subparsers)``; this module only
 collects them and turns every error into one line on stderr and a non-zero exit, without a
 traceback: a bad option value exits with 2 (:class:`~hpdob_fmu.commands.inputs.OneLineParser`),
-:class:`~hpdob_fmu.core.errors.HpdobError` and OS errors with 1, Ctrl-C with 130 (naming the files
+:class:`~hpdob_fmu.core.errors.HpdobError` and OS errors with 1 (an option refused against the run's
+inputs, :class:`~hpdob_fmu.commands.inputs.OptionError`, with 2), Ctrl-C with 130 (naming the files
 already complete), and any other exception, a bug, with 1 and the line saying where the full
 report (the traceback) was written (:func:`crash_report`).
 """
@@ -107,7 +108,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return int(args.run(args) or 0)
     except (HpdobError, OSError) as error:  # a message may quote a file: no raw bytes to the terminal
         print(f"hpdob-fmu {args.command}: error: {one_line(printable(error))}", file=sys.stderr)
-        return EXIT_ERROR
+        return getattr(error, "exit_status", EXIT_ERROR)  # 2 for an option refused against the inputs
     except KeyboardInterrupt:
         done = complete_unannounced()
         kept = f"; complete before it: {', '.join(map(str, done))}" if done else ""

@@ -2,7 +2,8 @@
 
 Option values are checked as argparse parses them (``type=`` of each option): a bad one ends the
 command with exit status 2 and one line naming the option, the value and what was expected
-(:class:`OneLineParser`).  Paths are checked when the command starts, before any work, by
+(:class:`OneLineParser`); a value that can only be checked against the run's inputs (a component
+of the system and its FMU) is refused the same way, with exit status 2, by :class:`OptionError`.  Paths are checked when the command starts, before any work, by
 :func:`input_file`, :func:`output_file` and :func:`dest_folder`; their errors are
 :class:`~hpdob_fmu.core.errors.UsageError` (exit status 1, as for every failed run).
 
@@ -27,11 +28,22 @@ import os
 import sys
 import zipfile
 from pathlib import Path
-from typing import Callable, Iterable, List, Optional
+from typing import Callable, Iterable, List, Optional, Tuple
 
 from ..atomic import take_completed
 from ..core.errors import UsageError
+from ..core.interfaces import INTERFACES
 from ..core.parameters import BOUNDS, bound_text, check
+
+
+class OptionError(UsageError):
+    """An option whose value can only be checked against the run's inputs (a component of the system, its
+    FMU): refused, like a bad value at parsing, with exit status :attr:`exit_status` (usage)."""
+
+    exit_status = 2
+
+    def __init__(self, option: str, value: str, why: str) -> None:
+        super().__init__(f"argument {option}: {value}: {why}")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -74,6 +86,22 @@ def fraction(text: str) -> float:
     if not 0 <= value < 1:
         raise argparse.ArgumentTypeError(f"{text!r} must satisfy 0 <= value < 1")
     return value
+
+
+def tolerance(text: str) -> float:
+    """A relative tolerance: a number in ``(0, 1)``."""
+    value = finite(text)
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} must satisfy 0 < value < 1")
+    return value
+
+
+def interface_choice(text: str) -> Tuple[str, str]:
+    """``COMPONENT=me`` (or ``=cs``) -> ``("COMPONENT", "me")``."""
+    name, equals, interface = text.partition("=")
+    if not equals or not name or interface not in INTERFACES:
+        raise argparse.ArgumentTypeError(f"{text!r} must be COMPONENT=INTERFACE, INTERFACE one of {', '.join(INTERFACES)}")
+    return name, interface
 
 
 def parameter(name: str) -> Callable[[str], float]:

@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 
 from ..atomic import replaced_when_complete
-from ..core.errors import CosimError, UsageError
+from ..core.errors import CosimError, SystemDefinitionError, UsageError
+from ..core.interfaces import DEFAULT_INTEGRATOR, DEFAULT_RTOL, INTEGRATORS
 from ..core.schedules import MASTER_SCHEDULES
 from . import inputs
 
@@ -20,7 +21,8 @@ def register(subparsers) -> None:
         "simulate",
         help="co-simulate an SSP system (.ssd or .ssp)",
         description="Co-simulate an SSP system with the fixed-step master on fmpy (FMI 2.0 and 3.0 Co-Simulation "
-        "FMUs; its loop runs in C when no FMU runs Python) and write the outputs at every communication point to a CSV file.",
+        "FMUs, and Model Exchange FMUs that the master integrates; its loop runs in C when no FMU runs Python and "
+        "none is Model Exchange) and write the outputs at every communication point to a CSV file.",
     )
     parser.add_argument("system", type=Path, help="SystemStructure .ssd file or .ssp package")
     parser.add_argument("--fmu-dir", type=Path, help="take the FMUs from this folder (default: the paths in the file)")
@@ -30,6 +32,16 @@ def register(subparsers) -> None:
                         "scheduled: FMI 3.0 clocks in Event Mode or Scheduled Execution, for the clocked FMUs, "
                         "docs/clocks.md)")
     parser.add_argument("--order", nargs="+", metavar="COMPONENT", help="Gauss-Seidel order (default: from the connections)")
+    parser.add_argument("--interface", nargs="+", type=inputs.interface_choice, default=[], metavar="COMPONENT=me|cs",
+                        help="run these components as Model Exchange (me: the master integrates them and handles their "
+                        "time events; native FMUs only) or Co-Simulation (cs) (default: the system file's "
+                        "implementation attribute, else cs)")
+    parser.add_argument("--integrator", choices=INTEGRATORS, default=DEFAULT_INTEGRATOR,
+                        help="how the master integrates Model Exchange components: rk4 (fixed step, the component's "
+                        "n_substeps per step, the Co-Simulation plant's arithmetic) or cvode (SUNDIALS CVode through "
+                        f"fmpy) (default: {DEFAULT_INTEGRATOR})")
+    parser.add_argument("--rtol", type=inputs.tolerance, metavar="RTOL",
+                        help=f"relative tolerance of --integrator cvode (default: {DEFAULT_RTOL:g})")
     parser.add_argument("--start-values", nargs="+", default=[], metavar="NAME VALUE",
                         help="component.variable value pairs overriding the system's parameter values")
     parser.add_argument("--parameters", type=Path, action="append", metavar="FILE.ssv",
@@ -59,6 +71,29 @@ def parse_start_values(pairs) -> dict:
                              "the name must be COMPONENT.VARIABLE"))
         values[name] = text
     return values
+
+
+def interfaces_of(system, given, integrator: str, rtol) -> dict:
+    """``{component: interface}`` of ``--interface`` pairs, each checked against the system and its FMU
+    (an unknown component, one named twice, Model Exchange asked of an FMU without it: exit 2), and
+    ``--rtol`` only with ``--integrator cvode``."""
+    from ..cosim.plan import resolve_interfaces  # loaded when the command runs: `hpdob-fmu --help` stays fast
+    from ..cosim.system import model_description
+
+    if rtol is not None and integrator != "cvode":
+        raise inputs.OptionError("--rtol", repr(rtol), f"is CVode's tolerance: give --integrator cvode (not {integrator})")
+    chosen = {}
+    for name, interface in given:
+        text = f"{name}={interface}"
+        if name in chosen:
+            raise inputs.OptionError("--interface", text, f"component {name!r} is given twice")
+        try:
+            component = system.component(name)
+            resolve_interfaces(system, {c.name: model_description(c.fmu) for c in system.components}, {name: interface})
+        except SystemDefinitionError as error:
+            raise inputs.OptionError("--interface", text, str(error)) from None
+        chosen[component.name] = interface
+    return chosen
 
 
 def check_grid(system, stop_time, output_interval) -> None:
@@ -138,7 +173,14 @@ def run(args: argparse.Namespace) -> int:
         inputs.input_file("--parameters", path, (".ssv",))
         start_values.update(parameter_file_values(system, path))
     start_values.update(overrides)  # --start-values override the files
-    master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values)
+    interfaces = interfaces_of(system, args.interface, args.integrator, args.rtol)
+    master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values, interfaces=interfaces,
+                    integrator=args.integrator, rtol=DEFAULT_RTOL if args.rtol is None else args.rtol)
+    if master.model_exchange_components:
+        how = "RK4, each component's n_substeps per step" if args.integrator == "rk4" else \
+            f"CVode, rtol {DEFAULT_RTOL if args.rtol is None else args.rtol:g}"
+        inputs.say("simulate", f"Model Exchange: {', '.join(master.model_exchange_components)}, integrated by the "
+                   f"master ({how}); the loop runs in Python (the C loop runs Co-Simulation components only)")
     columns = list(master.plan.output_names) if args.output_variables is None else list(args.output_variables)
     check_room(master, args.stop_time, args.output_interval, output, args.plot is not None, len(columns))
     writer = ResultWriter(output, ["time"] + columns, column_units(master.plan, columns))

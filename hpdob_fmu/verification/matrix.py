@@ -18,6 +18,13 @@ columns.  A bound of 0 means bit-identical.
    master's ``clocked`` and ``scheduled`` schedules (docs/clocks.md); on a folder of clocked FMUs only ``validate``
    and ``clocked`` apply (the other groups drive FMUs without Event Mode), on any other folder
    ``clocked`` is one skipped row.
+   The group ``model-exchange`` runs the same loops with Model Exchange components (native FMUs):
+   the plant integrated by the master's RK4 at its ``n_substeps``, and separately the observer and
+   the controller as sampled Model Exchange FMUs, each = the Co-Simulation loop bit for bit; the
+   plant integrated by CVode (relative tolerance :data:`CVODE_RTOL`): the torques within
+   :data:`CVODE_TORQUE_BOUND` (relative) and the plant's positions and velocities within
+   :data:`CVODE_STATE_BOUND` (absolute), for one configuration, the last of the run.  On PythonFMU FMUs (no Model Exchange) it is one
+   skipped row.
 4. Closed loop, Jacobi (``Jn/J = 2``: the paper's 4.5 is unstable under Jacobi delays): the fmpy
    master = the Jacobi reference bit for bit; libcosim and ecos on the same SSP system = the fmpy
    master bit for bit when the master repeats the tool's own communication points and step sizes
@@ -72,6 +79,16 @@ REPLAY_BOUND = 1e-12
 ORACLE_BOUND = 1e-12  # steady error relative to the disturbance's size
 JACOBI_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi delays (analysis)
 DYADIC_STEP = 2.0 ** -9  # 1953125 ns: libcosim's t and h are then exact doubles
+CVODE_RTOL = 1e-10
+"""Relative tolerance of CVode in the ``model-exchange`` rows."""
+CVODE_TORQUE_BOUND = 1e-4
+"""Bound of the CVode rows' torques (every N.m output: observer, controller, plant), relative to the peak of
+each component's torques: the loop with the plant integrated by CVode against the Co-Simulation loop
+(measured on the paper's HPDOb2 loop: 6.1e-6 over 2 s)."""
+CVODE_STATE_BOUND = 1e-7
+"""Bound of the CVode rows' plant positions and velocities, absolute [rad, rad/s]: in the regulated loop
+``q`` stays below 1e-6 rad, so a relative measure would read CVode's absolute tolerance (``rtol`` times
+the nominal 1) as an error of 1e-3 (measured: 6.8e-10 rad, 4.6e-9 rad/s over 2 s)."""
 ABSENT = ("scipy", "hpdob_fmu", "pythonfmu")
 REPLAY_PARAMETERS = {  # non-default gains and start: the replay must not pass by accident
     "ConventionalDOb": {"g": 0.3, "tau_hat_start": 0.05},
@@ -268,6 +285,90 @@ def check_clocked(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: f
             + _zero_delay(fmu_dir, models, keys, stop_time, "scheduled", "fmpy master (scheduled)"))
 
 
+def model_exchange_folder(fmu_dir: Path) -> bool:
+    """True if the FMUs in ``fmu_dir`` have a Model Exchange interface (the native flavours)."""
+    try:
+        return all(model_description(Path(fmu_dir) / f"{name}.fmu").modelExchange is not None
+                   for name in fmu_variables.FMU_NAMES)
+    except SystemDefinitionError:  # an unreadable FMU: the other checks report it
+        return False
+
+
+ME_RUNS = (  # (label, interfaces, integrator); rk4: bit for bit; cvode: within the bounds, the last key only
+    ("plant ME (rk4)", {"plant": "me"}, "rk4"),
+    ("observer and controller ME", {"observer": "me", "controller": "me"}, "rk4"),
+    (f"plant ME (cvode, rtol {CVODE_RTOL:g})", {"plant": "me"}, "cvode"),
+)
+
+
+def _absolute_deviation(result: np.ndarray, expected: np.ndarray, columns: Sequence[str]) -> Tuple[float, str]:
+    """``max |a - b|`` over ``columns`` and a note naming where."""
+    worst, where = 0.0, "bit-identical"
+    for column in columns:
+        difference = np.abs(np.asarray(result[column], dtype=float) - np.asarray(expected[column], dtype=float))
+        d = float(np.max(difference, initial=0.0)) if np.all(np.isfinite(difference)) else math.inf
+        if d > worst:
+            worst, where = d, f"worst {column} at t = {float(expected['time'][int(np.argmax(difference))]):.6g} s"
+    return worst, where
+
+
+def check_model_exchange(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
+    """Item 3 with Model Exchange components: the Gauss-Seidel loop = the Co-Simulation loop (module docstring)."""
+    tool = "fmpy master (model exchange)"
+    if not model_exchange_folder(fmu_dir):
+        return [Check(3, "model exchange: all configurations", tool, math.nan, 0, SKIPPED,
+                      "these FMUs have no Model Exchange interface (PythonFMU: Co-Simulation only)")]
+    rows: List[Check] = []
+    for key in keys:
+        system = read_ssd(models / f"{key}.ssd", fmu_dir=fmu_dir)
+        cache: List[np.ndarray] = []
+
+        def co_simulation(system=system) -> np.ndarray:
+            if not cache:
+                cache.append(Master(system, "gauss-seidel").run(stop_time=stop_time))
+            return cache[0]
+
+        for label, interfaces, integrator in ME_RUNS:
+            if integrator == "cvode" and key != keys[-1]:
+                continue
+            interfaces = {name: i for name, i in interfaces.items() if any(c.name == name for c in system.components)}
+            check = f"gauss-seidel {key}, {stop_time:g} s: {label} = CS"
+            runs: List[np.ndarray] = []
+
+            def run(system=system, interfaces=interfaces, integrator=integrator, runs=runs) -> np.ndarray:
+                if not runs:
+                    runs.append(Master(system, "gauss-seidel", interfaces=interfaces, integrator=integrator,
+                                       rtol=CVODE_RTOL).run(stop_time=stop_time))
+                return runs[0]
+
+            if integrator == "rk4":
+                def same(system=system, run=run, check=check) -> Check:
+                    expected = co_simulation()
+                    d, worst = max_deviation(run(), expected, [(c, c) for c in expected.dtype.names], _units(system),
+                                             expected["time"])
+                    return verdict(3, check, tool, d, 0, worst)
+
+                rows.append(_guarded(3, check, tool, 0, same))
+                continue
+            units = _units(system)
+
+            def torques(system=system, run=run, check=check, units=units) -> Check:
+                expected = co_simulation()
+                pairs = [(c, c) for c in expected.dtype.names if units.get(c) == "N.m"]
+                d, worst = max_deviation(run(), expected, pairs, units, expected["time"])
+                return verdict(3, f"{check}: torques, relative", tool, d, CVODE_TORQUE_BOUND, worst)
+
+            def states(run=run, check=check, units=units) -> Check:
+                expected = co_simulation()
+                columns = [c for c in expected.dtype.names if c.startswith("plant.") and units.get(c) in ("rad", "rad/s")]
+                d, worst = _absolute_deviation(run(), expected, columns)
+                return verdict(3, f"{check}: plant q, qd, absolute", tool, d, CVODE_STATE_BOUND, worst)
+
+            rows.append(_guarded(3, f"{check}: torques, relative", tool, CVODE_TORQUE_BOUND, torques))
+            rows.append(_guarded(3, f"{check}: plant q, qd, absolute", tool, CVODE_STATE_BOUND, states))
+    return rows
+
+
 def check_jacobi(fmu_dir: Path, models: Path, keys: Sequence[str], stop_time: float) -> List[Check]:
     """Item 4: Jacobi fmpy master = Jacobi reference = libcosim = ecos on the same SSP system."""
     rows: List[Check] = []
@@ -452,6 +553,7 @@ def run_matrix(fmu_dir: Path, stop_time: Optional[float] = None, quick: bool = F
             "gauss-seidel": lambda: check_gauss_seidel(fmu_dir, models, keys, stop_time),
             "jacobi": lambda: check_jacobi(fmu_dir, models, keys, stop_time),
             "clocked": lambda: check_clocked(fmu_dir, models, keys, stop_time),
+            "model-exchange": lambda: check_model_exchange(fmu_dir, models, keys, stop_time),
             "isolated": lambda: check_isolated(fmu_dir, isolated),
             "oracle": lambda: check_oracles(fmu_dir),
         }
