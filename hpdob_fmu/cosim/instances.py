@@ -63,7 +63,7 @@ class Instance:
             raise CosimError(f"component {self.name!r}: cannot load or instantiate {plan.component.fmu}: "
                              f"{error}: {log}", component=self.name, time=None) from None
         functions = self.fmu._functions  # fmpy's table of the FMU's C functions
-        self.do_step = functions.get(self.api.do_step)  # None under Model Exchange (model_exchange.py)
+        self.do_step = None if self.mode == "me" else functions[self.api.do_step]  # ME: model_exchange.py
         self.set_real = functions[self.api.set_real]
         self.get_real = functions[self.api.get_real]
         self.c = self.fmu.component
