@@ -77,6 +77,15 @@ CONSTANTS: Tuple[Constant, ...] = (
              "Bound of the open-loop replay check, relative to the peak of the compared torques (section 5, item 2)"),
     Constant("hpdob_fmu.verification.matrix:ORACLE_BOUND",
              "Bound of the analytic-oracle check, steady error relative to the disturbance (section 5, item 6)"),
+    Constant("hpdob_fmu.core.interfaces:EVENT_TOLERANCE",
+             "A Model Exchange time event within this times `max(1, |t|)` of a segment's end is handled there (section 4)"),
+    Constant("hpdob_fmu.verification.matrix:CVODE_RTOL",
+             "Relative tolerance of CVode in the Model Exchange rows of `hpdob-fmu verify` (the CLI's default)"),
+    Constant("hpdob_fmu.verification.matrix:CVODE_TORQUE_BOUND",
+             "Bound of the loop's torques with the plant integrated by CVode against the Co-Simulation loop, relative "
+             "(section 5, item 3)"),
+    Constant("hpdob_fmu.verification.matrix:CVODE_STATE_BOUND",
+             "Bound of the plant's `q`, `qd` with CVode against the Co-Simulation loop, absolute [rad, rad/s]"),
     Constant("hpdob_fmu.paper.scenario:LOAD_STEP_EXCLUSION",
              "Seconds after the load step left out of the paper report's estimation-error window"),
 )

@@ -1,5 +1,5 @@
 """The words for the FMI interface a component runs under and for the master's integrators, declared
-once for the master, the SSP reader and the command line (docs/cosimulation.md, "Model Exchange").
+once for the master, the SSP reader and the command line (docs/design.md section 4).
 
 A component runs as Co-Simulation (``cs``: the FMU steps itself, ``doStep``) or as Model Exchange
 (``me``: the master integrates its continuous states between communication points and handles its

@@ -59,6 +59,7 @@ from scipy.linalg import expm
 from ..core import fmu_variables
 from ..core.errors import CosimError, SystemDefinitionError
 from ..core.fmu_records import run_core
+from ..core.interfaces import DEFAULT_RTOL
 from ..core.observers import gain_names
 from ..core.parameters import DEFAULTS
 from ..cosim.clocks import input_clocks
@@ -79,7 +80,7 @@ REPLAY_BOUND = 1e-12
 ORACLE_BOUND = 1e-12  # steady error relative to the disturbance's size
 JACOBI_JN = 0.25  # Jn/J = 2: every configuration is stable under Jacobi delays (analysis)
 DYADIC_STEP = 2.0 ** -9  # 1953125 ns: libcosim's t and h are then exact doubles
-CVODE_RTOL = 1e-10
+CVODE_RTOL = DEFAULT_RTOL
 """Relative tolerance of CVode in the ``model-exchange`` rows."""
 CVODE_TORQUE_BOUND = 1e-4
 """Bound of the CVode rows' torques (every N.m output: observer, controller, plant), relative to the peak of
