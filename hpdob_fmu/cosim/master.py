@@ -1,4 +1,5 @@
-"""Fixed-step co-simulation master over FMPy's ``FMU2Slave`` and ``FMU3Slave`` (docs/design.md section 4).
+"""Fixed-step co-simulation master over FMPy's ``FMU2Slave`` and ``FMU3Slave`` (docs/design.md section 4),
+and ``FMU2Model``/``FMU3Model`` for the components it runs as Model Exchange (:mod:`.model_exchange`).
 
 FMI 2.0 and FMI 3.0 Co-Simulation FMUs run in the same loop; what differs between the versions
 (function names, the arguments FMI 3.0 adds, initialisation, logging) is the small call table of

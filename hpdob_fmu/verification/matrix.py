@@ -85,7 +85,7 @@ CVODE_RTOL = DEFAULT_RTOL
 CVODE_TORQUE_BOUND = 1e-4
 """Bound of the CVode rows' torques (every N.m output: observer, controller, plant), relative to the peak of
 each component's torques: the loop with the plant integrated by CVode against the Co-Simulation loop
-(measured on the paper's HPDOb2 loop: 6.1e-6 over 2 s)."""
+(measured on the paper's HPDOb2 loop: 3.3e-6 over 2 s, FMI 2.0 and 3.0)."""
 CVODE_STATE_BOUND = 1e-7
 """Bound of the CVode rows' plant positions and velocities, absolute [rad, rad/s]: in the regulated loop
 ``q`` stays below 1e-6 rad, so a relative measure would read CVode's absolute tolerance (``rtol`` times

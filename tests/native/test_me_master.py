@@ -63,6 +63,27 @@ def test_the_plant_integrated_by_the_masters_rk4_is_the_co_simulation_plant_bit_
     _assert_same_rows(got, co_simulation)
 
 
+def test_an_me_plant_samples_at_the_system_step_unless_given_a_sensor_period(native_dirs):
+    plant = native_dirs[2] / "ServoPlant.fmu"
+    parameters = dict(cfg.PLANT, u=0.8, tau_in=0.0, step_load=0.5, step_time=0.0101, **SENSOR)
+    system = System("plant", (Component("plant", plant, parameters),), (), 2.5e-4, stop_time=0.02)  # not 1e-4
+    _assert_same_rows(Master(system, interfaces={"plant": "me"}).run(), Master(system).run())
+    given = Master(system, interfaces={"plant": "me"}, start_values={"plant.sensor_period": 1e-4}).run()
+    assert np.any(given["plant.q_true"] != Master(system).run()["plant.q_true"])  # integrated between its samples
+
+
+def test_reused_me_instances_give_the_rows_of_a_fresh_run(native_dirs):
+    from hpdob_fmu.cosim.instances import Instances
+
+    system, start = _loop(native_dirs[3])
+    interfaces = {"plant": "me", "observer": "me"}
+    fresh = Master(system, start_values=start, interfaces=interfaces).run(stop_time=0.05)
+    with Instances() as pool:
+        for _ in range(2):  # the second run resets the instances (fmi3Reset) instead of loading them
+            _assert_same_rows(Master(system, start_values=start, interfaces=interfaces).run(stop_time=0.05,
+                                                                                             instances=pool), fresh)
+
+
 @pytest.fixture(scope="module")
 def co_simulation_loops(native_dirs):
     """``{fmi version: the CS loop's rows}``: the paper's HPDOb2 loop for 0.5 s, Gauss-Seidel."""
