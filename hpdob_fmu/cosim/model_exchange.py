@@ -125,7 +125,9 @@ class BoundModelExchangeInstance(BoundInstance):
         inside = t_end - tolerance(t_end)
         if not self.nx:
             while self.next_event < inside:  # with the inputs set at t
-                self._event(self.next_event)
+                event = self.next_event
+                self._event(event)
+                self._advanced(event)
             return
         start = t
         while self.next_event < inside:
@@ -134,6 +136,7 @@ class BoundModelExchangeInstance(BoundInstance):
                 self.integrate(start, event - start)  # the segment up to the event (the CS plant's t_switch - t0)
                 start = event
             self._event(start)
+            self._advanced(start)
         self.integrate(start, h if start == t else t_end - start)
         self._check(self.set_time(self.c, t_end), self.names.set_time, t_end)
         self._check(self.set_states(self.c, self.states, self.nx), self.names.set_states, t_end)
@@ -169,6 +172,12 @@ class BoundModelExchangeInstance(BoundInstance):
             self._check(self.get_states(self.c, self.states, self.nx), self.names.get_states, t)
         self._check(self.enter_continuous_time_mode(self.c), self.names.enter_continuous_time_mode, t)
         self.in_event_mode = False
+
+    def _advanced(self, t: float) -> None:
+        """Refuse an FMU whose next time event, after the event at ``t``, is ``t`` again (the step would not end)."""
+        if self.next_event <= t + tolerance(t):
+            self._refuse(f"after the time event at t = {seconds(t)} the next one is announced at t = "
+                         f"{seconds(self.next_event)}, not later", t)
 
     def _refuse(self, what: str, t: float) -> None:
         inst = self.instance
