@@ -108,10 +108,12 @@ def test_the_hpdob2_loop_with_me_components_is_the_co_simulation_loop_bit_for_bi
     _assert_same_rows(got, co_simulation_loops[version])
 
 
-def test_the_jacobi_loop_with_an_me_plant_is_the_co_simulation_loop_bit_for_bit(native_dirs):
+@pytest.mark.parametrize("interfaces", ["plant", "observer-and-controller"])
+def test_the_jacobi_loop_with_me_components_is_the_co_simulation_loop_bit_for_bit(native_dirs, interfaces):
     system, start = _loop(native_dirs[2], **{"observer.Jn": JACOBI_JN, "controller.Jn": JACOBI_JN})
-    expected = Master(system, "jacobi", start_values=start).run(stop_time=0.2)
-    got = Master(system, "jacobi", start_values=start, interfaces={"plant": "me"}).run(stop_time=0.2)
+    expected = Master(system, "jacobi", start_values=start).run(stop_time=0.4)
+    got = Master(system, "jacobi", start_values=start, interfaces=ME_LOOPS[interfaces]).run(stop_time=0.4)
+    assert np.ptp(got["observer.tau_hat"]) > 0.3
     _assert_same_rows(got, expected)
 
 
