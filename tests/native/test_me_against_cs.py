@@ -20,11 +20,9 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from fmpy.fmi2 import FMU2Model, FMU2Slave
-from fmpy.fmi3 import FMU3Model, FMU3Slave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from native_helpers import VERSIONS  # noqa: E402
+from native_helpers import DRIVERS, FMI_OK, ME_DRIVERS, VERSIONS  # noqa: E402
 
 from hpdob_fmu.loop import configurations as cfg  # noqa: E402
 from hpdob_fmu.verification.matrix import REPLAY_PARAMETERS  # noqa: E402
@@ -46,10 +44,6 @@ PLANT_CVODE_BOUNDS = {"q_true": 1e-7, "q": 1e-7, "qd_true": 2.5e-7, "qd": 2.5e-7
 measured 2.3e-8 rad, 5.2e-8 rad/s and 7.5e-7 N.m with a margin of about 4 (the CS plant with 16 sub-steps
 differs from 64 by 1e-15: the difference is CVode's)."""
 
-SLAVES = {2: FMU2Slave, 3: FMU3Slave}
-MODELS = {2: FMU2Model, 3: FMU3Model}
-
-
 def inputs_of(name: str) -> tuple:
     return INPUTS.get(name, ("q", "qd", "u"))
 
@@ -60,56 +54,16 @@ def random_inputs(name: str, n: int, seed: int) -> dict:
     return {i: rng.normal(0.0, INPUT_SCALES[i], n) for i in inputs_of(name)}
 
 
-class Driven:
-    """One instance of a native FMU through fmpy's classes, Co-Simulation or Model Exchange, initialised."""
-
-    def __init__(self, version: int, fmu: Path, unzip_dir: str, interface: str, parameters: dict) -> None:
-        self.version = version
-        self.md = fmpy.read_model_description(str(fmu))
-        self.variables = {v.name: v for v in self.md.modelVariables}
-        kind = self.md.modelExchange if interface == "me" else self.md.coSimulation
-        classes = MODELS if interface == "me" else SLAVES
-        self.fmu = classes[version](guid=self.md.guid, unzipDirectory=unzip_dir, modelIdentifier=kind.modelIdentifier,
-                                    instanceName=f"{interface}-{fmu.stem}")
-        self.fmu.instantiate()
-        if version == 2:
-            self.fmu.setupExperiment(startTime=0.0)
-            self.fmu.enterInitializationMode()
-        else:
-            self.fmu.enterInitializationMode(startTime=0.0)
-        self.set(**parameters)
-        self.fmu.exitInitializationMode()
-        self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]
-
-    def set(self, **values) -> None:
-        for name, value in values.items():
-            variable = self.variables[name]
-            getattr(self.fmu, f"set{variable.type}")([variable.valueReference], [value])
-
-    def get(self) -> list:
-        getter = self.fmu.getReal if self.version == 2 else self.fmu.getFloat64
-        return getter([self.variables[name].valueReference for name in self.outputs])
-
-    def event_update(self) -> tuple:
-        """``(next event defined, next event time)`` after the event update (one pass expected)."""
-        update = self.fmu.newDiscreteStates if self.version == 2 else self.fmu.updateDiscreteStates
-        again, terminate, _, _, defined, next_time = update()
-        assert not again and not terminate
-        return defined, next_time
-
-    def free(self) -> None:
-        self.fmu.terminate()
-        self.fmu.freeInstance()
-
-
 @pytest.fixture
-def driven(native_unpacked, native_paths):
-    """``driven(version, name, interface, parameters)``: an initialised instance, freed afterwards."""
+def driven(native_unpacked):
+    """``driven(version, name, interface, parameters)``: an initialised instance of the tests' drivers
+    (native_helpers), freed afterwards."""
     made = []
 
-    def factory(version: int, name: str, interface: str, parameters: dict) -> Driven:
-        made.append(Driven(version, native_paths[version][name], native_unpacked[version][name][1], interface,
-                           parameters))
+    def factory(version: int, name: str, interface: str, parameters: dict):
+        drivers = ME_DRIVERS if interface == "me" else DRIVERS
+        made.append(drivers[version](name, native_unpacked[version], f"{interface}-{name}"))
+        assert made[-1].initialize(**parameters) == FMI_OK, made[-1].messages()
         return made[-1]
 
     yield factory
@@ -123,24 +77,24 @@ def test_the_sampled_fmus_give_the_co_simulation_bits_at_each_time_event(driven,
     inputs = random_inputs(name, EVENTS, seed=sum(map(ord, name)))
     cs = driven(version, name, "cs", SAMPLED[name])
     me = driven(version, name, "me", SAMPLED[name])
-    assert me.md.numberOfContinuousStates == 0
+    assert me.description.numberOfContinuousStates == 0
     got, expected, next_times = [], [], []
     for k in range(EVENTS):
         t = k * TS
         values = {i: float(inputs[i][k]) for i in inputs}
-        cs.set(**values)
-        cs.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=TS)
-        expected.append(cs.get())
-        if k:  # after initialisation the FMU is in Event Mode at t_0 already
-            me.fmu.setTime(t)
-            me.fmu.enterEventMode()
-        me.set(**values)
-        defined, next_time = me.event_update()
-        me.fmu.enterContinuousTimeMode()
-        next_times.append(next_time if defined else np.nan)
-        got.append(me.get())
+        assert cs.step(t, TS, **values) == FMI_OK, cs.messages()
+        expected.append(cs.outputs())
+        if k:
+            status, next_time = me.event(t, **values)
+        else:  # after initialisation the FMU is in Event Mode at t_0 already
+            me.set(**values)
+            status, next_time = me.update()
+            status = status or me.call("enterContinuousTimeMode")
+        assert status == FMI_OK, me.messages()
+        next_times.append(np.nan if next_time is None else next_time)
+        got.append(me.outputs())
     got, expected = np.array(got), np.array(expected)
-    assert got.shape == (EVENTS, len(me.outputs)) and np.all(np.isfinite(expected))
+    assert got.shape == (EVENTS, len(me.outputs())) and np.all(np.isfinite(expected))
     assert np.ptp(expected[:, 0]) > 0  # the outputs move: the comparison is not of constants
     np.testing.assert_array_equal(got, expected)  # every output of every event, bit for bit
     np.testing.assert_allclose(next_times, (np.arange(EVENTS) + 1) * TS, rtol=1e-12, atol=0)
