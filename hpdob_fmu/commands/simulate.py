@@ -11,7 +11,7 @@ from pathlib import Path
 from ..atomic import replaced_when_complete
 from ..core.errors import CosimError, SystemDefinitionError, UsageError
 from ..core.interfaces import DEFAULT_INTEGRATOR, DEFAULT_RTOL, INTEGRATORS
-from ..core.schedules import MASTER_SCHEDULES
+from ..core.schedules import CLOCK_SCHEDULES, MASTER_SCHEDULES
 from . import inputs
 
 
@@ -73,10 +73,10 @@ def parse_start_values(pairs) -> dict:
     return values
 
 
-def interfaces_of(system, given, integrator: str, rtol) -> dict:
+def interfaces_of(system, given, integrator: str, rtol, schedule: str) -> dict:
     """``{component: interface}`` of ``--interface`` pairs, each checked against the system and its FMU
-    (an unknown component, one named twice, Model Exchange asked of an FMU without it: exit 2), and
-    ``--rtol`` only with ``--integrator cvode``."""
+    (an unknown component, one named twice, Model Exchange asked of an FMU without it or under a clocked
+    schedule: exit 2), and ``--rtol`` only with ``--integrator cvode``."""
     from ..cosim.plan import resolve_interfaces  # loaded when the command runs: `hpdob-fmu --help` stays fast
     from ..cosim.system import model_description
 
@@ -85,6 +85,9 @@ def interfaces_of(system, given, integrator: str, rtol) -> dict:
     chosen = {}
     for name, interface in given:
         text = f"{name}={interface}"
+        if interface == "me" and schedule in CLOCK_SCHEDULES:
+            raise inputs.OptionError("--interface", text, f"the {schedule} schedule drives no Model Exchange "
+                                     "components: use gauss-seidel or jacobi")
         if name in chosen:
             raise inputs.OptionError("--interface", text, f"component {name!r} is given twice")
         try:
@@ -173,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
         inputs.input_file("--parameters", path, (".ssv",))
         start_values.update(parameter_file_values(system, path))
     start_values.update(overrides)  # --start-values override the files
-    interfaces = interfaces_of(system, args.interface, args.integrator, args.rtol)
+    interfaces = interfaces_of(system, args.interface, args.integrator, args.rtol, args.schedule)
     master = Master(system, schedule=args.schedule, order=args.order, start_values=start_values, interfaces=interfaces,
                     integrator=args.integrator, rtol=DEFAULT_RTOL if args.rtol is None else args.rtol)
     if master.model_exchange_components:

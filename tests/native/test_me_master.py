@@ -224,6 +224,8 @@ BAD_OPTIONS = {
     "bad-interface": (["--interface", "plant=model-exchange"], "INTERFACE one of cs, me"),
     "rtol-without-cvode": (["--rtol", "1e-6"], "give --integrator cvode"),
     "rtol-out-of-range": (["--integrator", "cvode", "--rtol", "1"], "0 < value < 1"),
+    "me-under-a-clocked-schedule": (["--schedule", "scheduled", "--interface", "plant=me"],
+                                    "the scheduled schedule drives no Model Exchange components"),
 }
 
 
