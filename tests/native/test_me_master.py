@@ -108,6 +108,18 @@ def test_the_hpdob2_loop_with_me_components_is_the_co_simulation_loop_bit_for_bi
     _assert_same_rows(got, co_simulation_loops[version])
 
 
+def test_row_0_of_sampled_me_components_is_their_initial_event_output(native_dirs):
+    """Every row equal to the CS loop's but row 0 of the controller's u (docs/design.md section 4): sample 0
+    at the inputs' start values, where the CS controller gives 0 before its first step."""
+    system, start = _loop(native_dirs[2], **{"controller.q_set": 0.3, "observer.tau_hat_start": 0.05})
+    expected = Master(system, start_values=start).run(stop_time=0.05)
+    got = Master(system, start_values=start, interfaces=ME_LOOPS["observer-and-controller"]).run(stop_time=0.05)
+    assert got["observer.tau_hat"][0] == expected["observer.tau_hat"][0] == 0.05
+    assert expected["controller.u"][0] == 0.0 and got["controller.u"][0] == pytest.approx(0.5625 * 100.0 * 0.3)
+    got["controller.u"][0] = expected["controller.u"][0]
+    _assert_same_rows(got, expected)
+
+
 @pytest.mark.parametrize("interfaces", ["plant", "observer-and-controller"])
 def test_the_jacobi_loop_with_me_components_is_the_co_simulation_loop_bit_for_bit(native_dirs, interfaces):
     system, start = _loop(native_dirs[2], **{"observer.Jn": JACOBI_JN, "controller.Jn": JACOBI_JN})
