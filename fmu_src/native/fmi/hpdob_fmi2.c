@@ -282,23 +282,12 @@ fmi2Status fmi2Reset(fmi2Component c) {
 
 /* ---- variables ----------------------------------------------------------------------------------- */
 
-/* Model Exchange, Event Mode with a sample due: a get of an output takes it first (once per input set). */
-static int take_active_tick(HpdobInstance *instance, const char *name, const fmi2ValueReference vr[], size_t nvr) {
-    size_t i;
-    if (!instance->progress.tick_active || instance->progress.tick_computed) return 0;
-    for (i = 0; i < nvr; i++) {
-        const HpdobVariable *v = hpdob_variable(instance, vr[i]);
-        if (v && v->causality == HPDOB_OUTPUT) return hpdob_tick_compute(instance, name);
-    }
-    return 0;
-}
-
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]) {
     size_t i;
     const double *current;
     ENTER(GetReal);
     if (hpdob_check_access(instance, "fmi2GetReal", HPDOB_REAL, vr, nvr, value, 0) ||
-        take_active_tick(instance, "fmi2GetReal", vr, nvr) ||
+        hpdob_tick_take_for_get(instance, "fmi2GetReal", vr, nvr) ||
         hpdob_me_refresh_derivatives(instance, "fmi2GetReal", vr, nvr))
         return fail(instance);
     current = hpdob_visible_values(instance);
@@ -562,21 +551,12 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], s
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) {
-    size_t i;
     ME_ENTER(GetContinuousStates);
-    if (hpdob_me_check_states(instance, "fmi2GetContinuousStates", x, nx, instance->model->n_states,
-                              "the number of continuous states"))
-        return fail(instance);
-    for (i = 0; i < nx; i++) x[i] = instance->values[instance->model->state_vrs[i]];
-    return fmi2OK;
+    return hpdob_me_get_states(instance, "fmi2GetContinuousStates", x, nx) ? fail(instance) : fmi2OK;
 }
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx) {
-    size_t i;
     ME_ENTER(GetNominalsOfContinuousStates);
-    if (hpdob_me_check_states(instance, "fmi2GetNominalsOfContinuousStates", x_nominal, nx,
-                              instance->model->n_states, "the number of continuous states"))
-        return fail(instance);
-    for (i = 0; i < nx; i++) x_nominal[i] = 1.0;  /* q_true in rad, qd_true in rad/s: order one */
-    return fmi2OK;
+    return hpdob_me_get_nominals(instance, "fmi2GetNominalsOfContinuousStates", x_nominal, nx) ? fail(instance)
+                                                                                                  : fmi2OK;
 }

@@ -360,24 +360,13 @@ static fmi3Status no_such_type(fmi3Instance c, Function f, const char *name, con
     return fail(instance);
 }
 
-/* Clocked: a get of an output while the tick is active takes the sample first (once per input set). */
-static int take_active_tick(HpdobInstance *instance, const char *name, const fmi3ValueReference vr[], size_t nvr) {
-    size_t i;
-    if (!instance->progress.tick_active || instance->progress.tick_computed) return 0;
-    for (i = 0; i < nvr; i++) {
-        const HpdobVariable *v = hpdob_variable(instance, vr[i]);
-        if (v && v->causality == HPDOB_OUTPUT) return hpdob_tick_compute(instance, name);
-    }
-    return 0;
-}
-
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues) {
     size_t i;
     const double *current;
     ENTER(Get, "fmi3GetFloat64");
     if (check_values(instance, "fmi3GetFloat64", HPDOB_REAL, vr, nvr, values, nValues, 0) ||
-        take_active_tick(instance, "fmi3GetFloat64", vr, nvr) ||
+        hpdob_tick_take_for_get(instance, "fmi3GetFloat64", vr, nvr) ||
         hpdob_me_refresh_derivatives(instance, "fmi3GetFloat64", vr, nvr))
         return fail(instance);
     current = hpdob_visible_values(instance);
@@ -791,22 +780,14 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 eventIndicators[],
                                  "nEventIndicators") ? fail(instance) : fmi3OK;
 }
 fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 continuousStates[], size_t nContinuousStates) {
-    size_t i;
     ME_ENTER(GetContinuousStates, "fmi3GetContinuousStates");
-    if (hpdob_me_check_states(instance, "fmi3GetContinuousStates", continuousStates, nContinuousStates,
-                              instance->model->n_states, "nContinuousStates"))
-        return fail(instance);
-    for (i = 0; i < nContinuousStates; i++) continuousStates[i] = instance->values[instance->model->state_vrs[i]];
-    return fmi3OK;
+    return hpdob_me_get_states(instance, "fmi3GetContinuousStates", continuousStates, nContinuousStates)
+               ? fail(instance) : fmi3OK;
 }
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 nominals[], size_t nContinuousStates) {
-    size_t i;
     ME_ENTER(GetNominals, "fmi3GetNominalsOfContinuousStates");
-    if (hpdob_me_check_states(instance, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates,
-                              instance->model->n_states, "nContinuousStates"))
-        return fail(instance);
-    for (i = 0; i < nContinuousStates; i++) nominals[i] = 1.0;  /* q_true in rad, qd_true in rad/s: order one */
-    return fmi3OK;
+    return hpdob_me_get_nominals(instance, "fmi3GetNominalsOfContinuousStates", nominals, nContinuousStates)
+               ? fail(instance) : fmi3OK;
 }
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *nEventIndicators) {
     ME_ENTER(GetNumberOf, "fmi3GetNumberOfEventIndicators");

@@ -465,6 +465,17 @@ HPDOB_API void hpdob_tick_commit(HpdobInstance *instance) {
     instance->progress.tick_computed = 0;
 }
 
+HPDOB_API int hpdob_tick_take_for_get(HpdobInstance *instance, const char *function, const unsigned int vr[],
+                                      size_t nvr) {
+    size_t i;
+    if (!instance->progress.tick_active || instance->progress.tick_computed) return 0;
+    for (i = 0; i < nvr; i++) {
+        const HpdobVariable *v = hpdob_variable(instance, vr[i]);
+        if (v && v->causality == HPDOB_OUTPUT) return hpdob_tick_compute(instance, function);
+    }
+    return 0;
+}
+
 HPDOB_API const double *hpdob_visible_values(const HpdobInstance *instance) {
     return instance->progress.tick_active && instance->progress.tick_computed ? instance->next_values : instance->values;
 }

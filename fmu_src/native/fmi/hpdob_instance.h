@@ -165,6 +165,10 @@ HPDOB_API int hpdob_do_step(HpdobInstance *instance, double t, double h);   /* c
 HPDOB_API int hpdob_tick_check(HpdobInstance *instance, const char *function);
 HPDOB_API int hpdob_tick_compute(HpdobInstance *instance, const char *function);
 HPDOB_API void hpdob_tick_commit(HpdobInstance *instance);
+/* Before a get of vr: while a tick (or a Model Exchange sample) is active and not yet taken from the
+ * current inputs, a get of any output takes it first. */
+HPDOB_API int hpdob_tick_take_for_get(HpdobInstance *instance, const char *function, const unsigned int vr[],
+                                      size_t nvr);
 /* The values the getters see: the computed tick's while one is active, else the committed ones. */
 HPDOB_API const double *hpdob_visible_values(const HpdobInstance *instance);
 
@@ -182,6 +186,8 @@ HPDOB_API int hpdob_me_enter_continuous_time_mode(HpdobInstance *instance, const
 HPDOB_API int hpdob_me_check_states(HpdobInstance *instance, const char *function, const void *array, size_t n,
                                     size_t expected, const char *what);
 HPDOB_API int hpdob_me_get_derivatives(HpdobInstance *instance, const char *function, double dx[], size_t n);
+HPDOB_API int hpdob_me_get_states(HpdobInstance *instance, const char *function, double x[], size_t n);
+HPDOB_API int hpdob_me_get_nominals(HpdobInstance *instance, const char *function, double nominals[], size_t n);
 HPDOB_API int hpdob_me_set_states(HpdobInstance *instance, const char *function, const double x[], size_t n);
 /* Before a get of any of vr: refresh the derivative variables among them (values[derivative_vrs]). */
 HPDOB_API int hpdob_me_refresh_derivatives(HpdobInstance *instance, const char *function, const unsigned int vr[],

@@ -188,6 +188,24 @@ HPDOB_API int hpdob_me_get_derivatives(HpdobInstance *instance, const char *func
     return 0;
 }
 
+HPDOB_API int hpdob_me_get_states(HpdobInstance *instance, const char *function, double x[], size_t n) {
+    const HpdobModel *model = instance->model;
+    size_t i;
+    if (hpdob_me_check_states(instance, function, x, n, model->n_states, "the number of continuous states"))
+        return 1;
+    for (i = 0; i < n; i++) x[i] = instance->values[model->state_vrs[i]];
+    return 0;
+}
+
+HPDOB_API int hpdob_me_get_nominals(HpdobInstance *instance, const char *function, double nominals[], size_t n) {
+    size_t i;
+    if (hpdob_me_check_states(instance, function, nominals, n, instance->model->n_states,
+                              "the number of continuous states"))
+        return 1;
+    for (i = 0; i < n; i++) nominals[i] = 1.0;  /* q_true in rad, qd_true in rad/s: order one */
+    return 0;
+}
+
 HPDOB_API int hpdob_me_set_states(HpdobInstance *instance, const char *function, const double x[], size_t n) {
     const HpdobModel *model = instance->model;
     size_t i;
